@@ -1,0 +1,101 @@
+cmake_minimum_required(VERSION 3.25)
+project(lsm VERSION 0.1.0 LANGUAGES C CXX)  # C: FindHDF5's C component needs it
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+option(LSM_WERROR "Treat warnings as errors" OFF)
+option(LSM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(LSM_BUILD_TESTS "Build the tests" ON)
+option(LSM_BUILD_BENCH "Build the benchmarks" ON)
+
+# Determinism: no FMA contraction, no fast-math anywhere (same bits for the same inputs).
+add_compile_options(-ffp-contract=off -fno-fast-math)
+if(LSM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(SuiteSparse REQUIRED COMPONENTS KLU)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(yaml-cpp 0.7 REQUIRED)
+if(NOT TARGET yaml-cpp::yaml-cpp)
+  add_library(yaml-cpp::yaml-cpp ALIAS yaml-cpp)
+endif()
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(CLI11 2.1 REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
+
+# Debian's python3 with numpy/h5py/matplotlib (the first python3 on PATH may lack them).
+function(lsm_python_validator result candidate)
+  execute_process(COMMAND "${candidate}" -c "import numpy, h5py, matplotlib"
+                  RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
+  if(NOT rc EQUAL 0)
+    set(${result} FALSE PARENT_SCOPE)
+  endif()
+endfunction()
+find_program(LSM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH VALIDATOR lsm_python_validator)
+
+add_library(lsm_warnings INTERFACE)
+target_compile_options(lsm_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wnon-virtual-dtor
+  -Wold-style-cast -Wcast-align -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion
+  $<$<BOOL:${LSM_WERROR}>:-Werror>)
+
+# ---- core library: physics only, links no YAML/JSON/HDF5 ----
+add_library(lsm_params src/lsm/params.cpp)
+target_include_directories(lsm_params PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(lsm_params PRIVATE lsm_warnings)
+
+add_library(lsm_core
+  src/lsm/lattice.cpp
+  src/lsm/forces.cpp
+  src/lsm/contacts.cpp
+  src/lsm/friction.cpp
+  src/lsm/stepper.cpp
+  src/lsm/digest.cpp)
+target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(lsm_core
+  PUBLIC lsm_params Eigen3::Eigen OpenMP::OpenMP_CXX
+  PRIVATE lsm_warnings SuiteSparse::KLU OpenSSL::Crypto)
+
+# ---- the schema, compiled in: it is the contract the loader validates against ----
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/schemas/scenario.schema.json LSM_SCENARIO_SCHEMA)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS schemas/scenario.schema.json)
+configure_file(cmake/scenario_schema.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/scenario_schema.hpp @ONLY)
+
+# ---- scenario loading: YAML validated against the compiled-in schema -> lsm::Params ----
+add_library(lsm_scenario
+  runner/schema.cpp
+  runner/scenario.cpp)
+target_include_directories(lsm_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner
+                                               ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(lsm_scenario
+  PUBLIC lsm_params yaml-cpp::yaml-cpp nlohmann_json::nlohmann_json
+  PRIVATE lsm_warnings OpenSSL::Crypto)
+
+# ---- run driver and outputs (used by the runner and the tests) ----
+add_library(lsm_io
+  runner/summary.cpp
+  runner/run.cpp)
+target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)
+target_compile_definitions(lsm_io PUBLIC LSM_VERSION="${PROJECT_VERSION}")
+target_link_libraries(lsm_io
+  PUBLIC lsm_core lsm_scenario nlohmann_json::nlohmann_json
+  PRIVATE lsm_warnings)
+
+add_executable(lsm-runner runner/main.cpp)
+target_link_libraries(lsm-runner PRIVATE lsm_io CLI11::CLI11 lsm_warnings)
+
+if(LSM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

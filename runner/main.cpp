@@ -1,0 +1,91 @@
+// lsm-runner: run a Lattice Solid Model scenario.
+//
+// Exit codes (README "Exit codes"):
+//   0 success, 2 invalid input (scenario or command line), 3 numerical failure,
+//   4 output / I/O failure, 1 internal error (a bug: please report).
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+#include "lsm/stepper.hpp"
+#include "run.hpp"
+#include "scenario.hpp"
+#include "summary.hpp"
+
+namespace {
+constexpr int kExitInvalidInput = 2;
+constexpr int kExitNumerical = 3;
+constexpr int kExitOutput = 4;
+constexpr int kExitInternal = 1;
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{
+        "lsm-runner: Lattice Solid Model with intrinsic friction (Place & Mora 1999).\n"
+        "Builds the lattice a YAML scenario describes, steps it, and writes DIR/summary.json\n"
+        "and DIR/timeseries.csv.\n"
+        "Exit codes: 0 success, 2 invalid input, 3 numerical failure, 4 output failure."};
+    std::string scenario_path;
+    std::string out_dir;
+    std::vector<std::string> overrides;
+    int threads = 1;
+    bool quiet = false;
+    app.add_option("scenario", scenario_path, "Scenario file (YAML), see docs/SCENARIO.md")
+        ->required();
+    app.add_option("--out", out_dir, "Output directory (default: runs/<scenario name>)");
+    app.add_option("--set", overrides,
+                   "Override a scenario field, e.g. --set time.duration=500 (repeatable; the "
+                   "same validation as the file)");
+    app.add_option("--threads", threads, "OpenMP threads for the step (results are identical "
+                                         "for every thread count)")
+        ->check(CLI::Range(1, 256));
+    app.add_flag("--quiet", quiet, "No progress output");
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return kExitInvalidInput;
+    }
+
+    try {
+        const lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(scenario_path, overrides);
+        lsm::io::RunOptions opt;
+        opt.out_dir = out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string()
+                                      : out_dir;
+        opt.threads = threads;
+        opt.quiet = quiet;
+        const auto summary = lsm::io::run_scenario(sc, opt);
+        if (!quiet)
+            std::fprintf(stderr, "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
+                         sc.params.name.c_str(),
+                         static_cast<long long>(summary["run"]["steps"].get<std::int64_t>()),
+                         summary["run"]["model_time"].get<double>(), opt.out_dir.c_str());
+        return 0;
+    } catch (const lsm::io::ScenarioError& e) {
+        std::cerr << "lsm-runner: error: " << e.what() << "\n";
+        return kExitInvalidInput;
+    } catch (const std::invalid_argument& e) {  // e.g. a friction method this build lacks
+        std::cerr << "lsm-runner: error: " << e.what() << "\n";
+        return kExitInvalidInput;
+    } catch (const lsm::NumericalFailure& e) {
+        std::cerr << "lsm-runner: " << e.what() << "\n";
+        return kExitNumerical;
+    } catch (const lsm::io::OutputError& e) {
+        std::cerr << "lsm-runner: output error: " << e.what() << "\n";
+        return kExitOutput;
+    } catch (const std::filesystem::filesystem_error& e) {
+        std::cerr << "lsm-runner: output error: " << e.what() << "\n";
+        return kExitOutput;
+    } catch (const std::bad_alloc&) {
+        std::cerr << "lsm-runner: out of memory\n";
+        return kExitInternal;
+    } catch (const std::exception& e) {
+        std::cerr << "lsm-runner: internal error: " << e.what() << "\n";
+        return kExitInternal;
+    }
+}

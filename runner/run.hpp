@@ -1,0 +1,23 @@
+// The run driver: builds the lattice from a loaded scenario, steps it to the requested model
+// time, samples the observables on their cadence and writes the outputs after the steps.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "scenario.hpp"
+
+namespace lsm::io {
+
+struct RunOptions {
+    std::string out_dir;  // where summary.json and timeseries.csv go
+    int threads = 1;      // OpenMP threads of the step
+    bool quiet = false;   // no progress output
+};
+
+// Runs the scenario and returns the summary that was written to out_dir/summary.json.
+// Throws lsm::NumericalFailure (exit 3) or OutputError (exit 4); on either no summary.json is
+// left in out_dir.
+nlohmann::json run_scenario(const LoadedScenario& scenario, const RunOptions& options);
+
+}  // namespace lsm::io

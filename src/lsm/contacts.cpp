@@ -1,0 +1,159 @@
+#include "lsm/contacts.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace lsm {
+namespace {
+
+void rebuild_surface(const Model& m, const State& s, Workspace& ws) {
+    ws.surface.clear();
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        bool open = m.open_face[static_cast<std::size_t>(p)] != 0;
+        for (std::int32_t q = m.slot_begin[static_cast<std::size_t>(p)];
+             !open && q < m.slot_begin[static_cast<std::size_t>(p) + 1]; ++q)
+            open = s.bond_broken[static_cast<std::size_t>(m.slots[static_cast<std::size_t>(q)].bond)] != 0;
+        if (open) ws.surface.push_back(p);
+    }
+    ws.surface_dirty = false;
+    ws.candidates_valid = false;
+}
+
+bool intact_bond(const Model& m, const State& s, std::int32_t i, std::int32_t j) {
+    for (std::int32_t q = m.slot_begin[static_cast<std::size_t>(i)];
+         q < m.slot_begin[static_cast<std::size_t>(i) + 1]; ++q) {
+        const BondSlot sl = m.slots[static_cast<std::size_t>(q)];
+        if (sl.other == j) return s.bond_broken[static_cast<std::size_t>(sl.bond)] == 0;
+    }
+    return false;
+}
+
+bool moved_beyond_skin(const Model& m, const State& s, const Workspace& ws) {
+    const double limit2 = 0.25 * ws.skin * ws.skin;
+    for (std::size_t k = 0; k < ws.surface.size(); ++k) {
+        const auto p = static_cast<std::size_t>(ws.surface[k]);
+        const double dx = min_image(m, s.x[p] - ws.ref_x[k]);
+        const double dz = s.z[p] - ws.ref_z[k];
+        if (dx * dx + dz * dz > limit2) return true;
+    }
+    return false;
+}
+
+void build_candidates(const Model& m, const State& s, Workspace& ws) {
+    ws.candidates.clear();
+    const std::size_t ns = ws.surface.size();
+    ws.ref_x.resize(ns);
+    ws.ref_z.resize(ns);
+    for (std::size_t k = 0; k < ns; ++k) {
+        ws.ref_x[k] = s.x[static_cast<std::size_t>(ws.surface[k])];
+        ws.ref_z[k] = s.z[static_cast<std::size_t>(ws.surface[k])];
+    }
+    ws.candidates_valid = true;
+    ++ws.candidate_builds;
+    if (ns < 2) return;
+
+    const double cutoff = m.r0 + ws.skin;
+    double xmin = ws.ref_x[0], xmax = xmin, zmin = ws.ref_z[0], zmax = zmin;
+    for (std::size_t k = 1; k < ns; ++k) {
+        xmin = std::min(xmin, ws.ref_x[k]);
+        xmax = std::max(xmax, ws.ref_x[k]);
+        zmin = std::min(zmin, ws.ref_z[k]);
+        zmax = std::max(zmax, ws.ref_z[k]);
+    }
+    // Cell grid; cells are at least `cutoff` wide so only the 3x3 neighbourhood matters.
+    // Scattered particles could ask for a huge grid: coarsen until it is O(ns).
+    double cell = cutoff;
+    bool wrap = false;
+    std::int64_t ncx = 1, ncz = 1;
+    for (;;) {
+        wrap = m.periodic_x && std::floor(m.length_x / cell) >= 3.0;
+        ncx = wrap ? static_cast<std::int64_t>(std::floor(m.length_x / cell))
+                   : static_cast<std::int64_t>(std::floor((xmax - xmin) / cell)) + 1;
+        if (m.periodic_x && !wrap) ncx = 1;  // short periodic box: one column, min image decides
+        ncz = static_cast<std::int64_t>(std::floor((zmax - zmin) / cell)) + 1;
+        if (ncx * ncz <= 4 * static_cast<std::int64_t>(ns) + 64) break;
+        cell *= 2.0;
+    }
+    const double wx = wrap ? m.length_x / static_cast<double>(ncx) : cell;
+    const auto ncell = static_cast<std::size_t>(ncx * ncz);
+    ws.cell_of.resize(ns);
+    ws.cell_start.assign(ncell + 1, 0);
+    ws.cell_items.resize(ns);
+    auto cx_of = [&](double xv) {
+        const double u = wrap ? xv / wx : (xv - xmin) / wx;
+        return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor(u)), 0, ncx - 1);
+    };
+    auto cz_of = [&](double zv) {
+        return std::clamp<std::int64_t>(static_cast<std::int64_t>(std::floor((zv - zmin) / cell)),
+                                        0, ncz - 1);
+    };
+    for (std::size_t k = 0; k < ns; ++k) {
+        const auto c = static_cast<std::int32_t>(cz_of(ws.ref_z[k]) * ncx + cx_of(ws.ref_x[k]));
+        ws.cell_of[k] = c;
+        ++ws.cell_start[static_cast<std::size_t>(c) + 1];
+    }
+    for (std::size_t c = 0; c < ncell; ++c) ws.cell_start[c + 1] += ws.cell_start[c];
+    {
+        std::vector<std::int32_t>& fill = ws.cell_items;  // counting sort, stable in k
+        std::vector<std::int32_t> pos(ws.cell_start.begin(), ws.cell_start.end() - 1);
+        for (std::size_t k = 0; k < ns; ++k)
+            fill[static_cast<std::size_t>(pos[static_cast<std::size_t>(ws.cell_of[k])]++)] =
+                static_cast<std::int32_t>(k);
+    }
+    const double cut2 = cutoff * cutoff;
+    for (std::size_t k = 0; k < ns; ++k) {
+        const std::int64_t cx = ws.cell_of[k] % ncx;
+        const std::int64_t cz = ws.cell_of[k] / ncx;
+        const std::int32_t pi = ws.surface[k];
+        for (std::int64_t dzc = -1; dzc <= 1; ++dzc) {
+            const std::int64_t zc = cz + dzc;
+            if (zc < 0 || zc >= ncz) continue;
+            const std::int64_t xspan = (ncx >= 3 || !wrap) ? 1 : 0;
+            for (std::int64_t dxc = -xspan; dxc <= xspan; ++dxc) {
+                std::int64_t xc = cx + dxc;
+                if (wrap) xc = (xc + ncx) % ncx;
+                else if (xc < 0 || xc >= ncx) continue;
+                const auto c = static_cast<std::size_t>(zc * ncx + xc);
+                for (std::int32_t it = ws.cell_start[c]; it < ws.cell_start[c + 1]; ++it) {
+                    const auto l = static_cast<std::size_t>(ws.cell_items[static_cast<std::size_t>(it)]);
+                    const std::int32_t pj = ws.surface[l];
+                    if (pj <= pi) continue;
+                    const double dx = min_image(m, ws.ref_x[k] - ws.ref_x[l]);
+                    const double dz = ws.ref_z[k] - ws.ref_z[l];
+                    if (dx * dx + dz * dz >= cut2) continue;
+                    if (intact_bond(m, s, pi, pj)) continue;
+                    ws.candidates.push_back(pair_key(pi, pj));
+                }
+            }
+        }
+    }
+    std::sort(ws.candidates.begin(), ws.candidates.end());
+}
+
+}  // namespace
+
+void update_contacts(const Model& m, const State& s, Workspace& ws) {
+    if (ws.surface_dirty) rebuild_surface(m, s, ws);
+    if (!ws.candidates_valid || moved_beyond_skin(m, s, ws)) build_candidates(m, s, ws);
+    ws.contacts.clear();
+    for (std::uint64_t key : ws.candidates) {
+        const auto i = static_cast<std::int32_t>(key >> 32);
+        const auto j = static_cast<std::int32_t>(key & 0xffffffffu);
+        const double dx = min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
+        const double dz = s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
+        const double r2 = dx * dx + dz * dz;
+        if (r2 >= m.r0 * m.r0) continue;
+        Contact c;
+        c.i = i;
+        c.j = j;
+        c.r = std::sqrt(r2);
+        c.ex = dx / c.r;
+        c.ez = dz / c.r;
+        c.tx = -c.ez;
+        c.tz = c.ex;
+        c.a_dyn = m.mu * (m.k / m.mass) * (m.r0 - c.r) / m.r0;  // Eq. 10
+        ws.contacts.push_back(c);
+    }
+}
+
+}  // namespace lsm

@@ -1,0 +1,35 @@
+// Force laws (small evaluators) and the elastic force pass F_I(x) (Eqs. 5-7).
+#pragma once
+
+#include "lsm/lattice.hpp"
+#include "lsm/workspace.hpp"
+
+namespace lsm {
+
+// Eq. 6 for an intact bond at separation r: the force on n along e_r = (x_n - x_m)/r is
+// -k (r - r0); energy 1/2 k (r - r0)^2 (Eq. 1 without the constant V0).
+struct BondLaw {
+    double k = 1.0;
+    double r0 = 1.0;
+    double force_along_er(double r) const { return -k * (r - r0); }
+    double energy(double r) const { return 0.5 * k * (r - r0) * (r - r0); }
+};
+
+// Unbonded pair (Eq. 6 with R = r0): repulsion only while r < r0, nothing otherwise.
+struct RepulsionLaw {
+    double k = 1.0;
+    double r0 = 1.0;
+    double force_along_er(double r) const { return r < r0 ? -k * (r - r0) : 0.0; }
+    double energy(double r) const { return r < r0 ? 0.5 * k * (r - r0) * (r - r0) : 0.0; }
+};
+
+// Fills ws.fx/fz with F_I at the current positions (bonds intact per state.bond_broken, plus
+// repulsion of ws.contacts) and returns the potential energy E_p (Eq. 69).
+// Each particle sums its own bonds in slot order, so the result does not depend on the
+// thread count (Newton's third law holds bit for bit: dx_ji == -dx_ij in IEEE arithmetic).
+double compute_elastic_forces(const Model& m, const State& s, Workspace& ws);
+
+// Sum of f(p) over p in [0, n) in fixed blocks: the same bits for any thread count.
+double deterministic_sum(Workspace& ws, std::int32_t n, const double* values);
+
+}  // namespace lsm

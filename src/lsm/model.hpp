@@ -1,0 +1,66 @@
+// Model: everything fixed once the lattice is built (topology, r_break classes, converted
+// parameters). Never written during a run; rebuilt bit for bit from the same Params.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "lsm/params.hpp"
+
+namespace lsm {
+
+enum class ParticleKind : std::uint8_t { free = 0, top_plate = 1, bottom_plate = 2 };
+
+// A bond of the lattice (Eq. 6 while intact; Eq. 2: breaks forever once r > r_break).
+struct Bond {
+    std::int32_t i = 0;  // i < j
+    std::int32_t j = 0;
+    std::uint8_t break_class = 0;  // index into Model::r_break_of_class
+};
+
+// One entry of a particle's bond list: the bond and the particle at its other end.
+struct BondSlot {
+    std::int32_t other = 0;
+    std::int32_t bond = 0;
+};
+
+struct Model {
+    Params params;
+
+    // Lattice (SPEC §1): rows along x, stacked in z, row spacing sqrt(3)/2 r0, odd rows
+    // shifted by r0/2; periodic along x with length nx r0 (minimum image).
+    int nx = 0;
+    int nrows = 0;
+    int n = 0;  // particles
+    double length_x = 0.0;
+    bool periodic_x = true;
+    double row_spacing = 0.0;
+
+    // Converted loading (Eq. 92) and plate kinematics (Fig. 6).
+    double normal_force = 0.0;  // F_n per edge particle, model units
+    double plate_speed = 0.0;   // V, model units (top +V, bottom -V)
+
+    // Material, model units (k = M = r0 = 1).
+    double k = 1.0;
+    double mass = 1.0;
+    double r0 = 1.0;
+    double mu = 0.0;
+    double viscosity = 0.0;
+
+    std::vector<ParticleKind> kind;          // per particle
+    std::vector<std::int32_t> top_plate;     // indices of the top plate row, ascending
+    std::vector<std::int32_t> bottom_plate;  // indices of the bottom plate row, ascending
+    std::vector<std::int32_t> free_particles;
+
+    std::vector<Bond> bonds;
+    std::vector<double> r_break_of_class;       // kUnbreakable for "unbreakable"
+    std::vector<std::int32_t> breakable_bonds;  // bonds with a finite r_break only
+    std::vector<std::int32_t> slot_begin;       // CSR: bonds of particle p are
+    std::vector<BondSlot> slots;                //   slots[slot_begin[p] .. slot_begin[p+1])
+
+    // Particles with a lattice neighbour they are not bonded to from the start (the faces of
+    // the fault). Only such particles, and those that lose a bond, can touch unbonded.
+    std::vector<std::uint8_t> open_face;
+};
+
+}  // namespace lsm

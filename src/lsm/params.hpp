@@ -1,0 +1,86 @@
+// Scenario parameters as the core library sees them: plain values with units and the paper
+// equation each comes from (Place & Mora 1999). No file format appears here: the runner fills
+// this struct from a validated YAML scenario (runner/scenario.cpp); tests fill it in code.
+//
+// Units: model units r0 = 1 (lattice spacing), k = 1 (bond stiffness), M = 1 (particle mass),
+// hence time unit sqrt(M/k). The only non-model inputs are sigma_n (MPa), rho (kg/m^3) and
+// Vp (km/s), converted by Eq. 92 into the model normal force per edge particle.
+//
+// Every default below must equal the default in schemas/scenario.schema.json; the test
+// ScenarioSchema.DefaultsMatchParams keeps the two in agreement.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <string>
+
+namespace lsm {
+
+enum class FrictionMethod { none, iterative, cundall, lsm };
+enum class LoadMode { independent, symmetric };
+enum class DtPolicy { fixed };
+
+// r_break value meaning "never breaks": no break test is ever made for such a bond (Eq. 2).
+inline constexpr double kUnbreakable = std::numeric_limits<double>::infinity();
+
+struct GeometryParams {
+    int nx = 64;          // particles per row; the periodic length along x is nx * r0
+    int block_rows = 32;  // rows of each of the two blocks (lower block first), incl. plate row
+};
+
+// r_break classes (Eq. 2), in units of r0. Each bond carries the class of what it joins.
+struct BreakClasses {
+    double block = 1.1;  // bonds inside a block (incl. bonds to the plate rows)
+};
+
+struct MaterialParams {
+    double mu = 0.8;          // intrinsic friction coefficient (Eq. 10), dimensionless
+    double viscosity = 0.064; // nu of the artificial viscosity F_v = -nu v (Eq. 9), M/time
+    BreakClasses r_break;
+};
+
+struct LoadingParams {
+    double sigma_n_mpa = 300.0;           // normal stress held on the plates (Eq. 92), MPa
+    double rho_kg_m3 = 3000.0;            // rock density for Eq. 92, kg/m^3
+    double vp_km_s = 5.196152422706632;   // rock P-wave speed for Eq. 92 (3*sqrt(3)), km/s
+    double plate_speed_vp = 0.00024;      // plate speed V as a fraction of the model Vp
+                                          // sqrt(9/8); top plate +V, bottom -V (Fig. 6)
+    LoadMode mode = LoadMode::independent; // Eq. 82 (independent) or Eq. 81 (symmetric)
+};
+
+struct FrictionParams {
+    FrictionMethod method = FrictionMethod::none;
+};
+
+struct TimeParams {
+    DtPolicy policy = DtPolicy::fixed;
+    double dt = 0.1;           // time step, model time units; stable below 2/sqrt(6)
+    double duration = 20000.0; // model time to simulate
+};
+
+struct OutputParams {
+    double sample_interval = 10.0;  // model time between samples of mu_f and the ledger
+};
+
+struct Params {
+    std::string name = "unnamed";
+    GeometryParams geometry;
+    MaterialParams material;
+    LoadingParams loading;
+    FrictionParams friction;
+    TimeParams time;
+    OutputParams output;
+};
+
+// Eq. 92: normal force per edge particle, model units, for sigma_n in MPa.
+// F_n = 9 / (4 sqrt 3) * sigma_n / (rho Vp^2) * r0.
+double normal_force_from_mpa(double sigma_n_mpa, double rho_kg_m3, double vp_km_s);
+
+// Model P-wave speed of the triangular lattice with k = M = r0 = 1: sqrt(9/8).
+inline double model_vp() { return 1.0606601717798212; }
+
+const char* to_string(FrictionMethod m);
+const char* to_string(LoadMode m);
+const char* to_string(DtPolicy p);
+
+}  // namespace lsm

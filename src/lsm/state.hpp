@@ -1,0 +1,109 @@
+// State: exactly what a checkpoint holds. Anything that affects the future of a run lives
+// here; everything else (Workspace) is rebuilt from Model + State, bit for bit.
+//
+// The list of fields is written once, in for_each_state_field() below: the digest, the
+// checkpoint writer and the reader all iterate it, so nothing can be saved but not hashed.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <string_view>
+#include <vector>
+
+namespace lsm {
+
+// Friction memory of one touching unbonded pair, keyed by the stable pair identity
+// (i << 32 | j, i < j), never by a memory address.
+enum class PairState : std::uint8_t { dynamic = 0, static_ = 1, stopping = 2, starting = 3, bouncing = 4 };
+
+struct FrictionPairs {
+    std::vector<std::uint64_t> key;   // sorted ascending
+    std::vector<std::uint8_t> state;  // PairState of the last solve
+    std::vector<double> accel;        // last friction acceleration f (warm start), model units
+    std::vector<double> shear;        // accumulated shear force (Eq. 32, cundall), model units
+};
+
+// Energy ledger (SPEC §6) and running observables. Sign convention: W_* is the work done ON
+// the system by the plates (energy added); E_v, E_h and E_f are energy removed from the
+// mechanical budget. Balance: E_ke + E_p + E_f + E_v + E_h - W_ext = E0.
+struct Ledger {
+    double E0 = 0.0;        // total mechanical energy of the initial state
+    double E_f = 0.0;       // fracture energy (Eq. 70)
+    double E_v = 0.0;       // work done against viscosity (Eqs. 71-73)
+    double E_h = 0.0;       // heat: work done against intrinsic friction (Eqs. 75-77)
+    double E_h_neg = 0.0;   // summed negative heat increments (Eq. 94)
+    double E_th = 0.0;      // theoretical heat mu * N * 2V integrated (SPEC §4, Eq. 96)
+    double W_H = 0.0;       // horizontal plate work (Eq. 79)
+    double W_top = 0.0;     // normal-load work on the top plate (Eq. 80, W+)
+    double W_bottom = 0.0;  // normal-load work on the bottom plate (Eq. 80, W-)
+    double max_abs_W = 0.0;          // max |W_ext| so far
+    double max_abs_imbalance = 0.0;  // max |E_ke + E_p + E_f + E_v + E_h - W_ext - E0| so far
+    double mu_f_weight = 0.0;   // time over which mu_f was accumulated
+    double mu_f_sum = 0.0;      // time-weighted sum of mu_f
+    double mu_f_sq_sum = 0.0;   // time-weighted sum of mu_f^2
+    double mu_f_min = std::numeric_limits<double>::infinity();
+    double mu_f_max = -std::numeric_limits<double>::infinity();
+    std::int64_t bonds_broken = 0;
+
+    double W_ext() const { return W_H + W_top + W_bottom; }
+    // SPEC §6: max over the run of |imbalance| / max(|E0|, max |W_ext|), the scale taken over
+    // the whole run (so the first steps, when W_ext is still ~0, are not divided by ~0).
+    double max_energy_error() const {
+        const double scale = std::max(std::abs(E0), max_abs_W);
+        return scale > 0.0 ? max_abs_imbalance / scale : max_abs_imbalance;
+    }
+};
+
+struct State {
+    std::int64_t step = 0;
+    double time = 0.0;     // t of the positions x
+    double dt_prev = 0.0;  // the step that led to v: v holds v(t - dt_prev / 2)
+
+    std::vector<double> x, z;    // positions at t (x wrapped into [0, length_x))
+    std::vector<double> vx, vz;  // velocities at t - dt_prev / 2
+    std::vector<std::uint8_t> bond_broken;  // per Model::bonds entry; irreversible
+    FrictionPairs pairs;
+    Ledger ledger;
+};
+
+// One State field as raw bytes, for hashing and (de)serialisation.
+struct StateField {
+    std::string_view name;
+    std::span<std::byte> bytes;
+    std::size_t element_size;
+};
+
+template <class T>
+StateField state_field(std::string_view name, std::vector<T>& v) {
+    return {name, std::as_writable_bytes(std::span<T>(v)), sizeof(T)};
+}
+template <class T>
+StateField state_scalar(std::string_view name, T& v) {
+    return {name, std::as_writable_bytes(std::span<T, 1>(&v, 1)), sizeof(T)};
+}
+
+// Bump when a field is added, removed or changes meaning (checkpoint format version).
+inline constexpr int kStateLayoutVersion = 1;
+static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: update for_each_state_field and bump kStateLayoutVersion");
+
+template <class F>
+void for_each_state_field(State& s, F&& f) {
+    f(state_scalar("step", s.step));
+    f(state_scalar("time", s.time));
+    f(state_scalar("dt_prev", s.dt_prev));
+    f(state_field("x", s.x));
+    f(state_field("z", s.z));
+    f(state_field("vx", s.vx));
+    f(state_field("vz", s.vz));
+    f(state_field("bond_broken", s.bond_broken));
+    f(state_field("pairs/key", s.pairs.key));
+    f(state_field("pairs/state", s.pairs.state));
+    f(state_field("pairs/accel", s.pairs.accel));
+    f(state_field("pairs/shear", s.pairs.shear));
+    f(state_scalar("ledger", s.ledger));
+}
+
+}  // namespace lsm

@@ -1,0 +1,347 @@
+#include "lsm/stepper.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "lsm/contacts.hpp"
+#include "lsm/forces.hpp"
+
+namespace lsm {
+
+Simulation::Simulation(Scene scene)
+    : model_(std::move(scene.model)),
+      state_(std::move(scene.state)),
+      friction_(make_friction_solver(model_.params.friction.method)) {
+    set_state(std::move(state_));
+}
+
+void Simulation::set_state(State s) {
+    state_ = std::move(s);
+    const auto n = static_cast<std::size_t>(model_.n);
+    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.ax_fric, &ws_.az_fric, &ws_.vx_start, &ws_.vz_start,
+                    &ws_.pe_bond, &ws_.response, &ws_.scratch})
+        v->assign(n, 0.0);
+    ws_.surface_dirty = true;
+    ws_.candidates_valid = false;
+}
+
+// ---------------------------------------------------------------------------------------
+// The step (Table V, SPEC §2). State on entry: x(t), v(t - dt_prev/2).
+// ---------------------------------------------------------------------------------------
+void Simulation::step() {
+    const double h_first = 0.5 * state_.dt_prev;
+
+    update_contacts(model_, state_, ws_);  // unbonded touching pairs at x(t)
+    compute_forces();                      // F_I(t-) with every bond of time t intact (Eqs. 5-6)
+    if (state_.step == 0) {                // E0: the initial state's mechanical energy
+        for (std::int32_t p = 0; p < model_.n; ++p) {
+            const auto q = static_cast<std::size_t>(p);
+            ws_.scratch[q] = 0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
+        }
+        state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
+    }
+    kick(h_first, /*first=*/true);  // v(t): implicit viscosity, friction (Tables I, IV), plates
+    break_bonds();                  // Eq. 2 at t: E_f (Eq. 70), F_I(t+)
+    observe(h_first);               // ledger at t, mu_f (Eq. 95), energy error (SPEC §6)
+    const double dt = choose_dt();  // fixed policy for now (Eqs. 98-100 later)
+    book_after_dt(h_first, 0.5 * dt);
+    kick(0.5 * dt, /*first=*/false);  // v(t + dt/2) with F_v(t) = -nu v(t), friction (Table III)
+    drift(dt);                        // x(t + dt) = x(t) + dt v(t + dt/2)
+
+    state_.step += 1;
+    state_.time += dt;
+    state_.dt_prev = dt;
+}
+
+void Simulation::compute_forces() { E_p_ = compute_elastic_forces(model_, state_, ws_); }
+
+// Rigid plates (Fig. 6): each plate row moves as one body in z, pressed inward by the normal
+// load; horizontally the rows move at the prescribed +-V. F_bar is the mean force exerted by
+// the block on one plate particle (Eq. 83).
+//   independent (Eq. 82): each plate on its own, M a = F_bar.z -+ F_n;
+//   symmetric   (Eq. 81): dF = F_n - (F_bar1 - F_bar2).z / 2, M a_top = -dF, M a_bottom = +dF.
+void Simulation::plate_accelerations(double& a_top, double& a_bottom) const {
+    a_top = a_bottom = 0.0;
+    if (model_.top_plate.empty() || model_.bottom_plate.empty()) return;
+    double f1 = 0.0, f2 = 0.0;
+    for (std::int32_t p : model_.top_plate) f1 += ws_.fz[static_cast<std::size_t>(p)];
+    for (std::int32_t p : model_.bottom_plate) f2 += ws_.fz[static_cast<std::size_t>(p)];
+    f1 /= static_cast<double>(model_.top_plate.size());
+    f2 /= static_cast<double>(model_.bottom_plate.size());
+    const double fn = model_.normal_force;
+    if (model_.params.loading.mode == LoadMode::independent) {
+        a_top = (f1 - fn) / model_.mass;
+        a_bottom = (f2 + fn) / model_.mass;
+    } else {
+        const double dF = fn - 0.5 * (f1 - f2);
+        a_top = -dF / model_.mass;
+        a_bottom = dF / model_.mass;
+    }
+}
+
+// One half kick of length h. The ledger books every non-conservative force's work over the
+// half step as F . (h v_mid), v_mid = (v_start + v_end)/2: with forces constant over the half
+// step this equals the kinetic-energy change exactly, so the energy error measures only the
+// integrator's potential-energy quadrature (Eqs. 72-73, 76-77, 79-80 in this form).
+void Simulation::kick(double h, bool first) {
+    const Model& m = model_;
+    State& s = state_;
+    double* vx = s.vx.data();
+    double* vz = s.vz.data();
+    std::copy(s.vx.begin(), s.vx.end(), ws_.vx_start.begin());
+    std::copy(s.vz.begin(), s.vz.end(), ws_.vz_start.begin());
+    double a_top = 0.0, a_bottom = 0.0;
+    plate_accelerations(a_top, a_bottom);
+
+    // Frictionless end-of-half-step velocities. First half: F_v(t) = -nu v(t) is implicit and
+    // linear, so v(t) = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point).
+    const double inv_m = 1.0 / m.mass;
+    const double damp = first ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
+    const double nu = m.viscosity;
+    const ParticleKind* kind = m.kind.data();
+    const double* fx = ws_.fx.data();
+    const double* fz = ws_.fz.data();
+    double* response = ws_.response.data();
+#pragma omp parallel for schedule(static)
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        switch (kind[p]) {
+            case ParticleKind::free:
+                if (first) {
+                    vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
+                    vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
+                } else {
+                    vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
+                    vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
+                }
+                response[p] = damp;
+                break;
+            case ParticleKind::top_plate:
+                vz[p] += h * a_top;
+                response[p] = 0.0;
+                break;
+            case ParticleKind::bottom_plate:
+                vz[p] += h * a_bottom;
+                response[p] = 0.0;
+                break;
+        }
+    }
+
+    Ledger& L = s.ledger;
+    // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
+    if (friction_->method() != FrictionMethod::none && m.mu > 0.0 && !ws_.contacts.empty()) {
+        HalfStep hs;
+        hs.h = h;
+        hs.first = first;
+        hs.vx_start = ws_.vx_start.data();
+        hs.vz_start = ws_.vz_start.data();
+        hs.vx_free = vx;
+        hs.vz_free = vz;
+        hs.response = response;
+        friction_->solve(m, ws_.contacts, hs, s.pairs, ws_.pair_f);
+        for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
+            const Contact& c = ws_.contacts[k];
+            const double f = ws_.pair_f[k];
+            const double w0 = (ws_.vx_start[static_cast<std::size_t>(c.i)] - ws_.vx_start[static_cast<std::size_t>(c.j)]) * c.tx +
+                              (ws_.vz_start[static_cast<std::size_t>(c.i)] - ws_.vz_start[static_cast<std::size_t>(c.j)]) * c.tz;
+            vx[c.i] += h * response[c.i] * f * c.tx;
+            vz[c.i] += h * response[c.i] * f * c.tz;
+            vx[c.j] -= h * response[c.j] * f * c.tx;
+            vz[c.j] -= h * response[c.j] * f * c.tz;
+            const double w1 = (vx[c.i] - vx[c.j]) * c.tx + (vz[c.i] - vz[c.j]) * c.tz;
+            const double heat = -m.mass * f * h * 0.5 * (w0 + w1);  // Eq. 76, mid-point form
+            L.E_h += heat;
+            if (heat < 0.0) L.E_h_neg += heat;
+            // A plate particle does not yield to friction (response 0): the drive absorbs the
+            // pair force, and its work enters W_ext.
+            auto absorb = [&](std::int32_t p, double sign) {
+                const auto q = static_cast<std::size_t>(p);
+                if (response[q] != 0.0) return;
+                const double fx_drive = -sign * m.mass * f * c.tx;
+                const double fz_drive = -sign * m.mass * f * c.tz;
+                L.W_H += h * fx_drive * 0.5 * (ws_.vx_start[q] + vx[q]);
+                (m.kind[q] == ParticleKind::top_plate ? L.W_top : L.W_bottom) +=
+                    h * fz_drive * 0.5 * (ws_.vz_start[q] + vz[q]);
+            };
+            absorb(c.i, +1.0);
+            absorb(c.j, -1.0);
+        }
+    }
+
+    // Viscous work (Eqs. 72-73): F_v(t) = -nu v(t), v(t) = v_end (first half) or v_start.
+    double* e = ws_.scratch.data();
+    const double* vxs = ws_.vx_start.data();
+    const double* vzs = ws_.vz_start.data();
+#pragma omp parallel for schedule(static)
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        if (kind[p] != ParticleKind::free) {
+            e[p] = 0.0;
+            continue;
+        }
+        const double vtx = first ? vx[p] : vxs[p];
+        const double vtz = first ? vz[p] : vzs[p];
+        e[p] = nu * h * (vtx * 0.5 * (vxs[p] + vx[p]) + vtz * 0.5 * (vzs[p] + vz[p]));
+    }
+    L.E_v += deterministic_sum(ws_, m.n, e);
+
+    // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it
+    // cancels the horizontal force to hold +-V and leaves the load-controlled vertical motion).
+    auto plate_work = [&](const std::vector<std::int32_t>& plate, double a, double& W_normal) {
+        double wh = 0.0, wn = 0.0;
+        for (std::int32_t p : plate) {
+            const auto q = static_cast<std::size_t>(p);
+            wh += -ws_.fx[q] * 0.5 * (vxs[q] + vx[q]);
+            wn += (m.mass * a - ws_.fz[q]) * 0.5 * (vzs[q] + vz[q]);
+        }
+        L.W_H += h * wh;
+        W_normal += h * wn;
+    };
+    plate_work(m.top_plate, a_top, L.W_top);
+    plate_work(m.bottom_plate, a_bottom, L.W_bottom);
+}
+
+// Eq. 2: a bond whose length at t exceeds its r_break breaks forever, exactly at t. Its
+// stored energy 1/2 k (r - r0)^2 leaves E_p and is booked as fracture energy (Eq. 70).
+void Simulation::break_bonds() {
+    const Model& m = model_;
+    State& s = state_;
+    int any = 0;
+    const auto nb = static_cast<std::int64_t>(m.breakable_bonds.size());
+#pragma omp parallel for schedule(static) reduction(| : any)
+    for (std::int64_t k = 0; k < nb; ++k) {
+        const auto b = static_cast<std::size_t>(m.breakable_bonds[static_cast<std::size_t>(k)]);
+        if (s.bond_broken[b]) continue;
+        const Bond& bd = m.bonds[b];
+        const double dx = min_image(m, s.x[static_cast<std::size_t>(bd.i)] - s.x[static_cast<std::size_t>(bd.j)]);
+        const double dz = s.z[static_cast<std::size_t>(bd.i)] - s.z[static_cast<std::size_t>(bd.j)];
+        const double rb = m.r_break_of_class[bd.break_class];
+        if (dx * dx + dz * dz > rb * rb) any = 1;
+    }
+    if (!any) return;
+    const BondLaw law{m.k, m.r0};
+    for (std::int32_t b32 : m.breakable_bonds) {  // serial, in bond order: deterministic E_f
+        const auto b = static_cast<std::size_t>(b32);
+        if (s.bond_broken[b]) continue;
+        const Bond& bd = m.bonds[b];
+        const double dx = min_image(m, s.x[static_cast<std::size_t>(bd.i)] - s.x[static_cast<std::size_t>(bd.j)]);
+        const double dz = s.z[static_cast<std::size_t>(bd.i)] - s.z[static_cast<std::size_t>(bd.j)];
+        const double r = std::sqrt(dx * dx + dz * dz);
+        if (r > m.r_break_of_class[bd.break_class]) {
+            s.bond_broken[b] = 1;
+            s.ledger.E_f += law.energy(r);
+            s.ledger.bonds_broken += 1;
+        }
+    }
+    ws_.surface_dirty = true;  // new faces: the contact search must look at them next step
+    compute_forces();          // F_I(t+)
+}
+
+void Simulation::observe(double h_first) {
+    const Model& m = model_;
+    const State& s = state_;
+    Ledger& L = state_.ledger;
+    double* e = ws_.scratch.data();
+    double vmax2 = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : vmax2)
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        const double v2 = s.vx[static_cast<std::size_t>(p)] * s.vx[static_cast<std::size_t>(p)] +
+                          s.vz[static_cast<std::size_t>(p)] * s.vz[static_cast<std::size_t>(p)];
+        e[p] = 0.5 * m.mass * v2;
+        if (m.kind[static_cast<std::size_t>(p)] == ParticleKind::free) vmax2 = std::max(vmax2, v2);
+    }
+    obs_.time = s.time;
+    obs_.E_ke = deterministic_sum(ws_, m.n, e);
+    obs_.E_p = E_p_;
+    obs_.vmax = std::sqrt(vmax2);
+    obs_.contacts = static_cast<std::int32_t>(ws_.contacts.size());
+
+    const double W = L.W_ext();
+    L.max_abs_W = std::max(L.max_abs_W, std::abs(W));
+    const double imbalance = obs_.E_ke + obs_.E_p + L.E_f + L.E_v + L.E_h - W - L.E0;
+    const double scale = std::max(std::abs(L.E0), L.max_abs_W);
+    obs_.energy_error = scale > 0.0 ? std::abs(imbalance) / scale : std::abs(imbalance);
+    check_finite();
+    L.max_abs_imbalance = std::max(L.max_abs_imbalance, std::abs(imbalance));
+
+    // Eq. 95 from the mean block force on one particle of each plate row (Eq. 83).
+    obs_.loaded = false;
+    obs_.mu_f = 0.0;
+    obs_.plate_normal = obs_.plate_shear = 0.0;
+    if (!m.top_plate.empty() && !m.bottom_plate.empty()) {
+        double f1x = 0.0, f1z = 0.0, f2x = 0.0, f2z = 0.0;
+        for (std::int32_t p : m.top_plate) {
+            f1x += ws_.fx[static_cast<std::size_t>(p)];
+            f1z += ws_.fz[static_cast<std::size_t>(p)];
+        }
+        for (std::int32_t p : m.bottom_plate) {
+            f2x += ws_.fx[static_cast<std::size_t>(p)];
+            f2z += ws_.fz[static_cast<std::size_t>(p)];
+        }
+        f1x /= static_cast<double>(m.top_plate.size());
+        f1z /= static_cast<double>(m.top_plate.size());
+        f2x /= static_cast<double>(m.bottom_plate.size());
+        f2z /= static_cast<double>(m.bottom_plate.size());
+        obs_.plate_normal = 0.5 * (f1z - f2z);
+        obs_.plate_shear = -0.5 * (f1x - f2x);
+        obs_.top_z = s.z[static_cast<std::size_t>(m.top_plate.front())];
+        obs_.bottom_z = s.z[static_cast<std::size_t>(m.bottom_plate.front())];
+        // The plates push the blocks; mu_f means something once the load is established.
+        obs_.loaded = obs_.plate_normal > 0.5 * m.normal_force;
+        if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z);
+        // E_th = integral of mu N v_rel dt, N = n_x * plate_normal, v_rel = 2V (SPEC §4).
+        L.E_th += m.mu * static_cast<double>(m.top_plate.size()) * obs_.plate_normal * 2.0 *
+                  m.plate_speed * h_first;
+    }
+}
+
+double Simulation::choose_dt() const { return model_.params.time.dt; }
+
+void Simulation::book_after_dt(double h_first, double h_second) {
+    const Model& m = model_;
+    Ledger& L = state_.ledger;
+    obs_.dt = 2.0 * h_second;
+    if (m.top_plate.empty() || m.bottom_plate.empty()) return;
+    L.E_th += m.mu * static_cast<double>(m.top_plate.size()) * obs_.plate_normal * 2.0 *
+              m.plate_speed * h_second;
+    if (obs_.loaded) {
+        const double w = h_first + h_second;
+        L.mu_f_weight += w;
+        L.mu_f_sum += w * obs_.mu_f;
+        L.mu_f_sq_sum += w * obs_.mu_f * obs_.mu_f;
+        L.mu_f_min = std::min(L.mu_f_min, obs_.mu_f);
+        L.mu_f_max = std::max(L.mu_f_max, obs_.mu_f);
+    }
+}
+
+void Simulation::drift(double dt) {
+    const Model& m = model_;
+    State& s = state_;
+    double* x = s.x.data();
+    double* z = s.z.data();
+    const double* vx = s.vx.data();
+    const double* vz = s.vz.data();
+    const double L = m.length_x;
+    const bool periodic = m.periodic_x;
+#pragma omp parallel for schedule(static)
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        double xn = x[p] + dt * vx[p];
+        if (periodic) {
+            if (xn >= L) xn -= L;
+            else if (xn < 0.0) xn += L;
+        }
+        x[p] = xn;
+        z[p] += dt * vz[p];
+    }
+}
+
+void Simulation::check_finite() const {
+    if (std::isfinite(obs_.E_ke) && std::isfinite(obs_.E_p) && std::isfinite(obs_.energy_error))
+        return;
+    std::ostringstream msg;
+    msg << "numerical failure at step " << state_.step << ", t = " << state_.time
+        << ": non-finite " << (!std::isfinite(obs_.E_ke) ? "kinetic energy (velocities)"
+                                                           : "potential energy (positions)");
+    throw NumericalFailure(msg.str());
+}
+
+}  // namespace lsm

@@ -1,0 +1,71 @@
+// The simulator: Model (fixed), State (checkpointed), Workspace (scratch) and the step of
+// Table V. The stepper knows no file format and does no I/O.
+#pragma once
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "lsm/friction.hpp"
+#include "lsm/lattice.hpp"
+#include "lsm/workspace.hpp"
+
+namespace lsm {
+
+// Raised when the numbers stop meaning anything (NaN/Inf); names step, time and cause.
+struct NumericalFailure : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+// What the step saw at time t (the middle of the step, where bonds break): the quantities
+// the runner samples. Recomputed every step; not state.
+struct Observables {
+    double time = 0.0;
+    double dt = 0.0;             // the step taken from t
+    double E_ke = 0.0;           // Eq. 68 at v(t), all particles
+    double E_p = 0.0;            // Eq. 69 at x(t), after breaks
+    double energy_error = 0.0;   // SPEC §6
+    double mu_f = 0.0;           // Eq. 95, resisting shear > 0
+    double plate_normal = 0.0;   // mean normal force per plate particle, 1/2 (F1 - F2).z
+    double plate_shear = 0.0;    // mean shear force per plate particle, -1/2 (F1 - F2).x
+    double top_z = 0.0;          // plate positions (rows are rigid)
+    double bottom_z = 0.0;
+    double vmax = 0.0;           // max |v(t)| over free particles
+    std::int32_t contacts = 0;   // touching unbonded pairs
+    bool loaded = false;         // plate_normal above half the target load: mu_f meaningful
+};
+
+class Simulation {
+public:
+    explicit Simulation(Scene scene);
+
+    // One step of Table V: x(t), v(t - dt_prev/2) -> x(t + dt), v(t + dt/2).
+    void step();
+
+    const Model& model() const { return model_; }
+    const State& state() const { return state_; }
+    const Observables& observables() const { return obs_; }
+    const Workspace& workspace() const { return ws_; }
+    // Replace the State (e.g. from a checkpoint); the Workspace is rebuilt from it.
+    void set_state(State s);
+
+private:
+    void compute_forces();
+    void plate_accelerations(double& a_top, double& a_bottom) const;
+    void kick(double h, bool first);
+    void break_bonds();
+    void observe(double h_first);
+    double choose_dt() const;
+    void book_after_dt(double h_first, double h_second);
+    void drift(double dt);
+    void check_finite() const;
+
+    Model model_;
+    State state_;
+    Workspace ws_;
+    std::unique_ptr<FrictionSolver> friction_;
+    Observables obs_;
+    double E_p_ = 0.0;  // potential energy at the current positions (bonds as of now)
+};
+
+}  // namespace lsm

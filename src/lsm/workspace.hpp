@@ -1,0 +1,57 @@
+// Workspace: scratch rebuilt from Model + State at any time (never checkpointed). Its buffers
+// are sized once, so the step allocates nothing in steady state.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace lsm {
+
+// A touching unbonded pair at x(t) (r < r0), i < j. The frame is fixed for the whole step:
+// e_r points from j to i, the tangent is t = perp(e_r) = (-e_z, e_x) (SPEC §1), and slip is
+// w = (v_i - v_j) . t; a friction acceleration f is applied as +f t to i and -f t to j.
+struct Contact {
+    std::int32_t i = 0;
+    std::int32_t j = 0;
+    double r = 0.0;
+    double ex = 0.0, ez = 0.0;  // e_r = (x_i - x_j) / r, minimum image
+    double tx = 0.0, tz = 0.0;  // t = perp(e_r) = (-ez, ex)
+    double a_dyn = 0.0;  // dynamic friction acceleration a_d = mu k/M (r0 - r)/r0 (Eq. 10)
+};
+
+struct Workspace {
+    // Elastic forces F_I at x(t) (Eq. 5): bonds + unbonded repulsion, per particle.
+    std::vector<double> fx, fz;
+    // Friction accelerations per particle of the current half step (sum over pairs, Eq. 11).
+    std::vector<double> ax_fric, az_fric;
+    // Velocities at the start of the current half step (for the ledger's mid-point rule).
+    std::vector<double> vx_start, vz_start;
+    // Per-particle potential energy share (bonds counted once, at their lower index).
+    std::vector<double> pe_bond;
+
+    // Particles that can touch unbonded: open fault faces and particles that lost a bond.
+    std::vector<std::int32_t> surface;
+    bool surface_dirty = true;
+
+    // Verlet candidate list over surface particles (superset of the contacts; cutoff r0 + skin).
+    std::vector<std::uint64_t> candidates;  // pair keys i << 32 | j, sorted
+    std::vector<double> ref_x, ref_z;       // surface positions when the list was built
+    double skin = 0.3;
+    bool candidates_valid = false;
+    std::int64_t candidate_builds = 0;
+    // Cell binning scratch for building the list.
+    std::vector<std::int32_t> cell_of, cell_start, cell_items;
+
+    std::vector<Contact> contacts;  // sorted by (i, j)
+
+    // Friction of the current half step: response c per particle, one acceleration per contact.
+    std::vector<double> response;
+    std::vector<double> pair_f;
+    // Per-particle scratch values for deterministic reductions (energies).
+    std::vector<double> scratch;
+
+    // Block partial sums for deterministic reductions.
+    std::vector<double> partial;
+};
+
+}  // namespace lsm

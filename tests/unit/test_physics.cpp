@@ -1,0 +1,408 @@
+// Physics of the core: force laws, integrator, energy ledger, plates, lattice waves.
+// Every tolerance says where it comes from.
+#include <gtest/gtest.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include "lsm/contacts.hpp"
+#include "lsm/digest.hpp"
+#include "lsm/forces.hpp"
+#include "lsm/stepper.hpp"
+
+using namespace lsm;
+
+namespace {
+
+Params quiet_params(double dt = 0.05) {
+    Params p;
+    p.material.viscosity = 0.0;
+    p.material.mu = 0.0;
+    p.material.r_break.block = kUnbreakable;
+    p.time.dt = dt;
+    return p;
+}
+
+// Two free particles joined by one bond along x, at separation r.
+Scene dimer(const Params& p, double r, double breaking = kUnbreakable) {
+    Params q = p;
+    q.material.r_break.block = breaking;
+    return build_custom(q, 0.0, {0.0, r}, {0.0, 0.0}, {ParticleKind::free, ParticleKind::free},
+                        {Bond{0, 1, 0}}, {0, 0});
+}
+
+}  // namespace
+
+// ---- force laws ------------------------------------------------------------------------
+
+TEST(ForceLaws, TwoParticleBondByHand) {
+    // Eq. 6 with k = 1, r0 = 1: particles at (0,0) and (0.6, 0.8), r = 1 exactly... use
+    // (0.9, 1.2): r = 1.5, stretch 0.5; the force on particle 0 points to particle 1 with
+    // magnitude 0.5: (0.3, 0.4). Energy 1/2 * 0.25 = 0.125 (Eq. 1 without V0).
+    Params p = quiet_params();
+    Scene sc = build_custom(p, 0.0, {0.0, 0.9}, {0.0, 1.2}, {ParticleKind::free, ParticleKind::free},
+                            {Bond{0, 1, 0}}, {0, 0});
+    Workspace ws;
+    for (auto* v : {&ws.fx, &ws.fz, &ws.pe_bond}) v->assign(2, 0.0);
+    const double ep = compute_elastic_forces(sc.model, sc.state, ws);
+    EXPECT_NEAR(ws.fx[0], 0.3, 1e-15);
+    EXPECT_NEAR(ws.fz[0], 0.4, 1e-15);
+    // Newton's third law, bit for bit (dx_ji == -dx_ij in IEEE arithmetic).
+    EXPECT_EQ(ws.fx[1], -ws.fx[0]);
+    EXPECT_EQ(ws.fz[1], -ws.fz[0]);
+    EXPECT_NEAR(ep, 0.125, 1e-15);
+}
+
+TEST(ForceLaws, ForceIsMinusEnergyGradient) {
+    // Central finite difference of the energy: error O(eps^2 * E''') = 0 for a parabola, so
+    // only round-off (~1e-16 / eps ~ 1e-10) remains; 1e-8 leaves margin.
+    const BondLaw bond{1.0, 1.0};
+    const RepulsionLaw rep{1.0, 1.0};
+    const double eps = 1e-6;
+    for (double r : {0.7, 0.95, 1.0 - 1e-3, 1.05, 1.3}) {
+        EXPECT_NEAR(bond.force_along_er(r), -(bond.energy(r + eps) - bond.energy(r - eps)) / (2 * eps), 1e-8);
+        if (std::abs(r - 1.0) > 2 * eps) {
+            EXPECT_NEAR(rep.force_along_er(r), -(rep.energy(r + eps) - rep.energy(r - eps)) / (2 * eps), 1e-8);
+        }
+    }
+    // Unbonded pairs do not attract (Eq. 6 with R = r0).
+    EXPECT_EQ(rep.force_along_er(1.2), 0.0);
+    EXPECT_EQ(rep.energy(1.2), 0.0);
+    EXPECT_GT(rep.force_along_er(0.9), 0.0);
+}
+
+TEST(ForceLaws, BondBreaksAtRBreakWithFractureEnergyBooked) {
+    // Two particles flying apart at relative speed 0.02: the bond must break in the first
+    // step whose r(t) exceeds r_break = 1.1 (Eq. 2), and E_f must equal 1/2 k (r - r0)^2 at t.
+    Params p = quiet_params(0.01);
+    Scene sc = dimer(p, 1.0, 1.1);
+    // Relative speed 0.2: the stretch amplitude 0.2/sqrt(2) = 0.14 exceeds r_break - r0.
+    sc.state.vx = {-0.1, 0.1};
+    Simulation sim(std::move(sc));
+    double r_prev = 1.0;
+    for (int k = 0; k < 200000 && sim.state().ledger.bonds_broken == 0; ++k) {
+        const double r = sim.state().x[1] - sim.state().x[0];
+        sim.step();
+        if (sim.state().ledger.bonds_broken == 0) {
+            EXPECT_LE(r, 1.1);
+        } else {
+            EXPECT_GT(r, 1.1);
+            EXPECT_LE(r_prev, 1.1);
+            EXPECT_DOUBLE_EQ(sim.state().ledger.E_f, 0.5 * (r - 1.0) * (r - 1.0));
+        }
+        r_prev = r;
+    }
+    ASSERT_EQ(sim.state().ledger.bonds_broken, 1);
+    // Irreversible: pushed back together they repel (unbonded) but never re-bond.
+    EXPECT_EQ(sim.state().bond_broken[0], 1);
+    // Energy is conserved through the break: E_ke + E_p + E_f = E0 up to the O(dt^2) Verlet
+    // fluctuation (omega dt / 2)^2 / (1 - (omega dt/2)^2) with omega = sqrt(2k/M).
+    const double hw = std::sqrt(2.0) * 0.01 / 2;
+    EXPECT_LT(sim.observables().energy_error, hw * hw / (1 - hw * hw));
+}
+
+// ---- integrator ------------------------------------------------------------------------
+
+TEST(Integrator, DimerOscillatesWithPeriodOfReducedMass) {
+    // Relative coordinate: reduced mass M/2, so omega = sqrt(2k/M), T = 2 pi sqrt(M/(2k)).
+    // Velocity Verlet has omega_num = (2/dt) asin(omega dt/2): period error (omega dt)^2/24
+    // = 8.3e-6 at dt = 0.01. We check the measured period against the exact T within 2x that
+    // and against the discrete-map prediction within the zero-crossing interpolation error.
+    const double dt = 0.01;
+    Params p = quiet_params(dt);
+    Scene sc = dimer(p, 1.05);
+    Simulation sim(std::move(sc));
+    std::vector<double> crossings;
+    double prev = 0.05, prev_t = 0.0;
+    while (crossings.size() < 41) {
+        sim.step();
+        const double t = sim.state().time;
+        const double u = sim.state().x[1] - sim.state().x[0] - 1.0;
+        if (prev > 0 && u <= 0) crossings.push_back(prev_t + (t - prev_t) * prev / (prev - u));
+        prev = u;
+        prev_t = t;
+    }
+    const double T_meas = (crossings.back() - crossings.front()) / 40.0;
+    const double omega = std::sqrt(2.0);
+    const double T = 2 * std::numbers::pi / omega;
+    const double T_verlet = 2 * std::numbers::pi / ((2 / dt) * std::asin(omega * dt / 2));
+    std::printf("[measured] dimer period %.9f, exact %.9f, Verlet map %.9f\n", T_meas, T, T_verlet);
+    EXPECT_NEAR(T_meas / T - 1.0, 0.0, 2 * (omega * dt) * (omega * dt) / 24);
+    // Linear interpolation of a sine between samples: error ~ (omega dt)^2 / 8 * dt per
+    // crossing, spread over 40 periods: < 1e-6 relative.
+    EXPECT_NEAR(T_meas / T_verlet - 1.0, 0.0, 1e-6);
+}
+
+namespace {
+// A periodic block of free particles with small random velocities: a linear lattice.
+Scene thermal_block(double dt, int nx, int nrows, unsigned seed, double amplitude = 1e-3) {
+    Params p = quiet_params(dt);
+    LatticeSpec spec;
+    spec.nx = nx;
+    spec.nrows = nrows;
+    spec.fault_row = 0;
+    spec.plates = false;
+    spec.periodic_x = true;
+    Scene sc = build_lattice(p, spec);
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g(0.0, amplitude);
+    for (std::size_t q = 0; q < sc.state.vx.size(); ++q) {
+        sc.state.vx[q] = g(rng);
+        sc.state.vz[q] = g(rng);
+    }
+    return sc;
+}
+}  // namespace
+
+TEST(Integrator, FreeLatticeConservesEnergyWithinVerletBound) {
+    // Small amplitude => linear normal modes. For one mode of frequency w, velocity Verlet
+    // conserves H~ = 1/2 v^2 + 1/2 w^2 x^2 (1 - (w dt/2)^2) exactly, so the measured energy
+    // stays within a relative band (w dt/2)^2 / (1 - (w dt/2)^2); the worst mode has
+    // w_max = sqrt(6) (SPEC §1). The bound holds for any mixture of modes, for all time
+    // (no drift). At dt = 0.1: 0.0153.
+    for (double dt : {0.05, 0.1}) {
+        Simulation sim(thermal_block(dt, 16, 12, 7));
+        const double hw = std::sqrt(6.0) * dt / 2;
+        const double bound = hw * hw / (1 - hw * hw);
+        double worst = 0.0;
+        for (int k = 0; k < 4000; ++k) {
+            sim.step();
+            worst = std::max(worst, sim.observables().energy_error);
+        }
+        std::printf("[measured] free lattice dt %.2f: max energy error %.3g (bound %.3g)\n", dt, worst, bound);
+        EXPECT_LT(worst, bound) << "dt = " << dt;
+        EXPECT_GT(worst, 0.0);  // the measured band is real, not zero by construction
+    }
+}
+
+TEST(Integrator, TimeReversalReturnsToStart) {
+    // Leapfrog is time-reversible: from (x_N, -v_{N+1/2}) N steps return to x_0. Only
+    // round-off separates the two (1e-16 per operation, grown mildly over 2000 steps of a
+    // linear lattice): 1e-11 r0.
+    const double dt = 0.1;
+    Scene sc = thermal_block(dt, 12, 8, 3, 1e-2);
+    const std::vector<double> x0 = sc.state.x, z0 = sc.state.z;
+    Simulation sim(std::move(sc));
+    const int N = 1000;
+    for (int k = 0; k < N; ++k) sim.step();
+    State s = sim.state();
+    Workspace ws;
+    for (auto* v : {&ws.fx, &ws.fz, &ws.pe_bond}) v->assign(s.x.size(), 0.0);
+    compute_elastic_forces(sim.model(), s, ws);
+    for (std::size_t q = 0; q < s.x.size(); ++q) {
+        s.vx[q] = -(s.vx[q] + dt * ws.fx[q]);
+        s.vz[q] = -(s.vz[q] + dt * ws.fz[q]);
+    }
+    s.dt_prev = dt;
+    sim.set_state(s);
+    for (int k = 0; k < N; ++k) sim.step();
+    double err = 0.0;
+    for (std::size_t q = 0; q < x0.size(); ++q) {
+        double dx = sim.state().x[q] - x0[q];
+        dx -= 12.0 * std::round(dx / 12.0);
+        err = std::max({err, std::abs(dx), std::abs(sim.state().z[q] - z0[q])});
+    }
+    std::printf("[measured] time reversal: max position error %.3g r0 after 2 x %d steps\n", err, N);
+    EXPECT_LT(err, 1e-11);
+}
+
+TEST(Lattice, CompressionalWaveSpeedIsSqrtNineEighths) {
+    // A plane P wave travelling along z in a column periodic in x (uniaxial strain, so no
+    // Poisson expansion): a Gaussian displacement pulse (sigma = 12 rows) splits into two
+    // halves; we time the upward half's peak at two rows 120 rows apart. Long-wave speed is
+    // sqrt(9/8) = 1.0607 (SPEC §1). The pulse's wavenumbers k ~ 1/sigma lose ~(k r0)^2/24 ~
+    // 0.03% to lattice dispersion; peak picking on dt = 0.05 samples with parabolic
+    // refinement is good to ~0.1%: tolerance 0.5%.
+    const double dt = 0.05;
+    Params p = quiet_params(dt);
+    LatticeSpec spec;
+    spec.nx = 4;
+    spec.nrows = 600;
+    spec.fault_row = 0;
+    spec.plates = false;
+    Scene sc = build_lattice(p, spec);
+    const double rs = std::sqrt(3.0) / 2.0;
+    const double z0 = 150 * rs, sigma = 12 * rs, amp = 1e-3;
+    std::vector<double> zref = sc.state.z;
+    for (std::size_t q = 0; q < sc.state.z.size(); ++q) {
+        const double u = (zref[q] - z0) / sigma;
+        sc.state.z[q] += amp * std::exp(-0.5 * u * u);
+    }
+    Simulation sim(std::move(sc));
+    const int row1 = 250, row2 = 370;
+    auto disp = [&](int row) {
+        double s = 0.0;
+        for (int c = 0; c < 4; ++c) {
+            const auto q = static_cast<std::size_t>(row * 4 + c);
+            s += sim.state().z[q] - zref[q];
+        }
+        return s / 4.0;
+    };
+    std::vector<double> t, u1, u2;
+    while (sim.state().time < 300.0) {
+        t.push_back(sim.state().time);
+        u1.push_back(disp(row1));
+        u2.push_back(disp(row2));
+        sim.step();
+    }
+    auto peak_time = [&](const std::vector<double>& u) {
+        const auto k = static_cast<std::size_t>(std::max_element(u.begin(), u.end()) - u.begin());
+        const double a = u[k - 1], b = u[k], c = u[k + 1];
+        return t[k] + 0.5 * dt * (a - c) / (a - 2 * b + c);
+    };
+    const double speed = (row2 - row1) * rs / (peak_time(u2) - peak_time(u1));
+    std::printf("[measured] P-wave speed %.5f (sqrt(9/8) = %.5f)\n", speed, std::sqrt(9.0 / 8.0));
+    EXPECT_NEAR(speed / std::sqrt(9.0 / 8.0), 1.0, 5e-3) << "measured " << speed;
+}
+
+// ---- energy ledger ---------------------------------------------------------------------
+
+TEST(Ledger, ViscousDissipationEqualsEv) {
+    // A lone particle coasting against F_v = -nu v: all kinetic energy lost must appear in
+    // E_v. The mid-point booking makes this exact up to round-off (1e-15 relative per step).
+    Params p = quiet_params(0.1);
+    p.material.viscosity = 0.2;
+    Scene sc = build_custom(p, 0.0, {0.0}, {0.0}, {ParticleKind::free}, {}, {0});
+    sc.state.vx = {0.3};
+    sc.state.vz = {-0.4};
+    Simulation sim(std::move(sc));
+    for (int k = 0; k < 500; ++k) sim.step();
+    const double E0 = 0.5 * 0.25;
+    // energy_error is taken at t, between the half steps, where E_v is complete up to t.
+    EXPECT_LT(sim.observables().energy_error, 1e-13);
+    EXPECT_LT(sim.observables().E_ke, 1e-6 * E0);  // exp(-2 nu t / M) = exp(-20): decayed
+    // Continuous solution v0 exp(-nu t/M): the half-implicit / half-explicit kicks are a
+    // second-order (trapezoidal) rule, relative error ~ (nu dt)^2 t nu / 12 per unit: at t = 10
+    // well below 1e-3.
+    Scene sc2 = build_custom(p, 0.0, {0.0}, {0.0}, {ParticleKind::free}, {}, {0});
+    sc2.state.vx = {1.0};
+    Simulation s2(std::move(sc2));
+    for (int k = 0; k < 100; ++k) s2.step();
+    // state v holds v(t - dt/2) with t = 10: compare with exp(-nu (t - dt/2)).
+    EXPECT_NEAR(s2.state().vx[0] / std::exp(-0.2 * (10.0 - 0.05)), 1.0, 1e-3);
+}
+
+namespace {
+Params small_fault(double dt = 0.1) {
+    Params p;
+    p.name = "small_fault";
+    p.geometry.nx = 16;
+    p.geometry.block_rows = 8;
+    p.material.mu = 0.8;
+    p.material.viscosity = 0.064;
+    p.material.r_break.block = 1.1;
+    p.loading.sigma_n_mpa = 300.0;
+    p.friction.method = FrictionMethod::none;
+    p.time.dt = dt;
+    return p;
+}
+}  // namespace
+
+TEST(Ledger, PlatesDoTheWorkTheLedgerBooks) {
+    // Loading the flat fault from rest: the plates' work must reappear as kinetic, potential
+    // and viscous energy. The only imbalance is the Verlet potential-energy quadrature,
+    // O((w dt)^2) of the energy in fast modes; the paper's criterion is < 1e-3 (E1).
+    Simulation sim(build_two_blocks(small_fault()));
+    for (int k = 0; k < 3000; ++k) sim.step();
+    const Ledger& L = sim.state().ledger;
+    EXPECT_GT(L.W_ext(), 0.0);
+    EXPECT_GT(L.E_v, 0.0);
+    EXPECT_LT(L.max_energy_error(), 1e-3);
+    // Independent mode (Eq. 82): the drive's net vertical force on the top plate is -n F_n,
+    // so W_top = n F_n times the plate's descent, up to the mid-point vs drift quadrature
+    // (relative O(dt^2 * plate acceleration / velocity) ~ 1e-3 at most here).
+    const Model& m = sim.model();
+    const double z_top0 = (m.nrows - 1) * m.row_spacing;
+    const double descent = z_top0 - sim.state().z[static_cast<std::size_t>(m.top_plate[0])];
+    EXPECT_GT(descent, 0.0);
+    EXPECT_NEAR(L.W_top / (static_cast<double>(m.nx) * m.normal_force * descent), 1.0, 1e-2);
+    // The load is carried across the fault: the mean normal force per plate particle
+    // approaches F_n (damped by viscosity; 5% after 300 time units of ringing).
+    EXPECT_NEAR(sim.observables().plate_normal / m.normal_force, 1.0, 0.05);
+}
+
+TEST(Plates, SymmetricModeMovesPlatesOppositely) {
+    // Eq. 81: both plates get the same net force magnitude, so their displacements mirror.
+    Params p = small_fault();
+    p.loading.mode = LoadMode::symmetric;
+    Simulation sim(build_two_blocks(p));
+    for (int k = 0; k < 500; ++k) sim.step();
+    const Model& m = sim.model();
+    const double top = sim.state().z[static_cast<std::size_t>(m.top_plate[0])] - (m.nrows - 1) * m.row_spacing;
+    const double bot = sim.state().z[static_cast<std::size_t>(m.bottom_plate[0])];
+    EXPECT_LT(top, 0.0);
+    EXPECT_NEAR(top, -bot, 1e-12);
+    // Plates keep their prescribed horizontal speed exactly.
+    EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(m.top_plate[0])], m.plate_speed);
+    EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(m.bottom_plate[3])], -m.plate_speed);
+}
+
+// ---- unit conversion -------------------------------------------------------------------
+
+TEST(Units, Eq92CheckValues) {
+    // SPEC §1 check values (6 decimals): tolerance half a unit of the last digit.
+    const double rho = 3000.0, vp = 3.0 * std::sqrt(3.0);
+    EXPECT_NEAR(normal_force_from_mpa(25, rho, vp), 0.000401, 5e-7);
+    EXPECT_NEAR(normal_force_from_mpa(150, rho, vp), 0.002406, 5e-7);
+    EXPECT_NEAR(normal_force_from_mpa(300, rho, vp), 0.004811, 5e-7);
+    EXPECT_NEAR(normal_force_from_mpa(400, rho, vp), 0.006415, 5e-7);
+    EXPECT_NEAR(normal_force_from_mpa(1470, rho, vp), 0.023575, 5e-7);
+    // Plate speed 0.00024 Vp with the model Vp = sqrt(9/8).
+    EXPECT_NEAR(0.00024 * model_vp(), 0.000254558, 5e-10);
+}
+
+// ---- contacts and determinism ----------------------------------------------------------
+
+TEST(Contacts, VerletListFindsExactlyTheTouchingUnbondedPairs) {
+    // Brute force over all pairs at many instants of a loading run with breaking bonds.
+    Params p = small_fault();
+    p.material.r_break.block = 1.02;  // weak: bonds break, new faces appear
+    p.loading.sigma_n_mpa = 1470.0;
+    p.loading.plate_speed_vp = 0.02;
+    Simulation sim(build_two_blocks(p));
+    const Model& m = sim.model();
+    for (int k = 0; k < 1500; ++k) {
+        sim.step();
+        if (k % 100 != 0) continue;
+        std::set<std::uint64_t> expect;
+        const State& s = sim.state();
+        for (std::int32_t i = 0; i < m.n; ++i)
+            for (std::int32_t j = i + 1; j < m.n; ++j) {
+                const double dx = min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
+                const double dz = s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
+                if (dx * dx + dz * dz >= 1.0) continue;
+                bool bonded = false;
+                for (std::int32_t q = m.slot_begin[static_cast<std::size_t>(i)]; q < m.slot_begin[static_cast<std::size_t>(i) + 1]; ++q)
+                    if (m.slots[static_cast<std::size_t>(q)].other == j && !s.bond_broken[static_cast<std::size_t>(m.slots[static_cast<std::size_t>(q)].bond)]) bonded = true;
+                if (!bonded) expect.insert(pair_key(i, j));
+            }
+        Workspace ws = sim.workspace();
+        update_contacts(m, s, ws);
+        std::set<std::uint64_t> got;
+        for (const Contact& c : ws.contacts) got.insert(pair_key(c.i, c.j));
+        EXPECT_EQ(got, expect) << "step " << k;
+    }
+    EXPECT_GT(sim.state().ledger.bonds_broken, 0);
+}
+
+TEST(Determinism, SameBitsForAnyThreadCount) {
+    // Per-particle gathers and fixed-block reductions: results do not depend on threads.
+    Params p = small_fault();
+    p.material.r_break.block = 1.02;
+    p.loading.sigma_n_mpa = 1470.0;
+    std::string digest[2];
+    for (int t = 1; t <= 2; ++t) {
+        omp_set_num_threads(t);
+        Simulation sim(build_two_blocks(p));
+        for (int k = 0; k < 800; ++k) sim.step();
+        digest[t - 1] = state_digest(sim.state());
+    }
+    omp_set_num_threads(1);
+    EXPECT_EQ(digest[0], digest[1]);
+    EXPECT_EQ(digest[0].size(), 64u);
+}
