@@ -60,6 +60,7 @@ add_library(lsm_core
   src/lsm/forces.cpp
   src/lsm/contacts.cpp
   src/lsm/friction.cpp
+  src/lsm/friction_lsm.cpp
   src/lsm/stepper.cpp
   src/lsm/digest.cpp)
 target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)

@@ -14,3 +14,8 @@ endif()
 add_executable(test_physics unit/test_physics.cpp)
 target_link_libraries(test_physics PRIVATE lsm_core GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_physics DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)
+
+# Friction methods.
+add_executable(test_friction unit/test_friction.cpp)
+target_link_libraries(test_friction PRIVATE lsm_core GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_friction DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)

@@ -16,8 +16,8 @@
 namespace lsm {
 
 struct HalfStep {
-    double h = 0.0;                // half-step length (Delta tau = dt/2)
-    bool first = true;             // first half (t-dt/2 -> t, viscosity implicit) or second
+    double h = 0.0;                    // half-step length (Delta tau = dt/2)
+    bool first = true;                 // first half (t-dt/2 -> t, viscosity implicit) or second
     const double* vx_start = nullptr;  // v at the start of the half step, per particle
     const double* vz_start = nullptr;
     const double* vx_free = nullptr;   // v at the end without friction, per particle
@@ -26,17 +26,58 @@ struct HalfStep {
                                        // (explicit half), 0 (plates: infinite mass to friction)
 };
 
+struct FrictionOutput {
+    std::vector<double> f;            // one acceleration per contact
+    std::vector<double> tau_reverse;  // bouncing pairs: instant the slip passed 0 (in [0, h]);
+                                      // NaN otherwise. Used to book the true heat (Eq. 76).
+};
+
 class FrictionSolver {
 public:
     virtual ~FrictionSolver() = default;
     virtual FrictionMethod method() const = 0;
     // contacts: this step's touching pairs (sorted); memory: their friction memory, aligned
-    // with contacts; f: output, one acceleration per contact.
+    // with contacts (key, state, warm-start acceleration, shear force); counters: run totals.
     virtual void solve(const Model& m, const std::vector<Contact>& contacts, const HalfStep& hs,
-                       FrictionPairs& memory, std::vector<double>& f) = 0;
+                       FrictionPairs& memory, FrictionCounters& counters, FrictionOutput& out) = 0;
 };
 
-// Throws std::invalid_argument for a method this build does not provide.
-std::unique_ptr<FrictionSolver> make_friction_solver(FrictionMethod method);
+// Throws std::invalid_argument for an unknown method.
+std::unique_ptr<FrictionSolver> make_friction_solver(const Model& m);
+std::unique_ptr<FrictionSolver> make_lsm_solver(const Model& m);
+
+// Re-aligns the friction memory with this step's contacts: pairs still touching keep their
+// state, acceleration and shear force; new pairs start "dynamic" with no memory (Sec. "lsm":
+// "For particles coming into contact, the state is set to dynamic"); lost pairs are dropped.
+void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memory,
+                       FrictionPairs& scratch);
+
+// ---- shared pieces of the methods --------------------------------------------------------
+
+// The coupling of the pairs through shared particles: w_end = w_free + G f (SPEC §3),
+// G = h J C J^T, stored as a symmetric CSC matrix over the pairs. The pattern depends only on
+// which pairs share a particle; the values on h and the particles' responses.
+struct ContactCoupling {
+    int n = 0;
+    std::vector<int> col_begin;   // CSC column pointers (n + 1)
+    std::vector<int> row;         // row indices, sorted within a column
+    std::vector<int> diag;        // position of the diagonal entry of each column
+    std::vector<double> value;    // G values
+    // Construction scratch: per pair its two particles, entry kinds for value computation.
+    std::vector<std::int32_t> entry_particle;  // the shared particle of each off-diagonal entry
+    std::vector<std::uint64_t> pattern_keys;   // contact keys the pattern was built for
+};
+
+// Rebuilds the pattern when the contact set changed; returns true if it did.
+bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupling& g);
+// Fills g.value for this half step.
+void compute_coupling_values(const std::vector<Contact>& contacts, const HalfStep& hs,
+                             ContactCoupling& g);
+// Slip of every pair at the start and (frictionless) end of the half step.
+void pair_slips(const std::vector<Contact>& contacts, const HalfStep& hs, std::vector<double>& w0,
+                std::vector<double>& wfree);
+// w = wfree + G f.
+void end_slips(const ContactCoupling& g, const std::vector<double>& wfree,
+               const std::vector<double>& f, std::vector<double>& w);
 
 }  // namespace lsm

@@ -10,6 +10,7 @@
 // ScenarioSchema.DefaultsMatchParams keeps the two in agreement.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -48,8 +49,27 @@ struct LoadingParams {
     LoadMode mode = LoadMode::independent; // Eq. 82 (independent) or Eq. 81 (symmetric)
 };
 
+struct IterativeParams {
+    int max_iterations = 100;  // Jacobi sweeps of Eqs. 29/31 before a solve counts as unconverged
+};
+
+struct CundallParams {
+    double ks = 1.0;                 // joint (shear) stiffness K_s (Eq. 33), units of k
+    double c = 0.2;                  // safety factor of the stability bound (Eq. 38)
+    bool enforce_dt_bound = false;   // refuse a run whose dt/2 violates Eq. 38 (else warn)
+};
+
+struct LsmParams {
+    int max_newton_iterations = 20;  // primal-dual active-set Newton iterations per QP solve
+    int max_state_iterations = 20;   // outer loop over bouncing pairs (Table III)
+    double slip_tolerance = 1e-13;   // |w_end| a static pair may keep, model velocity units
+};
+
 struct FrictionParams {
     FrictionMethod method = FrictionMethod::none;
+    IterativeParams iterative;
+    CundallParams cundall;
+    LsmParams lsm;
 };
 
 struct TimeParams {
@@ -75,6 +95,11 @@ struct Params {
 // Eq. 92: normal force per edge particle, model units, for sigma_n in MPa.
 // F_n = 9 / (4 sqrt 3) * sigma_n / (rho Vp^2) * r0.
 double normal_force_from_mpa(double sigma_n_mpa, double rho_kg_m3, double vp_km_s);
+
+// Eq. 38: largest half step for which the Cundall shear spring is stable.
+inline double cundall_max_half_step(double ks, double c, double mass = 1.0) {
+    return 2.0 * c * std::sqrt(mass / (2.0 * ks));
+}
 
 // Model P-wave speed of the triangular lattice with k = M = r0 = 1: sqrt(9/8).
 inline double model_vp() { return 1.0606601717798212; }

@@ -57,6 +57,31 @@ struct Ledger {
     }
 };
 
+// Friction solver diagnostics over the run (SPEC §3, "diagnostics are data"). Part of State so
+// that a resumed run reports exactly what an uninterrupted one does.
+struct FrictionCounters {
+    std::int64_t solves = 0;              // half steps in which the friction solver ran
+    std::int64_t pair_solves = 0;         // sum over solves of the number of pairs
+    std::int64_t newton_iterations = 0;   // lsm: active-set Newton iterations, all solves
+    std::int64_t newton_max = 0;          // lsm: most Newton iterations in one solve
+    std::int64_t state_iterations = 0;    // lsm: outer state (bouncing) loop iterations
+    std::int64_t iterations = 0;          // iterative: Jacobi sweeps, all solves
+    std::int64_t oscillations = 0;        // iterative: static<->dynamic flips inside a solve
+    std::int64_t primal_rescues = 0;      // lsm: solves finished by the primal active-set method
+    std::int64_t pgs_rescues = 0;         // lsm: solves finished by the projected Gauss-Seidel
+    std::int64_t unconverged = 0;         // solves that hit the paper's fallback (Sec. "lsm")
+    std::int64_t factorizations = 0;      // lsm: full KLU factorizations
+    std::int64_t refactorizations = 0;    // lsm: KLU refactorizations on a reused pattern
+    std::int64_t analyses = 0;            // lsm: KLU symbolic analyses (pattern changes)
+    std::int64_t largest_system = 0;      // most pairs in one solve
+    std::int64_t static_pairs = 0;        // pair-solves that ended static or stopping
+    std::int64_t sliding_pairs = 0;       // ... dynamic or starting
+    std::int64_t bouncing_pairs = 0;      // ... bouncing (slip reversed inside the half step)
+    std::int64_t cundall_dt_violations = 0;  // half steps above the Eq. 38 bound
+    double max_slip_residual = 0.0;       // max |w_end| of static/stopping pairs
+    double max_kkt_residual = 0.0;        // max natural residual |f - clip(f - w/G_pp)|
+};
+
 struct State {
     std::int64_t step = 0;
     double time = 0.0;     // t of the positions x
@@ -66,6 +91,7 @@ struct State {
     std::vector<double> vx, vz;  // velocities at t - dt_prev / 2
     std::vector<std::uint8_t> bond_broken;  // per Model::bonds entry; irreversible
     FrictionPairs pairs;
+    FrictionCounters friction;
     Ledger ledger;
 };
 
@@ -88,6 +114,7 @@ StateField state_scalar(std::string_view name, T& v) {
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
 inline constexpr int kStateLayoutVersion = 1;
 static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: update for_each_state_field and bump kStateLayoutVersion");
+static_assert(sizeof(FrictionCounters) == 20 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
 
 template <class F>
 void for_each_state_field(State& s, F&& f) {
@@ -103,6 +130,7 @@ void for_each_state_field(State& s, F&& f) {
     f(state_field("pairs/state", s.pairs.state));
     f(state_field("pairs/accel", s.pairs.accel));
     f(state_field("pairs/shear", s.pairs.shear));
+    f(state_scalar("friction_counters", s.friction));
     f(state_scalar("ledger", s.ledger));
 }
 

@@ -12,7 +12,7 @@ namespace lsm {
 Simulation::Simulation(Scene scene)
     : model_(std::move(scene.model)),
       state_(std::move(scene.state)),
-      friction_(make_friction_solver(model_.params.friction.method)) {
+      friction_(make_friction_solver(model_)) {
     set_state(std::move(state_));
 }
 
@@ -33,6 +33,8 @@ void Simulation::step() {
     const double h_first = 0.5 * state_.dt_prev;
 
     update_contacts(model_, state_, ws_);  // unbonded touching pairs at x(t)
+    if (friction_->method() != FrictionMethod::none)  // friction memory follows its pairs
+        align_pair_memory(ws_.contacts, state_.pairs, pair_scratch_);
     compute_forces();                      // F_I(t-) with every bond of time t intact (Eqs. 5-6)
     if (state_.step == 0) {                // E0: the initial state's mechanical energy
         for (std::int32_t p = 0; p < model_.n; ++p) {
@@ -138,18 +140,32 @@ void Simulation::kick(double h, bool first) {
         hs.vx_free = vx;
         hs.vz_free = vz;
         hs.response = response;
-        friction_->solve(m, ws_.contacts, hs, s.pairs, ws_.pair_f);
+        friction_->solve(m, ws_.contacts, hs, s.pairs, s.friction, friction_out_);
+        s.friction.solves += 1;
+        s.friction.pair_solves += static_cast<std::int64_t>(ws_.contacts.size());
+        s.friction.largest_system = std::max<std::int64_t>(s.friction.largest_system, static_cast<std::int64_t>(ws_.contacts.size()));
+        // Apply every pair's friction first: a particle in several pairs ends the half step
+        // with the sum, and each pair's heat needs those final velocities.
         for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
             const Contact& c = ws_.contacts[k];
-            const double f = ws_.pair_f[k];
-            const double w0 = (ws_.vx_start[static_cast<std::size_t>(c.i)] - ws_.vx_start[static_cast<std::size_t>(c.j)]) * c.tx +
-                              (ws_.vz_start[static_cast<std::size_t>(c.i)] - ws_.vz_start[static_cast<std::size_t>(c.j)]) * c.tz;
+            const double f = friction_out_.f[k];
             vx[c.i] += h * response[c.i] * f * c.tx;
             vz[c.i] += h * response[c.i] * f * c.tz;
             vx[c.j] -= h * response[c.j] * f * c.tx;
             vz[c.j] -= h * response[c.j] * f * c.tz;
+        }
+        for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
+            const Contact& c = ws_.contacts[k];
+            const double f = friction_out_.f[k];
+            const double w0 = (ws_.vx_start[static_cast<std::size_t>(c.i)] - ws_.vx_start[static_cast<std::size_t>(c.j)]) * c.tx +
+                              (ws_.vz_start[static_cast<std::size_t>(c.i)] - ws_.vz_start[static_cast<std::size_t>(c.j)]) * c.tz;
             const double w1 = (vx[c.i] - vx[c.j]) * c.tx + (vz[c.i] - vz[c.j]) * c.tz;
-            const double heat = -m.mass * f * h * 0.5 * (w0 + w1);  // Eq. 76, mid-point form
+            // Eq. 76 in mid-point form; for a bouncing pair the true friction before and after
+            // the reversal instant tau (SPEC §6): a_d against |w| on both sides.
+            const double tau = friction_out_.tau_reverse[k];
+            const double heat = std::isfinite(tau)
+                ? m.mass * c.a_dyn * 0.5 * (std::abs(w0) * tau + std::abs(w1) * (h - tau))
+                : -m.mass * f * h * 0.5 * (w0 + w1);
             L.E_h += heat;
             if (heat < 0.0) L.E_h_neg += heat;
             // A plate particle does not yield to friction (response 0): the drive absorbs the

@@ -64,6 +64,8 @@ private:
     State state_;
     Workspace ws_;
     std::unique_ptr<FrictionSolver> friction_;
+    FrictionOutput friction_out_;
+    FrictionPairs pair_scratch_;
     Observables obs_;
     double E_p_ = 0.0;  // potential energy at the current positions (bonds as of now)
 };

@@ -1,0 +1,376 @@
+// `lsm` friction (Eqs. 39-66, Tables II-IV) solved as what one half step is (SPEC §3): with
+// bouncing pairs set aside, the box-constrained convex QP
+//     min 1/2 f'Gf + w_free'f   subject to |f_p| <= a_d,p,
+// whose optimality conditions are the implicit Coulomb law at the end of the half step:
+//   |f_p| < a_d  =>  w_end,p = 0          (static / stopping pairs, Eq. 41)
+//   f_p = -a_d   =>  w_end,p >= 0,  f_p = +a_d => w_end,p <= 0   (dynamic / starting)
+// with w_end = w_free + G f. The paper's Newton iteration on q(a_s) = 0 (Eq. 49) for a fixed
+// state set, inside the state-update loop (Table III), is a primal-dual active-set method on
+// this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
+// the sparse system factored by KLU, the symbolic analysis reused while the pair set holds.
+// G is singular where loops of contacts make tangential constraints redundant (the paper's
+// "numerically irregular" Jacobian); end velocities are still unique, so a tiny diagonal
+// shift (1e-12 of the largest diagonal) makes the factorization safe without moving w_end by
+// more than ~1e-12 of a slip increment. Should the active-set loop cycle, projected
+// Gauss-Seidel, which converges for any symmetric PSD G with positive diagonal, finishes the
+// solve. Only if that fails too is the paper's fallback applied, and counted.
+//
+// Bouncing pairs (slip reverses inside the half step, Eqs. 39-48): the true friction opposes
+// the start slip until the reversal instant tau', then the reversed slip; the effective
+// constant acceleration is f = s0 a_d (1 - 2 tau'/h) (Eq. 66), with tau' from the
+// pre-reversal slope. These pairs are held fixed while the QP is re-solved for the others,
+// and the loop repeats until the bouncing set and their tau' settle (Table III).
+#include <klu.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "lsm/friction.hpp"
+
+namespace lsm {
+namespace {
+
+// RAII wrapper of KLU's C API: analyze once per pattern, factor, then refactor with the same
+// pivot order while that stays well conditioned (DEPS.md: 2-4x faster than re-factoring).
+class Klu {
+public:
+    Klu() { klu_defaults(&common_); common_.halt_if_singular = 0; }
+    ~Klu() { release(); }
+    Klu(const Klu&) = delete;
+    Klu& operator=(const Klu&) = delete;
+
+    void analyze(int n, std::vector<int> ap, std::vector<int> ai, FrictionCounters& cnt) {
+        release();
+        n_ = n;
+        ap_ = std::move(ap);
+        ai_ = std::move(ai);
+        sym_ = klu_analyze(n_, ap_.data(), ai_.data(), &common_);
+        if (!sym_) throw std::runtime_error("KLU analysis failed");
+        ++cnt.analyses;
+    }
+    // Returns false if the matrix is numerically singular.
+    bool factor(std::vector<double>& ax, FrictionCounters& cnt) {
+        if (num_) {
+            if (klu_refactor(ap_.data(), ai_.data(), ax.data(), sym_, num_, &common_) &&
+                klu_rcond(sym_, num_, &common_) && common_.rcond > 1e-13) {
+                ++cnt.refactorizations;
+                return true;
+            }
+            klu_free_numeric(&num_, &common_);
+        }
+        num_ = klu_factor(ap_.data(), ai_.data(), ax.data(), sym_, &common_);
+        ++cnt.factorizations;
+        return num_ != nullptr && common_.status == KLU_OK;
+    }
+    void solve(std::vector<double>& b) { klu_solve(sym_, num_, n_, 1, b.data(), &common_); }
+
+private:
+    void release() {
+        if (num_) klu_free_numeric(&num_, &common_);
+        if (sym_) klu_free_symbolic(&sym_, &common_);
+    }
+    klu_common common_{};
+    klu_symbolic* sym_ = nullptr;
+    klu_numeric* num_ = nullptr;
+    int n_ = 0;
+    std::vector<int> ap_, ai_;
+};
+
+enum Kind : std::uint8_t { kFree = 0, kUpper = 1, kLower = 2, kFixed = 3 };
+
+double clip(double v, double lim) { return std::max(-lim, std::min(lim, v)); }
+double sign_of(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
+
+class LsmFriction final : public FrictionSolver {
+public:
+    explicit LsmFriction(const LsmParams& p) : params_(p) {}
+    FrictionMethod method() const override { return FrictionMethod::lsm; }
+
+    void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
+               FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
+        const std::size_t n = contacts.size();
+        if (update_coupling_pattern(contacts, g_))
+            klu_.analyze(g_.n, g_.col_begin, g_.row, cnt);
+        compute_coupling_values(contacts, hs, g_);
+        pair_slips(contacts, hs, w0_, wfree_);
+        ad_.resize(n);
+        gpp_.resize(n);
+        double gmax = 0.0;
+        for (std::size_t p = 0; p < n; ++p) {
+            ad_[p] = contacts[p].a_dyn;
+            gpp_[p] = g_.value[static_cast<std::size_t>(g_.diag[p])];
+            gmax = std::max(gmax, gpp_[p]);
+        }
+        shift_ = 1e-12 * gmax;
+        const double wtol = params_.slip_tolerance;
+
+        // Warm start (Table III): last step's states and accelerations give the first guess
+        // of the active set; pairs new to contact start dynamic, opposing their free slip.
+        kind_.resize(n);
+        out.f.assign(n, 0.0);
+        out.tau_reverse.assign(n, std::numeric_limits<double>::quiet_NaN());
+        for (std::size_t p = 0; p < n; ++p) {
+            const auto st = static_cast<PairState>(memory.state[p]);
+            const double fm = memory.accel[p];
+            if (gpp_[p] <= 0.0) {
+                kind_[p] = kFixed;  // both ends immovable to friction: nothing to solve
+            } else if (st == PairState::static_ || st == PairState::stopping) {
+                kind_[p] = kFree;
+            } else {
+                const double s = fm != 0.0 ? sign_of(fm) : -sign_of(wfree_[p]);
+                kind_[p] = s > 0 ? kUpper : (s < 0 ? kLower : kFree);
+            }
+            out.f[p] = kind_[p] == kUpper ? ad_[p] : (kind_[p] == kLower ? -ad_[p] : 0.0);
+        }
+
+        bool ok = false;
+        for (int outer = 1; outer <= params_.max_state_iterations; ++outer) {
+            ++cnt.state_iterations;
+            ok = active_set_newton(out.f, cnt);
+            if (!ok) {
+                ok = primal_active_set(out.f, cnt);
+                if (ok) ++cnt.primal_rescues;
+            }
+            if (!ok) ok = projected_gauss_seidel(out.f, cnt);
+            end_slips(g_, wfree_, out.f, w_);
+            if (!ok) break;
+            // Bouncing pairs: on the dynamic bound, slip reversed during the half step.
+            bool changed = false;
+            for (std::size_t p = 0; p < n; ++p) {
+                if (gpp_[p] <= 0.0) continue;
+                const bool was_bouncing = kind_[p] == kFixed;
+                const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
+                double fb = std::numeric_limits<double>::quiet_NaN();
+                if (on_bound && std::abs(w0_[p]) > wtol && w0_[p] * w_[p] < 0.0) {
+                    const double s0 = sign_of(w0_[p]);
+                    const double k = gpp_[p] / hs.h;  // slip acceleration per unit f
+                    const double a_ext = (w_[p] - w0_[p]) / hs.h - k * out.f[p];
+                    const double slope = a_ext - s0 * k * ad_[p];  // before the reversal
+                    if (slope * s0 < 0.0) {
+                        const double tau = -w0_[p] / slope;
+                        if (tau < hs.h) {
+                            fb = s0 * ad_[p] * (1.0 - 2.0 * tau / hs.h);
+                            out.tau_reverse[p] = tau;
+                        }
+                    }
+                }
+                if (std::isfinite(fb)) {
+                    if (!was_bouncing || std::abs(fb - out.f[p]) > 1e-13 * ad_[p]) changed = true;
+                    kind_[p] = kFixed;
+                    out.f[p] = fb;
+                } else if (was_bouncing) {
+                    kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
+                    out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
+                    changed = true;
+                }
+            }
+            if (!changed) break;
+            if (outer == params_.max_state_iterations) ok = false;
+        }
+        if (!ok) {
+            // The paper's fallback: friction opposes slip and never exceeds the dynamic value.
+            ++cnt.unconverged;
+            for (std::size_t p = 0; p < n; ++p) {
+                out.f[p] = clip(out.f[p], ad_[p]);
+                if (out.f[p] * w_[p] > 0.0) out.f[p] = 0.0;
+            }
+            end_slips(g_, wfree_, out.f, w_);
+        }
+
+        // States (Eq. 64) and diagnostics.
+        for (std::size_t p = 0; p < n; ++p) {
+            const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
+            PairState st;
+            if (kind_[p] == kFixed && std::isfinite(out.tau_reverse[p])) st = PairState::bouncing;
+            else if (std::abs(out.f[p]) < ad_[p]) st = moving ? PairState::stopping : PairState::static_;
+            else st = moving ? PairState::dynamic : PairState::starting;
+            memory.state[p] = static_cast<std::uint8_t>(st);
+            memory.accel[p] = out.f[p];
+            if (st == PairState::static_ || st == PairState::stopping) {
+                ++cnt.static_pairs;
+                cnt.max_slip_residual = std::max(cnt.max_slip_residual, std::abs(w_[p]));
+            } else if (st == PairState::bouncing) {
+                ++cnt.bouncing_pairs;
+            } else {
+                ++cnt.sliding_pairs;
+            }
+            if (gpp_[p] > 0.0 && st != PairState::bouncing) {
+                const double y = out.f[p] - w_[p] / gpp_[p];
+                cnt.max_kkt_residual = std::max(cnt.max_kkt_residual, std::abs(out.f[p] - clip(y, ad_[p])));
+            }
+        }
+    }
+
+private:
+    // Newton solution on the current sets: free rows G_FF f_F = -(w_free_F + G_FB f_B) (the
+    // paper's linear system, Eq. 55), other rows keep their value. Result in rhs_.
+    bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt) {
+        const std::size_t n = f.size();
+        ax_.resize(g_.value.size());
+        rhs_.resize(n);
+        for (std::size_t p = 0; p < n; ++p) rhs_[p] = kind_[p] == kFree ? -wfree_[p] : f[p];
+        for (int c = 0; c < g_.n; ++c) {
+            const auto cc = static_cast<std::size_t>(c);
+            for (int q = g_.col_begin[cc]; q < g_.col_begin[cc + 1]; ++q) {
+                const auto qq = static_cast<std::size_t>(q);
+                const auto r = static_cast<std::size_t>(g_.row[qq]);
+                const bool free_c = kind_[cc] == kFree, free_r = kind_[r] == kFree;
+                if (free_c && free_r) ax_[qq] = g_.value[qq] + (r == cc ? shift_ : 0.0);
+                else ax_[qq] = (r == cc) ? 1.0 : 0.0;
+                if (free_r && !free_c) rhs_[r] -= g_.value[qq] * f[cc];
+            }
+        }
+        if (!klu_.factor(ax_, cnt)) return false;
+        klu_.solve(rhs_);
+        return true;
+    }
+
+    void set_bound_values(std::vector<double>& f) const {
+        for (std::size_t p = 0; p < f.size(); ++p) {
+            if (kind_[p] == kUpper) f[p] = ad_[p];
+            if (kind_[p] == kLower) f[p] = -ad_[p];
+        }
+    }
+
+    bool free_pairs_static() const {
+        for (std::size_t p = 0; p < kind_.size(); ++p)
+            if (kind_[p] == kFree && std::abs(w_[p]) > params_.slip_tolerance) return false;
+        return true;
+    }
+
+    // Newton on the free set with the sets updated from y = f - w_end/G_pp (primal-dual
+    // active set, superlinear when it works); converged when the sets repeat and free pairs
+    // end with |w| <= tolerance. It can cycle on non-M-matrix G: capped, then the monotone
+    // method below takes over.
+    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt) {
+        const std::size_t n = f.size();
+        int it = 0;
+        bool converged = false;
+        while (it < params_.max_newton_iterations) {
+            ++it;
+            set_bound_values(f);
+            if (!solve_on_sets(f, cnt)) break;
+            for (std::size_t p = 0; p < n; ++p)
+                if (kind_[p] == kFree) f[p] = rhs_[p];
+            end_slips(g_, wfree_, f, w_);
+            bool same = true;
+            for (std::size_t p = 0; p < n; ++p) {
+                if (kind_[p] == kFixed) continue;
+                const double y = f[p] - w_[p] / gpp_[p];
+                const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
+                if (k != kind_[p]) same = false;
+                kind_[p] = k;
+            }
+            if (same) {
+                converged = free_pairs_static();
+                break;
+            }
+        }
+        cnt.newton_iterations += it;
+        cnt.newton_max = std::max<std::int64_t>(cnt.newton_max, it);
+        return converged;
+    }
+
+    // Primal active-set method (monotone in the QP objective, finite): from a feasible f, step
+    // toward the Newton solution of the current working set, stop at the first bound hit and
+    // add it; at a full step release the bound pair whose end slip has the wrong sign.
+    bool primal_active_set(std::vector<double>& f, FrictionCounters& cnt) {
+        const std::size_t n = f.size();
+        for (std::size_t p = 0; p < n; ++p) {
+            if (kind_[p] == kFixed) continue;
+            f[p] = clip(f[p], ad_[p]);
+            kind_[p] = f[p] >= ad_[p] ? kUpper : (f[p] <= -ad_[p] ? kLower : kFree);
+        }
+        const int max_it = 4 * static_cast<int>(n) + 20;
+        for (int it = 1; it <= max_it; ++it) {
+            ++cnt.newton_iterations;
+            if (!solve_on_sets(f, cnt)) return false;
+            double alpha = 1.0;
+            std::size_t block = n;
+            for (std::size_t p = 0; p < n; ++p) {
+                if (kind_[p] != kFree) continue;
+                const double d = rhs_[p] - f[p];
+                double a = 1.0;
+                if (d > 0.0 && f[p] + d > ad_[p]) a = (ad_[p] - f[p]) / d;
+                if (d < 0.0 && f[p] + d < -ad_[p]) a = (-ad_[p] - f[p]) / d;
+                if (a < alpha) {
+                    alpha = a;
+                    block = p;
+                }
+            }
+            for (std::size_t p = 0; p < n; ++p)
+                if (kind_[p] == kFree) f[p] += alpha * (rhs_[p] - f[p]);
+            if (block < n) {
+                kind_[block] = f[block] > 0.0 ? kUpper : kLower;  // it reached +-a_d
+                set_bound_values(f);
+                continue;
+            }
+            end_slips(g_, wfree_, f, w_);
+            double worst = params_.slip_tolerance;
+            std::size_t release = n;
+            for (std::size_t p = 0; p < n; ++p) {
+                const double v = kind_[p] == kUpper ? w_[p] : (kind_[p] == kLower ? -w_[p] : 0.0);
+                if (v > worst) {
+                    worst = v;
+                    release = p;
+                }
+            }
+            if (release == n) return free_pairs_static();
+            kind_[release] = kFree;
+        }
+        return false;
+    }
+
+    // Projected Gauss-Seidel on the QP from the current f: each pair in turn takes the value
+    // that zeroes its end slip, clipped to the dynamic bound. Monotone in the QP objective.
+    bool projected_gauss_seidel(std::vector<double>& f, FrictionCounters& cnt) {
+        const std::size_t n = f.size();
+        for (std::size_t p = 0; p < n; ++p)
+            if (kind_[p] != kFixed) f[p] = clip(f[p], ad_[p]);
+        end_slips(g_, wfree_, f, w_);
+        for (int sweep = 1; sweep <= 5000; ++sweep) {
+            for (std::size_t p = 0; p < n; ++p) {
+                if (kind_[p] == kFixed) continue;
+                const double fn = clip(f[p] - w_[p] / gpp_[p], ad_[p]);
+                const double df = fn - f[p];
+                if (df == 0.0) continue;
+                f[p] = fn;
+                for (int q = g_.col_begin[p]; q < g_.col_begin[p + 1]; ++q)
+                    w_[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])] += g_.value[static_cast<std::size_t>(q)] * df;
+            }
+            if (sweep % 10) continue;
+            end_slips(g_, wfree_, f, w_);  // drop accumulated update round-off
+            bool done = true;
+            for (std::size_t p = 0; p < n && done; ++p) {
+                if (kind_[p] == kFixed) continue;
+                if (std::abs(f[p]) < ad_[p]) done = std::abs(w_[p]) <= params_.slip_tolerance;
+                else done = f[p] * w_[p] <= 0.0;
+            }
+            if (done) {
+                ++cnt.pgs_rescues;
+                for (std::size_t p = 0; p < n; ++p)
+                    if (kind_[p] != kFixed)
+                        kind_[p] = std::abs(f[p]) < ad_[p] ? kFree : (f[p] > 0 ? kUpper : kLower);
+                return true;
+            }
+        }
+        return false;
+    }
+
+    LsmParams params_;
+    ContactCoupling g_;
+    Klu klu_;
+    double shift_ = 0.0;
+    std::vector<double> w0_, wfree_, w_, ad_, gpp_, ax_, rhs_;
+    std::vector<Kind> kind_;
+};
+
+}  // namespace
+
+std::unique_ptr<FrictionSolver> make_lsm_solver(const Model& m) {
+    return std::make_unique<LsmFriction>(m.params.friction.lsm);
+}
+
+}  // namespace lsm

@@ -1,0 +1,374 @@
+// Friction methods (SPEC §3): the Coulomb law at the end of each half step, bouncing pairs,
+// coupled clusters, QP optimality, cundall -> lsm, and the energy ledger with friction on.
+// Every tolerance says where it comes from.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "lsm/contacts.hpp"
+#include "lsm/friction.hpp"
+#include "lsm/stepper.hpp"
+
+using namespace lsm;
+
+namespace {
+
+// Drives a friction method through half steps with prescribed external accelerations, the
+// way the stepper does (v_free = v + h a_ext; v_end = v_free + h c sum(+-f t)).
+struct Harness {
+    Model m;
+    State s;
+    Workspace ws;
+    std::unique_ptr<FrictionSolver> solver;
+    FrictionPairs scratch;
+    FrictionOutput out;
+    std::vector<double> vfx, vfz, resp, vsx, vsz;
+
+    Harness(FrictionMethod method, std::vector<double> x, std::vector<double> z,
+            std::vector<ParticleKind> kind, double mu = 0.8, double ks = 1.0) {
+        Params p;
+        p.material.mu = mu;
+        p.material.viscosity = 0.0;
+        p.loading.plate_speed_vp = 0.0;
+        p.friction.method = method;
+        p.friction.cundall.ks = ks;
+        const std::size_t n = x.size();
+        Scene sc = build_custom(p, 0.0, std::move(x), std::move(z), std::move(kind), {},
+                                std::vector<std::uint8_t>(n, 1));
+        m = std::move(sc.model);
+        s = std::move(sc.state);
+        solver = make_friction_solver(m);
+        update_contacts(m, s, ws);
+        align_pair_memory(ws.contacts, s.pairs, scratch);
+        vfx.assign(n, 0.0);
+        vfz.assign(n, 0.0);
+        resp.assign(n, 0.0);
+        for (std::size_t q = 0; q < n; ++q) resp[q] = m.kind[q] == ParticleKind::free ? 1.0 : 0.0;
+    }
+    // One half step of length h with external accelerations (ax, az) on free particles.
+    void half_step(double h, const std::vector<double>& ax, const std::vector<double>& az) {
+        vsx = s.vx;
+        vsz = s.vz;
+        for (std::size_t q = 0; q < vfx.size(); ++q) {
+            vfx[q] = s.vx[q] + h * resp[q] * ax[q];
+            vfz[q] = s.vz[q] + h * resp[q] * az[q];
+        }
+        HalfStep hs;
+        hs.h = h;
+        hs.vx_start = vsx.data();
+        hs.vz_start = vsz.data();
+        hs.vx_free = vfx.data();
+        hs.vz_free = vfz.data();
+        hs.response = resp.data();
+        solver->solve(m, ws.contacts, hs, s.pairs, s.friction, out);
+        s.vx = vfx;
+        s.vz = vfz;
+        for (std::size_t k = 0; k < ws.contacts.size(); ++k) {
+            const Contact& c = ws.contacts[k];
+            s.vx[static_cast<std::size_t>(c.i)] += h * resp[static_cast<std::size_t>(c.i)] * out.f[k] * c.tx;
+            s.vz[static_cast<std::size_t>(c.i)] += h * resp[static_cast<std::size_t>(c.i)] * out.f[k] * c.tz;
+            s.vx[static_cast<std::size_t>(c.j)] -= h * resp[static_cast<std::size_t>(c.j)] * out.f[k] * c.tx;
+            s.vz[static_cast<std::size_t>(c.j)] -= h * resp[static_cast<std::size_t>(c.j)] * out.f[k] * c.tz;
+        }
+    }
+    double slip(std::size_t k) const {
+        const Contact& c = ws.contacts[k];
+        const auto i = static_cast<std::size_t>(c.i), j = static_cast<std::size_t>(c.j);
+        return (s.vx[i] - s.vx[j]) * c.tx + (s.vz[i] - s.vz[j]) * c.tz;
+    }
+};
+
+// A free particle 1 resting on an immovable particle 0 (a plate particle: infinite mass to
+// friction), overlapping by 0.01 r0: a_d = mu k/M * 0.01 (Eq. 10). The contact tangent is
+// along x (up to sign), so an x acceleration of particle 1 is a pure tangential load.
+Harness pressed_pair(FrictionMethod method, double ks = 1.0) {
+    return Harness(method, {0.0, 0.0}, {0.0, 0.99}, {ParticleKind::bottom_plate, ParticleKind::free},
+                   0.8, ks);
+}
+
+}  // namespace
+
+TEST(Coulomb, StaticBelowDynamicAboveTransitionInTheCrossingStep) {
+    Harness H = pressed_pair(FrictionMethod::lsm);
+    ASSERT_EQ(H.ws.contacts.size(), 1u);
+    const double ad = H.ws.contacts[0].a_dyn;
+    EXPECT_NEAR(ad, 0.8 * 0.01, 1e-15);
+    const double h = 0.05;
+    // Load ramps from 0 to 2 a_d over 400 half steps: it crosses a_d at half step 200.
+    const int crossing = 200;
+    int first_sliding = -1;
+    double max_static_slip = 0.0;
+    for (int k = 1; k <= 400; ++k) {
+        const double load = 2.0 * ad * k / 400.0;
+        const double w_before = H.slip(0);
+        H.half_step(h, {0.0, load}, {0.0, 0.0});
+        const double w = H.slip(0);
+        if (load <= ad) {
+            // Below mu N: the pair holds. |w| stays at round-off (1e-12 is the bound;
+            // the solver's slip tolerance is 1e-13).
+            max_static_slip = std::max(max_static_slip, std::abs(w));
+        } else {
+            if (first_sliding < 0) first_sliding = k;
+            // Above mu N: slides with exactly the dynamic deceleration, slip rate
+            // dw/dt = load - a_d (relative to the immovable particle): exact to round-off.
+            EXPECT_NEAR(std::abs(w - w_before), h * (load - ad), 1e-15) << "half step " << k;
+        }
+    }
+    EXPECT_LT(max_static_slip, 1e-12);
+    EXPECT_EQ(first_sliding, crossing + 1);
+    EXPECT_EQ(H.s.friction.unconverged, 0);
+}
+
+TEST(Coulomb, BouncingPairMatchesSubSteppedTrueCoulomb) {
+    // Slip +w0 opposed by an external acceleration 3 a_d the other way: the slip reverses
+    // inside the half step and keeps sliding. Reference: the true law dw/dt = a - a_d sgn(w)
+    // integrated with 10^6 sub-steps (error ~ a_d h / 10^6 per crossing: < 1e-11).
+    for (double w0 : {1e-4, 3e-4}) {
+        Harness H = pressed_pair(FrictionMethod::lsm);
+        const Contact& c = H.ws.contacts[0];
+        const double ad = c.a_dyn, h = 0.05;
+        // Put particle 1's velocity so that w = w0 (w = (v_i - v_j).t, i = 0 the plate).
+        const double sgn_i = (c.i == 1) ? 1.0 : -1.0;  // w in terms of particle 1's velocity
+        H.s.vx[1] = sgn_i * w0 / c.tx;
+        const double a_tan = -3.0 * ad * (w0 > 0 ? 1 : -1);  // along +w direction
+        H.half_step(h, {0.0, sgn_i * a_tan / c.tx}, {0.0, 0.0});
+        double w = w0;
+        const int N = 1000000;
+        for (int k = 0; k < N; ++k) {
+            const double fr = w > 0 ? -ad : (w < 0 ? ad : 0.0);
+            w += (h / N) * (a_tan + fr);
+        }
+        EXPECT_NEAR(H.slip(0), w, 1e-11) << "w0 " << w0;
+        EXPECT_EQ(static_cast<PairState>(H.s.pairs.state[0]), PairState::bouncing);
+        EXPECT_EQ(H.s.friction.bouncing_pairs, 1);
+    }
+}
+
+namespace {
+// A compressed, jittered patch of unbonded free particles (with an immovable base row): many
+// pairs sharing particles, the coupled problem of the gouge.
+Harness random_cluster(FrictionMethod method, std::mt19937_64& rng, int nx = 5, int nrows = 4) {
+    std::uniform_real_distribution<double> jit(-0.02, 0.02);
+    std::vector<double> x, z;
+    std::vector<ParticleKind> kind;
+    const double a = 0.97;  // spacing below r0: every neighbour pair touches
+    for (int r = 0; r < nrows; ++r)
+        for (int c = 0; c < nx; ++c) {
+            x.push_back(a * (c + 0.5 * (r % 2)) + jit(rng));
+            z.push_back(a * std::sqrt(3.0) / 2.0 * r + jit(rng));
+            kind.push_back(r == 0 ? ParticleKind::bottom_plate : ParticleKind::free);
+        }
+    return Harness(method, x, z, kind);
+}
+
+// QP optimality of one solve (SPEC §3) from the end slips: |f| <= a_d; free pairs end static;
+// pairs on the bound oppose their end slip. Both slip conditions hold to the solver's slip
+// tolerance (1e-13) plus round-off of evaluating w (1e-16 * the ~1e3 terms): 1e-12. A pair on
+// the bound with zero slip (degenerate) may show either sign at round-off level.
+struct Kkt {
+    double slip = 0.0, sign = 0.0, bound = 0.0;
+};
+Kkt kkt(const Harness& H) {
+    Kkt r;
+    for (std::size_t k = 0; k < H.ws.contacts.size(); ++k) {
+        const double ad = H.ws.contacts[k].a_dyn, f = H.out.f[k], w = H.slip(k);
+        r.bound = std::max(r.bound, std::abs(f) - ad);
+        if (std::abs(f) < ad * (1 - 1e-12)) r.slip = std::max(r.slip, std::abs(w));
+        else r.sign = std::max(r.sign, (f > 0 ? 1.0 : -1.0) * w);  // slip along f: wrong
+    }
+    return r;
+}
+}  // namespace
+
+TEST(Coupled, LsmHoldsAllStaticConstraintsWhereIterativeFails) {
+    // Random loads near the capacity on a 20-particle cluster (about 40 pairs). lsm must
+    // satisfy every constraint together in every trial; the per-pair iterative method must
+    // be seen to oscillate between states or to miss the constraints (paper, Appendix).
+    std::mt19937_64 rng(11);
+    std::int64_t it_osc = 0, it_unconv = 0;
+    double it_worst_slip = 0.0;
+    for (int trial = 0; trial < 40; ++trial) {
+        std::mt19937_64 r1(rng()), r2 = r1;
+        Harness L = random_cluster(FrictionMethod::lsm, r1);
+        Harness I = random_cluster(FrictionMethod::iterative, r2);
+        std::normal_distribution<double> g(0.0, 0.006);
+        std::vector<double> ax(L.vfx.size()), az(L.vfx.size());
+        for (std::size_t q = 0; q < ax.size(); ++q) {
+            ax[q] = g(rng);
+            az[q] = g(rng);
+        }
+        L.half_step(0.05, ax, az);
+        I.half_step(0.05, ax, az);
+        const Kkt kl = kkt(L);
+        // Slip tolerance of the solver (1e-13) plus round-off of the end-slip evaluation.
+        EXPECT_LT(kl.slip, 1e-12) << "trial " << trial;
+        EXPECT_LT(kl.sign, 1e-12) << "trial " << trial;
+        EXPECT_LE(kl.bound, 1e-18) << "trial " << trial;
+        it_worst_slip = std::max(it_worst_slip, kkt(I).slip);
+        it_osc += I.s.friction.oscillations;
+        it_unconv += I.s.friction.unconverged;
+        EXPECT_EQ(L.s.friction.unconverged, 0) << "newton " << L.s.friction.newton_iterations << " pgs " << L.s.friction.pgs_rescues << " pairs " << L.ws.contacts.size() << " fact " << L.s.friction.factorizations;
+    }
+    std::printf("[measured] iterative on 40 clusters: %lld state flips, %lld unconverged, "
+                "worst static slip %.3g\n",
+                static_cast<long long>(it_osc), static_cast<long long>(it_unconv), it_worst_slip);
+    EXPECT_TRUE(it_osc > 0 || it_unconv > 0 || it_worst_slip > 1e-6);
+}
+
+TEST(Coupled, KktHoldsForEveryLsmSolveAndBeatsDenseReference) {
+    // Clusters at rest (w0 = 0: no bouncing, so one half step is exactly the QP) with random
+    // loads. KKT conditions must hold for every solve. Independent check: projected
+    // Gauss-Seidel on the dense G (10^4 sweeps) is feasible, so the optimum lsm claims must
+    // have an objective no larger; and for the optimum f* and any feasible f,
+    //   |G(f - f*)|^2 <= 2 lambda_max (q(f) - q(f*)),
+    // so the end slips may differ by at most sqrt(2 lambda_max (q_ref - q_lsm)) (lambda_max
+    // bounded by Gershgorin). End slips are unique even where G is singular.
+    std::mt19937_64 rng(5);
+    for (int trial = 0; trial < 30; ++trial) {
+        std::mt19937_64 r1(rng());
+        Harness L = random_cluster(FrictionMethod::lsm, r1, 6, 5);
+        std::normal_distribution<double> g(0.0, 0.01);
+        std::vector<double> ax(L.vfx.size()), az(L.vfx.size());
+        for (std::size_t q = 0; q < ax.size(); ++q) {
+            ax[q] = g(rng);
+            az[q] = g(rng);
+        }
+        const double h = 0.05;
+        L.half_step(h, ax, az);
+        const Kkt kl = kkt(L);
+        EXPECT_LT(kl.slip, 1e-12);
+        EXPECT_LT(kl.sign, 1e-12);
+        EXPECT_LE(kl.bound, 1e-18);
+
+        // Dense reference.
+        const auto& C = L.ws.contacts;
+        const std::size_t n = C.size();
+        std::vector<double> G(n * n, 0.0), wf(n), f(n, 0.0);
+        for (std::size_t p = 0; p < n; ++p) {
+            for (std::size_t q = 0; q < n; ++q) {
+                double v = 0.0;
+                for (std::int32_t k : {C[p].i, C[p].j})
+                    for (std::int32_t l : {C[q].i, C[q].j})
+                        if (k == l && L.resp[static_cast<std::size_t>(k)] > 0) {
+                            const double sp = k == C[p].i ? 1 : -1, sq = l == C[q].i ? 1 : -1;
+                            v += h * sp * sq * (C[p].tx * C[q].tx + C[p].tz * C[q].tz);
+                        }
+                G[p * n + q] = v;
+            }
+            const auto i = static_cast<std::size_t>(C[p].i), j = static_cast<std::size_t>(C[p].j);
+            wf[p] = h * ((L.resp[i] * ax[i] - L.resp[j] * ax[j]) * C[p].tx +
+                         (L.resp[i] * az[i] - L.resp[j] * az[j]) * C[p].tz);
+        }
+        for (int sweep = 0; sweep < 10000; ++sweep)
+            for (std::size_t p = 0; p < n; ++p) {
+                if (G[p * n + p] <= 0.0) continue;  // two immovable particles: no friction
+                double w = wf[p];
+                for (std::size_t q = 0; q < n; ++q) w += G[p * n + q] * f[q];
+                f[p] = std::clamp(f[p] - w / G[p * n + p], -C[p].a_dyn, C[p].a_dyn);
+            }
+        auto objective = [&](const std::vector<double>& x) {
+            double o = 0.0;
+            for (std::size_t p = 0; p < n; ++p) {
+                double gx = 0.0;
+                for (std::size_t q = 0; q < n; ++q) gx += G[p * n + q] * x[q];
+                o += 0.5 * x[p] * gx + wf[p] * x[p];
+            }
+            return o;
+        };
+        double lambda_max = 0.0;
+        for (std::size_t p = 0; p < n; ++p) {
+            double row = 0.0;
+            for (std::size_t q = 0; q < n; ++q) row += std::abs(G[p * n + q]);
+            lambda_max = std::max(lambda_max, row);
+        }
+        const double q_ref = objective(f), q_lsm = objective(L.out.f);
+        EXPECT_LE(q_lsm, q_ref + 1e-12 * std::abs(q_ref)) << "trial " << trial;
+        // Objective round-off (1e-12 relative, as above) enters the bound too.
+        const double dq = std::max(0.0, q_ref - q_lsm) + 1e-12 * std::abs(q_ref);
+        const double wbound = std::sqrt(2.0 * lambda_max * dq) + 1e-12;
+        for (std::size_t p = 0; p < n; ++p) {
+            double w = wf[p];
+            for (std::size_t q = 0; q < n; ++q) w += G[p * n + q] * f[q];
+            EXPECT_NEAR(L.slip(p), w, wbound) << "trial " << trial << " pair " << p;
+        }
+    }
+}
+
+TEST(Cundall, ApproachesLsmAsShearStiffnessGrows) {
+    // A constant tangential load of half the capacity from rest: lsm holds the pair exactly;
+    // cundall's spring oscillates with slip-rate amplitude ~ a / sqrt(K_s / M), so the slip
+    // it lets through falls like K_s^-1/2 (E8's trend). Half step within Eq. 38 for c = 0.2.
+    std::vector<double> worst;
+    for (double ks : {1.0, 10.0, 100.0}) {
+        Harness H = pressed_pair(FrictionMethod::cundall, ks);
+        const double ad = H.ws.contacts[0].a_dyn;
+        const double h = 0.5 * cundall_max_half_step(ks, 0.2);
+        double wmax = 0.0;
+        for (int k = 0; k < 4000; ++k) {
+            H.half_step(h, {0.0, 0.5 * ad}, {0.0, 0.0});
+            wmax = std::max(wmax, std::abs(H.slip(0)));
+        }
+        EXPECT_EQ(H.s.friction.cundall_dt_violations, 0);
+        worst.push_back(wmax);
+    }
+    Harness L = pressed_pair(FrictionMethod::lsm);
+    double lsm_max = 0.0;
+    for (int k = 0; k < 400; ++k) {
+        L.half_step(0.05, {0.0, 0.5 * L.ws.contacts[0].a_dyn}, {0.0, 0.0});
+        lsm_max = std::max(lsm_max, std::abs(L.slip(0)));
+    }
+    std::printf("[measured] static slip: cundall K_s=1 %.3g, 10 %.3g, 100 %.3g; lsm %.3g\n",
+                worst[0], worst[1], worst[2], lsm_max);
+    EXPECT_GT(worst[0], worst[1]);
+    EXPECT_GT(worst[1], worst[2]);
+    // sqrt(10) per decade, +-30% for the discrete-time phase of the oscillation.
+    EXPECT_NEAR(worst[0] / worst[2], 10.0, 3.0);
+    EXPECT_LT(lsm_max, 1e-12);
+}
+
+TEST(CundallBound, HalfStepAboveEq38IsCounted) {
+    Harness H = pressed_pair(FrictionMethod::cundall, 100.0);
+    const double hmax = cundall_max_half_step(100.0, 0.2);  // 2 c sqrt(M / (2 K_s)) = 0.0283
+    EXPECT_NEAR(hmax, 2 * 0.2 * std::sqrt(1.0 / 200.0), 1e-15);
+    H.half_step(0.9 * hmax, {0.0, 0.0}, {0.0, 0.0});
+    EXPECT_EQ(H.s.friction.cundall_dt_violations, 0);
+    H.half_step(1.1 * hmax, {0.0, 0.0}, {0.0, 0.0});
+    EXPECT_EQ(H.s.friction.cundall_dt_violations, 1);
+}
+
+TEST(FrictionLedger, FlatFaultWithLsmBalancesEnergyThroughSlips) {
+    // A small flat fault driven fast enough to slip several times in a short run: the ledger
+    // including E_h must balance to < 1e-3 (E1's criterion), heat must be positive with
+    // eps_h < 1e-4 (E1), and no solve may need the fallback.
+    Params p;
+    p.geometry.nx = 16;
+    p.geometry.block_rows = 8;
+    p.material.r_break.block = kUnbreakable;
+    p.loading.plate_speed_vp = 0.003;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.dt = 0.1;
+    Simulation sim(build_two_blocks(p));
+    double mu_max = 0.0, mu_min_after_peak = 1e9;
+    for (int k = 0; k < 30000; ++k) {
+        sim.step();
+        mu_max = std::max(mu_max, sim.observables().mu_f);
+        if (mu_max > 1.0) mu_min_after_peak = std::min(mu_min_after_peak, sim.observables().mu_f);
+    }
+    const Ledger& L = sim.state().ledger;
+    const FrictionCounters& c = sim.state().friction;
+    const double eps_h = std::abs(L.E_h_neg / (L.E_h - L.E_h_neg));
+    std::printf("[measured] small fault lsm: max energy error %.3g, E_h %.4g, E_th %.4g, eps_h %.3g, "
+                "mu_f max %.3f min after peak %.3f, solves %lld, newton max %lld, unconverged %lld\n",
+                L.max_energy_error(), L.E_h, L.E_th, eps_h, mu_max, mu_min_after_peak,
+                static_cast<long long>(c.solves), static_cast<long long>(c.newton_max),
+                static_cast<long long>(c.unconverged));
+    EXPECT_LT(L.max_energy_error(), 1e-3);
+    EXPECT_GT(L.E_h, 0.0);
+    EXPECT_LT(eps_h, 1e-4);
+    EXPECT_EQ(c.unconverged, 0);
+    EXPECT_LT(c.max_slip_residual, 1e-12);
+    EXPECT_LT(mu_min_after_peak, 0.8 * mu_max);  // at least one stress drop: it slipped
+}
