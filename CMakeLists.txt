@@ -14,9 +14,15 @@ option(LSM_WERROR "Treat warnings as errors" OFF)
 option(LSM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LSM_BUILD_TESTS "Build the tests" ON)
 option(LSM_BUILD_BENCH "Build the benchmarks" ON)
+# Vector instructions of the build machine. Results stay bit-identical with or without it:
+# IEEE add/mul/div/sqrt are correctly rounded in every width, and contraction is off.
+option(LSM_NATIVE "Optimise for the build machine's CPU" ON)
 
 # Determinism: no FMA contraction, no fast-math anywhere (same bits for the same inputs).
 add_compile_options(-ffp-contract=off -fno-fast-math)
+if(LSM_NATIVE)
+  add_compile_options(-march=native)
+endif()
 if(LSM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
@@ -47,7 +53,7 @@ find_program(LSM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH VALIDATOR l
 add_library(lsm_warnings INTERFACE)
 target_compile_options(lsm_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wnon-virtual-dtor
-  -Wold-style-cast -Wcast-align -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion
+  -Wold-style-cast -Wcast-align -Woverloaded-virtual -Wdouble-promotion
   $<$<BOOL:${LSM_WERROR}>:-Werror>)
 
 # ---- core library: physics only, links no YAML/JSON/HDF5 ----
@@ -85,6 +91,7 @@ target_link_libraries(lsm_scenario
 
 # ---- run driver and outputs (used by the runner and the tests) ----
 add_library(lsm_io
+  runner/events.cpp
   runner/summary.cpp
   runner/run.cpp)
 target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)

@@ -7,11 +7,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 #include <vector>
 
 #include "lsm/digest.hpp"
 #include "lsm/stepper.hpp"
+#include "events.hpp"
 #include "summary.hpp"
 
 namespace lsm::io {
@@ -52,8 +54,46 @@ std::string timeseries_csv(const std::vector<Sample>& samples) {
 
 nlohmann::json null_if_nonfinite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
+nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
+    const double solves = static_cast<double>(c.solves);
+    nlohmann::json j = {
+        {"method", to_string(m.params.friction.method)},
+        {"solves", c.solves},
+        {"pair_solves", c.pair_solves},
+        {"largest_system", c.largest_system},
+        {"unconverged_solves", c.unconverged},
+        {"max_slip_residual", c.max_slip_residual},
+        {"pairs_static_or_stopping", c.static_pairs},
+        {"pairs_dynamic_or_starting", c.sliding_pairs},
+        {"pairs_bouncing", c.bouncing_pairs},
+    };
+    switch (m.params.friction.method) {
+        case FrictionMethod::lsm:
+            j["newton_iterations_mean"] = solves > 0 ? static_cast<double>(c.newton_iterations) / solves : 0.0;
+            j["newton_iterations_max"] = c.newton_max;
+            j["state_iterations"] = c.state_iterations;
+            j["max_kkt_residual"] = c.max_kkt_residual;
+            j["primal_active_set_rescues"] = c.primal_rescues;
+            j["projected_gauss_seidel_rescues"] = c.pgs_rescues;
+            j["klu"] = {{"analyses", c.analyses}, {"factorizations", c.factorizations},
+                        {"refactorizations", c.refactorizations}};
+            break;
+        case FrictionMethod::iterative:
+            j["iterations_mean"] = solves > 0 ? static_cast<double>(c.iterations) / solves : 0.0;
+            j["state_oscillations"] = c.oscillations;
+            break;
+        case FrictionMethod::cundall:
+            j["ks"] = m.params.friction.cundall.ks;
+            j["dt_bound_eq38"] = 2.0 * cundall_max_half_step(m.params.friction.cundall.ks, m.params.friction.cundall.c, m.mass);
+            j["dt_bound_violations"] = c.cundall_dt_violations;
+            break;
+        case FrictionMethod::none: break;
+    }
+    return j;
+}
+
 nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, double wall,
-                            int threads, double final_error) {
+                            int threads, double final_error, const std::vector<Sample>& samples) {
     const Model& m = sim.model();
     const State& s = sim.state();
     const Ledger& L = s.ledger;
@@ -108,13 +148,44 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
     };
     const double eps_h = (L.E_h - L.E_h_neg) != 0.0 ? std::abs(L.E_h_neg / (L.E_h - L.E_h_neg)) : 0.0;
     j["heat"] = {{"E_h", L.E_h}, {"E_h_neg", L.E_h_neg}, {"eps_h", eps_h}, {"E_th", L.E_th}};
-    const double mean = L.mu_f_weight > 0 ? L.mu_f_sum / L.mu_f_weight : NAN;
-    const double var = L.mu_f_weight > 0 ? L.mu_f_sq_sum / L.mu_f_weight - mean * mean : NAN;
+    const double mean = L.mu_f_weight > 0 ? L.mu_f_sum / L.mu_f_weight : std::numeric_limits<double>::quiet_NaN();
+    const double var = L.mu_f_weight > 0 ? L.mu_f_sq_sum / L.mu_f_weight - mean * mean : std::numeric_limits<double>::quiet_NaN();
     j["mu_f"] = {{"mean", null_if_nonfinite(mean)},
                  {"std", null_if_nonfinite(var >= 0 ? std::sqrt(var) : 0.0)},
                  {"min", null_if_nonfinite(L.mu_f_min)},
                  {"max", null_if_nonfinite(L.mu_f_max)},
                  {"loaded_time", L.mu_f_weight}};
+    j["friction"] = friction_summary(m, s.friction);
+
+    std::vector<SeriesPoint> series;
+    series.reserve(samples.size());
+    for (const Sample& q : samples)
+        series.push_back({q.t, q.mu_f, q.E_h, q.E_th, q.E_ke, q.vmax,
+                          q.plate_normal > 0.5 * m.normal_force});
+    const auto events = detect_slip_events(series, p.output.event_min_drop);
+    const HeatFriction hf = heat_friction(series, events, m.mu);
+    j["heat"]["mu_h"] = hf.mu_h;
+    j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
+    j["heat"]["mu_h_cycles"] = hf.cycles;
+    nlohmann::json ev = nlohmann::json::array();
+    double drop_sum = 0.0, drop_max = 0.0;
+    for (const SlipEvent& e : events) {
+        drop_sum += e.drop();
+        drop_max = std::max(drop_max, e.drop());
+        if (ev.size() < 1000)
+            ev.push_back({{"t_start", e.t_start}, {"t_end", e.t_end}, {"mu_peak", e.mu_peak},
+                          {"mu_trough", e.mu_trough}, {"stress_drop", e.drop()},
+                          {"heat", e.heat}, {"kinetic_max", e.kinetic_max}, {"vmax", e.vmax}});
+    }
+    const double n_ev = static_cast<double>(events.size());
+    j["events"] = {
+        {"count", events.size()},
+        {"min_drop", p.output.event_min_drop},
+        {"stress_drop_mean", events.empty() ? 0.0 : drop_sum / n_ev},
+        {"stress_drop_max", drop_max},
+        {"recurrence_mean", events.size() >= 2 ? (events.back().t_start - events.front().t_start) / (n_ev - 1) : 0.0},
+        {"list", ev},
+    };
     j["bonds"] = {{"broken", L.bonds_broken}};
     j["contacts"] = {{"final", sim.observables().contacts},
                      {"candidate_list_builds", sim.workspace().candidate_builds}};
@@ -140,14 +211,30 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         throw OutputError("output directory " + opt.out_dir + " is not writable");
 
     Simulation sim(build_two_blocks(p));
+    std::vector<std::string> warnings;
+    if (p.friction.method == FrictionMethod::cundall) {
+        // Eq. 38: the shear spring is stable only for dt/2 < 2 c sqrt(M / (2 K_s)).
+        const double bound = 2.0 * cundall_max_half_step(p.friction.cundall.ks, p.friction.cundall.c);
+        if (p.time.dt > bound) {
+            const std::string msg = "time.dt = " + std::to_string(p.time.dt) +
+                                    " violates the Cundall stability bound (Eq. 38) dt < " +
+                                    std::to_string(bound) + " for K_s = " +
+                                    std::to_string(p.friction.cundall.ks) + ", c = " +
+                                    std::to_string(p.friction.cundall.c);
+            if (p.friction.cundall.enforce_dt_bound)
+                throw scenario_error_at(sc, "time.dt", msg + " (friction.cundall.enforce_dt_bound is set)");
+            warnings.push_back(msg);
+            if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", msg.c_str());
+        }
+    }
     std::vector<Sample> samples;
     const double duration = p.time.duration;
     double next_sample = 0.0;
     const bool tty = !opt.quiet && ::isatty(STDERR_FILENO);
     const auto t0 = std::chrono::steady_clock::now();
     auto last_report = t0;
-    // Stop at the first step boundary at or beyond the duration (to round-off of the sum).
-    while (sim.state().time < duration - 1e-9 * p.time.dt) {
+    // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
+    while (sim.state().time < duration - 0.5 * p.time.dt) {
         sim.step();
         if (sim.observables().time >= next_sample) {
             samples.push_back(take_sample(sim));
@@ -171,7 +258,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     if (tty) std::fprintf(stderr, "\n");
     samples.push_back(take_sample(sim));
 
-    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, sim.observables().energy_error);
+    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, sim.observables().energy_error, samples);
+    if (!warnings.empty()) summary["warnings"] = warnings;
     write_file_atomic((fs::path(opt.out_dir) / "timeseries.csv").string(), timeseries_csv(samples));
     write_file_atomic(summary_path, dump_json(summary));
     return summary;

@@ -29,6 +29,9 @@ struct RepulsionLaw {
 // thread count (Newton's third law holds bit for bit: dx_ji == -dx_ij in IEEE arithmetic).
 double compute_elastic_forces(const Model& m, const State& s, Workspace& ws);
 
+// Rebuilds the per-bond intact mask (and sizes the per-bond buffers) from state.bond_broken.
+void refresh_bond_mask(const Model& m, const State& s, Workspace& ws);
+
 // Sum of f(p) over p in [0, n) in fixed blocks: the same bits for any thread count.
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values);
 

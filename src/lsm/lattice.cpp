@@ -22,9 +22,13 @@ void finish_topology(Model& m) {
     m.slots.assign(static_cast<std::size_t>(m.slot_begin.back()), BondSlot{});
     std::vector<std::int32_t> fill(m.slot_begin.begin(), m.slot_begin.end() - 1);
     m.breakable_bonds.clear();
+    m.bond_i.resize(m.bonds.size());
+    m.bond_j.resize(m.bonds.size());
     for (std::size_t bi = 0; bi < m.bonds.size(); ++bi) {
         const Bond& b = m.bonds[bi];
         const auto id = static_cast<std::int32_t>(bi);
+        m.bond_i[bi] = b.i;
+        m.bond_j[bi] = b.j;
         m.slots[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.i)]++)] = {b.j, id};
         m.slots[static_cast<std::size_t>(fill[static_cast<std::size_t>(b.j)]++)] = {b.i, id};
         // "Unbreakable" is a class of its own: such bonds never enter the break test.

@@ -53,6 +53,7 @@ struct Model {
     std::vector<std::int32_t> free_particles;
 
     std::vector<Bond> bonds;
+    std::vector<std::int32_t> bond_i, bond_j;   // the same, as arrays (vectorised force pass)
     std::vector<double> r_break_of_class;       // kUnbreakable for "unbreakable"
     std::vector<std::int32_t> breakable_bonds;  // bonds with a finite r_break only
     std::vector<std::int32_t> slot_begin;       // CSR: bonds of particle p are

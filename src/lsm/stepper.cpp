@@ -20,10 +20,11 @@ void Simulation::set_state(State s) {
     state_ = std::move(s);
     const auto n = static_cast<std::size_t>(model_.n);
     for (auto* v : {&ws_.fx, &ws_.fz, &ws_.ax_fric, &ws_.az_fric, &ws_.vx_start, &ws_.vz_start,
-                    &ws_.pe_bond, &ws_.response, &ws_.scratch})
+                    &ws_.response, &ws_.scratch})
         v->assign(n, 0.0);
     ws_.surface_dirty = true;
     ws_.candidates_valid = false;
+    refresh_bond_mask(model_, state_, ws_);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -221,33 +222,19 @@ void Simulation::kick(double h, bool first) {
 void Simulation::break_bonds() {
     const Model& m = model_;
     State& s = state_;
-    int any = 0;
-    const auto nb = static_cast<std::int64_t>(m.breakable_bonds.size());
-#pragma omp parallel for schedule(static) reduction(| : any)
-    for (std::int64_t k = 0; k < nb; ++k) {
-        const auto b = static_cast<std::size_t>(m.breakable_bonds[static_cast<std::size_t>(k)]);
-        if (s.bond_broken[b]) continue;
-        const Bond& bd = m.bonds[b];
-        const double dx = min_image(m, s.x[static_cast<std::size_t>(bd.i)] - s.x[static_cast<std::size_t>(bd.j)]);
-        const double dz = s.z[static_cast<std::size_t>(bd.i)] - s.z[static_cast<std::size_t>(bd.j)];
-        const double rb = m.r_break_of_class[bd.break_class];
-        if (dx * dx + dz * dz > rb * rb) any = 1;
+    // Bond lengths at x(t) come from the force pass; only breakable bonds are tested.
+    const double* r = ws_.bond_r.data();
+    bool any = false;
+    for (std::int32_t b : m.breakable_bonds) {  // in bond order: deterministic E_f
+        const auto q = static_cast<std::size_t>(b);
+        if (s.bond_broken[q] || r[q] <= m.r_break_of_class[m.bonds[q].break_class]) continue;
+        s.bond_broken[q] = 1;
+        ws_.bond_on[q] = 0.0;
+        s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r[q]);
+        s.ledger.bonds_broken += 1;
+        any = true;
     }
     if (!any) return;
-    const BondLaw law{m.k, m.r0};
-    for (std::int32_t b32 : m.breakable_bonds) {  // serial, in bond order: deterministic E_f
-        const auto b = static_cast<std::size_t>(b32);
-        if (s.bond_broken[b]) continue;
-        const Bond& bd = m.bonds[b];
-        const double dx = min_image(m, s.x[static_cast<std::size_t>(bd.i)] - s.x[static_cast<std::size_t>(bd.j)]);
-        const double dz = s.z[static_cast<std::size_t>(bd.i)] - s.z[static_cast<std::size_t>(bd.j)];
-        const double r = std::sqrt(dx * dx + dz * dz);
-        if (r > m.r_break_of_class[bd.break_class]) {
-            s.bond_broken[b] = 1;
-            s.ledger.E_f += law.energy(r);
-            s.ledger.bonds_broken += 1;
-        }
-    }
     ws_.surface_dirty = true;  // new faces: the contact search must look at them next step
     compute_forces();          // F_I(t+)
 }

@@ -26,8 +26,9 @@ struct Workspace {
     std::vector<double> ax_fric, az_fric;
     // Velocities at the start of the current half step (for the ledger's mid-point rule).
     std::vector<double> vx_start, vz_start;
-    // Per-particle potential energy share (bonds counted once, at their lower index).
-    std::vector<double> pe_bond;
+    // Per-bond results of the force pass at x(t): force on the bond's first particle, length
+    // (reused by the break test, Eq. 2), energy; bond_on is 1 for intact bonds, 0 for broken.
+    std::vector<double> bond_fx, bond_fz, bond_r, bond_e, bond_on;
 
     // Particles that can touch unbonded: open fault faces and particles that lost a bond.
     std::vector<std::int32_t> surface;

@@ -48,7 +48,7 @@ TEST(ForceLaws, TwoParticleBondByHand) {
     Scene sc = build_custom(p, 0.0, {0.0, 0.9}, {0.0, 1.2}, {ParticleKind::free, ParticleKind::free},
                             {Bond{0, 1, 0}}, {0, 0});
     Workspace ws;
-    for (auto* v : {&ws.fx, &ws.fz, &ws.pe_bond}) v->assign(2, 0.0);
+    for (auto* v : {&ws.fx, &ws.fz}) v->assign(2, 0.0);
     const double ep = compute_elastic_forces(sc.model, sc.state, ws);
     EXPECT_NEAR(ws.fx[0], 0.3, 1e-15);
     EXPECT_NEAR(ws.fz[0], 0.4, 1e-15);
@@ -192,7 +192,7 @@ TEST(Integrator, TimeReversalReturnsToStart) {
     for (int k = 0; k < N; ++k) sim.step();
     State s = sim.state();
     Workspace ws;
-    for (auto* v : {&ws.fx, &ws.fz, &ws.pe_bond}) v->assign(s.x.size(), 0.0);
+    for (auto* v : {&ws.fx, &ws.fz}) v->assign(s.x.size(), 0.0);
     compute_elastic_forces(sim.model(), s, ws);
     for (std::size_t q = 0; q < s.x.size(); ++q) {
         s.vx[q] = -(s.vx[q] + dt * ws.fx[q]);

@@ -1,0 +1,543 @@
+#include "scenario.hpp"
+
+#include <openssl/evp.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <initializer_list>
+#include <utility>
+
+#include "scenario_schema.hpp"
+
+namespace lsm::io {
+
+using nlohmann::json;
+
+ScenarioError::ScenarioError(std::string file_, int line_, int column_, std::string key_path_,
+                             std::string message_)
+    : std::runtime_error(format_diagnostic(Location{file_, line_, column_}, key_path_, message_)),
+      file(std::move(file_)),
+      line(line_),
+      column(column_),
+      key_path(std::move(key_path_)),
+      message(std::move(message_)) {}
+
+ScenarioError::ScenarioError(const Location& where, std::string key_path_, std::string message_)
+    : ScenarioError(where.source, where.line, where.column, std::move(key_path_),
+                    std::move(message_)) {}
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Schema
+// ---------------------------------------------------------------------------------------------
+
+const json& schema_ref() {
+    // Parsed once; a malformed compiled-in schema is a build defect, so let it throw loudly.
+    static const json schema = json::parse(lsm::generated::kScenarioSchema);
+    return schema;
+}
+
+const SchemaValidator& validator() {
+    static const SchemaValidator v(schema_ref());
+    return v;
+}
+
+bool is_object_schema(const json& s) {
+    return s.value("type", "") == "object";
+}
+
+// ---------------------------------------------------------------------------------------------
+// Text checks made before YAML sees the bytes: yaml-cpp would either accept binary garbage or
+// fail with a message ("illegal map value") that does not name the real problem.
+// ---------------------------------------------------------------------------------------------
+
+// Length of the UTF-8 sequence starting at s[i], or 0 if it is not valid UTF-8 (overlong forms,
+// surrogates and code points above U+10FFFF are invalid).
+std::size_t utf8_sequence(const std::string& s, std::size_t i) {
+    const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+    const unsigned char c = b(i);
+    std::size_t n = 0;
+    std::uint32_t cp = 0;
+    if (c < 0x80u) return 1;
+    if (c >= 0xC2u && c <= 0xDFu) {
+        n = 2;
+        cp = c & 0x1Fu;
+    } else if (c >= 0xE0u && c <= 0xEFu) {
+        n = 3;
+        cp = c & 0x0Fu;
+    } else if (c >= 0xF0u && c <= 0xF4u) {
+        n = 4;
+        cp = c & 0x07u;
+    } else {
+        return 0;
+    }
+    if (i + n > s.size()) return 0;
+    for (std::size_t k = 1; k < n; ++k) {
+        if ((b(i + k) & 0xC0u) != 0x80u) return 0;
+        cp = (cp << 6) | (b(i + k) & 0x3Fu);
+    }
+    if ((n == 3 && cp < 0x800u) || (n == 4 && cp < 0x10000u) || cp > 0x10FFFFu ||
+        (cp >= 0xD800u && cp <= 0xDFFFu))
+        return 0;
+    return n;
+}
+
+std::string hex_byte(unsigned char c) {
+    static const char* digits = "0123456789abcdef";
+    return std::string("0x") + digits[c >> 4] + digits[c & 0xFu];
+}
+
+// `check_indentation` is off for --set values, which have no indentation to speak of.
+void check_text(const std::string& text, const std::string& source, bool check_indentation) {
+    int line = 1;
+    int col = 1;
+    bool at_line_start = true;  // still inside the leading whitespace of the line
+    int tab_col = 0;            // column of the first tab in the leading whitespace
+    auto fail = [&](const std::string& msg) { throw ScenarioError(source, line, col, "", msg); };
+    for (std::size_t i = 0; i < text.size();) {
+        const auto c = static_cast<unsigned char>(text[i]);
+        if (c == 0) fail("NUL byte: this is not a text file");
+        const std::size_t n = utf8_sequence(text, i);
+        if (n == 0) fail("invalid UTF-8 (byte " + hex_byte(c) + "): scenarios must be UTF-8 text");
+        if (c == '\n') {
+            ++line;
+            col = 1;
+            at_line_start = true;
+            tab_col = 0;
+            ++i;
+            continue;
+        }
+        if (c < 0x20u && c != '\t' && c != '\r')
+            fail("control character " + hex_byte(c) + " is not allowed in YAML");
+        if (c == 0x7Fu) fail("control character 0x7f is not allowed in YAML");
+        if (at_line_start) {
+            if (c == '\t') {
+                if (tab_col == 0) tab_col = col;
+            } else if (c != ' ' && c != '\r') {
+                at_line_start = false;
+                // A tab before content is indentation, which YAML forbids; before a comment
+                // it is harmless.
+                if (tab_col != 0 && c != '#' && check_indentation) {
+                    col = tab_col;
+                    fail("tab character used for indentation; YAML indents with spaces only");
+                }
+            }
+        }
+        i += n;
+        col += static_cast<int>(n);  // byte columns, as yaml-cpp counts them
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// --set overrides
+// ---------------------------------------------------------------------------------------------
+
+struct Override {
+    std::string source;             // "--set <text>"
+    std::vector<std::string> keys;  // path segments
+    std::vector<int> key_cols;      // 1-based column of each segment in the override text
+    YAML::Node value;
+    int value_col0 = 0;  // 0-based offset of the value in the override text
+};
+
+std::string join(const std::vector<std::string>& keys, std::size_t n) {
+    std::string out;
+    for (std::size_t i = 0; i < n; ++i) out += (i ? "." : "") + keys[i];
+    return out;
+}
+
+Override parse_override(const std::string& text) {
+    Override o;
+    o.source = "--set " + text;
+    // The whole text, not only the value: the key path is echoed in messages too.
+    check_text(text, o.source, false);
+    const std::size_t eq = text.find('=');
+    if (eq == std::string::npos) throw ScenarioError(o.source, 1, 1, "", "expected key.path=value");
+    // Split the key path, remembering where each segment starts for error columns.
+    std::size_t start = 0;
+    while (start < eq && text[start] == ' ') ++start;
+    std::size_t end = eq;
+    while (end > start && text[end - 1] == ' ') --end;
+    std::size_t seg = start;
+    for (std::size_t i = start; i <= end; ++i) {
+        if (i == end || text[i] == '.') {
+            if (i == seg)
+                throw ScenarioError(o.source, 1, static_cast<int>(seg) + 1,
+                                    join(o.keys, o.keys.size()),
+                                    "empty key in the path (expected key.path=value)");
+            o.keys.push_back(text.substr(seg, i - seg));
+            o.key_cols.push_back(static_cast<int>(seg) + 1);
+            seg = i + 1;
+        }
+    }
+    // Every segment must name a schema property, so a typo fails here with a suggestion
+    // instead of being spliced in and reported as an unknown key somewhere in the file.
+    const json* cur = &schema_ref();
+    for (std::size_t i = 0; i < o.keys.size(); ++i) {
+        const std::string path = join(o.keys, i + 1);
+        if (!is_object_schema(*cur))
+            throw ScenarioError(
+                o.source, 1, o.key_cols[i], path,
+                "'" + join(o.keys, i) + "' takes a value, it has no key '" + o.keys[i] + "'");
+        const json& props = (*cur)["properties"];
+        auto it = props.find(o.keys[i]);
+        if (it == props.end())
+            throw ScenarioError(o.source, 1, o.key_cols[i], path,
+                                unknown_key_message(schema_ref(), *cur, o.keys[i]));
+        cur = &*it;
+    }
+    const std::string value_text = text.substr(eq + 1);
+    o.value_col0 = static_cast<int>(eq) + 1;
+    try {
+        o.value = YAML::Load(value_text);
+    } catch (const YAML::ParserException& e) {
+        const int col = e.mark.is_null() ? o.value_col0 + 1 : o.value_col0 + e.mark.column + 1;
+        throw ScenarioError(o.source, 1, col, join(o.keys, o.keys.size()),
+                            "YAML syntax error in the value: " + e.msg);
+    }
+    return o;
+}
+
+// Puts the override into the document tree. Sections the file lacks are created; if the file
+// has a non-map where a section belongs, nothing is spliced and validation reports the file's
+// error.
+void splice(YAML::Node& root, Override& o, std::deque<YAML::Node>& keep,
+            std::vector<SplicedSubtree>& spliced) {
+    // yaml-cpp nodes are references: operator= would overwrite the node it is bound to, so
+    // walk with reset(), which only rebinds.
+    YAML::Node cur;
+    cur.reset(root);
+    for (std::size_t i = 0; i + 1 < o.keys.size(); ++i) {
+        if (!cur.IsMap()) return;
+        YAML::Node child;
+        child.reset(cur[o.keys[i]]);
+        if (!child.IsDefined()) {
+            keep.emplace_back(YAML::NodeType::Map);
+            cur[o.keys[i]] = keep.back();
+            spliced.push_back(
+                SplicedSubtree{&keep.back(), o.source, 0, Location{o.source, 1, o.key_cols[i]}});
+            child.reset(cur[o.keys[i]]);
+        }
+        cur.reset(child);
+    }
+    if (!cur.IsMap()) return;
+    // Remove, then insert: assigning to the existing value node would also change every alias
+    // of it elsewhere in the file.
+    cur.remove(o.keys.back());
+    keep.push_back(o.value);
+    cur[o.keys.back()] = keep.back();
+    spliced.push_back(SplicedSubtree{&keep.back(), o.source, o.value_col0,
+                                     Location{o.source, 1, o.value_col0 + 1}});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Checks beyond the schema
+// ---------------------------------------------------------------------------------------------
+
+Location nearest_location(const std::map<std::string, Location>& locations,
+                          const std::string& source, std::string path) {
+    while (true) {
+        auto it = locations.find(path);
+        if (it != locations.end()) return it->second;
+        if (path.empty()) return Location{source, 0, 0};
+        const std::size_t dot = path.rfind('.');
+        path = dot == std::string::npos ? std::string() : path.substr(0, dot);
+    }
+}
+
+void check_semantics(const json& r, const std::map<std::string, Location>& locations,
+                     const std::string& source) {
+    // Refuse absurd lattices here, before anything allocates: each bound alone is sane, their
+    // product is not.
+    const long long nx = r["geometry"]["nx"].get<long long>();
+    const long long rows = r["geometry"]["block_rows"].get<long long>();
+    const long long particles = nx * 2 * rows;
+    if (particles > kMaxParticles)
+        throw ScenarioError(nearest_location(locations, source, "geometry"), "geometry",
+                            "the lattice would have " + std::to_string(particles) +
+                                " particles (nx " + std::to_string(nx) + " x 2 blocks x " +
+                                "block_rows " + std::to_string(rows) + "); the limit is " +
+                                std::to_string(kMaxParticles));
+}
+
+std::string sha256_hex(const std::string& data) {
+    unsigned char md[EVP_MAX_MD_SIZE];
+    unsigned int len = 0;
+    if (EVP_Digest(data.data(), data.size(), md, &len, EVP_sha256(), nullptr) != 1)
+        throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+    static const char* digits = "0123456789abcdef";
+    std::string hex;
+    for (unsigned int i = 0; i < len; ++i) {
+        hex += digits[md[i] >> 4];
+        hex += digits[md[i] & 0xFu];
+    }
+    return hex;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bindings. Accessors are generic lambdas `[](auto& p) -> auto& { return p.x.y; }` so one
+// accessor serves both the setter (Params&) and the getter (const Params&).
+// ---------------------------------------------------------------------------------------------
+
+template <class Access>
+Binding number_binding(std::string path, Access access) {
+    Binding b;
+    b.path = std::move(path);
+    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<double>(); };
+    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    return b;
+}
+
+template <class Access>
+Binding integer_binding(std::string path, Access access) {
+    Binding b;
+    b.path = std::move(path);
+    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<int>(); };
+    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    return b;
+}
+
+template <class Access>
+Binding string_binding(std::string path, Access access) {
+    Binding b;
+    b.path = std::move(path);
+    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<std::string>(); };
+    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    return b;
+}
+
+template <class Access>
+Binding boolean_binding(std::string path, Access access) {
+    Binding b;
+    b.path = std::move(path);
+    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<bool>(); };
+    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    return b;
+}
+
+// `all` lists every enumerator; the test checks it against the schema's enum.
+template <class E, class Access>
+Binding enum_binding(std::string path, Access access, std::initializer_list<E> all) {
+    Binding b;
+    b.path = std::move(path);
+    const std::vector<E> values(all);
+    for (E e : values) b.enum_values.emplace_back(lsm::to_string(e));
+    b.set = [access, values, p0 = b.path](lsm::Params& p, const json& v) {
+        const std::string s = v.get<std::string>();
+        for (E e : values) {
+            if (s == lsm::to_string(e)) {
+                access(p) = e;
+                return;
+            }
+        }
+        throw std::invalid_argument("'" + s + "' is not a value of " + p0);
+    };
+    b.get = [access](const lsm::Params& p) { return json(lsm::to_string(access(p))); };
+    return b;
+}
+
+// r_break: a number of r0, or "unbreakable" for +infinity (no break test at all).
+template <class Access>
+Binding break_binding(std::string path, Access access) {
+    Binding b;
+    b.path = std::move(path);
+    b.set = [access](lsm::Params& p, const json& v) {
+        access(p) = v.is_string() ? lsm::kUnbreakable : v.get<double>();
+    };
+    b.get = [access](const lsm::Params& p) {
+        const double r = access(p);
+        return std::isinf(r) ? json("unbreakable") : json(r);
+    };
+    return b;
+}
+
+std::vector<Binding> make_bindings() {
+    using lsm::DtPolicy;
+    using lsm::FrictionMethod;
+    using lsm::LoadMode;
+    std::vector<Binding> t;
+    t.push_back(string_binding(
+        "name", [](auto& p) -> auto& { return p.name; }));
+    t.push_back(integer_binding(
+        "geometry.nx", [](auto& p) -> auto& { return p.geometry.nx; }));
+    t.push_back(integer_binding(
+        "geometry.block_rows", [](auto& p) -> auto& { return p.geometry.block_rows; }));
+    t.push_back(number_binding(
+        "material.mu", [](auto& p) -> auto& { return p.material.mu; }));
+    t.push_back(number_binding(
+        "material.viscosity", [](auto& p) -> auto& { return p.material.viscosity; }));
+    t.push_back(break_binding(
+        "material.r_break.block", [](auto& p) -> auto& { return p.material.r_break.block; }));
+    t.push_back(number_binding(
+        "loading.sigma_n_mpa", [](auto& p) -> auto& { return p.loading.sigma_n_mpa; }));
+    t.push_back(number_binding(
+        "loading.rho_kg_m3", [](auto& p) -> auto& { return p.loading.rho_kg_m3; }));
+    t.push_back(number_binding(
+        "loading.vp_km_s", [](auto& p) -> auto& { return p.loading.vp_km_s; }));
+    t.push_back(number_binding(
+        "loading.plate_speed_vp", [](auto& p) -> auto& { return p.loading.plate_speed_vp; }));
+    t.push_back(enum_binding("loading.normal_load_mode",
+                             [](auto& p) -> auto& { return p.loading.mode; },
+                             {LoadMode::independent, LoadMode::symmetric}));
+    t.push_back(enum_binding("friction.method", [](auto& p) -> auto& { return p.friction.method; },
+                             {FrictionMethod::none, FrictionMethod::iterative,
+                              FrictionMethod::cundall, FrictionMethod::lsm}));
+    t.push_back(integer_binding("friction.iterative.max_iterations",
+                                [](auto& p) -> auto& { return p.friction.iterative.max_iterations; }));
+    t.push_back(number_binding("friction.cundall.ks",
+                               [](auto& p) -> auto& { return p.friction.cundall.ks; }));
+    t.push_back(number_binding("friction.cundall.c",
+                               [](auto& p) -> auto& { return p.friction.cundall.c; }));
+    t.push_back(boolean_binding("friction.cundall.enforce_dt_bound",
+                                [](auto& p) -> auto& { return p.friction.cundall.enforce_dt_bound; }));
+    t.push_back(integer_binding("friction.lsm.max_newton_iterations",
+                                [](auto& p) -> auto& { return p.friction.lsm.max_newton_iterations; }));
+    t.push_back(integer_binding("friction.lsm.max_state_iterations",
+                                [](auto& p) -> auto& { return p.friction.lsm.max_state_iterations; }));
+    t.push_back(number_binding("friction.lsm.slip_tolerance",
+                               [](auto& p) -> auto& { return p.friction.lsm.slip_tolerance; }));
+    t.push_back(enum_binding("time.policy", [](auto& p) -> auto& { return p.time.policy; },
+                             {DtPolicy::fixed}));
+    t.push_back(number_binding(
+        "time.dt", [](auto& p) -> auto& { return p.time.dt; }));
+    t.push_back(number_binding(
+        "time.duration", [](auto& p) -> auto& { return p.time.duration; }));
+    t.push_back(number_binding(
+        "output.sample_interval", [](auto& p) -> auto& { return p.output.sample_interval; }));
+    t.push_back(number_binding(
+        "output.event_min_drop", [](auto& p) -> auto& { return p.output.event_min_drop; }));
+    return t;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Public API
+// ---------------------------------------------------------------------------------------------
+
+json scenario_schema() {
+    return schema_ref();
+}
+
+const std::vector<Binding>& scenario_bindings() {
+    static const std::vector<Binding> table = make_bindings();
+    return table;
+}
+
+lsm::Params params_from_resolved(const json& resolved) {
+    lsm::Params p;
+    for (const auto& b : scenario_bindings()) {
+        const json* v = &resolved;
+        for (const auto& key : split_key_path(b.path)) {
+            if (!v->is_object() || !v->contains(key)) {
+                v = nullptr;
+                break;
+            }
+            v = &(*v)[key];
+        }
+        if (v == nullptr) throw std::invalid_argument("resolved scenario has no '" + b.path + "'");
+        try {
+            b.set(p, *v);
+        } catch (const json::exception& e) {
+            throw std::invalid_argument("resolved scenario, '" + b.path + "': " + e.what());
+        }
+    }
+    return p;
+}
+
+ScenarioError scenario_error_at(const LoadedScenario& scenario, const std::string& key_path,
+                                const std::string& message) {
+    return ScenarioError(nearest_location(scenario.locations, scenario.source, key_path), key_path,
+                         message);
+}
+
+LoadedScenario load_scenario_text(const std::string& text, const std::string& display_name,
+                                  const std::vector<std::string>& overrides) {
+    const std::string& src = display_name;
+    if (text.size() > kMaxScenarioBytes)
+        throw ScenarioError(src, 0, 0, "",
+                            "the scenario is " + std::to_string(text.size()) +
+                                " bytes; the limit is " + std::to_string(kMaxScenarioBytes) +
+                                " bytes (4 MiB)");
+    if (text.empty()) throw ScenarioError(src, 0, 0, "", "the scenario is empty");
+    check_text(text, src, true);
+
+    std::vector<YAML::Node> docs;
+    try {
+        docs = YAML::LoadAll(text);
+    } catch (const YAML::Exception& e) {
+        if (e.mark.is_null()) throw ScenarioError(src, 0, 0, "", "YAML syntax error: " + e.msg);
+        throw ScenarioError(src, e.mark.line + 1, e.mark.column + 1, "",
+                            "YAML syntax error: " + e.msg);
+    }
+    if (docs.empty())
+        throw ScenarioError(src, 0, 0, "",
+                            "the scenario is empty (it holds only comments or blank lines)");
+    if (docs.size() > 1) {
+        const YAML::Mark m = docs[1].Mark();
+        throw ScenarioError(src, m.is_null() ? 0 : m.line + 1, m.is_null() ? 0 : m.column + 1, "",
+                            "more than one YAML document ('---'); a scenario is one document");
+    }
+    YAML::Node root = docs[0];
+
+    // Overrides are parsed (and their paths checked) before they are spliced, so that their
+    // errors come first and name the --set.
+    std::vector<Override> parsed;
+    parsed.reserve(overrides.size());
+    for (const auto& o : overrides) parsed.push_back(parse_override(o));
+    std::deque<YAML::Node> keep;  // stable addresses for SplicedSubtree::node
+    std::vector<SplicedSubtree> spliced;
+    if (root.IsMap())
+        for (auto& o : parsed) splice(root, o, keep, spliced);
+
+    LoadedScenario out;
+    out.source = src;
+    out.text = text;
+    try {
+        validator().resolve(root, src, spliced, out.resolved, &out.locations);
+    } catch (const ValidationError& e) {
+        throw ScenarioError(e.where, e.key_path, e.message);
+    }
+    check_semantics(out.resolved, out.locations, src);
+    out.params = params_from_resolved(out.resolved);
+    out.sha256 = sha256_hex(out.resolved.dump());
+    return out;
+}
+
+LoadedScenario load_scenario_file(const std::string& path,
+                                  const std::vector<std::string>& overrides) {
+    namespace fs = std::filesystem;
+    auto fail = [&](const std::string& msg) { throw ScenarioError(path, 0, 0, "", msg); };
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (st.type() == fs::file_type::not_found) fail("cannot open the scenario file: no such file");
+    if (ec) fail("cannot open the scenario file: " + ec.message());
+    if (fs::is_directory(st)) fail("is a directory, not a scenario file");
+    // Devices and FIFOs could block or never end; a scenario is an ordinary file.
+    if (!fs::is_regular_file(st)) fail("is not a regular file");
+    const std::uintmax_t size = fs::file_size(path, ec);
+    if (ec) fail("cannot read the scenario file: " + ec.message());
+    if (size > kMaxScenarioBytes)
+        fail("the file is " + std::to_string(size) + " bytes; the limit is " +
+             std::to_string(kMaxScenarioBytes) + " bytes (4 MiB)");
+
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail(std::string("cannot read the scenario file: ") + std::strerror(errno));
+    // The read is bounded by the size checked above; one byte more shows a file that grew
+    // meanwhile, which is refused rather than parsed half-written.
+    std::string text(static_cast<std::size_t>(size) + 1, '\0');
+    in.read(text.data(), static_cast<std::streamsize>(text.size()));
+    if (in.bad()) fail(std::string("cannot read the scenario file: ") + std::strerror(errno));
+    text.resize(static_cast<std::size_t>(in.gcount()));
+    if (text.size() > size) fail("the file changed while it was being read");
+    return load_scenario_text(text, path, overrides);
+}
+
+}  // namespace lsm::io

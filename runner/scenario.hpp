@@ -1,0 +1,88 @@
+// Scenario loading: YAML text -> validated, defaulted document -> lsm::Params.
+//
+// The schema compiled in from schemas/scenario.schema.json is the contract (see schema.hpp for
+// the typing rules and docs/SCENARIO.md for the reference). Every problem with a scenario is a
+// ScenarioError whose what() is
+//
+//     <file>:<line>:<column>: <key.path>: <message>
+//
+// with a 1-based line and byte column. The key path part is left out when no key applies (a
+// syntax error, an empty file). Errors about the file as a whole (missing, a directory,
+// unreadable, too large, empty) have line 0 and column 0. An error in a --set override names
+// the source "--set <override>" with line 1 and the column inside the override text, e.g.
+// "--set material.mu=abc:1:13: material.mu: expected a number, got 'abc'".
+#pragma once
+
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lsm/params.hpp"
+#include "schema.hpp"
+
+namespace lsm::io {
+
+struct ScenarioError : std::runtime_error {
+    ScenarioError(std::string file_, int line_, int column_, std::string key_path_,
+                  std::string message_);
+    ScenarioError(const Location& where, std::string key_path_, std::string message_);
+    std::string file;      // file path, display name, or "--set <override>"
+    int line;              // 1-based; 0 when no position applies
+    int column;            // 1-based byte column; 0 when no position applies
+    std::string key_path;  // "material.r_break.block"; empty when no key applies
+    std::string message;   // the bare message, without location and key path
+};
+
+// Scenario files larger than this are refused before they are parsed.
+inline constexpr std::size_t kMaxScenarioBytes = 4u * 1024u * 1024u;
+// Largest lattice the loader lets through (nx * 2 * block_rows particles).
+inline constexpr long long kMaxParticles = 16'777'216;
+
+struct LoadedScenario {
+    lsm::Params params;
+    std::string source;       // file path or display name
+    std::string text;         // the original YAML text
+    nlohmann::json resolved;  // validated document with defaults filled in and --set applied
+    std::string sha256;       // hex SHA-256 of resolved.dump() (compact, keys sorted, UTF-8)
+    // Where each key path given in the file or by --set was written ("" is the top level).
+    // Defaulted keys are absent; scenario_error_at() falls back to the nearest parent.
+    std::map<std::string, Location> locations;
+};
+
+// Throws ScenarioError for every problem with the file, its YAML, or its content.
+LoadedScenario load_scenario_file(const std::string& path,
+                                  const std::vector<std::string>& overrides = {});
+LoadedScenario load_scenario_text(const std::string& text, const std::string& display_name,
+                                  const std::vector<std::string>& overrides = {});
+
+// An error about `key_path` of a loaded scenario, located where that key (or its nearest
+// written parent) appears: for checks made after loading, e.g. by the core
+// ("friction.method: 'lsm' is not implemented yet").
+ScenarioError scenario_error_at(const LoadedScenario& scenario, const std::string& key_path,
+                                const std::string& message);
+
+// The compiled-in schema, parsed.
+nlohmann::json scenario_schema();
+
+// Resolved document -> Params. Every bound path must be present (std::invalid_argument
+// otherwise); the document is assumed valid (it came from the loader or a checkpoint).
+lsm::Params params_from_resolved(const nlohmann::json& resolved);
+
+// One schema leaf and the lsm::Params field it fills. The table is the single mapping between
+// the resolved document and Params; the tests walk it to check the schema against the C++
+// defaults.
+struct Binding {
+    std::string path;                                              // "material.mu"
+    std::function<void(lsm::Params&, const nlohmann::json&)> set;  // resolved value -> Params
+    std::function<nlohmann::json(const lsm::Params&)> get;         // Params -> resolved form
+    std::vector<std::string> enum_values;  // enum fields: lsm::to_string of every enumerator
+
+    // get() of a default-constructed Params: +infinity as "unbreakable", enums as strings.
+    nlohmann::json cpp_default() const { return get(lsm::Params{}); }
+};
+const std::vector<Binding>& scenario_bindings();
+
+}  // namespace lsm::io

@@ -1,0 +1,30 @@
+# The paper's flat-fault experiment (Place & Mora 1999, Figs. 8-10; SPEC E1): two elastic
+# blocks of 64 x 32 particles, flat fault (a row boundary), periodic along x, rigid plates
+# pressed with 300 MPa and dragged at +-0.00024 Vp, intrinsic friction mu = 0.8 solved with
+# the paper's lsm method. The default duration runs in about a minute on one core and covers
+# the elastic loading and about 19 stick-slip cycles (one per ~2000 time units).
+# Longer runs: --set time.duration=250000 (the paper's run length).
+name: flat_fault
+description: "Flat fault, 2 x (64 x 32), 300 MPa, mu 0.8, nu 0.064, r_break 1.1 (Fig. 8)"
+geometry:
+  nx: 64            # particles per row (periodic length 64 r0)
+  block_rows: 32    # rows per block, plate row included
+material:
+  mu: 0.8           # intrinsic friction (Eq. 10)
+  viscosity: 0.064  # artificial viscosity nu (Eq. 9)
+  r_break:
+    block: 1.1      # bonds break beyond 1.1 r0 (Eq. 2)
+loading:
+  sigma_n_mpa: 300          # normal stress on the plates, converted by Eq. 92
+  rho_kg_m3: 3000
+  vp_km_s: 5.196152422706632
+  plate_speed_vp: 0.00024   # V = 0.00024 Vp, Vp = sqrt(9/8) in model units
+  normal_load_mode: independent   # Eq. 82
+friction:
+  method: lsm
+time:
+  policy: fixed
+  dt: 0.1
+  duration: 40000
+output:
+  sample_interval: 10

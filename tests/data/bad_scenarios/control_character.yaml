@@ -1,0 +1,4 @@
+# expect: control character 0x07 is not allowed
+# at: 4:18
+name: x
+description: bell

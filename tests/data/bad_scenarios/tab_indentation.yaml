@@ -1,0 +1,5 @@
+# expect: tab character used for indentation
+# at: 5:1
+name: x
+geometry:
+	nx: 8

@@ -1,0 +1,4 @@
+# expect: got an empty value (null)
+# at: 4:1
+---
+~

@@ -1,0 +1,6 @@
+# expect: YAML syntax error
+# at: 6:3
+name: x
+material:
+    mu: 0.5
+  viscosity: 0.1

@@ -1,0 +1,2 @@
+# The smallest valid scenario: everything else takes its schema default.
+name: minimal
