@@ -42,7 +42,7 @@ find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 
 # Debian's python3 with numpy/h5py/matplotlib (the first python3 on PATH may lack them).
 function(lsm_python_validator result candidate)
-  execute_process(COMMAND "${candidate}" -c "import numpy, h5py, matplotlib"
+  execute_process(COMMAND "${candidate}" -c "import numpy, h5py, matplotlib, jsonschema"
                   RESULT_VARIABLE rc OUTPUT_QUIET ERROR_QUIET)
   if(NOT rc EQUAL 0)
     set(${result} FALSE PARENT_SCOPE)

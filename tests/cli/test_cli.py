@@ -1,0 +1,131 @@
+#!/usr/bin/python3
+"""End-to-end tests of lsm-runner: exit codes, messages, outputs, determinism.
+
+    /usr/bin/python3 tests/cli/test_cli.py RUNNER SOURCE_DIR
+"""
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+RUNNER = None
+SRC = None
+SMALL = ["--set", "geometry.nx=16", "--set", "geometry.block_rows=6", "--set", "time.duration=300",
+         "--set", "loading.plate_speed_vp=0.003"]
+
+
+def run(*args, cwd=None):
+    p = subprocess.run([RUNNER, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+    return p.returncode, p.stdout, p.stderr
+
+
+class Cli(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="lsm-cli-")
+        self.scenario = os.path.join(SRC, "scenarios", "flat_fault.yaml")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def test_help_lists_options_and_exit_codes(self):
+        rc, out, _ = run("--help")
+        self.assertEqual(rc, 0)
+        for word in ("--out", "--set", "--threads", "--quiet", "Exit codes"):
+            self.assertIn(word, out)
+
+    def test_small_run_writes_a_valid_summary(self):
+        import jsonschema
+        out = os.path.join(self.tmp, "a")
+        rc, _, err = run(self.scenario, "--out", out, "--quiet", *SMALL)
+        self.assertEqual(rc, 0, err)
+        with open(os.path.join(out, "summary.json")) as f:
+            s = json.load(f)
+        with open(os.path.join(SRC, "schemas", "summary.schema.json")) as f:
+            jsonschema.validate(s, json.load(f))
+        # The public contract of issue 2 and 3.
+        for path in ("scenario.name", "scenario.sha256", "model.normal_force", "run.steps",
+                     "run.model_time", "run.wall_seconds", "run.particle_steps_per_second",
+                     "energy.max_error", "mu_f.mean", "mu_f.min", "mu_f.max", "bonds.broken",
+                     "state_digest", "heat.E_h", "heat.E_th", "heat.eps_h", "heat.mu_h",
+                     "friction.method", "friction.unconverged_solves", "friction.max_slip_residual"):
+            node = s
+            for k in path.split("."):
+                self.assertIn(k, node, path)
+                node = node[k]
+        self.assertEqual(s["run"]["steps"], 3000)  # 300 / 0.1, not one more from round-off
+        # Eq. 92 echoed: 300 MPa -> 0.004811 (SPEC §1 check value).
+        self.assertAlmostEqual(s["model"]["normal_force"], 0.004811, places=6)
+        self.assertTrue(os.path.getsize(os.path.join(out, "timeseries.csv")) > 0)
+
+    def test_same_scenario_same_bits_any_thread_count(self):
+        digests = []
+        for k, threads in enumerate(("1", "1", "2")):
+            out = os.path.join(self.tmp, f"d{k}")
+            rc, _, err = run(self.scenario, "--out", out, "--quiet", "--threads", threads, *SMALL)
+            self.assertEqual(rc, 0, err)
+            with open(os.path.join(out, "summary.json")) as f:
+                digests.append(json.load(f)["state_digest"])
+        self.assertEqual(len(set(digests)), 1, digests)
+
+    def test_bad_scenarios_exit_2_with_location_and_write_nothing(self):
+        files = sorted(glob.glob(os.path.join(SRC, "tests", "data", "bad_scenarios", "*.yaml")))
+        self.assertGreaterEqual(len(files), 25)
+        for path in files:
+            out = os.path.join(self.tmp, "bad")
+            rc, _, err = run(path, "--out", out, "--quiet")
+            with self.subTest(path=os.path.basename(path)):
+                self.assertEqual(rc, 2, err)
+                self.assertIn(os.path.basename(path) + ":", err)
+                self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
+
+    def test_missing_file_and_directory(self):
+        rc, _, err = run(os.path.join(self.tmp, "nope.yaml"))
+        self.assertEqual(rc, 2)
+        self.assertIn("nope.yaml:0:0:", err)
+        rc, _, err = run(self.tmp)
+        self.assertEqual(rc, 2)
+
+    def test_bad_override_names_set_location_and_key(self):
+        rc, _, err = run(self.scenario, "--out", os.path.join(self.tmp, "o"), "--set", "material.mu=abc")
+        self.assertEqual(rc, 2)
+        self.assertIn("--set material.mu=abc:1:13: material.mu:", err)
+        rc, _, err = run(self.scenario, "--set", "material.mux=1")
+        self.assertEqual(rc, 2)
+        self.assertIn("did you mean 'mu'", err)
+
+    def test_bad_command_line_is_exit_2(self):
+        rc, _, _ = run(self.scenario, "--threads", "0")
+        self.assertEqual(rc, 2)
+        rc, _, _ = run(self.scenario, "--no-such-option")
+        self.assertEqual(rc, 2)
+        rc, _, _ = run()
+        self.assertEqual(rc, 2)
+
+    def test_output_path_is_a_file_is_exit_4(self):
+        blocker = os.path.join(self.tmp, "file")
+        with open(blocker, "w") as f:
+            f.write("x")
+        rc, _, err = run(self.scenario, "--out", blocker, "--quiet", *SMALL)
+        self.assertEqual(rc, 4, err)
+
+    def test_cundall_dt_bound_warns_or_refuses(self):
+        args = [self.scenario, "--quiet", *SMALL, "--set", "friction.method=cundall",
+                "--set", "friction.cundall.ks=100"]
+        out = os.path.join(self.tmp, "c")
+        rc, _, err = run(*args, "--out", out)
+        self.assertEqual(rc, 0, err)
+        with open(os.path.join(out, "summary.json")) as f:
+            s = json.load(f)
+        self.assertTrue(any("Eq. 38" in w for w in s.get("warnings", [])))
+        rc, _, err = run(*args, "--out", os.path.join(self.tmp, "c2"), "--set", "friction.cundall.enforce_dt_bound=true")
+        self.assertEqual(rc, 2)
+        self.assertIn("time.dt", err)
+
+
+if __name__ == "__main__":
+    RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
+    unittest.main(argv=[sys.argv[0], "-v"])
