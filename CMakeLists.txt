@@ -107,3 +107,7 @@ if(LSM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+if(LSM_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
