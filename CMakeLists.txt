@@ -91,6 +91,8 @@ target_link_libraries(lsm_scenario
 
 # ---- run driver and outputs (used by the runner and the tests) ----
 add_library(lsm_io
+  runner/checkpoint.cpp
+  runner/series.cpp
   runner/events.cpp
   runner/summary.cpp
   runner/run.cpp)
@@ -98,7 +100,7 @@ target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)
 target_compile_definitions(lsm_io PUBLIC LSM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(lsm_io
   PUBLIC lsm_core lsm_scenario nlohmann_json::nlohmann_json
-  PRIVATE lsm_warnings)
+  PRIVATE lsm_warnings hdf5::hdf5_cpp hdf5::hdf5 OpenSSL::Crypto)
 
 add_executable(lsm-runner runner/main.cpp)
 target_link_libraries(lsm-runner PRIVATE lsm_io CLI11::CLI11 lsm_warnings)

@@ -2,8 +2,10 @@
 //
 // Exit codes (README "Exit codes"):
 //   0 success, 2 invalid input (scenario or command line), 3 numerical failure,
-//   4 output / I/O failure, 1 internal error (a bug: please report).
+//   4 output / I/O failure, 5 interrupted by SIGINT/SIGTERM (checkpoint written),
+//   1 internal error (a bug: please report).
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -17,7 +19,10 @@ namespace {
 constexpr int kExitInvalidInput = 2;
 constexpr int kExitNumerical = 3;
 constexpr int kExitOutput = 4;
+constexpr int kExitInterrupted = 5;
 constexpr int kExitInternal = 1;
+
+extern "C" void on_stop_signal(int sig) { lsm::io::g_stop_signal = sig; }
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -25,12 +30,14 @@ int main(int argc, char** argv) {
         "lsm-runner: Lattice Solid Model with intrinsic friction (Place & Mora 1999).\n"
         "Builds the lattice a YAML scenario describes, steps it, and writes DIR/summary.json\n"
         "and DIR/timeseries.csv.\n"
-        "Exit codes: 0 success, 2 invalid input, 3 numerical failure, 4 output failure."};
+        "Exit codes: 0 success, 2 invalid input, 3 numerical failure, 4 output failure,\n"
+        "5 interrupted by SIGINT/SIGTERM (checkpoint written; continue with --resume)."};
     std::string scenario_path;
     std::string out_dir;
     std::vector<std::string> overrides;
     int threads = 1;
     bool quiet = false;
+    bool resume = false;
     app.add_option("scenario", scenario_path, "Scenario file (YAML), see docs/SCENARIO.md")
         ->required();
     app.add_option("--out", out_dir, "Output directory (default: runs/<scenario name>)");
@@ -41,6 +48,10 @@ int main(int argc, char** argv) {
                                          "for every thread count)")
         ->check(CLI::Range(1, 256));
     app.add_flag("--quiet", quiet, "No progress output");
+    app.add_flag("--resume", resume,
+                 "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
+                 "the newest is damaged; a fresh run if there is none). Only fields marked "
+                 "resume-safe in the schema (duration, output and checkpoint cadences) may differ");
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -59,6 +70,9 @@ int main(int argc, char** argv) {
                                       : out_dir;
         opt.threads = threads;
         opt.quiet = quiet;
+        opt.resume = resume;
+        std::signal(SIGINT, on_stop_signal);
+        std::signal(SIGTERM, on_stop_signal);
         const auto summary = lsm::io::run_scenario(sc, opt);
         if (!quiet)
             std::fprintf(stderr, "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
@@ -72,6 +86,9 @@ int main(int argc, char** argv) {
     } catch (const std::invalid_argument& e) {  // e.g. a friction method this build lacks
         std::cerr << "lsm-runner: error: " << e.what() << "\n";
         return kExitInvalidInput;
+    } catch (const lsm::io::Interrupted& e) {
+        std::cerr << "lsm-runner: " << e.what() << "\n";
+        return kExitInterrupted;
     } catch (const lsm::NumericalFailure& e) {
         std::cerr << "lsm-runner: " << e.what() << "\n";
         return kExitNumerical;

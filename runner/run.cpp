@@ -1,7 +1,11 @@
 #include "run.hpp"
 
+#include <fcntl.h>
 #include <omp.h>
+#include <sys/file.h>
 #include <unistd.h>
+
+#include <algorithm>
 
 #include <chrono>
 #include <cmath>
@@ -13,7 +17,9 @@
 
 #include "lsm/digest.hpp"
 #include "lsm/stepper.hpp"
+#include "checkpoint.hpp"
 #include "events.hpp"
+#include "schema.hpp"
 #include "summary.hpp"
 
 namespace lsm::io {
@@ -21,36 +27,6 @@ namespace lsm::io {
 namespace fs = std::filesystem;
 
 namespace {
-
-struct Sample {
-    double t, dt, mu_f, plate_normal, plate_shear, E_ke, E_p, E_f, E_v, E_h, E_h_neg, W_ext, E_th,
-        energy_error, vmax, top_z, bottom_z;
-    std::int32_t contacts;
-    std::int64_t broken;
-};
-
-Sample take_sample(const Simulation& sim) {
-    const Observables& o = sim.observables();
-    const Ledger& L = sim.state().ledger;
-    return {o.time,  o.dt,    o.mu_f,   o.plate_normal, o.plate_shear, o.E_ke,
-            o.E_p,   L.E_f,   L.E_v,    L.E_h,          L.E_h_neg,     L.W_ext(),
-            L.E_th,  o.energy_error,    o.vmax,         o.top_z,       o.bottom_z,
-            o.contacts, L.bonds_broken};
-}
-
-std::string timeseries_csv(const std::vector<Sample>& samples) {
-    std::ostringstream os;
-    os.precision(17);
-    os << "t,dt,mu_f,plate_normal,plate_shear,E_ke,E_p,E_f,E_v,E_h,E_h_neg,W_ext,E_th,"
-          "energy_error,vmax,top_z,bottom_z,contacts,bonds_broken\n";
-    for (const Sample& s : samples)
-        os << s.t << ',' << s.dt << ',' << s.mu_f << ',' << s.plate_normal << ',' << s.plate_shear
-           << ',' << s.E_ke << ',' << s.E_p << ',' << s.E_f << ',' << s.E_v << ',' << s.E_h << ','
-           << s.E_h_neg << ',' << s.W_ext << ',' << s.E_th << ',' << s.energy_error << ','
-           << s.vmax << ',' << s.top_z << ',' << s.bottom_z << ',' << s.contacts << ','
-           << s.broken << '\n';
-    return os.str();
-}
 
 nlohmann::json null_if_nonfinite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
@@ -93,7 +69,8 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
 }
 
 nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, double wall,
-                            int threads, double final_error, const std::vector<Sample>& samples) {
+                            int threads, const RunProgress& prog) {
+    const double final_error = sim.observables().energy_error;
     const Model& m = sim.model();
     const State& s = sim.state();
     const Ledger& L = s.ledger;
@@ -125,8 +102,8 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         {"particle_steps_per_second", wall > 0 ? steps * m.n / wall : 0.0},
         {"threads", threads},
         {"code_version", LSM_VERSION},
-        {"resumed_from_step", 0},
-        {"resumes", 0},
+        {"resumed_from_step", prog.resumed_from_step},
+        {"resumes", prog.resumes},
     };
     const double W = L.W_ext();
     j["energy"] = {
@@ -158,10 +135,13 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
     j["friction"] = friction_summary(m, s.friction);
 
     std::vector<SeriesPoint> series;
-    series.reserve(samples.size());
-    for (const Sample& q : samples)
-        series.push_back({q.t, q.mu_f, q.E_h, q.E_th, q.E_ke, q.vmax,
-                          q.plate_normal > 0.5 * m.normal_force});
+    const Series& S = prog.series;
+    series.reserve(S.size());
+    const auto &t = S.column("t"), &mu = S.column("mu_f"), &eh = S.column("E_h"),
+               &eth = S.column("E_th"), &eke = S.column("E_ke"), &vm = S.column("vmax"),
+               &pn = S.column("plate_normal");
+    for (std::size_t q = 0; q < S.size(); ++q)
+        series.push_back({t[q], mu[q], eh[q], eth[q], eke[q], vm[q], pn[q] > 0.5 * m.normal_force});
     const auto events = detect_slip_events(series, p.output.event_min_drop);
     const HeatFriction hf = heat_friction(series, events, m.mu);
     j["heat"]["mu_h"] = hf.mu_h;
@@ -187,13 +167,74 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         {"list", ev},
     };
     j["bonds"] = {{"broken", L.bonds_broken}};
-    j["contacts"] = {{"final", sim.observables().contacts},
-                     {"candidate_list_builds", sim.workspace().candidate_builds}};
+    j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);
     return j;
 }
 
+// Checkpoint files are named by step so that lexical order is chronological.
+std::string checkpoint_name(std::int64_t step) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "ckpt_%012lld.h5", static_cast<long long>(step));
+    return buf;
+}
+
+std::vector<fs::path> list_checkpoints(const fs::path& dir) {
+    std::vector<fs::path> v;
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) return v;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string n = e.path().filename().string();
+        if (n.rfind("ckpt_", 0) == 0 && n.size() == 5 + 12 + 3 && n.substr(n.size() - 3) == ".h5")
+            v.push_back(e.path());
+    }
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+// Fields of the resolved scenario that must agree between a checkpoint and the scenario that
+// resumes it: all but those the schema marks x-resume-safe.
+std::vector<std::string> unsafe_differences(const nlohmann::json& a, const nlohmann::json& b) {
+    const nlohmann::json schema = scenario_schema();
+    std::vector<std::string> diff;
+    for (const std::string& path : schema_leaf_paths(schema)) {
+        const nlohmann::json* s = schema_at(schema, path);
+        if (s && s->value("x-resume-safe", false)) continue;
+        std::string pointer;
+        for (const std::string& key : split_key_path(path)) {
+            pointer.push_back('/');
+            pointer.append(key);
+        }
+        const nlohmann::json::json_pointer ptr(pointer);
+        const bool ina = a.contains(ptr), inb = b.contains(ptr);
+        if (ina != inb || (ina && a.at(ptr) != b.at(ptr))) diff.push_back(path);
+    }
+    return diff;
+}
+
+// Exclusive lock on the output directory for the life of the run: a second runner pointed
+// at the same directory refuses instead of interleaving files.
+struct DirLock {
+    int fd = -1;
+    explicit DirLock(const fs::path& dir) {
+        const fs::path p = dir / ".lsm-runner.lock";
+        fd = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+        if (fd < 0) throw OutputError("cannot create lock file " + p.string());
+        if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+            ::close(fd);
+            throw OutputError("another lsm-runner is using " + dir.string());
+        }
+    }
+    ~DirLock() {
+        if (fd >= 0) ::close(fd);
+    }
+    DirLock(const DirLock&) = delete;
+    DirLock& operator=(const DirLock&) = delete;
+};
+
 }  // namespace
+
+volatile std::sig_atomic_t g_stop_signal = 0;
 
 nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const Params& p = sc.params;
@@ -204,14 +245,17 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     if (ec || !fs::is_directory(opt.out_dir))
         throw OutputError("cannot create output directory " + opt.out_dir + ": " +
                           (ec ? ec.message() : "exists and is not a directory"));
-    const std::string summary_path = (fs::path(opt.out_dir) / "summary.json").string();
-    // A stale summary from an earlier run must not survive a run that fails.
-    fs::remove(summary_path, ec);
     if (::access(opt.out_dir.c_str(), W_OK) != 0)
         throw OutputError("output directory " + opt.out_dir + " is not writable");
+    const fs::path out(opt.out_dir);
+    DirLock lock(out);
+    const std::string summary_path = (out / "summary.json").string();
+    // A stale summary from an earlier run must not survive a run that fails.
+    fs::remove(summary_path, ec);
+    const fs::path ckdir = out / "checkpoints";
 
     Simulation sim(build_two_blocks(p));
-    std::vector<std::string> warnings;
+    RunProgress prog;
     if (p.friction.method == FrictionMethod::cundall) {
         // Eq. 38: the shear spring is stable only for dt/2 < 2 c sqrt(M / (2 K_s)).
         const double bound = 2.0 * cundall_max_half_step(p.friction.cundall.ks, p.friction.cundall.c);
@@ -223,44 +267,112 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
                                     std::to_string(p.friction.cundall.c);
             if (p.friction.cundall.enforce_dt_bound)
                 throw scenario_error_at(sc, "time.dt", msg + " (friction.cundall.enforce_dt_bound is set)");
-            warnings.push_back(msg);
+            prog.warnings.push_back(msg);
             if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", msg.c_str());
         }
     }
-    std::vector<Sample> samples;
+
+    if (opt.resume) {
+        const auto found = list_checkpoints(ckdir);
+        if (found.empty()) {
+            if (!opt.quiet) std::fprintf(stderr, "lsm-runner: no checkpoint in %s: starting a fresh run\n", ckdir.c_str());
+        } else {
+            bool loaded = false;
+            for (auto it = found.rbegin(); it != found.rend() && !loaded; ++it) {
+                CheckpointData c;
+                try {
+                    c = read_checkpoint(it->string());
+                } catch (const CheckpointError& e) {
+                    std::fprintf(stderr, "lsm-runner: checkpoint %s is unusable (%s); trying an older one\n",
+                                 it->c_str(), e.what());
+                    continue;
+                }
+                const auto diff = unsafe_differences(c.resolved, sc.resolved);
+                if (!diff.empty()) {
+                    std::string list;
+                    for (const auto& d : diff) {
+                        if (!list.empty()) list.append(", ");
+                        list.append(d);
+                    }
+                    throw ScenarioError(sc.source, 0, 0, diff.front(),
+                                        "the scenario differs from the one checkpoint " + it->string() +
+                                            " was written for, in fields that may not change on resume: " + list);
+                }
+                sim.set_state(std::move(c.state));
+                sim.restore_observables(c.observables);
+                prog = std::move(c.progress);
+                prog.resumes += 1;
+                prog.resumed_from_step = sim.state().step;
+                loaded = true;
+                if (!opt.quiet)
+                    std::fprintf(stderr, "lsm-runner: resuming from %s (step %lld, t = %.6g)\n", it->c_str(),
+                                 static_cast<long long>(sim.state().step), sim.state().time);
+            }
+            if (!loaded) throw OutputError("no usable checkpoint in " + ckdir.string());
+        }
+    }
+
+    fs::create_directories(ckdir, ec);
+    auto checkpoint = [&] {
+        const fs::path path = ckdir / checkpoint_name(sim.state().step);
+        write_checkpoint(path.string(), sim.state(), sim.observables(), prog, sc.text, sc.resolved, sc.sha256);
+        auto all = list_checkpoints(ckdir);
+        while (static_cast<int>(all.size()) > p.checkpoint.keep) {  // newest complete one kept
+            fs::remove(all.front(), ec);
+            all.erase(all.begin());
+        }
+    };
+
     const double duration = p.time.duration;
-    double next_sample = 0.0;
+    const double ck_dt = p.checkpoint.every_model_time;
+    double next_ck_time = ck_dt > 0 ? (std::floor(sim.state().time / ck_dt) + 1.0) * ck_dt : std::numeric_limits<double>::infinity();
     const bool tty = !opt.quiet && ::isatty(STDERR_FILENO);
     const auto t0 = std::chrono::steady_clock::now();
-    auto last_report = t0;
+    auto last_report = t0, last_ck_wall = t0;
+    const std::int64_t step0 = sim.state().step;
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
     while (sim.state().time < duration - 0.5 * p.time.dt) {
         sim.step();
-        if (sim.observables().time >= next_sample) {
-            samples.push_back(take_sample(sim));
-            next_sample += p.output.sample_interval;
+        if (sim.observables().time >= prog.next_sample) {
+            prog.series.append(sim);
+            prog.next_sample += p.output.sample_interval;
+        }
+        const auto now = std::chrono::steady_clock::now();
+        const bool wall_due = p.checkpoint.every_wall_seconds > 0 &&
+            std::chrono::duration<double>(now - last_ck_wall).count() >= p.checkpoint.every_wall_seconds;
+        if (sim.state().time >= next_ck_time || wall_due || g_stop_signal) {
+            checkpoint();
+            last_ck_wall = now;
+            while (next_ck_time <= sim.state().time) next_ck_time += ck_dt;
+            if (g_stop_signal)
+                throw Interrupted("interrupted by signal " + std::to_string(g_stop_signal) + " at step " +
+                                  std::to_string(sim.state().step) + ", t = " + std::to_string(sim.state().time) +
+                                  "; checkpoint written, continue with --resume");
         }
         if (!opt.quiet && (sim.state().step & 255) == 0) {
-            const auto now = std::chrono::steady_clock::now();
             const double since = std::chrono::duration<double>(now - last_report).count();
             if (since >= (tty ? 1.0 : 30.0)) {
                 last_report = now;
                 const double el = std::chrono::duration<double>(now - t0).count();
                 const double frac = sim.state().time / duration;
+                const double rate = static_cast<double>(sim.state().step - step0) / el;
+                const double eta = rate > 0 ? (duration - sim.state().time) / sim.observables().dt / rate : 0.0;
                 std::fprintf(stderr, "%st = %.1f / %.1f (%.1f%%)  %.0f steps/s  ETA %.0f s  dt %.3g  mu_f %.4f%s",
-                             tty ? "\r" : "", sim.state().time, duration, 100.0 * frac,
-                             static_cast<double>(sim.state().step) / el, el * (1.0 - frac) / frac,
+                             tty ? "\r" : "", sim.state().time, duration, 100.0 * frac, rate, eta,
                              sim.observables().dt, sim.observables().mu_f, tty ? "" : "\n");
             }
         }
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (tty) std::fprintf(stderr, "\n");
-    samples.push_back(take_sample(sim));
+    if (prog.series.size() == 0 || prog.series.column("t").back() != sim.observables().time)
+        prog.series.append(sim);
+    checkpoint();  // the end state: a finished run can be extended with --resume
 
-    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, sim.observables().energy_error, samples);
-    if (!warnings.empty()) summary["warnings"] = warnings;
-    write_file_atomic((fs::path(opt.out_dir) / "timeseries.csv").string(), timeseries_csv(samples));
+    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, prog);
+    if (!prog.warnings.empty()) summary["warnings"] = prog.warnings;
+    write_file_atomic((out / "timeseries.csv").string(), prog.series.csv());
+    write_series_h5((out / "timeseries.h5").string(), prog.series);
     write_file_atomic(summary_path, dump_json(summary));
     return summary;
 }

@@ -2,7 +2,9 @@
 // time, samples the observables on their cadence and writes the outputs after the steps.
 #pragma once
 
+#include <csignal>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 #include <string>
 
 #include "scenario.hpp"
@@ -13,6 +15,15 @@ struct RunOptions {
     std::string out_dir;  // where summary.json and timeseries.csv go
     int threads = 1;      // OpenMP threads of the step
     bool quiet = false;   // no progress output
+    bool resume = false;  // continue from the newest usable checkpoint in out_dir/checkpoints
+};
+
+// Set by the SIGINT/SIGTERM handler: the run finishes its step, checkpoints and throws
+// Interrupted (exit code 5).
+extern volatile std::sig_atomic_t g_stop_signal;
+
+struct Interrupted : std::runtime_error {
+    using std::runtime_error::runtime_error;
 };
 
 // Runs the scenario and returns the summary that was written to out_dir/summary.json.

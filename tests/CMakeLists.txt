@@ -28,3 +28,23 @@ if(LSM_PYTHON)
 else()
   message(WARNING "Debian's python3 with numpy/h5py/matplotlib not found: cli tests disabled")
 endif()
+
+# Long validations (paper E1, E2, E3, E7): not in CI; `ctest -L validation`.
+if(LSM_PYTHON)
+  add_test(NAME validation_flat_fault
+           COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/analysis/flat_fault_validation.py
+                   --runner $<TARGET_FILE:lsm-runner> --out ${CMAKE_BINARY_DIR}/validation)
+  add_test(NAME validation_flat_fault_criteria
+           COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/analysis/check_validation.py
+                   ${CMAKE_BINARY_DIR}/validation/table.json)
+  set_tests_properties(validation_flat_fault PROPERTIES LABELS validation TIMEOUT 7200
+                       WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(validation_flat_fault_criteria PROPERTIES LABELS validation
+                       DEPENDS validation_flat_fault)
+endif()
+
+# Analysis scripts (report, summary comparer).
+if(LSM_PYTHON)
+  add_test(NAME analysis_scripts COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/analysis/test_analysis.py)
+  set_tests_properties(analysis_scripts PROPERTIES LABELS unit)
+endif()

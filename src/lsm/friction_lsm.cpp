@@ -33,7 +33,8 @@ namespace lsm {
 namespace {
 
 // RAII wrapper of KLU's C API: analyze once per pattern, factor, then refactor with the same
-// pivot order while that stays well conditioned (DEPS.md: 2-4x faster than re-factoring).
+// pivot order while that stays well conditioned (DEPS.md: 2-4x faster than re-factoring)
+// within one solve.
 class Klu {
 public:
     Klu() { klu_defaults(&common_); common_.halt_if_singular = 0; }
@@ -65,6 +66,13 @@ public:
         return num_ != nullptr && common_.status == KLU_OK;
     }
     void solve(std::vector<double>& b) { klu_solve(sym_, num_, n_, 1, b.data(), &common_); }
+    // Each half-step solve starts with a fresh factorization: klu_refactor keeps the pivot
+    // order of an earlier factorization, and if that came from a previous step the result
+    // would depend on history outside the State (a resumed run would differ in the last bits).
+    // Within one solve the pivots are reused.
+    void begin_solve() {
+        if (num_) klu_free_numeric(&num_, &common_);
+    }
 
 private:
     void release() {
@@ -95,6 +103,7 @@ public:
             klu_.analyze(g_.n, g_.col_begin, g_.row, cnt);
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
+        klu_.begin_solve();
         ad_.resize(n);
         gpp_.resize(n);
         double gmax = 0.0;

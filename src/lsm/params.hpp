@@ -83,6 +83,12 @@ struct OutputParams {
     double event_min_drop = 0.05;   // mu_f drop that makes a slip event (SPEC §4)
 };
 
+struct CheckpointParams {
+    double every_model_time = 10000.0;  // model time between checkpoints (0: off)
+    double every_wall_seconds = 600.0;  // wall-clock seconds between checkpoints (0: off)
+    int keep = 3;                       // newest checkpoints kept
+};
+
 struct Params {
     std::string name = "unnamed";
     GeometryParams geometry;
@@ -91,6 +97,7 @@ struct Params {
     FrictionParams friction;
     TimeParams time;
     OutputParams output;
+    CheckpointParams checkpoint;
 };
 
 // Eq. 92: normal force per edge particle, model units, for sigma_n in MPa.

@@ -9,7 +9,6 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <span>
 #include <string_view>
 #include <vector>
 
@@ -95,43 +94,32 @@ struct State {
     Ledger ledger;
 };
 
-// One State field as raw bytes, for hashing and (de)serialisation.
-struct StateField {
-    std::string_view name;
-    std::span<std::byte> bytes;
-    std::size_t element_size;
-};
-
-template <class T>
-StateField state_field(std::string_view name, std::vector<T>& v) {
-    return {name, std::as_writable_bytes(std::span<T>(v)), sizeof(T)};
-}
-template <class T>
-StateField state_scalar(std::string_view name, T& v) {
-    return {name, std::as_writable_bytes(std::span<T, 1>(&v, 1)), sizeof(T)};
-}
-
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
 inline constexpr int kStateLayoutVersion = 1;
-static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: update for_each_state_field and bump kStateLayoutVersion");
+static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == 20 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
 
-template <class F>
-void for_each_state_field(State& s, F&& f) {
-    f(state_scalar("step", s.step));
-    f(state_scalar("time", s.time));
-    f(state_scalar("dt_prev", s.dt_prev));
-    f(state_field("x", s.x));
-    f(state_field("z", s.z));
-    f(state_field("vx", s.vx));
-    f(state_field("vz", s.vz));
-    f(state_field("bond_broken", s.bond_broken));
-    f(state_field("pairs/key", s.pairs.key));
-    f(state_field("pairs/state", s.pairs.state));
-    f(state_field("pairs/accel", s.pairs.accel));
-    f(state_field("pairs/shear", s.pairs.shear));
-    f(state_scalar("friction_counters", s.friction));
-    f(state_scalar("ledger", s.ledger));
+// Every State field, once, in a fixed order. The visitor has
+//   template <class T> void scalar(std::string_view name, T& value);        // trivially copyable
+//   template <class T> void array(std::string_view name, std::vector<T>& values);
+// The digest, the checkpoint writer and the reader all use this list, so nothing can be
+// saved but not hashed, or hashed but not saved.
+template <class V>
+void for_each_state_field(State& s, V&& v) {
+    v.scalar("step", s.step);
+    v.scalar("time", s.time);
+    v.scalar("dt_prev", s.dt_prev);
+    v.array("x", s.x);
+    v.array("z", s.z);
+    v.array("vx", s.vx);
+    v.array("vz", s.vz);
+    v.array("bond_broken", s.bond_broken);
+    v.array("pairs_key", s.pairs.key);
+    v.array("pairs_state", s.pairs.state);
+    v.array("pairs_accel", s.pairs.accel);
+    v.array("pairs_shear", s.pairs.shear);
+    v.scalar("friction_counters", s.friction);
+    v.scalar("ledger", s.ledger);
 }
 
 }  // namespace lsm

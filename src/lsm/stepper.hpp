@@ -48,6 +48,8 @@ public:
     const Workspace& workspace() const { return ws_; }
     // Replace the State (e.g. from a checkpoint); the Workspace is rebuilt from it.
     void set_state(State s);
+    // The observables of the step that led to a checkpointed State (reporting only).
+    void restore_observables(const Observables& o) { obs_ = o; }
 
 private:
     void compute_forces();

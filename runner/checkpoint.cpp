@@ -1,0 +1,277 @@
+#include "checkpoint.hpp"
+
+#include <H5Cpp.h>
+#include <fcntl.h>
+#include <openssl/evp.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+#include <memory>
+
+#include "lsm/digest.hpp"
+#include "summary.hpp"
+
+namespace lsm::io {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+template <class T>
+const H5::PredType& h5type() {
+    if constexpr (std::is_same_v<T, double>) return H5::PredType::NATIVE_DOUBLE;
+    else if constexpr (std::is_same_v<T, std::int64_t>) return H5::PredType::NATIVE_INT64;
+    else if constexpr (std::is_same_v<T, std::uint64_t>) return H5::PredType::NATIVE_UINT64;
+    else return H5::PredType::NATIVE_UINT8;
+}
+
+void string_attr(H5::H5Object& obj, const char* name, const std::string& v) {
+    H5::StrType st(H5::PredType::C_S1, H5T_VARIABLE);
+    st.setCset(H5T_CSET_UTF8);
+    H5::Attribute a = obj.createAttribute(name, st, H5::DataSpace(H5S_SCALAR));
+    const char* p = v.c_str();
+    a.write(st, &p);
+}
+
+std::string read_string_attr(const H5::H5Object& obj, const char* name) {
+    if (!obj.attrExists(name)) throw CheckpointError(std::string("missing attribute ") + name);
+    H5::Attribute a = obj.openAttribute(name);
+    std::string v;
+    a.read(a.getStrType(), v);
+    return v;
+}
+
+template <class T>
+void scalar_attr(H5::H5Object& obj, const char* name, const T& v) {
+    H5::Attribute a = obj.createAttribute(name, h5type<T>(), H5::DataSpace(H5S_SCALAR));
+    a.write(h5type<T>(), &v);
+}
+
+template <class T>
+T read_scalar_attr(const H5::H5Object& obj, const char* name) {
+    if (!obj.attrExists(name)) throw CheckpointError(std::string("missing attribute ") + name);
+    T v{};
+    obj.openAttribute(name).read(h5type<T>(), &v);
+    return v;
+}
+
+template <class T>
+void write_array(H5::Group& g, const std::string& name, const std::vector<T>& v) {
+    const hsize_t dims[1] = {v.size()};
+    H5::DataSet d = g.createDataSet(name, h5type<T>(), H5::DataSpace(1, dims));
+    if (!v.empty()) d.write(v.data(), h5type<T>());
+}
+
+template <class T>
+void read_array(const H5::Group& g, const std::string& name, std::vector<T>& v) {
+    if (!g.nameExists(name)) throw CheckpointError("missing dataset " + name);
+    H5::DataSet d = g.openDataSet(name);
+    hsize_t dims[1] = {0};
+    H5::DataSpace sp = d.getSpace();
+    if (sp.getSimpleExtentNdims() != 1) throw CheckpointError("dataset " + name + " is not 1-D");
+    sp.getSimpleExtentDims(dims);
+    if (d.getDataType().getSize() != sizeof(T)) throw CheckpointError("dataset " + name + " has the wrong type");
+    v.resize(dims[0]);
+    if (!v.empty()) d.read(v.data(), h5type<T>());
+}
+
+struct StateWriter {
+    H5::Group& g;
+    template <class T>
+    void scalar(std::string_view name, T& v) {  // a fixed-layout struct or a number, as bytes
+        std::vector<std::uint8_t> bytes(sizeof v);
+        std::memcpy(bytes.data(), &v, sizeof v);
+        write_array(g, std::string(name), bytes);
+    }
+    template <class T>
+    void array(std::string_view name, std::vector<T>& v) { write_array(g, std::string(name), v); }
+};
+
+struct StateReader {
+    const H5::Group& g;
+    template <class T>
+    void scalar(std::string_view name, T& v) {
+        std::vector<std::uint8_t> bytes;
+        read_array(g, std::string(name), bytes);
+        if (bytes.size() != sizeof v) throw CheckpointError("field " + std::string(name) + " has the wrong size");
+        std::memcpy(&v, bytes.data(), sizeof v);
+    }
+    template <class T>
+    void array(std::string_view name, std::vector<T>& v) { read_array(g, std::string(name), v); }
+};
+
+std::string sha256_hex(const void* data, std::size_t n, EVP_MD_CTX* ctx = nullptr) {
+    std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> own(nullptr, EVP_MD_CTX_free);
+    if (!ctx) {
+        own.reset(EVP_MD_CTX_new());
+        ctx = own.get();
+        EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
+    }
+    EVP_DigestUpdate(ctx, data, n);
+    unsigned char md[EVP_MAX_MD_SIZE];
+    unsigned int len = 0;
+    EVP_DigestFinal_ex(ctx, md, &len);
+    static const char* hex = "0123456789abcdef";
+    std::string s;
+    for (unsigned int k = 0; k < len; ++k) {
+        s += hex[md[k] >> 4];
+        s += hex[md[k] & 15];
+    }
+    return s;
+}
+
+// Digest of the runner progress: series columns, cursor, counters, warnings.
+std::string progress_digest(const RunProgress& p, const Observables& obs) {
+    std::string buf;
+    auto put = [&](const void* d, std::size_t n) { buf.append(static_cast<const char*>(d), n); };
+    put(&obs, sizeof obs);
+    for (const auto& col : p.series.data) {
+        const std::uint64_t n = col.size();
+        put(&n, sizeof n);
+        put(col.data(), col.size() * sizeof(double));
+    }
+    put(&p.next_sample, sizeof p.next_sample);
+    put(&p.resumes, sizeof p.resumes);
+    put(&p.resumed_from_step, sizeof p.resumed_from_step);
+    for (const auto& w : p.warnings) buf += w + '\n';
+    return sha256_hex(buf.data(), buf.size());
+}
+
+void fsync_path(const fs::path& p, bool directory) {
+    const int fd = ::open(p.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
+    if (fd < 0) return;
+    const int rc = ::fsync(fd);
+    ::close(fd);
+    if (rc != 0 && !directory) throw OutputError("fsync failed for " + p.string());
+}
+
+// Runs `fill` on a fresh HDF5 file at a temporary name beside `path`, then makes it `path`.
+template <class F>
+void write_h5_atomic(const std::string& path, F&& fill) {
+    const fs::path final_path(path);
+    const fs::path tmp = final_path.parent_path() /
+                         (final_path.filename().string() + ".tmp." + std::to_string(::getpid()));
+    H5::Exception::dontPrint();
+    try {
+        {
+            H5::H5File file(tmp.string(), H5F_ACC_TRUNC);
+            fill(file);
+            file.flush(H5F_SCOPE_GLOBAL);
+        }  // closed here
+        fsync_path(tmp, false);
+        fs::rename(tmp, final_path);
+        fsync_path(final_path.parent_path().empty() ? fs::path(".") : final_path.parent_path(), true);
+    } catch (const H5::Exception& e) {
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        throw OutputError("cannot write " + path + ": " + e.getDetailMsg());
+    } catch (const std::exception& e) {
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        throw OutputError("cannot write " + path + ": " + e.what());
+    }
+}
+
+}  // namespace
+
+void write_checkpoint(const std::string& path, const State& state, const Observables& obs,
+                      const RunProgress& progress,
+                      const std::string& scenario_text, const nlohmann::json& resolved,
+                      const std::string& scenario_sha256) {
+    write_h5_atomic(path, [&](H5::H5File& file) {
+        H5::Group root = file.openGroup("/");
+        string_attr(root, "format", "lsm-checkpoint");
+        scalar_attr<std::int64_t>(root, "format_version", kCheckpointFormatVersion);
+        scalar_attr<std::int64_t>(root, "state_layout_version", kStateLayoutVersion);
+        string_attr(root, "code_version", LSM_VERSION);
+        string_attr(root, "scenario_text", scenario_text);
+        string_attr(root, "scenario_resolved", resolved.dump());
+        string_attr(root, "scenario_sha256", scenario_sha256);
+        scalar_attr<std::int64_t>(root, "step", state.step);
+        scalar_attr<double>(root, "time", state.time);
+        string_attr(root, "state_digest", state_digest(state));
+        string_attr(root, "progress_digest", progress_digest(progress, obs));
+
+        H5::Group g = file.createGroup("/state");
+        for_each_state_field(const_cast<State&>(state), StateWriter{g});
+
+        H5::Group r = file.createGroup("/progress");
+        Observables o = obs;
+        StateWriter{r}.scalar("observables", o);
+        scalar_attr<double>(r, "next_sample", progress.next_sample);
+        scalar_attr<std::int64_t>(r, "resumes", progress.resumes);
+        scalar_attr<std::int64_t>(r, "resumed_from_step", progress.resumed_from_step);
+        nlohmann::json w = progress.warnings;
+        string_attr(r, "warnings", w.dump());
+        H5::Group sg = r.createGroup("series");
+        const auto& cols = Series::columns();
+        for (std::size_t k = 0; k < cols.size(); ++k) write_array(sg, cols[k], progress.series.data[k]);
+    });
+}
+
+CheckpointData read_checkpoint(const std::string& path) {
+    H5::Exception::dontPrint();
+    CheckpointData c;
+    try {
+        if (!fs::is_regular_file(path)) throw CheckpointError("not a regular file");
+        if (!H5::H5File::isHdf5(path)) throw CheckpointError("not an HDF5 file (truncated or damaged)");
+        H5::H5File file(path, H5F_ACC_RDONLY);
+        H5::Group root = file.openGroup("/");
+        if (read_string_attr(root, "format") != "lsm-checkpoint") throw CheckpointError("not an lsm checkpoint");
+        if (read_scalar_attr<std::int64_t>(root, "format_version") != kCheckpointFormatVersion)
+            throw CheckpointError("checkpoint format version differs from this program's");
+        if (read_scalar_attr<std::int64_t>(root, "state_layout_version") != kStateLayoutVersion)
+            throw CheckpointError("State layout version differs from this program's");
+        c.code_version = read_string_attr(root, "code_version");
+        c.scenario_sha256 = read_string_attr(root, "scenario_sha256");
+        c.resolved = nlohmann::json::parse(read_string_attr(root, "scenario_resolved"));
+        H5::Group g = file.openGroup("/state");
+        for_each_state_field(c.state, StateReader{g});
+        H5::Group r = file.openGroup("/progress");
+        StateReader{r}.scalar("observables", c.observables);
+        c.progress.next_sample = read_scalar_attr<double>(r, "next_sample");
+        c.progress.resumes = read_scalar_attr<std::int64_t>(r, "resumes");
+        c.progress.resumed_from_step = read_scalar_attr<std::int64_t>(r, "resumed_from_step");
+        c.progress.warnings = nlohmann::json::parse(read_string_attr(r, "warnings")).get<std::vector<std::string>>();
+        H5::Group sg = r.openGroup("series");
+        const auto& cols = Series::columns();
+        for (std::size_t k = 0; k < cols.size(); ++k) read_array(sg, cols[k], c.progress.series.data[k]);
+        for (const auto& col : c.progress.series.data)
+            if (col.size() != c.progress.series.size()) throw CheckpointError("series columns differ in length");
+        if (state_digest(c.state) != read_string_attr(root, "state_digest"))
+            throw CheckpointError("State digest mismatch (damaged file)");
+        if (progress_digest(c.progress, c.observables) != read_string_attr(root, "progress_digest"))
+            throw CheckpointError("progress digest mismatch (damaged file)");
+        if (c.state.step != read_scalar_attr<std::int64_t>(root, "step"))
+            throw CheckpointError("step attribute disagrees with the State");
+    } catch (const H5::Exception& e) {
+        throw CheckpointError("HDF5: " + e.getDetailMsg());
+    } catch (const nlohmann::json::exception& e) {
+        throw CheckpointError(std::string("bad metadata: ") + e.what());
+    }
+    return c;
+}
+
+void write_series_h5(const std::string& path, const Series& series) {
+    write_h5_atomic(path, [&](H5::H5File& file) {
+        H5::Group g = file.createGroup("/timeseries");
+        const auto& cols = Series::columns();
+        const hsize_t n = series.size();
+        for (std::size_t k = 0; k < cols.size(); ++k) {
+            const hsize_t dims[1] = {n}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {1024};
+            H5::DSetCreatPropList pl;
+            pl.setChunk(1, chunk);
+            pl.setShuffle();
+            pl.setDeflate(4);
+            H5::DataSet d = g.createDataSet(cols[k], H5::PredType::NATIVE_DOUBLE,
+                                            H5::DataSpace(1, dims, maxdims), pl);
+            if (n) d.write(series.data[k].data(), H5::PredType::NATIVE_DOUBLE);
+        }
+        H5::Group root = file.openGroup("/");
+        string_attr(root, "format", "lsm-timeseries");
+        scalar_attr<std::int64_t>(root, "format_version", 1);
+    });
+}
+
+}  // namespace lsm::io

@@ -1,0 +1,438 @@
+#!/usr/bin/python3
+"""Tests of analysis/compare_summaries.py, analysis/report.py and analysis/lsmio.py.
+
+    /usr/bin/python3 tests/analysis/test_analysis.py      (from any working directory)
+
+Synthetic inputs only (written to temporary directories); no lsm-runner run needed.
+"""
+import contextlib
+import copy
+import io
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ANALYSIS = os.path.join(ROOT, "analysis")
+sys.path.insert(0, ANALYSIS)
+
+import compare_summaries  # noqa: E402
+import lsmio  # noqa: E402
+
+PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
+COMPARE = os.path.join(ANALYSIS, "compare_summaries.py")
+REPORT = os.path.join(ANALYSIS, "report.py")
+ENV = dict(os.environ, MPLBACKEND="Agg")
+
+PNGS = ("mu_f.png", "heat.png", "energy.png", "vmax.png", "dt.png", "events.png")
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def summary(events=3):
+    """A small summary.json in the shape lsm-runner writes."""
+    ev = [{"t_start": 1000.0 + 700 * i, "t_end": 1100.0 + 700 * i, "stress_drop": d,
+           "heat": 0.2 * d, "kinetic_max": 0.04 * d, "vmax": 0.008, "mu_peak": 2.4,
+           "mu_trough": 2.4 - d} for i, d in enumerate([1.9, 0.06, 1.7, 0.3, 1.2][:events])]
+    return {
+        "format": "lsm-summary/1",
+        "scenario": {"name": "synthetic_fault", "sha256": "a" * 64, "source": "x.yaml"},
+        "model": {"normal_force": 0.004811, "particles": 64, "plate_speed": 0.000254558,
+                  "friction_method": "lsm", "sigma_n_mpa": 300.0, "mu": 0.8, "viscosity": 0.064},
+        "dt": {"policy": "fixed", "value": 0.1},
+        "run": {"steps": 40000, "model_time": 4000.0, "wall_seconds": 1.25,
+                "particle_steps_per_second": 2.0e6, "resumed_from_step": 0, "resumes": 0,
+                "status": "completed", "threads": 1, "code_version": "0.1.0"},
+        "energy": {"max_error": 7.2e-06, "final_error": 7.1e-06, "E0": 4.1e-06, "E_ke": 4.5e-05,
+                   "E_p": 0.376, "E_f": 0.0, "E_v": 2.72, "E_h": 2.27, "W_H": 5.3,
+                   "W_top": 0.03, "W_bottom": 0.03, "W_ext": 5.37, "viscous_share_of_W_H": 0.513},
+        "heat": {"E_h": 2.27, "E_h_neg": -5.4e-14, "E_th": 2.51, "eps_h": 2.4e-14,
+                 "mu_h": 0.817, "mu_h_window": [1100.0, 3900.0], "mu_h_cycles": 4},
+        "mu_f": {"mean": 1.69, "min": 0.03, "max": 2.63, "std": 0.53, "loaded_time": 3999.0},
+        "bonds": {"broken": 0},
+        "friction": {"method": "lsm", "unconverged_solves": 0, "max_slip_residual": 8.1e-16,
+                     "solves": 39786, "largest_system": 128,
+                     "klu": {"analyses": 14, "factorizations": 14}},
+        "events": {"count": len(ev), "list": ev, "min_drop": 0.05,
+                   "stress_drop_mean": (sum(e["stress_drop"] for e in ev) / len(ev)) if ev else 0.0,
+                   "stress_drop_max": max([e["stress_drop"] for e in ev] or [0.0]),
+                   "recurrence_mean": 700.0},
+        "warnings": ["synthetic <warning> for the test"],
+        "state_digest": "b" * 64,
+    }
+
+
+def timeseries(n=240):
+    """Columns of a synthetic stick-slip time series (t = 0 sample included)."""
+    t = np.linspace(0.0, 4000.0, n)
+    mu_f = 2.4 * ((t / 700.0) % 1.0)
+    e_h = 0.2 * np.floor(t / 700.0)
+    cols = {
+        "t": t, "dt": np.full(n, 0.1), "mu_f": mu_f, "plate_normal": np.full(n, 0.3),
+        "plate_shear": 0.3 * mu_f, "E_ke": 1e-5 + 1e-3 * (mu_f < 0.1), "E_p": 0.1 * mu_f,
+        "E_f": np.zeros(n), "E_v": 1.2 * e_h, "E_h": e_h, "E_h_neg": np.zeros(n),
+        "W_ext": 1.3e-3 * t, "E_th": 6.2e-4 * t,
+        "energy_error": np.where(t > 0, 1e-6 * (1 + np.sin(t / 100.0) ** 2), 0.0),
+        "vmax": np.where(t > 0, 2.5e-4 + 8e-3 * (mu_f < 0.1), 0.0),
+        "top_z": np.full(n, 54.5), "bottom_z": np.zeros(n), "contacts": np.full(n, 128.0),
+        "bonds_broken": np.zeros(n),
+    }
+    return {c: cols[c] for c in lsmio.COLUMNS}
+
+
+def write_csv(path, cols):
+    names = list(cols)
+    with open(path, "w") as f:
+        f.write(",".join(names) + "\n")
+        for row in zip(*(cols[c] for c in names)):
+            f.write(",".join(repr(float(x)) for x in row) + "\n")
+
+
+def write_h5(path, cols):
+    import h5py
+    with h5py.File(path, "w") as f:
+        g = f.create_group("timeseries")
+        for name, v in cols.items():
+            g.create_dataset(name, data=np.asarray(v))
+
+
+def write_json(path, obj):
+    with open(path, "w") as f:
+        json.dump(obj, f, indent=1)
+
+
+TOL = {"default": {"rel": 1e-12},
+       "fields": {"run.wall_seconds": "ignore", "run.particle_steps_per_second": "ignore",
+                  "state_digest": "exact", "energy.max_error": {"abs": 1e-9},
+                  "heat.mu_h": {"rel": 1e-6, "abs": 1e-12}, "events.list": "ignore"}}
+
+
+class CompareSummaries(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="lsm-cmp-")
+        self.exp = summary()
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def files(self, actual, tol=TOL, expected=None):
+        pe, pa, pt = (os.path.join(self.tmp, n) for n in ("e.json", "a.json", "t.json"))
+        write_json(pe, self.exp if expected is None else expected)
+        write_json(pa, actual)
+        write_json(pt, tol)
+        return pe, pa, pt
+
+    def run_main(self, actual, tol=TOL, quiet=False, expected=None):
+        """In-process run; returns (exit code, stdout lines, stderr)."""
+        args = list(self.files(actual, tol, expected)) + (["--quiet"] if quiet else [])
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = compare_summaries.main(args)
+            except SystemExit as e:
+                rc = e.code
+        return rc, out.getvalue().splitlines(), err.getvalue()
+
+    def changed(self, path, value):
+        s = copy.deepcopy(self.exp)
+        *parents, last = path.split(".")
+        d = s
+        for k in parents:
+            d = d[k]
+        if value is KeyError:
+            del d[last]
+        else:
+            d[last] = value
+        return s
+
+    def diff_paths(self, lines):
+        return [ln.split(": ", 1)[0] for ln in lines[:-1]]
+
+    # --- basic behaviour -------------------------------------------------------------------
+    def test_identical_is_equal(self):
+        rc, out, _ = self.run_main(copy.deepcopy(self.exp))
+        self.assertEqual(rc, 0)
+        self.assertEqual(len(out), 1)
+        self.assertTrue(out[0].startswith("EQUAL"), out)
+
+    def test_change_beyond_default_tolerance(self):
+        rc, out, _ = self.run_main(self.changed("energy.E_v", 2.72 * (1 + 1e-9)))
+        self.assertEqual(rc, 1)
+        self.assertEqual(self.diff_paths(out), ["energy.E_v"])
+        self.assertRegex(out[0], r"^energy\.E_v: expected 2\.72, actual \S+ "
+                                 r"\(\|diff\| \S+ > tol \S+[;)]")
+        self.assertTrue(out[-1].startswith("DIFFERENT"), out)
+
+    def test_change_within_default_tolerance(self):
+        rc, out, _ = self.run_main(self.changed("energy.E_v", 2.72 * (1 + 1e-14)))
+        self.assertEqual(rc, 0, out)
+
+    def test_default_is_exact_when_absent(self):
+        tol = {"fields": {}}
+        self.assertEqual(self.run_main(self.changed("energy.E_v", 2.72 * (1 + 1e-15)), tol)[0], 1)
+        self.assertEqual(self.run_main(copy.deepcopy(self.exp), tol)[0], 0)
+
+    # --- rules -----------------------------------------------------------------------------
+    def test_exact_rule(self):
+        rc, out, _ = self.run_main(self.changed("state_digest", "c" * 64))
+        self.assertEqual(rc, 1)
+        self.assertEqual(self.diff_paths(out), ["state_digest"])
+        # An exact number: one ulp off is a difference even though the default would pass.
+        tol = copy.deepcopy(TOL)
+        tol["fields"]["energy.E_p"] = "exact"
+        rc, out, _ = self.run_main(self.changed("energy.E_p", math.nextafter(0.376, 1)), tol)
+        self.assertEqual(rc, 1)
+        self.assertIn("exact", out[0])
+        # Strings compare exactly whatever the rule.
+        tol["fields"]["scenario.name"] = {"abs": 1e9}
+        self.assertEqual(self.run_main(self.changed("scenario.name", "other"), tol)[0], 1)
+
+    def test_ignore_rule(self):
+        s = self.changed("run.wall_seconds", 99.0)
+        s["run"]["particle_steps_per_second"] = 1.0
+        s["events"]["list"] = s["events"]["list"][:1]        # ignored container, length differs
+        rc, out, _ = self.run_main(s)
+        self.assertEqual(rc, 0, out)
+        self.assertIn("ignored", out[-1])
+        # An ignored field may be missing on either side.
+        self.assertEqual(self.run_main(self.changed("run.wall_seconds", KeyError))[0], 0)
+
+    def test_abs_rule(self):
+        self.assertEqual(self.run_main(self.changed("energy.max_error", 7.2e-06 + 5e-10))[0], 0)
+        rc, out, _ = self.run_main(self.changed("energy.max_error", 7.2e-06 + 2e-9))
+        self.assertEqual(rc, 1)
+        self.assertEqual(self.diff_paths(out), ["energy.max_error"])
+        self.assertIn("> tol 1e-09", out[0])
+
+    def test_rel_rule(self):
+        self.assertEqual(self.run_main(self.changed("heat.mu_h", 0.817 * (1 + 5e-7)))[0], 0)
+        rc, out, _ = self.run_main(self.changed("heat.mu_h", 0.817 * (1 + 1e-5)))
+        self.assertEqual(rc, 1)
+        self.assertEqual(self.diff_paths(out), ["heat.mu_h"])
+
+    def test_abs_or_rel_passes_if_either(self):
+        tol = {"default": "exact", "fields": {"x": {"abs": 1e-12, "rel": 1e-6}}}
+        e = {"x": 0.0}
+        self.assertEqual(self.run_main({"x": 5e-13}, tol, expected=e)[0], 0)    # abs passes
+        e = {"x": 1000.0}
+        self.assertEqual(self.run_main({"x": 1000.0005}, tol, expected=e)[0], 0)  # rel passes
+        self.assertEqual(self.run_main({"x": 1000.01}, tol, expected=e)[0], 1)    # neither
+
+    def test_wildcard_rule(self):
+        tol = copy.deepcopy(TOL)
+        tol["fields"]["friction.*"] = {"rel": 1e-3}
+        s = self.changed("friction.solves", 39786 + 10)                  # 2.5e-4 relative
+        s["friction"]["klu"]["analyses"] = 14.01                         # nested, 7e-4
+        self.assertEqual(self.run_main(s, tol)[0], 0)
+        s["friction"]["klu"]["factorizations"] = 15                      # 7 % off
+        rc, out, _ = self.run_main(s, tol)
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["friction.klu.factorizations"]))
+        # The exact path wins over the wildcard.
+        tol["fields"]["friction.solves"] = "exact"
+        rc, out, _ = self.run_main(self.changed("friction.solves", 39787), tol)
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["friction.solves"]))
+        # A wildcard does not leak into sibling sections.
+        rc, out, _ = self.run_main(self.changed("energy.E_p", 0.376 * (1 + 1e-6)), tol)
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["energy.E_p"]))
+        # "friction.*": "ignore" skips everything below, not the object itself.
+        tol = {"default": {"rel": 1e-12}, "fields": {"friction.*": "ignore"}}
+        s = copy.deepcopy(self.exp)
+        s["friction"] = {"method": "cundall"}
+        self.assertEqual(self.run_main(s, tol)[0], 0)
+        rc, out, _ = self.run_main(self.changed("friction", KeyError), tol)
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["friction"]))
+
+    def test_lists_elementwise(self):
+        rc, out, _ = self.run_main(self.changed("heat.mu_h_window", [1100.0, 3900.5]))
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["heat.mu_h_window[1]"]))
+        rc, out, _ = self.run_main(self.changed("heat.mu_h_window", [1100.0]))
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["heat.mu_h_window"]))
+        self.assertIn("length", out[0])
+        # A rule on the list applies to its elements; one on "list.field" to every element.
+        tol = copy.deepcopy(TOL)
+        tol["fields"]["heat.mu_h_window"] = {"abs": 1.0}
+        self.assertEqual(self.run_main(self.changed("heat.mu_h_window", [1100.0, 3900.5]),
+                                       tol)[0], 0)
+        tol["fields"]["events.list"] = {"rel": 1e-12}
+        tol["fields"]["events.list.stress_drop"] = {"rel": 1e-2}
+        s = copy.deepcopy(self.exp)
+        s["events"]["list"][2]["stress_drop"] = 1.7 * 1.001
+        self.assertEqual(self.run_main(s, tol)[0], 0)
+        s["events"]["list"][1]["heat"] = 1.0
+        rc, out, _ = self.run_main(s, tol)
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["events.list[1].heat"]))
+
+    def test_missing_field(self):
+        rc, out, _ = self.run_main(self.changed("heat.eps_h", KeyError))
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["heat.eps_h"]))
+        self.assertIn("missing", out[0])
+        s = copy.deepcopy(self.exp)
+        s["heat"]["new_field"] = 1.0
+        rc, out, _ = self.run_main(s)
+        self.assertEqual((rc, self.diff_paths(out)), (1, ["heat.new_field"]))
+        self.assertIn("expected (missing)", out[0])
+
+    def test_type_and_null(self):
+        self.assertEqual(self.run_main(self.changed("mu_f.mean", None))[0], 1)
+        self.assertEqual(self.run_main(self.changed("mu_f.mean", "1.69"))[0], 1)
+        self.assertEqual(self.run_main(self.changed("bonds.broken", False))[0], 1)  # 0 vs false
+        e = self.changed("mu_f.mean", None)
+        self.assertEqual(self.run_main(copy.deepcopy(e), expected=e)[0], 0)
+
+    def test_quiet_prints_only_verdict(self):
+        rc, out, err = self.run_main(self.changed("energy.E_v", 3.0), quiet=True)
+        self.assertEqual(rc, 1)
+        self.assertEqual(len(out), 1)
+        self.assertTrue(out[0].startswith("DIFFERENT"))
+
+    # --- errors ----------------------------------------------------------------------------
+    def test_bad_tolerance_files(self):
+        bad = [[], {"default": "approx"}, {"default": {"abs": -1}}, {"default": {}},
+               {"default": {"tol": 1}}, {"fields": {"a*b": "exact"}}, {"fields": []},
+               {"fields": {"x": {"rel": "1e-3"}}}, {"field": {}}]
+        for tol in bad:
+            rc, out, err = self.run_main(copy.deepcopy(self.exp), tol)
+            self.assertEqual(rc, 2, tol)
+            self.assertIn("error", err)
+
+    def test_exit_codes_cli(self):
+        """The real command line: 0 equal, 1 different, 2 usage/IO error."""
+        pe, pa, pt = self.files(self.changed("energy.E_v", 3.0))
+        def cli(*args):
+            return subprocess.run([PYTHON, COMPARE, *args], capture_output=True, text=True,
+                                  timeout=60)
+        self.assertEqual(cli(pe, pe, pt).returncode, 0)
+        p = cli(pe, pa, pt)
+        self.assertEqual(p.returncode, 1)
+        self.assertIn("energy.E_v: expected 2.72, actual 3.0", p.stdout)
+        self.assertEqual(cli(pe, os.path.join(self.tmp, "nope.json"), pt).returncode, 2)
+        badjson = os.path.join(self.tmp, "bad.json")
+        with open(badjson, "w") as f:
+            f.write("{not json")
+        p = cli(badjson, pa, pt)
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("not valid JSON", p.stderr)
+        self.assertEqual(cli(pe, pa, badjson).returncode, 2)
+        self.assertEqual(cli(pe, pa).returncode, 2)                      # usage
+        arr = os.path.join(self.tmp, "arr.json")
+        write_json(arr, [1, 2])
+        self.assertEqual(cli(arr, pa, pt).returncode, 2)                 # not a summary object
+
+
+class LsmIO(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="lsm-io-")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def test_csv_and_h5_agree_and_h5_preferred(self):
+        cols = timeseries(50)
+        write_csv(os.path.join(self.tmp, "timeseries.csv"), cols)
+        ts = lsmio.load_timeseries(self.tmp)
+        self.assertTrue(ts.source.endswith(".csv"))
+        self.assertEqual(ts.columns, list(lsmio.COLUMNS))
+        self.assertEqual(len(ts), 50)
+        np.testing.assert_array_equal(ts["mu_f"], cols["mu_f"])
+        write_h5(os.path.join(self.tmp, "timeseries.h5"), timeseries(30))
+        ts = lsmio.load_timeseries(self.tmp)
+        self.assertTrue(ts.source.endswith(".h5"))
+        self.assertEqual(len(ts), 30)
+        self.assertEqual(ts.columns, list(lsmio.COLUMNS))
+
+    def test_errors(self):
+        with self.assertRaises(lsmio.LsmIOError):
+            lsmio.load_timeseries(self.tmp)
+        with self.assertRaises(lsmio.LsmIOError):
+            lsmio.load_summary(self.tmp)
+        with open(os.path.join(self.tmp, "timeseries.csv"), "w") as f:
+            f.write("t,dt\n0,0.1\n1,x\n")
+        with self.assertRaisesRegex(lsmio.LsmIOError, "line 3"):
+            lsmio.load_timeseries(self.tmp)
+
+
+class Report(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="lsm-report-")
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def outdir(self, name, summ, csv=False, h5=False):
+        d = os.path.join(self.tmp, name)
+        os.makedirs(d)
+        if summ is not None:
+            write_json(os.path.join(d, "summary.json"), summ)
+        if csv:
+            write_csv(os.path.join(d, "timeseries.csv"), timeseries())
+        if h5:
+            write_h5(os.path.join(d, "timeseries.h5"), timeseries())
+        return d
+
+    def report(self, *args):
+        return subprocess.run([PYTHON, REPORT, *args], capture_output=True, text=True,
+                              timeout=120, env=ENV)
+
+    def check_report(self, p, rdir, scenario="synthetic_fault"):
+        self.assertEqual(p.returncode, 0, p.stderr)
+        expected = [os.path.join(rdir, n) for n in PNGS + ("index.html",)]
+        self.assertEqual(sorted(p.stdout.split()), sorted(expected))
+        for f in expected[:-1]:
+            with open(f, "rb") as fh:
+                self.assertEqual(fh.read(8), PNG_MAGIC, f)
+        with open(expected[-1], encoding="utf-8") as f:
+            page = f.read()
+        self.assertIn("data:image/png;base64", page)
+        self.assertEqual(page.count("src='data:image/png;base64,"), 6)
+        self.assertIn(scenario, page)
+        # Self-contained: every src is a data URI, no links to other files or the network.
+        self.assertEqual(re.findall(r"""(?:src|href)=['"](?!data:)""", page), [])
+        self.assertNotIn("http://", page.replace("http://www.w3.org", ""))
+        return page
+
+    def test_report_from_csv(self):
+        s = summary()
+        try:
+            import jsonschema
+        except ImportError:
+            jsonschema = None
+        if jsonschema is not None:  # the synthetic summary is a valid summary.json
+            with open(os.path.join(ROOT, "schemas", "summary.schema.json")) as f:
+                jsonschema.validate(s, json.load(f))
+        d = self.outdir("csv_run", s, csv=True)
+        page = self.check_report(self.report(d), os.path.join(d, "report"))
+        self.assertIn("synthetic &lt;warning&gt; for the test", page)
+        self.assertIn("b" * 64, page)  # state_digest
+
+    def test_report_from_h5_without_events(self):
+        s = summary(events=0)
+        s.pop("warnings")
+        d = self.outdir("h5_run", s, h5=True)
+        rdir = os.path.join(self.tmp, "elsewhere")
+        page = self.check_report(self.report(d, "--out", rdir), rdir)
+        self.assertIn("timeseries.h5", page)
+        self.assertIn("no warnings", page)
+
+    def test_report_errors(self):
+        d = self.outdir("no_summary", None, csv=True)
+        p = self.report(d)
+        self.assertNotEqual(p.returncode, 0)
+        self.assertIn("summary.json", p.stderr)
+        d = self.outdir("no_timeseries", summary())
+        p = self.report(d)
+        self.assertNotEqual(p.returncode, 0)
+        self.assertIn("time series", p.stderr)
+        self.assertFalse(os.path.exists(os.path.join(d, "report")))
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
