@@ -51,8 +51,7 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
             j["max_kkt_residual"] = c.max_kkt_residual;
             j["primal_active_set_rescues"] = c.primal_rescues;
             j["projected_gauss_seidel_rescues"] = c.pgs_rescues;
-            j["klu"] = {{"analyses", c.analyses}, {"factorizations", c.factorizations},
-                        {"refactorizations", c.refactorizations}};
+            j["klu"] = {{"factorizations", c.factorizations}, {"refactorizations", c.refactorizations}};
             break;
         case FrictionMethod::iterative:
             j["iterations_mean"] = solves > 0 ? static_cast<double>(c.iterations) / solves : 0.0;
@@ -133,6 +132,11 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
                  {"max", null_if_nonfinite(L.mu_f_max)},
                  {"loaded_time", L.mu_f_weight}};
     j["friction"] = friction_summary(m, s.friction);
+    // What this invocation did (differs between an interrupted-and-resumed run and one that
+    // never stopped, like the wall time).
+    j["process"] = {{"wall_seconds", wall},
+                    {"klu_symbolic_analyses", sim.friction_solver().pattern_analyses()},
+                    {"candidate_list_builds", sim.workspace().candidate_builds}};
 
     std::vector<SeriesPoint> series;
     const Series& S = prog.series;

@@ -23,6 +23,9 @@ if(LSM_PYTHON)
   add_test(NAME cli COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME resume COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(resume PROPERTIES LABELS cli TIMEOUT 900)
   add_test(NAME scenario_docs_current COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/analysis/schema_to_md.py --check)
   set_tests_properties(scenario_docs_current PROPERTIES LABELS unit)
 else()
@@ -48,3 +51,8 @@ if(LSM_PYTHON)
   add_test(NAME analysis_scripts COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/analysis/test_analysis.py)
   set_tests_properties(analysis_scripts PROPERTIES LABELS unit)
 endif()
+
+# Checkpoints (HDF5 round trip, lockstep, damaged files).
+add_executable(test_checkpoint unit/test_checkpoint.cpp)
+target_link_libraries(test_checkpoint PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)

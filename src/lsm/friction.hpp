@@ -40,6 +40,9 @@ public:
     // with contacts (key, state, warm-start acceleration, shear force); counters: run totals.
     virtual void solve(const Model& m, const std::vector<Contact>& contacts, const HalfStep& hs,
                        FrictionPairs& memory, FrictionCounters& counters, FrictionOutput& out) = 0;
+    // Symbolic analyses of the sparse system done by this process: a Workspace matter (a
+    // resumed run analyses its first pattern anew), so not part of the State.
+    virtual std::int64_t pattern_analyses() const { return 0; }
 };
 
 // Throws std::invalid_argument for an unknown method.

@@ -42,14 +42,14 @@ public:
     Klu(const Klu&) = delete;
     Klu& operator=(const Klu&) = delete;
 
-    void analyze(int n, std::vector<int> ap, std::vector<int> ai, FrictionCounters& cnt) {
+    void analyze(int n, std::vector<int> ap, std::vector<int> ai, std::int64_t& analyses) {
         release();
         n_ = n;
         ap_ = std::move(ap);
         ai_ = std::move(ai);
         sym_ = klu_analyze(n_, ap_.data(), ai_.data(), &common_);
         if (!sym_) throw std::runtime_error("KLU analysis failed");
-        ++cnt.analyses;
+        ++analyses;
     }
     // Returns false if the matrix is numerically singular.
     bool factor(std::vector<double>& ax, FrictionCounters& cnt) {
@@ -95,12 +95,13 @@ class LsmFriction final : public FrictionSolver {
 public:
     explicit LsmFriction(const LsmParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::lsm; }
+    std::int64_t pattern_analyses() const override { return analyses_; }
 
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
         if (update_coupling_pattern(contacts, g_))
-            klu_.analyze(g_.n, g_.col_begin, g_.row, cnt);
+            klu_.analyze(g_.n, g_.col_begin, g_.row, analyses_);
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
         klu_.begin_solve();
@@ -371,6 +372,7 @@ private:
     LsmParams params_;
     ContactCoupling g_;
     Klu klu_;
+    std::int64_t analyses_ = 0;
     double shift_ = 0.0;
     std::vector<double> w0_, wfree_, w_, ad_, gpp_, ax_, rhs_;
     std::vector<Kind> kind_;

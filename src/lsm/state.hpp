@@ -71,7 +71,6 @@ struct FrictionCounters {
     std::int64_t unconverged = 0;         // solves that hit the paper's fallback (Sec. "lsm")
     std::int64_t factorizations = 0;      // lsm: full KLU factorizations
     std::int64_t refactorizations = 0;    // lsm: KLU refactorizations on a reused pattern
-    std::int64_t analyses = 0;            // lsm: KLU symbolic analyses (pattern changes)
     std::int64_t largest_system = 0;      // most pairs in one solve
     std::int64_t static_pairs = 0;        // pair-solves that ended static or stopping
     std::int64_t sliding_pairs = 0;       // ... dynamic or starting
@@ -97,7 +96,7 @@ struct State {
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
 inline constexpr int kStateLayoutVersion = 1;
 static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: bump kStateLayoutVersion");
-static_assert(sizeof(FrictionCounters) == 20 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
+static_assert(sizeof(FrictionCounters) == 19 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
 
 // Every State field, once, in a fixed order. The visitor has
 //   template <class T> void scalar(std::string_view name, T& value);        // trivially copyable

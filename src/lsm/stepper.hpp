@@ -46,6 +46,7 @@ public:
     const State& state() const { return state_; }
     const Observables& observables() const { return obs_; }
     const Workspace& workspace() const { return ws_; }
+    const FrictionSolver& friction_solver() const { return *friction_; }
     // Replace the State (e.g. from a checkpoint); the Workspace is rebuilt from it.
     void set_state(State s);
     // The observables of the step that led to a checkpointed State (reporting only).

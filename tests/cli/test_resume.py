@@ -1,0 +1,148 @@
+#!/usr/bin/python3
+"""Resume tests: interrupted (SIGTERM, SIGKILL) and resumed runs end in the same State digest
+and the same summary (apart from invocation fields) as an uninterrupted run; a damaged newest
+checkpoint falls back to an older one; a changed scenario is refused; a finished run extends.
+
+    /usr/bin/python3 tests/cli/test_resume.py RUNNER SOURCE_DIR
+"""
+import glob
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+RUNNER = SRC = None
+BASE = ["--quiet", "--set", "geometry.nx=32", "--set", "geometry.block_rows=16",
+        "--set", "loading.plate_speed_vp=0.003", "--set", "time.duration=12000",
+        "--set", "checkpoint.every_model_time=500", "--set", "checkpoint.keep=3"]
+
+
+def runner(out, *extra, **kw):
+    return subprocess.Popen([RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out,
+                             *BASE, *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def finish(p):
+    out, err = p.communicate(timeout=900)
+    return p.returncode, err
+
+
+def summary(out):
+    with open(os.path.join(out, "summary.json")) as f:
+        return json.load(f)
+
+
+def checkpoints(out):
+    return sorted(glob.glob(os.path.join(out, "checkpoints", "ckpt_*.h5")))
+
+
+def wait_for_checkpoints(out, n, proc, limit=300):
+    t0 = time.time()
+    while len(checkpoints(out)) < n:
+        if proc.poll() is not None or time.time() - t0 > limit:
+            raise AssertionError("run ended before %d checkpoints" % n)
+        time.sleep(0.02)
+
+
+class Resume(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="lsm-resume-")
+        cls.ref = os.path.join(cls.tmp, "ref")
+        rc, err = finish(runner(cls.ref))
+        assert rc == 0, err
+        cls.ref_summary = summary(cls.ref)
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def same_as_reference(self, out):
+        s = summary(out)
+        self.assertEqual(s["state_digest"], self.ref_summary["state_digest"])
+        cmp = subprocess.run(["/usr/bin/python3", os.path.join(SRC, "analysis", "compare_summaries.py"),
+                              os.path.join(self.ref, "summary.json"), os.path.join(out, "summary.json"),
+                              os.path.join(SRC, "tests", "cli", "resume_tolerances.json")],
+                             capture_output=True, text=True)
+        self.assertEqual(cmp.returncode, 0, cmp.stdout + cmp.stderr)
+        return s
+
+    def test_sigterm_checkpoints_exits_5_and_resume_is_bit_exact(self):
+        out = os.path.join(self.tmp, "term")
+        p = runner(out)
+        wait_for_checkpoints(out, 2, p)
+        p.send_signal(signal.SIGTERM)
+        rc, err = finish(p)
+        self.assertEqual(rc, 5, err)
+        self.assertIn("--resume", err)
+        self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
+        rc, err = finish(runner(out, "--resume"))
+        self.assertEqual(rc, 0, err)
+        s = self.same_as_reference(out)
+        self.assertEqual(s["run"]["resumes"], 1)
+        self.assertGreater(s["run"]["resumed_from_step"], 0)
+
+    def test_sigkill_at_a_random_instant_then_resume_is_bit_exact(self):
+        rng = random.Random(4)
+        for trial in range(2):
+            out = os.path.join(self.tmp, f"kill{trial}")
+            p = runner(out)
+            wait_for_checkpoints(out, 1, p)
+            time.sleep(rng.uniform(0.0, 1.0))
+            p.kill()
+            p.communicate()
+            # Whatever instant the kill hit, no temporary file carries a checkpoint's name.
+            for c in checkpoints(out):
+                self.assertNotIn(".tmp", c)
+            rc, err = finish(runner(out, "--resume"))
+            self.assertEqual(rc, 0, err)
+            self.same_as_reference(out)
+
+    def test_damaged_newest_checkpoint_falls_back_to_an_older_one(self):
+        out = os.path.join(self.tmp, "damaged")
+        p = runner(out)
+        wait_for_checkpoints(out, 3, p)
+        p.send_signal(signal.SIGTERM)
+        self.assertEqual(finish(p)[0], 5)
+        newest = checkpoints(out)[-1]
+        with open(newest, "r+b") as f:
+            f.truncate(os.path.getsize(newest) // 3)
+        rc, err = finish(runner(out, "--resume"))
+        self.assertEqual(rc, 0, err)
+        self.assertIn("unusable", err)
+        self.same_as_reference(out)
+
+    def test_changed_scenario_is_refused_but_duration_may_grow(self):
+        out = os.path.join(self.tmp, "change")
+        shutil.copytree(self.ref, out)
+        rc, err = finish(runner(out, "--resume", "--set", "material.mu=0.5"))
+        self.assertEqual(rc, 2, err)
+        self.assertIn("material.mu", err)
+        # Extend the finished run: equals a run that went to the longer duration at once.
+        rc, err = finish(runner(out, "--resume", "--set", "time.duration=14000"))
+        self.assertEqual(rc, 0, err)
+        longer = os.path.join(self.tmp, "longer")
+        rc, err = finish(runner(longer, "--set", "time.duration=14000"))
+        self.assertEqual(rc, 0, err)
+        self.assertEqual(summary(out)["state_digest"], summary(longer)["state_digest"])
+
+    def test_second_runner_on_the_same_directory_is_refused(self):
+        out = os.path.join(self.tmp, "locked")
+        p = runner(out)
+        wait_for_checkpoints(out, 1, p)
+        rc, err = finish(runner(out))
+        self.assertEqual(rc, 4, err)
+        self.assertIn("another lsm-runner", err)
+        p.kill()
+        p.communicate()
+
+
+if __name__ == "__main__":
+    RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
+    unittest.main(argv=[sys.argv[0], "-v"])

@@ -1,0 +1,125 @@
+// Checkpoints: a State written and read back continues bit for bit (lockstep digests every
+// step, with friction active and after bonds broke); damaged files are refused.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "checkpoint.hpp"
+#include "lsm/digest.hpp"
+#include "lsm/stepper.hpp"
+
+using namespace lsm;
+using namespace lsm::io;
+namespace fs = std::filesystem;
+
+namespace {
+
+Params busy_fault() {
+    Params p;
+    p.name = "busy";
+    p.geometry.nx = 16;
+    p.geometry.block_rows = 6;
+    p.material.r_break.block = 1.02;  // weak: bonds break early
+    p.loading.sigma_n_mpa = 1470.0;
+    p.loading.plate_speed_vp = 0.01;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.dt = 0.1;
+    return p;
+}
+
+fs::path temp_file(const std::string& name) {
+    return fs::temp_directory_path() / ("lsm_ckpt_test_" + std::to_string(::getpid()) + "_" + name);
+}
+
+}  // namespace
+
+TEST(Checkpoint, LockstepRoundTripIsBitExact) {
+    const Params p = busy_fault();
+    Simulation a(build_two_blocks(p));
+    for (int k = 0; k < 3000; ++k) a.step();
+    ASSERT_GT(a.state().ledger.bonds_broken, 0) << "the test wants broken bonds";
+    ASSERT_GT(a.state().pairs.key.size(), 0u) << "the test wants friction memory";
+    ASSERT_GT(a.state().friction.solves, 0);
+
+    RunProgress prog;
+    prog.series.append(a);
+    prog.next_sample = 123.0;
+    const fs::path f = temp_file("rt.h5");
+    write_checkpoint(f.string(), a.state(), a.observables(), prog, "name: busy\n", nlohmann::json{{"name", "busy"}}, "abc");
+    CheckpointData c = read_checkpoint(f.string());
+    fs::remove(f);
+    EXPECT_EQ(state_digest(c.state), state_digest(a.state()));
+    EXPECT_EQ(c.progress.next_sample, 123.0);
+    EXPECT_EQ(c.progress.series.size(), 1u);
+
+    Simulation b(build_two_blocks(p));  // a fresh Workspace: contact lists, KLU, all rebuilt
+    b.set_state(std::move(c.state));
+    for (int k = 0; k < 2000; ++k) {
+        a.step();
+        b.step();
+        ASSERT_EQ(state_digest(a.state()), state_digest(b.state())) << "diverged at step " << k;
+    }
+    EXPECT_GT(b.state().friction.solves, 0);
+}
+
+TEST(Checkpoint, DamagedOrTruncatedFilesAreRefused) {
+    Simulation a(build_two_blocks(busy_fault()));
+    for (int k = 0; k < 200; ++k) a.step();
+    RunProgress prog;
+    const fs::path f = temp_file("dmg.h5");
+    write_checkpoint(f.string(), a.state(), a.observables(), prog, "", nlohmann::json::object(), "");
+    const auto size = fs::file_size(f);
+    std::string bytes(size, '\0');
+    {
+        std::ifstream in(f, std::ios::binary);
+        in.read(bytes.data(), static_cast<std::streamsize>(size));
+    }
+    // Truncated (a write cut short): not even an HDF5 file any more, or missing objects.
+    {
+        std::ofstream out(f, std::ios::binary | std::ios::trunc);
+        out.write(bytes.data(), static_cast<std::streamsize>(size / 2));
+    }
+    EXPECT_THROW(read_checkpoint(f.string()), CheckpointError);
+    // One position value altered in place: the digest catches it. Find the dataset's bytes by
+    // the value of x[5] (a distinctive double) and flip one bit of it.
+    const double x5 = a.state().x[5];
+    std::string mod = bytes;
+    const auto at = mod.find(std::string(reinterpret_cast<const char*>(&x5), sizeof x5));
+    ASSERT_NE(at, std::string::npos);
+    mod[at] = static_cast<char>(mod[at] ^ 1);
+    {
+        std::ofstream out(f, std::ios::binary | std::ios::trunc);
+        out.write(mod.data(), static_cast<std::streamsize>(mod.size()));
+    }
+    try {
+        read_checkpoint(f.string());
+        ADD_FAILURE() << "altered checkpoint accepted";
+    } catch (const CheckpointError& e) {
+        EXPECT_NE(std::string(e.what()).find("digest"), std::string::npos) << e.what();
+    }
+    // The intact bytes still load.
+    {
+        std::ofstream out(f, std::ios::binary | std::ios::trunc);
+        out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    }
+    EXPECT_NO_THROW(read_checkpoint(f.string()));
+    fs::remove(f);
+    EXPECT_THROW(read_checkpoint(f.string()), CheckpointError);  // missing
+}
+
+TEST(Checkpoint, AtomicWriteLeavesNoTemporaryAndReplacesStale) {
+    Simulation a(build_two_blocks(busy_fault()));
+    a.step();
+    const fs::path f = temp_file("atomic.h5");
+    {
+        std::ofstream out(f);
+        out << "stale, not HDF5";
+    }
+    write_checkpoint(f.string(), a.state(), a.observables(), RunProgress{}, "", nlohmann::json::object(), "");
+    EXPECT_NO_THROW(read_checkpoint(f.string()));
+    for (const auto& e : fs::directory_iterator(f.parent_path()))
+        EXPECT_EQ(e.path().filename().string().find(f.filename().string() + ".tmp"), std::string::npos);
+    fs::remove(f);
+}
