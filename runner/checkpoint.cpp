@@ -5,6 +5,9 @@
 #include <openssl/evp.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -272,6 +275,98 @@ void write_series_h5(const std::string& path, const Series& series) {
         string_attr(root, "format", "lsm-timeseries");
         scalar_attr<std::int64_t>(root, "format_version", 1);
     });
+}
+
+void write_snapshot(const std::string& path, const Model& m, const State& s) {
+    const auto n = static_cast<std::size_t>(m.n);
+    std::vector<double> pos(3 * n), vel(3 * n), speed(n);
+    std::vector<std::uint8_t> kind(n), broken(n, 0);
+    for (std::size_t p = 0; p < n; ++p) {
+        pos[3 * p] = s.x[p];
+        pos[3 * p + 1] = s.z[p];
+        vel[3 * p] = s.vx[p];
+        vel[3 * p + 1] = s.vz[p];
+        speed[p] = std::sqrt(s.vx[p] * s.vx[p] + s.vz[p] * s.vz[p]);
+        kind[p] = static_cast<std::uint8_t>(m.kind[p]);
+    }
+    for (std::size_t b = 0; b < m.bonds.size(); ++b)
+        if (s.bond_broken[b]) {
+            ++broken[static_cast<std::size_t>(m.bonds[b].i)];
+            ++broken[static_cast<std::size_t>(m.bonds[b].j)];
+        }
+    write_h5_atomic(path, [&](H5::H5File& file) {
+        H5::Group root = file.openGroup("/");
+        string_attr(root, "format", "lsm-snapshot");
+        scalar_attr<double>(root, "time", s.time);
+        scalar_attr<std::int64_t>(root, "step", s.step);
+        const hsize_t d2[2] = {n, 3}, d1[1] = {n};
+        file.createDataSet("positions", H5::PredType::NATIVE_DOUBLE, H5::DataSpace(2, d2))
+            .write(pos.data(), H5::PredType::NATIVE_DOUBLE);
+        file.createDataSet("velocity", H5::PredType::NATIVE_DOUBLE, H5::DataSpace(2, d2))
+            .write(vel.data(), H5::PredType::NATIVE_DOUBLE);
+        file.createDataSet("speed", H5::PredType::NATIVE_DOUBLE, H5::DataSpace(1, d1))
+            .write(speed.data(), H5::PredType::NATIVE_DOUBLE);
+        file.createDataSet("kind", H5::PredType::NATIVE_UINT8, H5::DataSpace(1, d1))
+            .write(kind.data(), H5::PredType::NATIVE_UINT8);
+        file.createDataSet("broken_bonds", H5::PredType::NATIVE_UINT8, H5::DataSpace(1, d1))
+            .write(broken.data(), H5::PredType::NATIVE_UINT8);
+    });
+}
+
+void write_xdmf_index(const std::string& out_dir) {
+    const fs::path dir = fs::path(out_dir) / "snapshots";
+    std::vector<fs::path> files;
+    std::error_code ec;
+    if (fs::is_directory(dir, ec))
+        for (const auto& e : fs::directory_iterator(dir, ec)) {
+            const std::string name = e.path().filename().string();
+            if (name.rfind("snap_", 0) == 0 && name.size() > 3 && name.substr(name.size() - 3) == ".h5")
+                files.push_back(e.path());
+        }
+    std::sort(files.begin(), files.end());
+    H5::Exception::dontPrint();
+    std::string x = "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
+                    "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    for (const fs::path& f : files) {
+        double t = 0.0;
+        hsize_t n = 0;
+        try {
+            H5::H5File file(f.string(), H5F_ACC_RDONLY);
+            t = read_scalar_attr<double>(file.openGroup("/"), "time");
+            hsize_t dims[2] = {0, 0};
+            file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);
+            n = dims[0];
+        } catch (const std::exception&) {
+            continue;  // not a complete snapshot: leave it out of the index
+        } catch (const H5::Exception&) {
+            continue;
+        }
+        const std::string rel = "snapshots/" + f.filename().string();
+        const std::string N = std::to_string(n);
+        char tbuf[64];
+        std::snprintf(tbuf, sizeof tbuf, "%.17g", t);
+        auto item = [&](const char* ds, const char* dims, const char* type, int prec) {
+            return std::string("<DataItem Dimensions=\"") + dims + "\" NumberType=\"" + type +
+                   "\" Precision=\"" + std::to_string(prec) + "\" Format=\"HDF\">" + rel + ":/" + ds +
+                   "</DataItem>";
+        };
+        const std::string n3 = N + " 3";
+        x += "   <Grid Name=\"" + f.stem().string() + "\" GridType=\"Uniform\">\n";
+        x += std::string("    <Time Value=\"") + tbuf + "\"/>\n";
+        x += "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" + N + "\"/>\n";
+        x += "    <Geometry GeometryType=\"XYZ\">" + item("positions", n3.c_str(), "Float", 8) + "</Geometry>\n";
+        x += "    <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">" +
+             item("velocity", n3.c_str(), "Float", 8) + "</Attribute>\n";
+        x += "    <Attribute Name=\"speed\" AttributeType=\"Scalar\" Center=\"Node\">" +
+             item("speed", N.c_str(), "Float", 8) + "</Attribute>\n";
+        x += "    <Attribute Name=\"kind\" AttributeType=\"Scalar\" Center=\"Node\">" +
+             item("kind", N.c_str(), "UChar", 1) + "</Attribute>\n";
+        x += "    <Attribute Name=\"broken_bonds\" AttributeType=\"Scalar\" Center=\"Node\">" +
+             item("broken_bonds", N.c_str(), "UChar", 1) + "</Attribute>\n";
+        x += "   </Grid>\n";
+    }
+    x += "  </Grid>\n </Domain>\n</Xdmf>\n";
+    write_file_atomic((fs::path(out_dir) / "snapshots.xdmf").string(), x);
 }
 
 }  // namespace lsm::io

@@ -328,6 +328,20 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     };
 
     const double duration = p.time.duration;
+    // Snapshots on their own cadence, after the step; numbered by the multiple of the
+    // interval they stand for, so a resumed run continues the numbering.
+    const double snap_dt = p.output.snapshot_interval;
+    double next_snap = snap_dt > 0 ? std::ceil(sim.state().time / snap_dt) * snap_dt : std::numeric_limits<double>::infinity();
+    if (sim.state().step > 0 && next_snap <= sim.state().time) next_snap += snap_dt;
+    auto snapshot = [&] {
+        char name[64];
+        std::snprintf(name, sizeof name, "snap_%09lld.h5", static_cast<long long>(std::llround(next_snap / snap_dt)));
+        fs::create_directories(out / "snapshots", ec);
+        write_snapshot((out / "snapshots" / name).string(), sim.model(), sim.state());
+        write_xdmf_index(out.string());
+        while (next_snap <= sim.state().time + 1e-6 * p.time.dt) next_snap += snap_dt;
+    };
+    if (snap_dt > 0 && sim.state().step == 0) snapshot();
     const double ck_dt = p.checkpoint.every_model_time;
     double next_ck_time = ck_dt > 0 ? (std::floor(sim.state().time / ck_dt) + 1.0) * ck_dt : std::numeric_limits<double>::infinity();
     const bool tty = !opt.quiet && ::isatty(STDERR_FILENO);
@@ -337,17 +351,20 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
     while (sim.state().time < duration - 0.5 * p.time.dt) {
         sim.step();
-        if (sim.observables().time >= prog.next_sample) {
+        if (sim.observables().time + 1e-6 * p.time.dt >= prog.next_sample) {
             prog.series.append(sim);
             prog.next_sample += p.output.sample_interval;
         }
+        // Cadences compare with a tolerance of 1e-6 dt: model time is a sum of steps.
+        const double slack = 1e-6 * p.time.dt;
+        if (sim.state().time + slack >= next_snap) snapshot();
         const auto now = std::chrono::steady_clock::now();
         const bool wall_due = p.checkpoint.every_wall_seconds > 0 &&
             std::chrono::duration<double>(now - last_ck_wall).count() >= p.checkpoint.every_wall_seconds;
-        if (sim.state().time >= next_ck_time || wall_due || g_stop_signal) {
+        if (sim.state().time + slack >= next_ck_time || wall_due || g_stop_signal) {
             checkpoint();
             last_ck_wall = now;
-            while (next_ck_time <= sim.state().time) next_ck_time += ck_dt;
+            while (next_ck_time <= sim.state().time + slack) next_ck_time += ck_dt;
             if (g_stop_signal)
                 throw Interrupted("interrupted by signal " + std::to_string(g_stop_signal) + " at step " +
                                   std::to_string(sim.state().step) + ", t = " + std::to_string(sim.state().time) +

@@ -413,6 +413,8 @@ std::vector<Binding> make_bindings() {
         "output.sample_interval", [](auto& p) -> auto& { return p.output.sample_interval; }));
     t.push_back(number_binding(
         "output.event_min_drop", [](auto& p) -> auto& { return p.output.event_min_drop; }));
+    t.push_back(number_binding(
+        "output.snapshot_interval", [](auto& p) -> auto& { return p.output.snapshot_interval; }));
     t.push_back(number_binding("checkpoint.every_model_time",
                                [](auto& p) -> auto& { return p.checkpoint.every_model_time; }));
     t.push_back(number_binding("checkpoint.every_wall_seconds",

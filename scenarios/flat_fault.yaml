@@ -28,3 +28,4 @@ time:
   duration: 40000
 output:
   sample_interval: 10
+  snapshot_interval: 2000   # ParaView: open snapshots.xdmf

@@ -81,6 +81,7 @@ struct TimeParams {
 struct OutputParams {
     double sample_interval = 10.0;  // model time between samples of mu_f and the ledger
     double event_min_drop = 0.05;   // mu_f drop that makes a slip event (SPEC §4)
+    double snapshot_interval = 0.0; // model time between particle snapshots (0: none)
 };
 
 struct CheckpointParams {

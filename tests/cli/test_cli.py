@@ -61,6 +61,25 @@ class Cli(unittest.TestCase):
         self.assertAlmostEqual(s["model"]["normal_force"], 0.004811, places=6)
         self.assertTrue(os.path.getsize(os.path.join(out, "timeseries.csv")) > 0)
 
+    def test_snapshots_open_as_xdmf_with_h5_data(self):
+        import h5py
+        import xml.etree.ElementTree as ET
+        out = os.path.join(self.tmp, "snap")
+        rc, _, err = run(self.scenario, "--out", out, "--quiet", *SMALL, "--set", "output.snapshot_interval=100")
+        self.assertEqual(rc, 0, err)
+        root = ET.parse(os.path.join(out, "snapshots.xdmf")).getroot()
+        grids = root.findall("./Domain/Grid/Grid")
+        times = [float(g.find("Time").get("Value")) for g in grids]
+        self.assertEqual(len(times), 4)
+        for got, want in zip(times, (0.0, 100.0, 200.0, 300.0)):
+            self.assertAlmostEqual(got, want, delta=1e-9)  # model time is a sum of 0.1 steps
+        for g in grids:
+            for item in g.iter("DataItem"):
+                path, ds = item.text.split(":")
+                with h5py.File(os.path.join(out, path)) as f:
+                    dims = tuple(int(d) for d in item.get("Dimensions").split())
+                    self.assertEqual(f[ds].shape, dims)
+
     def test_same_scenario_same_bits_any_thread_count(self):
         digests = []
         for k, threads in enumerate(("1", "1", "2")):
