@@ -135,6 +135,7 @@ public:
             out.f[p] = kind_[p] == kUpper ? ad_[p] : (kind_[p] == kLower ? -ad_[p] : 0.0);
         }
 
+        left_bouncing_.assign(n, 0);
         bool ok = false;
         for (int outer = 1; outer <= params_.max_state_iterations; ++outer) {
             ++cnt.state_iterations;
@@ -153,7 +154,10 @@ public:
                 const bool was_bouncing = kind_[p] == kFixed;
                 const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
                 double fb = std::numeric_limits<double>::quiet_NaN();
-                if (on_bound && std::abs(w0_[p]) > wtol && w0_[p] * w_[p] < 0.0) {
+                // A bouncing pair is re-examined by its reversal instant alone; a pair that
+                // left the bouncing set may not re-enter it in this solve (no set cycling).
+                if (on_bound && std::abs(w0_[p]) > wtol && !left_bouncing_[p] &&
+                    (was_bouncing || w0_[p] * w_[p] < 0.0)) {
                     const double s0 = sign_of(w0_[p]);
                     const double k = gpp_[p] / hs.h;  // slip acceleration per unit f
                     const double a_ext = (w_[p] - w0_[p]) / hs.h - k * out.f[p];
@@ -167,10 +171,13 @@ public:
                     }
                 }
                 if (std::isfinite(fb)) {
-                    if (!was_bouncing || std::abs(fb - out.f[p]) > 1e-13 * ad_[p]) changed = true;
+                    // Settled when the change would move the end slip by less than the slip
+                    // tolerance: the same accuracy the static pairs are held to.
+                    if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
                     kind_[p] = kFixed;
                     out.f[p] = fb;
                 } else if (was_bouncing) {
+                    left_bouncing_[p] = 1;
                     kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                     out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
                     changed = true;
@@ -376,6 +383,7 @@ private:
     double shift_ = 0.0;
     std::vector<double> w0_, wfree_, w_, ad_, gpp_, ax_, rhs_;
     std::vector<Kind> kind_;
+    std::vector<std::uint8_t> left_bouncing_;
 };
 
 }  // namespace
