@@ -23,8 +23,13 @@ CASES = {
     "E2": [(f"E2_mu{mu:.1f}", {"material.mu": mu}) for mu in (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)],
     # E3: sigma_n 25 ... 400 MPa at mu 0.8 (Fig. 12).
     "E3": [(f"E3_sn{s}", {"loading.sigma_n_mpa": s}) for s in (25, 50, 100, 150, 200, 250, 300, 400)],
-    # E7: the three methods at 1470 MPa, mu 0.8 (Figs. 17-20); cundall K_s = 1 at dt = 0.1.
-    "E7": [(f"E7_{m}", {"loading.sigma_n_mpa": 1470, "friction.method": m}) for m in ("lsm", "cundall", "iterative")],
+    # E7: the three methods at 1470 MPa, mu 0.8 (Figs. 17-20): iterative and lsm with the step
+    # "allowed to range from 0.1 to 0.2", cundall (K_s = 1) at a fixed 0.1.
+    "E7": [(f"E7_{m}", {"loading.sigma_n_mpa": 1470, "friction.method": m, "time.dt": 0.1,
+                        "time.adaptive.dt_min": 0.1, "time.adaptive.dt0": 0.2, "time.adaptive.dt_max": 0.2})
+           for m in ("lsm", "iterative")]
+          + [("E7_cundall", {"loading.sigma_n_mpa": 1470, "friction.method": "cundall",
+                             "time.policy": "fixed", "time.dt": 0.1})],
 }
 
 

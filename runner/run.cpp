@@ -91,7 +91,25 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         {"viscosity", m.viscosity},
         {"friction_method", to_string(p.friction.method)},
     };
-    j["dt"] = {{"policy", to_string(p.time.policy)}, {"value", p.time.dt}};
+    const DtRecord& dr = s.dt;
+    nlohmann::json hist = nlohmann::json::array();
+    for (int b = 0; b < DtRecord::kBins; ++b)
+        hist.push_back({{"dt_from", std::pow(10.0, -2.0 + 2.0 * b / DtRecord::kBins)},
+                        {"dt_to", std::pow(10.0, -2.0 + 2.0 * (b + 1) / DtRecord::kBins)},
+                        {"model_time", dr.histogram[b]}});
+    j["dt"] = {{"policy", to_string(p.time.policy)},
+               {"initial", p.time.dt},
+               {"min", dr.min},
+               {"mean", s.step > 0 ? s.time / static_cast<double>(s.step) : 0.0},
+               {"max", dr.max},
+               {"redone_steps", dr.redone},
+               {"max_precision_factor", dr.max_precision_factor},
+               {"time_histogram", hist}};
+    if (p.time.policy == DtPolicy::adaptive) {
+        const AdaptiveParams& a = p.time.adaptive;
+        j["dt"]["adaptive"] = {{"dt0", a.dt0}, {"dt_min", a.dt_min}, {"dt_max", a.dt_max}, {"K", a.K},
+                               {"K_prime", a.K_prime}, {"gamma1", a.gamma1}, {"gamma2", a.gamma2}};
+    }
     const double steps = static_cast<double>(s.step);
     j["run"] = {
         {"status", "completed"},
@@ -349,7 +367,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     auto last_report = t0, last_ck_wall = t0;
     const std::int64_t step0 = sim.state().step;
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
-    while (sim.state().time < duration - 0.5 * p.time.dt) {
+    // With the Eq. 38 check above and below, the step used is the one the State announces.
+    while (sim.state().time + 0.5 * sim.state().dt.next < duration) {
         sim.step();
         if (sim.observables().time + 1e-6 * p.time.dt >= prog.next_sample) {
             prog.series.append(sim);

@@ -265,6 +265,18 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
                                 " particles (nx " + std::to_string(nx) + " x 2 blocks x " +
                                 "block_rows " + std::to_string(rows) + "); the limit is " +
                                 std::to_string(kMaxParticles));
+    // The adaptive step's bounds must be ordered (Eq. 98): dt_min <= dt0 <= dt_max.
+    const json& a = r["time"]["adaptive"];
+    const double dt_min = a["dt_min"].get<double>(), dt0 = a["dt0"].get<double>(),
+                 dt_max = a["dt_max"].get<double>();
+    if (dt_min > dt_max)
+        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt_min"),
+                            "time.adaptive.dt_min",
+                            "dt_min " + format_number(dt_min) + " exceeds dt_max " + format_number(dt_max));
+    if (dt0 < dt_min || dt0 > dt_max)
+        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt0"), "time.adaptive.dt0",
+                            "dt0 " + format_number(dt0) + " must lie within [dt_min, dt_max] = [" +
+                                format_number(dt_min) + ", " + format_number(dt_max) + "]");
 }
 
 std::string sha256_hex(const std::string& data) {
@@ -404,11 +416,18 @@ std::vector<Binding> make_bindings() {
     t.push_back(number_binding("friction.lsm.slip_tolerance",
                                [](auto& p) -> auto& { return p.friction.lsm.slip_tolerance; }));
     t.push_back(enum_binding("time.policy", [](auto& p) -> auto& { return p.time.policy; },
-                             {DtPolicy::fixed}));
+                             {DtPolicy::fixed, DtPolicy::adaptive}));
     t.push_back(number_binding(
         "time.dt", [](auto& p) -> auto& { return p.time.dt; }));
     t.push_back(number_binding(
         "time.duration", [](auto& p) -> auto& { return p.time.duration; }));
+    t.push_back(number_binding("time.adaptive.dt0", [](auto& p) -> auto& { return p.time.adaptive.dt0; }));
+    t.push_back(number_binding("time.adaptive.dt_min", [](auto& p) -> auto& { return p.time.adaptive.dt_min; }));
+    t.push_back(number_binding("time.adaptive.dt_max", [](auto& p) -> auto& { return p.time.adaptive.dt_max; }));
+    t.push_back(number_binding("time.adaptive.K", [](auto& p) -> auto& { return p.time.adaptive.K; }));
+    t.push_back(number_binding("time.adaptive.K_prime", [](auto& p) -> auto& { return p.time.adaptive.K_prime; }));
+    t.push_back(number_binding("time.adaptive.gamma1", [](auto& p) -> auto& { return p.time.adaptive.gamma1; }));
+    t.push_back(number_binding("time.adaptive.gamma2", [](auto& p) -> auto& { return p.time.adaptive.gamma2; }));
     t.push_back(number_binding(
         "output.sample_interval", [](auto& p) -> auto& { return p.output.sample_interval; }));
     t.push_back(number_binding(

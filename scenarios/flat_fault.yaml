@@ -1,8 +1,9 @@
 # The paper's flat-fault experiment (Place & Mora 1999, Figs. 8-10; SPEC E1): two elastic
 # blocks of 64 x 32 particles, flat fault (a row boundary), periodic along x, rigid plates
 # pressed with 300 MPa and dragged at +-0.00024 Vp, intrinsic friction mu = 0.8 solved with
-# the paper's lsm method. The default duration runs in about a minute on one core and covers
-# the elastic loading and about 19 stick-slip cycles (one per ~2000 time units).
+# the paper's lsm method, with the paper's adaptive time step. The default duration runs in
+# about a minute on one core and covers the elastic loading and about 50 stick-slip cycles
+# (one per ~2000 time units).
 # Longer runs: --set time.duration=250000 (the paper's run length).
 name: flat_fault
 description: "Flat fault, 2 x (64 x 32), 300 MPa, mu 0.8, nu 0.064, r_break 1.1 (Fig. 8)"
@@ -23,9 +24,17 @@ loading:
 friction:
   method: lsm
 time:
-  policy: fixed
-  dt: 0.1
-  duration: 40000
+  policy: adaptive   # Eqs. 98-100; --set time.policy=fixed for a fixed step of time.dt
+  dt: 0.2            # first step (adaptive) or the step (fixed)
+  duration: 100000
+  adaptive:
+    dt0: 0.2
+    dt_min: 0.04
+    dt_max: 0.5
+    K: 0.0005        # 2 V: at or below this |v|max the step is dt_max (stick phases)
+    K_prime: 0.001   # 4 V: the step tends to dt0 K'/|v|max
+    gamma1: 0.1
+    gamma2: 0.9
 output:
   sample_interval: 10
   snapshot_interval: 2000   # ParaView: open snapshots.xdmf

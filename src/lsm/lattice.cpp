@@ -66,9 +66,7 @@ State initial_state(const Model& m, std::vector<double> x, std::vector<double> z
     for (std::int32_t p : m.top_plate) s.vx[static_cast<std::size_t>(p)] = m.plate_speed;
     for (std::int32_t p : m.bottom_plate) s.vx[static_cast<std::size_t>(p)] = -m.plate_speed;
     s.bond_broken.assign(m.bonds.size(), 0);
-    // dt_prev = 0: v holds v(t) itself at the start, so the first half kick is empty and the
-    // run starts from exactly the given velocities at t = 0 (E0 is then their energy).
-    s.dt_prev = 0.0;
+    s.dt.next = m.params.time.dt;
     return s;
 }
 

@@ -28,6 +28,7 @@ const char* to_string(LoadMode m) {
 const char* to_string(DtPolicy p) {
     switch (p) {
         case DtPolicy::fixed: return "fixed";
+        case DtPolicy::adaptive: return "adaptive";
     }
     return "?";
 }

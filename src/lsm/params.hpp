@@ -19,7 +19,7 @@ namespace lsm {
 
 enum class FrictionMethod { none, iterative, cundall, lsm };
 enum class LoadMode { independent, symmetric };
-enum class DtPolicy { fixed };
+enum class DtPolicy { fixed, adaptive };
 
 // r_break value meaning "never breaks": no break test is ever made for such a bond (Eq. 2).
 inline constexpr double kUnbreakable = std::numeric_limits<double>::infinity();
@@ -72,10 +72,23 @@ struct FrictionParams {
     LsmParams lsm;
 };
 
+// Adaptive time step (Eqs. 98-100), model units.
+struct AdaptiveParams {
+    double dt0 = 0.2;      // Delta t_0: the "normal" step (Eq. 99)
+    double dt_min = 0.04;  // lower bound, used in violent events (Eq. 98)
+    double dt_max = 0.5;   // used while |v|max <= K (Eq. 98)
+    double K = 5e-4;       // |v|max at or below which dt = dt_max (Eq. 98), r0 per time unit
+    double K_prime = 1e-3; // scale K' of Eq. 99: dt -> dt0 K'/|v|max, r0 per time unit
+    double gamma1 = 0.1;   // memory when |v|max grows (Eq. 100): adapts fast
+    double gamma2 = 0.9;   // memory when |v|max falls: recovers slowly
+};
+
 struct TimeParams {
     DtPolicy policy = DtPolicy::fixed;
-    double dt = 0.1;           // time step, model time units; stable below 2/sqrt(6)
+    double dt = 0.1;           // fixed policy: the step; adaptive: the first step. Stable below
+                               // 2/sqrt(6) (lattice vibration limit)
     double duration = 20000.0; // model time to simulate
+    AdaptiveParams adaptive;
 };
 
 struct OutputParams {

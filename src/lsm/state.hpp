@@ -80,23 +80,36 @@ struct FrictionCounters {
     double max_kkt_residual = 0.0;        // max natural residual |f - clip(f - w/G_pp)|
 };
 
+// Time-step record and the memory of the adaptive rule (Eqs. 98-100).
+struct DtRecord {
+    static constexpr int kBins = 12;  // time-weighted histogram, log bins from 0.01 to 1
+    double next = 0.0;          // the step the next step() takes
+    double gamma_memory = 0.0;  // Delta t_gamma of the last step (Eq. 99); 0: none yet
+    double vmax_prev = 0.0;     // |v|max at the end of the last step (Eq. 100)
+    double min = 0.0, max = 0.0;
+    double max_precision_factor = 0.0;  // max of |v|max dt / r0 (Eq. 67)
+    std::int64_t redone = 0;            // steps redone with half the step
+    double histogram[kBins] = {};       // model time spent at dt in each bin
+};
+
 struct State {
     std::int64_t step = 0;
-    double time = 0.0;     // t of the positions x
-    double dt_prev = 0.0;  // the step that led to v: v holds v(t - dt_prev / 2)
+    double time = 0.0;  // t of positions and velocities
 
     std::vector<double> x, z;    // positions at t (x wrapped into [0, length_x))
-    std::vector<double> vx, vz;  // velocities at t - dt_prev / 2
+    std::vector<double> vx, vz;  // velocities at t (after the first half kick into t)
     std::vector<std::uint8_t> bond_broken;  // per Model::bonds entry; irreversible
     FrictionPairs pairs;
     FrictionCounters friction;
+    DtRecord dt;
     Ledger ledger;
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 1;
+inline constexpr int kStateLayoutVersion = 2;
 static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == 19 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
+static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8, "DtRecord changed: bump kStateLayoutVersion");
 
 // Every State field, once, in a fixed order. The visitor has
 //   template <class T> void scalar(std::string_view name, T& value);        // trivially copyable
@@ -107,7 +120,6 @@ template <class V>
 void for_each_state_field(State& s, V&& v) {
     v.scalar("step", s.step);
     v.scalar("time", s.time);
-    v.scalar("dt_prev", s.dt_prev);
     v.array("x", s.x);
     v.array("z", s.z);
     v.array("vx", s.vx);
@@ -118,6 +130,7 @@ void for_each_state_field(State& s, V&& v) {
     v.array("pairs_accel", s.pairs.accel);
     v.array("pairs_shear", s.pairs.shear);
     v.scalar("friction_counters", s.friction);
+    v.scalar("dt_record", s.dt);
     v.scalar("ledger", s.ledger);
 }
 

@@ -25,36 +25,70 @@ void Simulation::set_state(State s) {
     ws_.surface_dirty = true;
     ws_.candidates_valid = false;
     refresh_bond_mask(model_, state_, ws_);
+    forces_valid_ = false;
+}
+
+// Contacts, friction memory alignment and elastic forces at the current positions.
+void Simulation::forces_at_current_positions() {
+    update_contacts(model_, state_, ws_);  // unbonded touching pairs (SPEC §1)
+    if (friction_->method() != FrictionMethod::none)  // friction memory follows its pairs
+        align_pair_memory(ws_.contacts, state_.pairs, pair_scratch_);
+    compute_forces();  // F_I with every bond intact at this instant (Eqs. 5-6)
 }
 
 // ---------------------------------------------------------------------------------------
-// The step (Table V, SPEC §2). State on entry: x(t), v(t - dt_prev/2).
+// The step (Table V, SPEC §2), from one synchronised time to the next. State on entry:
+// x(t), v(t), bonds broken at t. The step runs the second half of Table V's step at t and
+// the first half of the one at t + dt:
+//   F_I(t+) -> v(t + dt/2) (F_v(t) = -nu v(t) known; friction) -> x(t + dt) ->
+//   F_I(t + dt-) -> v(t + dt) (viscosity implicit; friction) -> bonds break at t + dt ->
+//   ledger -> dt for the next step (Eqs. 98-100; a step whose end asks for a smaller dt than
+//   it used is redone from its start with half the step, leaving no trace).
 // ---------------------------------------------------------------------------------------
 void Simulation::step() {
-    const double h_first = 0.5 * state_.dt_prev;
-
-    update_contacts(model_, state_, ws_);  // unbonded touching pairs at x(t)
-    if (friction_->method() != FrictionMethod::none)  // friction memory follows its pairs
-        align_pair_memory(ws_.contacts, state_.pairs, pair_scratch_);
-    compute_forces();                      // F_I(t-) with every bond of time t intact (Eqs. 5-6)
-    if (state_.step == 0) {                // E0: the initial state's mechanical energy
+    if (!forces_valid_) {  // F_I(t+) at x(t): bonds of time t already broken
+        forces_at_current_positions();
+        forces_valid_ = true;
+    }
+    if (state_.step == 0 && state_.ledger.E0 == 0.0) {  // E0: the initial mechanical energy
         for (std::int32_t p = 0; p < model_.n; ++p) {
             const auto q = static_cast<std::size_t>(p);
             ws_.scratch[q] = 0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
         }
         state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
     }
-    kick(h_first, /*first=*/true);  // v(t): implicit viscosity, friction (Tables I, IV), plates
-    break_bonds();                  // Eq. 2 at t: E_f (Eq. 70), F_I(t+)
-    observe(h_first);               // ledger at t, mu_f (Eq. 95), energy error (SPEC §6)
-    const double dt = choose_dt();  // fixed policy for now (Eqs. 98-100 later)
-    book_after_dt(h_first, 0.5 * dt);
-    kick(0.5 * dt, /*first=*/false);  // v(t + dt/2) with F_v(t) = -nu v(t), friction (Table III)
-    drift(dt);                        // x(t + dt) = x(t) + dt v(t + dt/2)
-
+    const bool adaptive = model_.params.time.policy == DtPolicy::adaptive;
+    double dt = state_.dt.next;
+    if (adaptive) saved_ = state_;
+    for (;;) {
+        book_theoretical_heat(0.5 * dt);  // E_th over [t, t + dt/2] with N(t)
+        kick(0.5 * dt, /*implicit_viscosity=*/false);  // v(t + dt/2), Table V second half
+        drift(dt);                                     // x(t + dt) = x(t) + dt v(t + dt/2)
+        forces_at_current_positions();                 // F_I(t + dt-)
+        kick(0.5 * dt, /*implicit_viscosity=*/true);   // v(t + dt): Tables I, IV
+        break_bonds();                                 // Eq. 2 at t + dt: E_f, F_I(t + dt+)
+        state_.time += dt;
+        observe(dt);                                   // ledger, mu_f, energy error at t + dt
+        book_theoretical_heat(0.5 * dt);               // E_th over [t + dt/2, t + dt]
+        if (!adaptive) break;
+        const double next = adaptive_dt(dt);
+        // Paper: "If at the end of a time step the calculated increment decreases, a value
+        // that was too large was used: the step is halved and recomputed."
+        if (next < dt && 0.5 * dt >= model_.params.time.adaptive.dt_min) {
+            const std::int64_t redone = state_.dt.redone + 1;
+            state_ = saved_;  // exact roll-back: ledger, friction memory, counters, all
+            state_.dt.redone = redone;
+            ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
+            refresh_bond_mask(model_, state_, ws_);
+            forces_at_current_positions();
+            dt *= 0.5;
+            continue;
+        }
+        state_.dt.next = next;
+        break;
+    }
+    record_dt(dt);
     state_.step += 1;
-    state_.time += dt;
-    state_.dt_prev = dt;
 }
 
 void Simulation::compute_forces() { E_p_ = compute_elastic_forces(model_, state_, ws_); }
@@ -87,7 +121,7 @@ void Simulation::plate_accelerations(double& a_top, double& a_bottom) const {
 // half step as F . (h v_mid), v_mid = (v_start + v_end)/2: with forces constant over the half
 // step this equals the kinetic-energy change exactly, so the energy error measures only the
 // integrator's potential-energy quadrature (Eqs. 72-73, 76-77, 79-80 in this form).
-void Simulation::kick(double h, bool first) {
+void Simulation::kick(double h, bool first) {  // first: implicit viscosity (first half)
     const Model& m = model_;
     State& s = state_;
     double* vx = s.vx.data();
@@ -239,7 +273,7 @@ void Simulation::break_bonds() {
     compute_forces();          // F_I(t+)
 }
 
-void Simulation::observe(double h_first) {
+void Simulation::observe(double dt) {
     const Model& m = model_;
     const State& s = state_;
     Ledger& L = state_.ledger;
@@ -253,6 +287,7 @@ void Simulation::observe(double h_first) {
         if (m.kind[static_cast<std::size_t>(p)] == ParticleKind::free) vmax2 = std::max(vmax2, v2);
     }
     obs_.time = s.time;
+    obs_.dt = dt;
     obs_.E_ke = deterministic_sum(ws_, m.n, e);
     obs_.E_p = E_p_;
     obs_.vmax = std::sqrt(vmax2);
@@ -291,29 +326,58 @@ void Simulation::observe(double h_first) {
         // The plates push the blocks; mu_f means something once the load is established.
         obs_.loaded = obs_.plate_normal > 0.5 * m.normal_force;
         if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z);
-        // E_th = integral of mu N v_rel dt, N = n_x * plate_normal, v_rel = 2V (SPEC §4).
-        L.E_th += m.mu * static_cast<double>(m.top_plate.size()) * obs_.plate_normal * 2.0 *
-                  m.plate_speed * h_first;
+        if (obs_.loaded) {  // time-weighted statistics of mu_f (rectangle rule, weight dt)
+            L.mu_f_weight += dt;
+            L.mu_f_sum += dt * obs_.mu_f;
+            L.mu_f_sq_sum += dt * obs_.mu_f * obs_.mu_f;
+            L.mu_f_min = std::min(L.mu_f_min, obs_.mu_f);
+            L.mu_f_max = std::max(L.mu_f_max, obs_.mu_f);
+        }
     }
 }
 
-double Simulation::choose_dt() const { return model_.params.time.dt; }
-
-void Simulation::book_after_dt(double h_first, double h_second) {
+// E_th = integral of mu N v_rel dt, N = n_x * (mean normal force per plate particle),
+// v_rel = 2V (SPEC §4; Eq. 96 in words), booked per half step with N from the current forces.
+void Simulation::book_theoretical_heat(double h) {
     const Model& m = model_;
-    Ledger& L = state_.ledger;
-    obs_.dt = 2.0 * h_second;
     if (m.top_plate.empty() || m.bottom_plate.empty()) return;
-    L.E_th += m.mu * static_cast<double>(m.top_plate.size()) * obs_.plate_normal * 2.0 *
-              m.plate_speed * h_second;
-    if (obs_.loaded) {
-        const double w = h_first + h_second;
-        L.mu_f_weight += w;
-        L.mu_f_sum += w * obs_.mu_f;
-        L.mu_f_sq_sum += w * obs_.mu_f * obs_.mu_f;
-        L.mu_f_min = std::min(L.mu_f_min, obs_.mu_f);
-        L.mu_f_max = std::max(L.mu_f_max, obs_.mu_f);
-    }
+    double f1 = 0.0, f2 = 0.0;
+    for (std::int32_t p : m.top_plate) f1 += ws_.fz[static_cast<std::size_t>(p)];
+    for (std::int32_t p : m.bottom_plate) f2 += ws_.fz[static_cast<std::size_t>(p)];
+    const double normal = 0.5 * (f1 / static_cast<double>(m.top_plate.size()) -
+                                 f2 / static_cast<double>(m.bottom_plate.size()));
+    state_.ledger.E_th += m.mu * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
+}
+
+// Eqs. 98-100 from |v|max at the end of the step just taken (obs_.vmax):
+//   dt = dt_max                              if |v|max <= K,
+//   dt = clamp(dt_gamma, dt_min, dt_max)     otherwise, with
+//   dt_gamma = dt0 (1 - gamma) K' / |v|max + gamma dt_gamma(previous),
+//   gamma = gamma1 while |v|max grows, gamma2 while it falls.
+// Returns the next step and updates the rule's memory in the State.
+double Simulation::adaptive_dt(double dt_used) {
+    const AdaptiveParams& a = model_.params.time.adaptive;
+    DtRecord& r = state_.dt;
+    const double v = obs_.vmax;
+    const double gamma = v >= r.vmax_prev ? a.gamma1 : a.gamma2;
+    const double previous = r.gamma_memory > 0.0 ? r.gamma_memory : dt_used;
+    const double dt_gamma = v > 0.0 ? a.dt0 * (1.0 - gamma) * a.K_prime / v + gamma * previous
+                                    : a.dt_max;
+    r.gamma_memory = std::min(dt_gamma, a.dt_max);  // bounded memory: no runaway after quiet spells
+    r.vmax_prev = v;
+    if (v <= a.K) return a.dt_max;
+    return std::clamp(dt_gamma, a.dt_min, a.dt_max);
+}
+
+void Simulation::record_dt(double dt) {
+    DtRecord& r = state_.dt;
+    r.min = state_.step == 0 ? dt : std::min(r.min, dt);
+    r.max = std::max(r.max, dt);
+    r.max_precision_factor = std::max(r.max_precision_factor, obs_.vmax * dt / model_.r0);  // Eq. 67
+    // Log bins from 0.01 to 1 (12 bins): model time spent at each dt.
+    const double u = (std::log10(dt) + 2.0) / 2.0 * DtRecord::kBins;
+    const int bin = std::clamp(static_cast<int>(std::floor(u)), 0, DtRecord::kBins - 1);
+    r.histogram[bin] += dt;
 }
 
 void Simulation::drift(double dt) {

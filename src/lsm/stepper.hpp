@@ -39,7 +39,7 @@ class Simulation {
 public:
     explicit Simulation(Scene scene);
 
-    // One step of Table V: x(t), v(t - dt_prev/2) -> x(t + dt), v(t + dt/2).
+    // One step: x(t), v(t) -> x(t + dt), v(t + dt) (Table V, see stepper.cpp).
     void step();
 
     const Model& model() const { return model_; }
@@ -54,12 +54,14 @@ public:
 
 private:
     void compute_forces();
+    void forces_at_current_positions();
     void plate_accelerations(double& a_top, double& a_bottom) const;
     void kick(double h, bool first);
     void break_bonds();
-    void observe(double h_first);
-    double choose_dt() const;
-    void book_after_dt(double h_first, double h_second);
+    void observe(double dt);
+    void book_theoretical_heat(double h);
+    double adaptive_dt(double dt_used);
+    void record_dt(double dt);
     void drift(double dt);
     void check_finite() const;
 
@@ -70,6 +72,8 @@ private:
     FrictionOutput friction_out_;
     FrictionPairs pair_scratch_;
     Observables obs_;
+    State saved_;               // start of the current step (adaptive redo)
+    bool forces_valid_ = false; // Workspace forces/contacts belong to the current State
     double E_p_ = 0.0;  // potential energy at the current positions (bonds as of now)
 };
 

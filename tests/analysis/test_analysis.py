@@ -46,7 +46,7 @@ def summary(events=3):
         "scenario": {"name": "synthetic_fault", "sha256": "a" * 64, "source": "x.yaml"},
         "model": {"normal_force": 0.004811, "particles": 64, "plate_speed": 0.000254558,
                   "friction_method": "lsm", "sigma_n_mpa": 300.0, "mu": 0.8, "viscosity": 0.064},
-        "dt": {"policy": "fixed", "value": 0.1},
+        "dt": {"policy": "fixed", "initial": 0.1, "min": 0.1, "mean": 0.1, "max": 0.1, "redone_steps": 0, "max_precision_factor": 0.001},
         "run": {"steps": 40000, "model_time": 4000.0, "wall_seconds": 1.25,
                 "particle_steps_per_second": 2.0e6, "resumed_from_step": 0, "resumes": 0,
                 "status": "completed", "threads": 1, "code_version": "0.1.0"},

@@ -9,6 +9,7 @@
 #include <numbers>
 #include <random>
 #include <set>
+#include <cstring>
 
 #include "lsm/contacts.hpp"
 #include "lsm/digest.hpp"
@@ -86,11 +87,11 @@ TEST(ForceLaws, BondBreaksAtRBreakWithFractureEnergyBooked) {
     Simulation sim(std::move(sc));
     double r_prev = 1.0;
     for (int k = 0; k < 200000 && sim.state().ledger.bonds_broken == 0; ++k) {
-        const double r = sim.state().x[1] - sim.state().x[0];
         sim.step();
+        const double r = sim.state().x[1] - sim.state().x[0];  // r at the new time t
         if (sim.state().ledger.bonds_broken == 0) {
             EXPECT_LE(r, 1.1);
-        } else {
+        } else {  // broke at this t: the first time r exceeded r_break
             EXPECT_GT(r, 1.1);
             EXPECT_LE(r_prev, 1.1);
             EXPECT_DOUBLE_EQ(sim.state().ledger.E_f, 0.5 * (r - 1.0) * (r - 1.0));
@@ -181,7 +182,7 @@ TEST(Integrator, FreeLatticeConservesEnergyWithinVerletBound) {
 }
 
 TEST(Integrator, TimeReversalReturnsToStart) {
-    // Leapfrog is time-reversible: from (x_N, -v_{N+1/2}) N steps return to x_0. Only
+    // Velocity Verlet is time-reversible: from (x_N, -v_N) N steps return to x_0. Only
     // round-off separates the two (1e-16 per operation, grown mildly over 2000 steps of a
     // linear lattice): 1e-11 r0.
     const double dt = 0.1;
@@ -190,15 +191,13 @@ TEST(Integrator, TimeReversalReturnsToStart) {
     Simulation sim(std::move(sc));
     const int N = 1000;
     for (int k = 0; k < N; ++k) sim.step();
+    // The State holds synchronised velocities: velocity Verlet reversed is the same map with
+    // v negated.
     State s = sim.state();
-    Workspace ws;
-    for (auto* v : {&ws.fx, &ws.fz}) v->assign(s.x.size(), 0.0);
-    compute_elastic_forces(sim.model(), s, ws);
     for (std::size_t q = 0; q < s.x.size(); ++q) {
-        s.vx[q] = -(s.vx[q] + dt * ws.fx[q]);
-        s.vz[q] = -(s.vz[q] + dt * ws.fz[q]);
+        s.vx[q] = -s.vx[q];
+        s.vz[q] = -s.vz[q];
     }
-    s.dt_prev = dt;
     sim.set_state(s);
     for (int k = 0; k < N; ++k) sim.step();
     double err = 0.0;
@@ -283,8 +282,7 @@ TEST(Ledger, ViscousDissipationEqualsEv) {
     sc2.state.vx = {1.0};
     Simulation s2(std::move(sc2));
     for (int k = 0; k < 100; ++k) s2.step();
-    // state v holds v(t - dt/2) with t = 10: compare with exp(-nu (t - dt/2)).
-    EXPECT_NEAR(s2.state().vx[0] / std::exp(-0.2 * (10.0 - 0.05)), 1.0, 1e-3);
+    EXPECT_NEAR(s2.state().vx[0] / std::exp(-0.2 * 10.0), 1.0, 1e-3);
 }
 
 namespace {
@@ -405,4 +403,97 @@ TEST(Determinism, SameBitsForAnyThreadCount) {
     omp_set_num_threads(1);
     EXPECT_EQ(digest[0], digest[1]);
     EXPECT_EQ(digest[0].size(), 64u);
+}
+
+// ---- adaptive time step (Eqs. 98-100) -------------------------------------------------------
+
+namespace {
+Params adaptive_fault() {
+    Params p = small_fault();
+    p.time.policy = DtPolicy::adaptive;
+    p.time.dt = 0.2;
+    p.friction.method = FrictionMethod::lsm;
+    p.loading.plate_speed_vp = 0.003;  // slips early in a short test
+    p.material.r_break.block = kUnbreakable;
+    // K and K' are particle speeds (Eqs. 98-99); scaled with the 12x faster plates, as the
+    // defaults (2V and 4V of the paper's V = 0.00024 Vp) are.
+    const double V = p.loading.plate_speed_vp * model_vp();
+    p.time.adaptive.K = 2.0 * V;
+    p.time.adaptive.K_prime = 4.0 * V;
+    return p;
+}
+}  // namespace
+
+TEST(AdaptiveDt, FollowsEq98AtRestAndInViolentMotion) {
+    // At rest |v|max = 0 <= K: the next step is dt_max. With |v|max ~ 1 (>> K' = 1e-3) the
+    // rule asks dt0 K'/|v|max ~ 2e-4 per step, so after one step the step is clamped to dt_min.
+    Params p = quiet_params(0.2);
+    p.time.policy = DtPolicy::adaptive;
+    Scene rest = thermal_block(0.2, 8, 6, 1, 0.0);
+    rest.model.params.time = p.time;
+    Simulation a(std::move(rest));
+    a.step();
+    EXPECT_EQ(a.state().dt.next, p.time.adaptive.dt_max);
+    Scene hot = thermal_block(0.2, 8, 6, 1, 0.5);
+    hot.model.params.time = p.time;
+    Simulation b(std::move(hot));
+    for (int k = 0; k < 5; ++k) b.step();
+    EXPECT_EQ(b.state().dt.next, p.time.adaptive.dt_min);
+    EXPECT_GT(b.state().dt.redone, 0);  // 0.2 was too large for |v|max ~ 1: redone
+}
+
+TEST(AdaptiveDt, RedoneStepLeavesNoTrace) {
+    // Whenever the adaptive run redid a step, the result must equal that step taken directly
+    // with the final (halved) dt from the saved start: ledger, friction memory and counters
+    // included, bit for bit (only the dt record differs: it counts the redo).
+    const Params p = adaptive_fault();
+    Simulation a(build_two_blocks(p));
+    Params pf = p;
+    pf.time.policy = DtPolicy::fixed;
+    int checked = 0;
+    for (int k = 0; k < 20000 && checked < 5; ++k) {
+        const State before = a.state();
+        a.step();
+        if (a.state().dt.redone == before.dt.redone) continue;
+        Simulation b(build_two_blocks(pf));
+        State s = before;
+        // The halved step A finally took: before.dt.next / 2^k (exact; a difference of times
+        // would not be).
+        double dt = before.dt.next;
+        while (before.time + dt != a.state().time && dt > 1e-6) dt *= 0.5;
+        s.dt.next = dt;
+        b.set_state(s);
+        b.step();
+        const State& A = a.state();
+        const State& B = b.state();
+        EXPECT_EQ(A.x, B.x);
+        EXPECT_EQ(A.vx, B.vx);
+        EXPECT_EQ(A.vz, B.vz);
+        EXPECT_EQ(A.pairs.accel, B.pairs.accel);
+        EXPECT_EQ(A.pairs.state, B.pairs.state);
+        EXPECT_EQ(0, std::memcmp(&A.ledger, &B.ledger, sizeof(Ledger)));
+        EXPECT_EQ(0, std::memcmp(&A.friction, &B.friction, sizeof(FrictionCounters)));
+        ++checked;
+    }
+    EXPECT_EQ(checked, 5) << "the run should redo steps at slip onsets";
+}
+
+TEST(AdaptiveDt, FlatFaultBalancesEnergyWithFewerSteps) {
+    // Same physics as fixed dt = 0.1 with fewer steps; the ledger balances to E1's 1e-3.
+    Params p = adaptive_fault();
+    Simulation a(build_two_blocks(p));
+    while (a.state().time < 2000.0) a.step();
+    Params pf = p;
+    pf.time.policy = DtPolicy::fixed;
+    pf.time.dt = 0.1;
+    Simulation f(build_two_blocks(pf));
+    while (f.state().time < 2000.0 - 0.05) f.step();
+    std::printf("[measured] adaptive: %lld steps (fixed 0.1: %lld), max energy error %.3g, E_h %.5g vs %.5g\n",
+                static_cast<long long>(a.state().step), static_cast<long long>(f.state().step),
+                a.state().ledger.max_energy_error(), a.state().ledger.E_h, f.state().ledger.E_h);
+    EXPECT_LT(a.state().ledger.max_energy_error(), 1e-3);
+    EXPECT_LT(a.state().step, f.state().step);
+    EXPECT_EQ(a.state().friction.unconverged, 0);
+    // Heat through the same slips: within 2% (different discretisations of the same events).
+    EXPECT_NEAR(a.state().ledger.E_h / f.state().ledger.E_h, 1.0, 0.02);
 }

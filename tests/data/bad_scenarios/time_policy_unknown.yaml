@@ -1,5 +1,5 @@
-# expect: 'adaptive' is not one of: fixed
+# expect: 'variable' is not one of: fixed, adaptive
 # at: 5:16
 # key: time.policy
 name: x
-time: {policy: adaptive}
+time: {policy: variable}
