@@ -15,7 +15,7 @@ import unittest
 RUNNER = None
 SRC = None
 SMALL = ["--set", "geometry.nx=16", "--set", "geometry.block_rows=6", "--set", "time.duration=300",
-         "--set", "loading.plate_speed_vp=0.003"]
+         "--set", "loading.plate_speed_vp=0.003", "--set", "time.policy=fixed", "--set", "time.dt=0.1"]
 
 
 def run(*args, cwd=None):
@@ -81,14 +81,16 @@ class Cli(unittest.TestCase):
                     self.assertEqual(f[ds].shape, dims)
 
     def test_same_scenario_same_bits_any_thread_count(self):
-        digests = []
-        for k, threads in enumerate(("1", "1", "2")):
-            out = os.path.join(self.tmp, f"d{k}")
-            rc, _, err = run(self.scenario, "--out", out, "--quiet", "--threads", threads, *SMALL)
-            self.assertEqual(rc, 0, err)
-            with open(os.path.join(out, "summary.json")) as f:
-                digests.append(json.load(f)["state_digest"])
-        self.assertEqual(len(set(digests)), 1, digests)
+        for policy in ("fixed", "adaptive"):
+            digests = []
+            for k, threads in enumerate(("1", "1", "2")):
+                out = os.path.join(self.tmp, f"d{policy}{k}")
+                rc, _, err = run(self.scenario, "--out", out, "--quiet", "--threads", threads, *SMALL,
+                                 "--set", f"time.policy={policy}")
+                self.assertEqual(rc, 0, err)
+                with open(os.path.join(out, "summary.json")) as f:
+                    digests.append(json.load(f)["state_digest"])
+            self.assertEqual(len(set(digests)), 1, (policy, digests))
 
     def test_bad_scenarios_exit_2_with_location_and_write_nothing(self):
         files = sorted(glob.glob(os.path.join(SRC, "tests", "data", "bad_scenarios", "*.yaml")))
