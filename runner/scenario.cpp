@@ -265,6 +265,15 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
                                 " particles (nx " + std::to_string(nx) + " x 2 blocks x " +
                                 "block_rows " + std::to_string(rows) + "); the limit is " +
                                 std::to_string(kMaxParticles));
+    // The lattice vibration limit (SPEC §1): above 2/sqrt(6) velocity Verlet is unstable.
+    if (!r["time"]["allow_unstable_dt"].get<bool>()) {
+        const double dt = r["time"]["dt"].get<double>();
+        if (dt >= lsm::kLatticeDtLimit)
+            throw ScenarioError(nearest_location(locations, source, "time.dt"), "time.dt",
+                                "must be < 2/sqrt(6) = 0.8165 (the lattice vibration limit: velocity "
+                                "Verlet is unstable above it), got " + format_number(dt) +
+                                    "; set time.allow_unstable_dt to run it anyway");
+    }
     // The adaptive step's bounds must be ordered (Eq. 98): dt_min <= dt0 <= dt_max.
     const json& a = r["time"]["adaptive"];
     const double dt_min = a["dt_min"].get<double>(), dt0 = a["dt0"].get<double>(),
@@ -421,6 +430,9 @@ std::vector<Binding> make_bindings() {
         "time.dt", [](auto& p) -> auto& { return p.time.dt; }));
     t.push_back(number_binding(
         "time.duration", [](auto& p) -> auto& { return p.time.duration; }));
+    t.push_back(boolean_binding("time.allow_unstable_dt", [](auto& p) -> auto& { return p.time.allow_unstable_dt; }));
+    t.push_back(number_binding("limits.max_energy_error", [](auto& p) -> auto& { return p.limits.max_energy_error; }));
+    t.push_back(number_binding("limits.max_speed", [](auto& p) -> auto& { return p.limits.max_speed; }));
     t.push_back(number_binding("time.adaptive.dt0", [](auto& p) -> auto& { return p.time.adaptive.dt0; }));
     t.push_back(number_binding("time.adaptive.dt_min", [](auto& p) -> auto& { return p.time.adaptive.dt_min; }));
     t.push_back(number_binding("time.adaptive.dt_max", [](auto& p) -> auto& { return p.time.adaptive.dt_max; }));

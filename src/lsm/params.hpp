@@ -88,6 +88,7 @@ struct TimeParams {
     double dt = 0.1;           // fixed policy: the step; adaptive: the first step. Stable below
                                // 2/sqrt(6) (lattice vibration limit)
     double duration = 20000.0; // model time to simulate
+    bool allow_unstable_dt = false;  // accept dt >= 2/sqrt(6) (stability studies)
     AdaptiveParams adaptive;
 };
 
@@ -103,6 +104,12 @@ struct CheckpointParams {
     int keep = 3;                       // newest checkpoints kept
 };
 
+// Blow-up detection (the run stops with a NumericalFailure).
+struct LimitParams {
+    double max_energy_error = 0.5;  // energy error (SPEC §6) treated as runaway
+    double max_speed = 10.0;        // particle speed treated as blow-up, r0 per model time
+};
+
 struct Params {
     std::string name = "unnamed";
     GeometryParams geometry;
@@ -112,7 +119,12 @@ struct Params {
     TimeParams time;
     OutputParams output;
     CheckpointParams checkpoint;
+    LimitParams limits;
 };
+
+// The largest angular frequency of the bonded lattice is sqrt(6) (k = M = 1): velocity
+// Verlet is unstable for dt > 2/sqrt(6) (SPEC §1).
+inline constexpr double kLatticeDtLimit = 0.8164965809277260;
 
 // Eq. 92: normal force per edge particle, model units, for sigma_n in MPa.
 // F_n = 9 / (4 sqrt 3) * sigma_n / (rho Vp^2) * r0.

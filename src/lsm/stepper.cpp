@@ -401,13 +401,22 @@ void Simulation::drift(double dt) {
     }
 }
 
+// Blow-up detection after every step: NaN/Inf, runaway energy, particles faster than any
+// wave the lattice carries. The State is left as it is (not checkpointed by the runner).
 void Simulation::check_finite() const {
-    if (std::isfinite(obs_.E_ke) && std::isfinite(obs_.E_p) && std::isfinite(obs_.energy_error))
-        return;
+    const LimitParams& lim = model_.params.limits;
     std::ostringstream msg;
-    msg << "numerical failure at step " << state_.step << ", t = " << state_.time
-        << ": non-finite " << (!std::isfinite(obs_.E_ke) ? "kinetic energy (velocities)"
-                                                           : "potential energy (positions)");
+    msg << "numerical failure at step " << state_.step + 1 << ", t = " << state_.time << ": ";
+    if (!std::isfinite(obs_.E_ke)) msg << "non-finite kinetic energy (velocities)";
+    else if (!std::isfinite(obs_.E_p)) msg << "non-finite potential energy (positions)";
+    else if (!std::isfinite(obs_.energy_error)) msg << "non-finite energy error";
+    else if (obs_.energy_error > lim.max_energy_error)
+        msg << "energy error " << obs_.energy_error << " exceeds limits.max_energy_error = " << lim.max_energy_error
+            << " (runaway energy; dt " << obs_.dt << ")";
+    else if (obs_.vmax > lim.max_speed)
+        msg << "particle speed " << obs_.vmax << " exceeds limits.max_speed = " << lim.max_speed << " (dt " << obs_.dt << ")";
+    else
+        return;
     throw NumericalFailure(msg.str());
 }
 

@@ -1,4 +1,4 @@
-# expect: must be < 0.816496580927726, got 0.82 (2/sqrt(6) is the lattice vibration limit)
+# expect: must be < 2/sqrt(6) = 0.8165 (the lattice vibration limit: velocity Verlet is unstable above it), got 0.82
 # at: 6:7
 # key: time.dt
 name: x
