@@ -405,14 +405,17 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (tty) std::fprintf(stderr, "\n");
-    if (prog.series.size() == 0 || prog.series.column("t").back() != sim.observables().time)
-        prog.series.append(sim);
     checkpoint();  // the end state: a finished run can be extended with --resume
+    // The outputs end with a sample at the final time; the checkpointed series does not (a run
+    // extended from it must see exactly the samples an uninterrupted run takes).
+    RunProgress final = prog;
+    if (final.series.size() == 0 || final.series.column("t").back() != sim.observables().time)
+        final.series.append(sim);
 
-    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, prog);
-    if (!prog.warnings.empty()) summary["warnings"] = prog.warnings;
-    write_file_atomic((out / "timeseries.csv").string(), prog.series.csv());
-    write_series_h5((out / "timeseries.h5").string(), prog.series);
+    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, final);
+    if (!final.warnings.empty()) summary["warnings"] = final.warnings;
+    write_file_atomic((out / "timeseries.csv").string(), final.series.csv());
+    write_series_h5((out / "timeseries.h5").string(), final.series);
     write_file_atomic(summary_path, dump_json(summary));
     return summary;
 }

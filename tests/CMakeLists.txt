@@ -59,3 +59,11 @@ endif()
 add_executable(test_checkpoint unit/test_checkpoint.cpp)
 target_link_libraries(test_checkpoint PRIVATE lsm_io GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)
+
+# Golden summaries (issue 7): short deterministic runs compared field by field; never rewritten
+# by the tests (tools/update-goldens.sh shows the diff and asks).
+if(LSM_PYTHON)
+  add_test(NAME goldens COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/golden/run_goldens.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(goldens PROPERTIES LABELS golden TIMEOUT 900)
+endif()
