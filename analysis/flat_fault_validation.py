@@ -138,7 +138,7 @@ def plots(out, rows):
         for k, c in enumerate(e7):
             ts = read_series(os.path.join(out, c, "timeseries.csv"))
             axs[k][0].semilogy(ts["t"], [max(v, 1e-9) for v in ts["vmax"]], lw=0.6)
-            axs[k][0].set_ylabel(f"{c[4:]}: $v_{{max}}$")
+            axs[k][0].set_ylabel(f"{c[3:]}: $v_{{max}}$")
             axs[k][1].plot(ts["t"], ts["E_h"], lw=0.8, label="$E_h$")
             axs[k][1].plot(ts["t"], ts["E_th"], "--", lw=0.8, label="$E_{th}$")
             axs[k][1].legend(fontsize=7)

@@ -47,14 +47,17 @@ def main():
     ap.add_argument("--runner", default="build/lsm-runner")
     ap.add_argument("--scenario", default="scenarios/flat_fault.yaml")
     ap.add_argument("--out", default="runs/tradeoff")
-    ap.add_argument("--duration", type=float, default=10000)
+    ap.add_argument("--duration", type=float, default=10000, help="E9 runs")
+    ap.add_argument("--e8-duration", type=float, default=20000,
+                    help="E8 runs: at 1470 MPa the first slip comes only at t ~ 13,500")
     ap.add_argument("-j", type=int, default=1)
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
     todo = cases()
     import concurrent.futures as cf
     with cf.ThreadPoolExecutor(max_workers=a.j) as ex:
-        futs = [ex.submit(ffv.run_case, a.runner, a.scenario, a.out, n, s, a.duration) for n, s in todo]
+        futs = [ex.submit(ffv.run_case, a.runner, a.scenario, a.out, n, s,
+                          a.e8_duration if n.startswith("E8_") else a.duration) for n, s in todo]
         for f in cf.as_completed(futs):
             name, rc = f.result()
             print(f"{name}: {'ok' if rc == 0 else f'exit {rc}'}", flush=True)
@@ -81,6 +84,7 @@ def main():
     for r in rows:
         if lsm8 and r["case"].startswith("E8_cundall"):
             r["P_f"] = r["eps_h"] / lsm8["eps_h"] if lsm8["eps_h"] > 0 else float("inf")  # Eq. A.2
+            r["P_f_paper_ref"] = r["eps_h"] / 1e-4  # against the paper's (eps_h)_LSM = 0.01 %
             r["cpu_vs_lsm"] = r["cpu_s"] / lsm8["cpu_s"]
     keys = sorted({k for r in rows for k in r}, key=lambda k: (k != "case", k))
     with open(os.path.join(a.out, "table.json"), "w") as f:
@@ -92,7 +96,7 @@ def main():
     for r in rows:
         print(r["case"], " ".join(f"{k}={r[k]:.3g}" for k in ("cpu_s", "steps", "energy_max_error", "eps_h", "mu_h_error",
                                                              "mu_f_mean", "stress_drop_mean") if isinstance(r.get(k), (int, float))),
-              f"P_f={r['P_f']:.3g} cpu/lsm={r['cpu_vs_lsm']:.3g}" if "P_f" in r else "")
+              f"P_f={r['P_f']:.3g} P_f(paper ref)={r['P_f_paper_ref']:.3g} cpu/lsm={r['cpu_vs_lsm']:.3g}" if "P_f" in r else "")
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -111,7 +115,9 @@ def main():
     e8 = [r for r in rows if r["case"].startswith("E8_cundall")]
     if e8 and lsm8:
         fig, axs = plt.subplots(1, 2, figsize=(9, 3.8))
-        axs[0].loglog([r["ks"] for r in e8], [r["P_f"] for r in e8], "o-")
+        axs[0].loglog([r["ks"] for r in e8], [r["P_f"] for r in e8], "o-", label="ours / our lsm")
+        axs[0].loglog([r["ks"] for r in e8], [r["P_f_paper_ref"] for r in e8], "s--", label="ours / 1e-4 (paper's lsm)")
+        axs[0].legend(fontsize=7)
         axs[0].set_xlabel("K_s")
         axs[0].set_ylabel("P_f = eps_h(cundall) / eps_h(lsm)")
         axs[0].set_title("E8 (cf. Fig. 22)")

@@ -306,6 +306,8 @@ void write_snapshot(const std::string& path, const Model& m, const State& s) {
             .write(vel.data(), H5::PredType::NATIVE_DOUBLE);
         file.createDataSet("speed", H5::PredType::NATIVE_DOUBLE, H5::DataSpace(1, d1))
             .write(speed.data(), H5::PredType::NATIVE_DOUBLE);
+        file.createDataSet("heat", H5::PredType::NATIVE_DOUBLE, H5::DataSpace(1, d1))
+            .write(s.heat.data(), H5::PredType::NATIVE_DOUBLE);
         file.createDataSet("kind", H5::PredType::NATIVE_UINT8, H5::DataSpace(1, d1))
             .write(kind.data(), H5::PredType::NATIVE_UINT8);
         file.createDataSet("broken_bonds", H5::PredType::NATIVE_UINT8, H5::DataSpace(1, d1))
@@ -359,6 +361,8 @@ void write_xdmf_index(const std::string& out_dir) {
              item("velocity", n3.c_str(), "Float", 8) + "</Attribute>\n";
         x += "    <Attribute Name=\"speed\" AttributeType=\"Scalar\" Center=\"Node\">" +
              item("speed", N.c_str(), "Float", 8) + "</Attribute>\n";
+        x += "    <Attribute Name=\"heat\" AttributeType=\"Scalar\" Center=\"Node\">" +
+             item("heat", N.c_str(), "Float", 8) + "</Attribute>\n";
         x += "    <Attribute Name=\"kind\" AttributeType=\"Scalar\" Center=\"Node\">" +
              item("kind", N.c_str(), "UChar", 1) + "</Attribute>\n";
         x += "    <Attribute Name=\"broken_bonds\" AttributeType=\"Scalar\" Center=\"Node\">" +

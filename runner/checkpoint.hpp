@@ -56,7 +56,7 @@ CheckpointData read_checkpoint(const std::string& path);
 void write_series_h5(const std::string& path, const Series& series);
 
 // Particle snapshot (positions and velocities as x, y = z, 0 triples, particle kind, broken
-// bonds per particle, speed) for ParaView, and the XDMF index of every snapshot in `dir`
+// bonds per particle, speed, friction heat per particle) for ParaView, and the XDMF index of every snapshot in `dir`
 // (rebuilt from the files themselves, so it survives resumes).
 void write_snapshot(const std::string& path, const Model& model, const State& state);
 void write_xdmf_index(const std::string& out_dir);

@@ -66,6 +66,7 @@ State initial_state(const Model& m, std::vector<double> x, std::vector<double> z
     for (std::int32_t p : m.top_plate) s.vx[static_cast<std::size_t>(p)] = m.plate_speed;
     for (std::int32_t p : m.bottom_plate) s.vx[static_cast<std::size_t>(p)] = -m.plate_speed;
     s.bond_broken.assign(m.bonds.size(), 0);
+    s.heat.assign(static_cast<std::size_t>(m.n), 0.0);
     s.dt.next = m.params.time.dt;
     return s;
 }

@@ -99,6 +99,7 @@ struct State {
     std::vector<double> x, z;    // positions at t (x wrapped into [0, length_x))
     std::vector<double> vx, vz;  // velocities at t (after the first half kick into t)
     std::vector<std::uint8_t> bond_broken;  // per Model::bonds entry; irreversible
+    std::vector<double> heat;               // friction heat per particle (half of each pair's)
     FrictionPairs pairs;
     FrictionCounters friction;
     DtRecord dt;
@@ -106,7 +107,7 @@ struct State {
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 2;
+inline constexpr int kStateLayoutVersion = 3;
 static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == 19 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
 static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8, "DtRecord changed: bump kStateLayoutVersion");
@@ -125,6 +126,7 @@ void for_each_state_field(State& s, V&& v) {
     v.array("vx", s.vx);
     v.array("vz", s.vz);
     v.array("bond_broken", s.bond_broken);
+    v.array("heat", s.heat);
     v.array("pairs_key", s.pairs.key);
     v.array("pairs_state", s.pairs.state);
     v.array("pairs_accel", s.pairs.accel);

@@ -203,6 +203,8 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
                 : -m.mass * f * h * 0.5 * (w0 + w1);
             L.E_h += heat;
             if (heat < 0.0) L.E_h_neg += heat;
+            s.heat[static_cast<std::size_t>(c.i)] += 0.5 * heat;  // where the heat is made
+            s.heat[static_cast<std::size_t>(c.j)] += 0.5 * heat;
             // A plate particle does not yield to friction (response 0): the drive absorbs the
             // pair force, and its work enters W_ext.
             auto absorb = [&](std::int32_t p, double sign) {

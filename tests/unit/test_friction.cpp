@@ -371,4 +371,8 @@ TEST(FrictionLedger, FlatFaultWithLsmBalancesEnergyThroughSlips) {
     EXPECT_EQ(c.unconverged, 0);
     EXPECT_LT(c.max_slip_residual, 1e-12);
     EXPECT_LT(mu_min_after_peak, 0.8 * mu_max);  // at least one stress drop: it slipped
+    // The per-particle heat (snapshots) adds up to E_h (to summation round-off).
+    double per_particle = 0.0;
+    for (double q : sim.state().heat) per_particle += q;
+    EXPECT_NEAR(per_particle, L.E_h, 1e-12 * L.E_h);
 }
