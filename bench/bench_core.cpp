@@ -37,7 +37,8 @@ void BM_FlatFaultStep(benchmark::State& st) {
     st.SetLabel(to_string(method));
 }
 BENCHMARK(BM_FlatFaultStep)
-    ->ArgsProduct({{static_cast<int>(FrictionMethod::none), static_cast<int>(FrictionMethod::lsm)}, {1, 2}})
+    ->ArgsProduct({{static_cast<int>(FrictionMethod::none), static_cast<int>(FrictionMethod::lsm)},
+                   {1, 2}})
     ->ArgNames({"method", "threads"})
     ->Unit(benchmark::kMicrosecond);
 

@@ -23,10 +23,14 @@ namespace {
 
 template <class T>
 const H5::PredType& h5type() {
-    if constexpr (std::is_same_v<T, double>) return H5::PredType::NATIVE_DOUBLE;
-    else if constexpr (std::is_same_v<T, std::int64_t>) return H5::PredType::NATIVE_INT64;
-    else if constexpr (std::is_same_v<T, std::uint64_t>) return H5::PredType::NATIVE_UINT64;
-    else return H5::PredType::NATIVE_UINT8;
+    if constexpr (std::is_same_v<T, double>)
+        return H5::PredType::NATIVE_DOUBLE;
+    else if constexpr (std::is_same_v<T, std::int64_t>)
+        return H5::PredType::NATIVE_INT64;
+    else if constexpr (std::is_same_v<T, std::uint64_t>)
+        return H5::PredType::NATIVE_UINT64;
+    else
+        return H5::PredType::NATIVE_UINT8;
 }
 
 void string_attr(H5::H5Object& obj, const char* name, const std::string& v) {
@@ -74,7 +78,8 @@ void read_array(const H5::Group& g, const std::string& name, std::vector<T>& v) 
     H5::DataSpace sp = d.getSpace();
     if (sp.getSimpleExtentNdims() != 1) throw CheckpointError("dataset " + name + " is not 1-D");
     sp.getSimpleExtentDims(dims);
-    if (d.getDataType().getSize() != sizeof(T)) throw CheckpointError("dataset " + name + " has the wrong type");
+    if (d.getDataType().getSize() != sizeof(T))
+        throw CheckpointError("dataset " + name + " has the wrong type");
     v.resize(dims[0]);
     if (!v.empty()) d.read(v.data(), h5type<T>());
 }
@@ -88,7 +93,9 @@ struct StateWriter {
         write_array(g, std::string(name), bytes);
     }
     template <class T>
-    void array(std::string_view name, std::vector<T>& v) { write_array(g, std::string(name), v); }
+    void array(std::string_view name, std::vector<T>& v) {
+        write_array(g, std::string(name), v);
+    }
 };
 
 struct StateReader {
@@ -97,11 +104,14 @@ struct StateReader {
     void scalar(std::string_view name, T& v) {
         std::vector<std::uint8_t> bytes;
         read_array(g, std::string(name), bytes);
-        if (bytes.size() != sizeof v) throw CheckpointError("field " + std::string(name) + " has the wrong size");
+        if (bytes.size() != sizeof v)
+            throw CheckpointError("field " + std::string(name) + " has the wrong size");
         std::memcpy(&v, bytes.data(), sizeof v);
     }
     template <class T>
-    void array(std::string_view name, std::vector<T>& v) { read_array(g, std::string(name), v); }
+    void array(std::string_view name, std::vector<T>& v) {
+        read_array(g, std::string(name), v);
+    }
 };
 
 std::string sha256_hex(const void* data, std::size_t n, EVP_MD_CTX* ctx = nullptr) {
@@ -164,7 +174,8 @@ void write_h5_atomic(const std::string& path, F&& fill) {
         }  // closed here
         fsync_path(tmp, false);
         fs::rename(tmp, final_path);
-        fsync_path(final_path.parent_path().empty() ? fs::path(".") : final_path.parent_path(), true);
+        fsync_path(final_path.parent_path().empty() ? fs::path(".") : final_path.parent_path(),
+                   true);
     } catch (const H5::Exception& e) {
         std::error_code ec;
         fs::remove(tmp, ec);
@@ -179,9 +190,8 @@ void write_h5_atomic(const std::string& path, F&& fill) {
 }  // namespace
 
 void write_checkpoint(const std::string& path, const State& state, const Observables& obs,
-                      const RunProgress& progress,
-                      const std::string& scenario_text, const nlohmann::json& resolved,
-                      const std::string& scenario_sha256) {
+                      const RunProgress& progress, const std::string& scenario_text,
+                      const nlohmann::json& resolved, const std::string& scenario_sha256) {
     write_h5_atomic(path, [&](H5::H5File& file) {
         H5::Group root = file.openGroup("/");
         string_attr(root, "format", "lsm-checkpoint");
@@ -209,7 +219,8 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
         string_attr(r, "warnings", w.dump());
         H5::Group sg = r.createGroup("series");
         const auto& cols = Series::columns();
-        for (std::size_t k = 0; k < cols.size(); ++k) write_array(sg, cols[k], progress.series.data[k]);
+        for (std::size_t k = 0; k < cols.size(); ++k)
+            write_array(sg, cols[k], progress.series.data[k]);
     });
 }
 
@@ -218,10 +229,12 @@ CheckpointData read_checkpoint(const std::string& path) {
     CheckpointData c;
     try {
         if (!fs::is_regular_file(path)) throw CheckpointError("not a regular file");
-        if (!H5::H5File::isHdf5(path)) throw CheckpointError("not an HDF5 file (truncated or damaged)");
+        if (!H5::H5File::isHdf5(path))
+            throw CheckpointError("not an HDF5 file (truncated or damaged)");
         H5::H5File file(path, H5F_ACC_RDONLY);
         H5::Group root = file.openGroup("/");
-        if (read_string_attr(root, "format") != "lsm-checkpoint") throw CheckpointError("not an lsm checkpoint");
+        if (read_string_attr(root, "format") != "lsm-checkpoint")
+            throw CheckpointError("not an lsm checkpoint");
         if (read_scalar_attr<std::int64_t>(root, "format_version") != kCheckpointFormatVersion)
             throw CheckpointError("checkpoint format version differs from this program's");
         if (read_scalar_attr<std::int64_t>(root, "state_layout_version") != kStateLayoutVersion)
@@ -236,12 +249,15 @@ CheckpointData read_checkpoint(const std::string& path) {
         c.progress.next_sample = read_scalar_attr<double>(r, "next_sample");
         c.progress.resumes = read_scalar_attr<std::int64_t>(r, "resumes");
         c.progress.resumed_from_step = read_scalar_attr<std::int64_t>(r, "resumed_from_step");
-        c.progress.warnings = nlohmann::json::parse(read_string_attr(r, "warnings")).get<std::vector<std::string>>();
+        c.progress.warnings =
+            nlohmann::json::parse(read_string_attr(r, "warnings")).get<std::vector<std::string>>();
         H5::Group sg = r.openGroup("series");
         const auto& cols = Series::columns();
-        for (std::size_t k = 0; k < cols.size(); ++k) read_array(sg, cols[k], c.progress.series.data[k]);
+        for (std::size_t k = 0; k < cols.size(); ++k)
+            read_array(sg, cols[k], c.progress.series.data[k]);
         for (const auto& col : c.progress.series.data)
-            if (col.size() != c.progress.series.size()) throw CheckpointError("series columns differ in length");
+            if (col.size() != c.progress.series.size())
+                throw CheckpointError("series columns differ in length");
         if (state_digest(c.state) != read_string_attr(root, "state_digest"))
             throw CheckpointError("State digest mismatch (damaged file)");
         if (progress_digest(c.progress, c.observables) != read_string_attr(root, "progress_digest"))
@@ -322,13 +338,15 @@ void write_xdmf_index(const std::string& out_dir) {
     if (fs::is_directory(dir, ec))
         for (const auto& e : fs::directory_iterator(dir, ec)) {
             const std::string name = e.path().filename().string();
-            if (name.rfind("snap_", 0) == 0 && name.size() > 3 && name.substr(name.size() - 3) == ".h5")
+            if (name.rfind("snap_", 0) == 0 && name.size() > 3 &&
+                name.substr(name.size() - 3) == ".h5")
                 files.push_back(e.path());
         }
     std::sort(files.begin(), files.end());
     H5::Exception::dontPrint();
-    std::string x = "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
-                    "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    std::string x =
+        "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
+        "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
     for (const fs::path& f : files) {
         double t = 0.0;
         hsize_t n = 0;
@@ -349,14 +367,15 @@ void write_xdmf_index(const std::string& out_dir) {
         std::snprintf(tbuf, sizeof tbuf, "%.17g", t);
         auto item = [&](const char* ds, const char* dims, const char* type, int prec) {
             return std::string("<DataItem Dimensions=\"") + dims + "\" NumberType=\"" + type +
-                   "\" Precision=\"" + std::to_string(prec) + "\" Format=\"HDF\">" + rel + ":/" + ds +
-                   "</DataItem>";
+                   "\" Precision=\"" + std::to_string(prec) + "\" Format=\"HDF\">" + rel + ":/" +
+                   ds + "</DataItem>";
         };
         const std::string n3 = N + " 3";
         x += "   <Grid Name=\"" + f.stem().string() + "\" GridType=\"Uniform\">\n";
         x += std::string("    <Time Value=\"") + tbuf + "\"/>\n";
         x += "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" + N + "\"/>\n";
-        x += "    <Geometry GeometryType=\"XYZ\">" + item("positions", n3.c_str(), "Float", 8) + "</Geometry>\n";
+        x += "    <Geometry GeometryType=\"XYZ\">" + item("positions", n3.c_str(), "Float", 8) +
+             "</Geometry>\n";
         x += "    <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">" +
              item("velocity", n3.c_str(), "Float", 8) + "</Attribute>\n";
         x += "    <Attribute Name=\"speed\" AttributeType=\"Scalar\" Center=\"Node\">" +

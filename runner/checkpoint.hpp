@@ -37,16 +37,15 @@ struct CheckpointData {
     State state;
     Observables observables;  // of the last step: the summary of a run resumed at its end
     RunProgress progress;
-    nlohmann::json resolved;   // the scenario the checkpoint was written for
+    nlohmann::json resolved;  // the scenario the checkpoint was written for
     std::string scenario_sha256;
     std::string code_version;
 };
 
 // Throws OutputError when the file cannot be written (the final name is then untouched).
 void write_checkpoint(const std::string& path, const State& state, const Observables& obs,
-                      const RunProgress& progress,
-                      const std::string& scenario_text, const nlohmann::json& resolved,
-                      const std::string& scenario_sha256);
+                      const RunProgress& progress, const std::string& scenario_text,
+                      const nlohmann::json& resolved, const std::string& scenario_sha256);
 
 // Throws CheckpointError naming the reason; verifies format, versions and both digests.
 CheckpointData read_checkpoint(const std::string& path);
@@ -56,8 +55,8 @@ CheckpointData read_checkpoint(const std::string& path);
 void write_series_h5(const std::string& path, const Series& series);
 
 // Particle snapshot (positions and velocities as x, y = z, 0 triples, particle kind, broken
-// bonds per particle, speed, friction heat per particle) for ParaView, and the XDMF index of every snapshot in `dir`
-// (rebuilt from the files themselves, so it survives resumes).
+// bonds per particle, speed, friction heat per particle) for ParaView, and the XDMF index of every
+// snapshot in `dir` (rebuilt from the files themselves, so it survives resumes).
 void write_snapshot(const std::string& path, const Model& model, const State& state);
 void write_xdmf_index(const std::string& out_dir);
 

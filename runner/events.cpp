@@ -61,7 +61,8 @@ HeatFriction heat_friction(const std::vector<SeriesPoint>& s, const std::vector<
         b = at(ev.back().t_end);
         h.cycles = static_cast<int>(ev.size()) - 1;
     } else {
-        const auto first = std::find_if(s.begin(), s.end(), [](const SeriesPoint& p) { return p.loaded; });
+        const auto first =
+            std::find_if(s.begin(), s.end(), [](const SeriesPoint& p) { return p.loaded; });
         if (first == s.end()) return h;
         a = *first;
         b = s.back();

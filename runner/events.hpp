@@ -10,7 +10,7 @@ namespace lsm::io {
 struct SlipEvent {
     double t_start = 0.0, t_end = 0.0;  // peak and trough times
     double mu_peak = 0.0, mu_trough = 0.0;
-    double heat = 0.0;       // E_h released between t_start and t_end
+    double heat = 0.0;         // E_h released between t_start and t_end
     double kinetic_max = 0.0;  // largest E_ke sample inside the event (radiated energy proxy)
     double vmax = 0.0;
     double drop() const { return mu_peak - mu_trough; }

@@ -22,7 +22,9 @@ constexpr int kExitOutput = 4;
 constexpr int kExitInterrupted = 5;
 constexpr int kExitInternal = 1;
 
-extern "C" void on_stop_signal(int sig) { lsm::io::g_stop_signal = sig; }
+extern "C" void on_stop_signal(int sig) {
+    lsm::io::g_stop_signal = sig;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -44,8 +46,9 @@ int main(int argc, char** argv) {
     app.add_option("--set", overrides,
                    "Override a scenario field, e.g. --set time.duration=500 (repeatable; the "
                    "same validation as the file)");
-    app.add_option("--threads", threads, "OpenMP threads for the step (results are identical "
-                                         "for every thread count)")
+    app.add_option("--threads", threads,
+                   "OpenMP threads for the step (results are identical "
+                   "for every thread count)")
         ->check(CLI::Range(1, 256));
     app.add_flag("--quiet", quiet, "No progress output");
     app.add_flag("--resume", resume,
@@ -66,8 +69,8 @@ int main(int argc, char** argv) {
     try {
         const lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(scenario_path, overrides);
         lsm::io::RunOptions opt;
-        opt.out_dir = out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string()
-                                      : out_dir;
+        opt.out_dir =
+            out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string() : out_dir;
         opt.threads = threads;
         opt.quiet = quiet;
         opt.resume = resume;
@@ -75,7 +78,8 @@ int main(int argc, char** argv) {
         std::signal(SIGTERM, on_stop_signal);
         const auto summary = lsm::io::run_scenario(sc, opt);
         if (!quiet)
-            std::fprintf(stderr, "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
+            std::fprintf(stderr,
+                         "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
                          sc.params.name.c_str(),
                          static_cast<long long>(summary["run"]["steps"].get<std::int64_t>()),
                          summary["run"]["model_time"].get<double>(), opt.out_dir.c_str());

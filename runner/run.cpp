@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -15,10 +14,10 @@
 #include <sstream>
 #include <vector>
 
-#include "lsm/digest.hpp"
-#include "lsm/stepper.hpp"
 #include "checkpoint.hpp"
 #include "events.hpp"
+#include "lsm/digest.hpp"
+#include "lsm/stepper.hpp"
 #include "schema.hpp"
 #include "summary.hpp"
 
@@ -28,7 +27,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-nlohmann::json null_if_nonfinite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+nlohmann::json null_if_nonfinite(double v) {
+    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
+}
 
 nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
     const double solves = static_cast<double>(c.solves);
@@ -45,13 +46,15 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
     };
     switch (m.params.friction.method) {
         case FrictionMethod::lsm:
-            j["newton_iterations_mean"] = solves > 0 ? static_cast<double>(c.newton_iterations) / solves : 0.0;
+            j["newton_iterations_mean"] =
+                solves > 0 ? static_cast<double>(c.newton_iterations) / solves : 0.0;
             j["newton_iterations_max"] = c.newton_max;
             j["state_iterations"] = c.state_iterations;
             j["max_kkt_residual"] = c.max_kkt_residual;
             j["primal_active_set_rescues"] = c.primal_rescues;
             j["projected_gauss_seidel_rescues"] = c.pgs_rescues;
-            j["klu"] = {{"factorizations", c.factorizations}, {"refactorizations", c.refactorizations}};
+            j["klu"] = {{"factorizations", c.factorizations},
+                        {"refactorizations", c.refactorizations}};
             break;
         case FrictionMethod::iterative:
             j["iterations_mean"] = solves > 0 ? static_cast<double>(c.iterations) / solves : 0.0;
@@ -59,10 +62,12 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
             break;
         case FrictionMethod::cundall:
             j["ks"] = m.params.friction.cundall.ks;
-            j["dt_bound_eq38"] = 2.0 * cundall_max_half_step(m.params.friction.cundall.ks, m.params.friction.cundall.c, m.mass);
+            j["dt_bound_eq38"] = 2.0 * cundall_max_half_step(m.params.friction.cundall.ks,
+                                                             m.params.friction.cundall.c, m.mass);
             j["dt_bound_violations"] = c.cundall_dt_violations;
             break;
-        case FrictionMethod::none: break;
+        case FrictionMethod::none:
+            break;
     }
     return j;
 }
@@ -107,8 +112,9 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
                {"time_histogram", hist}};
     if (p.time.policy == DtPolicy::adaptive) {
         const AdaptiveParams& a = p.time.adaptive;
-        j["dt"]["adaptive"] = {{"dt0", a.dt0}, {"dt_min", a.dt_min}, {"dt_max", a.dt_max}, {"K", a.K},
-                               {"K_prime", a.K_prime}, {"gamma1", a.gamma1}, {"gamma2", a.gamma2}};
+        j["dt"]["adaptive"] = {{"dt0", a.dt0},      {"dt_min", a.dt_min},   {"dt_max", a.dt_max},
+                               {"K", a.K},          {"K_prime", a.K_prime}, {"gamma1", a.gamma1},
+                               {"gamma2", a.gamma2}};
     }
     const double steps = static_cast<double>(s.step);
     j["run"] = {
@@ -140,10 +146,13 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         // a block dragged at V feels nu V per particle; reported, not hidden).
         {"viscous_share_of_W_H", L.W_H != 0.0 ? L.E_v / L.W_H : 0.0},
     };
-    const double eps_h = (L.E_h - L.E_h_neg) != 0.0 ? std::abs(L.E_h_neg / (L.E_h - L.E_h_neg)) : 0.0;
+    const double eps_h =
+        (L.E_h - L.E_h_neg) != 0.0 ? std::abs(L.E_h_neg / (L.E_h - L.E_h_neg)) : 0.0;
     j["heat"] = {{"E_h", L.E_h}, {"E_h_neg", L.E_h_neg}, {"eps_h", eps_h}, {"E_th", L.E_th}};
-    const double mean = L.mu_f_weight > 0 ? L.mu_f_sum / L.mu_f_weight : std::numeric_limits<double>::quiet_NaN();
-    const double var = L.mu_f_weight > 0 ? L.mu_f_sq_sum / L.mu_f_weight - mean * mean : std::numeric_limits<double>::quiet_NaN();
+    const double mean =
+        L.mu_f_weight > 0 ? L.mu_f_sum / L.mu_f_weight : std::numeric_limits<double>::quiet_NaN();
+    const double var = L.mu_f_weight > 0 ? L.mu_f_sq_sum / L.mu_f_weight - mean * mean
+                                         : std::numeric_limits<double>::quiet_NaN();
     j["mu_f"] = {{"mean", null_if_nonfinite(mean)},
                  {"std", null_if_nonfinite(var >= 0 ? std::sqrt(var) : 0.0)},
                  {"min", null_if_nonfinite(L.mu_f_min)},
@@ -175,9 +184,14 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         drop_sum += e.drop();
         drop_max = std::max(drop_max, e.drop());
         if (ev.size() < 1000)
-            ev.push_back({{"t_start", e.t_start}, {"t_end", e.t_end}, {"mu_peak", e.mu_peak},
-                          {"mu_trough", e.mu_trough}, {"stress_drop", e.drop()},
-                          {"heat", e.heat}, {"kinetic_max", e.kinetic_max}, {"vmax", e.vmax}});
+            ev.push_back({{"t_start", e.t_start},
+                          {"t_end", e.t_end},
+                          {"mu_peak", e.mu_peak},
+                          {"mu_trough", e.mu_trough},
+                          {"stress_drop", e.drop()},
+                          {"heat", e.heat},
+                          {"kinetic_max", e.kinetic_max},
+                          {"vmax", e.vmax}});
     }
     const double n_ev = static_cast<double>(events.size());
     j["events"] = {
@@ -185,7 +199,8 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         {"min_drop", p.output.event_min_drop},
         {"stress_drop_mean", events.empty() ? 0.0 : drop_sum / n_ev},
         {"stress_drop_max", drop_max},
-        {"recurrence_mean", events.size() >= 2 ? (events.back().t_start - events.front().t_start) / (n_ev - 1) : 0.0},
+        {"recurrence_mean",
+         events.size() >= 2 ? (events.back().t_start - events.front().t_start) / (n_ev - 1) : 0.0},
         {"list", ev},
     };
     j["bonds"] = {{"broken", L.bonds_broken}};
@@ -280,15 +295,17 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     RunProgress prog;
     if (p.friction.method == FrictionMethod::cundall) {
         // Eq. 38: the shear spring is stable only for dt/2 < 2 c sqrt(M / (2 K_s)).
-        const double bound = 2.0 * cundall_max_half_step(p.friction.cundall.ks, p.friction.cundall.c);
+        const double bound =
+            2.0 * cundall_max_half_step(p.friction.cundall.ks, p.friction.cundall.c);
         if (p.time.dt > bound) {
             const std::string msg = "time.dt = " + std::to_string(p.time.dt) +
                                     " violates the Cundall stability bound (Eq. 38) dt < " +
-                                    std::to_string(bound) + " for K_s = " +
-                                    std::to_string(p.friction.cundall.ks) + ", c = " +
-                                    std::to_string(p.friction.cundall.c);
+                                    std::to_string(bound) +
+                                    " for K_s = " + std::to_string(p.friction.cundall.ks) +
+                                    ", c = " + std::to_string(p.friction.cundall.c);
             if (p.friction.cundall.enforce_dt_bound)
-                throw scenario_error_at(sc, "time.dt", msg + " (friction.cundall.enforce_dt_bound is set)");
+                throw scenario_error_at(sc, "time.dt",
+                                        msg + " (friction.cundall.enforce_dt_bound is set)");
             prog.warnings.push_back(msg);
             if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", msg.c_str());
         }
@@ -297,7 +314,9 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     if (opt.resume) {
         const auto found = list_checkpoints(ckdir);
         if (found.empty()) {
-            if (!opt.quiet) std::fprintf(stderr, "lsm-runner: no checkpoint in %s: starting a fresh run\n", ckdir.c_str());
+            if (!opt.quiet)
+                std::fprintf(stderr, "lsm-runner: no checkpoint in %s: starting a fresh run\n",
+                             ckdir.c_str());
         } else {
             bool loaded = false;
             for (auto it = found.rbegin(); it != found.rend() && !loaded; ++it) {
@@ -305,8 +324,9 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
                 try {
                     c = read_checkpoint(it->string());
                 } catch (const CheckpointError& e) {
-                    std::fprintf(stderr, "lsm-runner: checkpoint %s is unusable (%s); trying an older one\n",
-                                 it->c_str(), e.what());
+                    std::fprintf(
+                        stderr, "lsm-runner: checkpoint %s is unusable (%s); trying an older one\n",
+                        it->c_str(), e.what());
                     continue;
                 }
                 const auto diff = unsafe_differences(c.resolved, sc.resolved);
@@ -316,9 +336,10 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
                         if (!list.empty()) list.append(", ");
                         list.append(d);
                     }
-                    throw ScenarioError(sc.source, 0, 0, diff.front(),
-                                        "the scenario differs from the one checkpoint " + it->string() +
-                                            " was written for, in fields that may not change on resume: " + list);
+                    throw ScenarioError(
+                        sc.source, 0, 0, diff.front(),
+                        "the scenario differs from the one checkpoint " + it->string() +
+                            " was written for, in fields that may not change on resume: " + list);
                 }
                 sim.set_state(std::move(c.state));
                 sim.restore_observables(c.observables);
@@ -327,8 +348,9 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
                 prog.resumed_from_step = sim.state().step;
                 loaded = true;
                 if (!opt.quiet)
-                    std::fprintf(stderr, "lsm-runner: resuming from %s (step %lld, t = %.6g)\n", it->c_str(),
-                                 static_cast<long long>(sim.state().step), sim.state().time);
+                    std::fprintf(stderr, "lsm-runner: resuming from %s (step %lld, t = %.6g)\n",
+                                 it->c_str(), static_cast<long long>(sim.state().step),
+                                 sim.state().time);
             }
             if (!loaded) throw OutputError("no usable checkpoint in " + ckdir.string());
         }
@@ -337,7 +359,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     fs::create_directories(ckdir, ec);
     auto checkpoint = [&] {
         const fs::path path = ckdir / checkpoint_name(sim.state().step);
-        write_checkpoint(path.string(), sim.state(), sim.observables(), prog, sc.text, sc.resolved, sc.sha256);
+        write_checkpoint(path.string(), sim.state(), sim.observables(), prog, sc.text, sc.resolved,
+                         sc.sha256);
         auto all = list_checkpoints(ckdir);
         while (static_cast<int>(all.size()) > p.checkpoint.keep) {  // newest complete one kept
             fs::remove(all.front(), ec);
@@ -349,11 +372,13 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Snapshots on their own cadence, after the step; numbered by the multiple of the
     // interval they stand for, so a resumed run continues the numbering.
     const double snap_dt = p.output.snapshot_interval;
-    double next_snap = snap_dt > 0 ? std::ceil(sim.state().time / snap_dt) * snap_dt : std::numeric_limits<double>::infinity();
+    double next_snap = snap_dt > 0 ? std::ceil(sim.state().time / snap_dt) * snap_dt
+                                   : std::numeric_limits<double>::infinity();
     if (sim.state().step > 0 && next_snap <= sim.state().time) next_snap += snap_dt;
     auto snapshot = [&] {
         char name[64];
-        std::snprintf(name, sizeof name, "snap_%09lld.h5", static_cast<long long>(std::llround(next_snap / snap_dt)));
+        std::snprintf(name, sizeof name, "snap_%09lld.h5",
+                      static_cast<long long>(std::llround(next_snap / snap_dt)));
         fs::create_directories(out / "snapshots", ec);
         write_snapshot((out / "snapshots" / name).string(), sim.model(), sim.state());
         write_xdmf_index(out.string());
@@ -361,7 +386,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     };
     if (snap_dt > 0 && sim.state().step == 0) snapshot();
     const double ck_dt = p.checkpoint.every_model_time;
-    double next_ck_time = ck_dt > 0 ? (std::floor(sim.state().time / ck_dt) + 1.0) * ck_dt : std::numeric_limits<double>::infinity();
+    double next_ck_time = ck_dt > 0 ? (std::floor(sim.state().time / ck_dt) + 1.0) * ck_dt
+                                    : std::numeric_limits<double>::infinity();
     const bool tty = !opt.quiet && ::isatty(STDERR_FILENO);
     const auto t0 = std::chrono::steady_clock::now();
     auto last_report = t0, last_ck_wall = t0;
@@ -379,14 +405,16 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         if (sim.state().time + slack >= next_snap) snapshot();
         const auto now = std::chrono::steady_clock::now();
         const bool wall_due = p.checkpoint.every_wall_seconds > 0 &&
-            std::chrono::duration<double>(now - last_ck_wall).count() >= p.checkpoint.every_wall_seconds;
+                              std::chrono::duration<double>(now - last_ck_wall).count() >=
+                                  p.checkpoint.every_wall_seconds;
         if (sim.state().time + slack >= next_ck_time || wall_due || g_stop_signal) {
             checkpoint();
             last_ck_wall = now;
             while (next_ck_time <= sim.state().time + slack) next_ck_time += ck_dt;
             if (g_stop_signal)
-                throw Interrupted("interrupted by signal " + std::to_string(g_stop_signal) + " at step " +
-                                  std::to_string(sim.state().step) + ", t = " + std::to_string(sim.state().time) +
+                throw Interrupted("interrupted by signal " + std::to_string(g_stop_signal) +
+                                  " at step " + std::to_string(sim.state().step) +
+                                  ", t = " + std::to_string(sim.state().time) +
                                   "; checkpoint written, continue with --resume");
         }
         if (!opt.quiet && (sim.state().step & 255) == 0) {
@@ -396,14 +424,18 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
                 const double el = std::chrono::duration<double>(now - t0).count();
                 const double frac = sim.state().time / duration;
                 const double rate = static_cast<double>(sim.state().step - step0) / el;
-                const double eta = rate > 0 ? (duration - sim.state().time) / sim.observables().dt / rate : 0.0;
-                std::fprintf(stderr, "%st = %.1f / %.1f (%.1f%%)  %.0f steps/s  ETA %.0f s  dt %.3g  mu_f %.4f%s",
-                             tty ? "\r" : "", sim.state().time, duration, 100.0 * frac, rate, eta,
-                             sim.observables().dt, sim.observables().mu_f, tty ? "" : "\n");
+                const double eta =
+                    rate > 0 ? (duration - sim.state().time) / sim.observables().dt / rate : 0.0;
+                std::fprintf(
+                    stderr,
+                    "%st = %.1f / %.1f (%.1f%%)  %.0f steps/s  ETA %.0f s  dt %.3g  mu_f %.4f%s",
+                    tty ? "\r" : "", sim.state().time, duration, 100.0 * frac, rate, eta,
+                    sim.observables().dt, sim.observables().mu_f, tty ? "" : "\n");
             }
         }
     }
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (tty) std::fprintf(stderr, "\n");
     checkpoint();  // the end state: a finished run can be extended with --resume
     // The outputs end with a sample at the final time; the checkpointed series does not (a run

@@ -269,21 +269,23 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     if (!r["time"]["allow_unstable_dt"].get<bool>()) {
         const double dt = r["time"]["dt"].get<double>();
         if (dt >= lsm::kLatticeDtLimit)
-            throw ScenarioError(nearest_location(locations, source, "time.dt"), "time.dt",
-                                "must be < 2/sqrt(6) = 0.8165 (the lattice vibration limit: velocity "
-                                "Verlet is unstable above it), got " + format_number(dt) +
-                                    "; set time.allow_unstable_dt to run it anyway");
+            throw ScenarioError(
+                nearest_location(locations, source, "time.dt"), "time.dt",
+                "must be < 2/sqrt(6) = 0.8165 (the lattice vibration limit: velocity "
+                "Verlet is unstable above it), got " +
+                    format_number(dt) + "; set time.allow_unstable_dt to run it anyway");
     }
     // The adaptive step's bounds must be ordered (Eq. 98): dt_min <= dt0 <= dt_max.
     const json& a = r["time"]["adaptive"];
     const double dt_min = a["dt_min"].get<double>(), dt0 = a["dt0"].get<double>(),
                  dt_max = a["dt_max"].get<double>();
     if (dt_min > dt_max)
-        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt_min"),
-                            "time.adaptive.dt_min",
-                            "dt_min " + format_number(dt_min) + " exceeds dt_max " + format_number(dt_max));
+        throw ScenarioError(
+            nearest_location(locations, source, "time.adaptive.dt_min"), "time.adaptive.dt_min",
+            "dt_min " + format_number(dt_min) + " exceeds dt_max " + format_number(dt_max));
     if (dt0 < dt_min || dt0 > dt_max)
-        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt0"), "time.adaptive.dt0",
+        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt0"),
+                            "time.adaptive.dt0",
                             "dt0 " + format_number(dt0) + " must lie within [dt_min, dt_max] = [" +
                                 format_number(dt_min) + ", " + format_number(dt_max) + "]");
 }
@@ -410,47 +412,65 @@ std::vector<Binding> make_bindings() {
     t.push_back(enum_binding("friction.method", [](auto& p) -> auto& { return p.friction.method; },
                              {FrictionMethod::none, FrictionMethod::iterative,
                               FrictionMethod::cundall, FrictionMethod::lsm}));
-    t.push_back(integer_binding("friction.iterative.max_iterations",
-                                [](auto& p) -> auto& { return p.friction.iterative.max_iterations; }));
-    t.push_back(number_binding("friction.cundall.ks",
-                               [](auto& p) -> auto& { return p.friction.cundall.ks; }));
-    t.push_back(number_binding("friction.cundall.c",
-                               [](auto& p) -> auto& { return p.friction.cundall.c; }));
-    t.push_back(boolean_binding("friction.cundall.enforce_dt_bound",
-                                [](auto& p) -> auto& { return p.friction.cundall.enforce_dt_bound; }));
-    t.push_back(integer_binding("friction.lsm.max_newton_iterations",
-                                [](auto& p) -> auto& { return p.friction.lsm.max_newton_iterations; }));
-    t.push_back(integer_binding("friction.lsm.max_state_iterations",
-                                [](auto& p) -> auto& { return p.friction.lsm.max_state_iterations; }));
-    t.push_back(number_binding("friction.lsm.slip_tolerance",
-                               [](auto& p) -> auto& { return p.friction.lsm.slip_tolerance; }));
+    t.push_back(integer_binding(
+        "friction.iterative.max_iterations",
+        [](auto& p) -> auto& { return p.friction.iterative.max_iterations; }));
+    t.push_back(number_binding(
+        "friction.cundall.ks", [](auto& p) -> auto& { return p.friction.cundall.ks; }));
+    t.push_back(number_binding(
+        "friction.cundall.c", [](auto& p) -> auto& { return p.friction.cundall.c; }));
+    t.push_back(boolean_binding(
+        "friction.cundall.enforce_dt_bound",
+        [](auto& p) -> auto& { return p.friction.cundall.enforce_dt_bound; }));
+    t.push_back(integer_binding(
+        "friction.lsm.max_newton_iterations",
+        [](auto& p) -> auto& { return p.friction.lsm.max_newton_iterations; }));
+    t.push_back(integer_binding(
+        "friction.lsm.max_state_iterations",
+        [](auto& p) -> auto& { return p.friction.lsm.max_state_iterations; }));
+    t.push_back(number_binding(
+        "friction.lsm.slip_tolerance",
+        [](auto& p) -> auto& { return p.friction.lsm.slip_tolerance; }));
     t.push_back(enum_binding("time.policy", [](auto& p) -> auto& { return p.time.policy; },
                              {DtPolicy::fixed, DtPolicy::adaptive}));
     t.push_back(number_binding(
         "time.dt", [](auto& p) -> auto& { return p.time.dt; }));
     t.push_back(number_binding(
         "time.duration", [](auto& p) -> auto& { return p.time.duration; }));
-    t.push_back(boolean_binding("time.allow_unstable_dt", [](auto& p) -> auto& { return p.time.allow_unstable_dt; }));
-    t.push_back(number_binding("limits.max_energy_error", [](auto& p) -> auto& { return p.limits.max_energy_error; }));
-    t.push_back(number_binding("limits.max_speed", [](auto& p) -> auto& { return p.limits.max_speed; }));
-    t.push_back(number_binding("time.adaptive.dt0", [](auto& p) -> auto& { return p.time.adaptive.dt0; }));
-    t.push_back(number_binding("time.adaptive.dt_min", [](auto& p) -> auto& { return p.time.adaptive.dt_min; }));
-    t.push_back(number_binding("time.adaptive.dt_max", [](auto& p) -> auto& { return p.time.adaptive.dt_max; }));
-    t.push_back(number_binding("time.adaptive.K", [](auto& p) -> auto& { return p.time.adaptive.K; }));
-    t.push_back(number_binding("time.adaptive.K_prime", [](auto& p) -> auto& { return p.time.adaptive.K_prime; }));
-    t.push_back(number_binding("time.adaptive.gamma1", [](auto& p) -> auto& { return p.time.adaptive.gamma1; }));
-    t.push_back(number_binding("time.adaptive.gamma2", [](auto& p) -> auto& { return p.time.adaptive.gamma2; }));
+    t.push_back(boolean_binding(
+        "time.allow_unstable_dt", [](auto& p) -> auto& { return p.time.allow_unstable_dt; }));
+    t.push_back(number_binding(
+        "limits.max_energy_error", [](auto& p) -> auto& { return p.limits.max_energy_error; }));
+    t.push_back(number_binding(
+        "limits.max_speed", [](auto& p) -> auto& { return p.limits.max_speed; }));
+    t.push_back(number_binding(
+        "time.adaptive.dt0", [](auto& p) -> auto& { return p.time.adaptive.dt0; }));
+    t.push_back(number_binding(
+        "time.adaptive.dt_min", [](auto& p) -> auto& { return p.time.adaptive.dt_min; }));
+    t.push_back(number_binding(
+        "time.adaptive.dt_max", [](auto& p) -> auto& { return p.time.adaptive.dt_max; }));
+    t.push_back(number_binding(
+        "time.adaptive.K", [](auto& p) -> auto& { return p.time.adaptive.K; }));
+    t.push_back(number_binding(
+        "time.adaptive.K_prime", [](auto& p) -> auto& { return p.time.adaptive.K_prime; }));
+    t.push_back(number_binding(
+        "time.adaptive.gamma1", [](auto& p) -> auto& { return p.time.adaptive.gamma1; }));
+    t.push_back(number_binding(
+        "time.adaptive.gamma2", [](auto& p) -> auto& { return p.time.adaptive.gamma2; }));
     t.push_back(number_binding(
         "output.sample_interval", [](auto& p) -> auto& { return p.output.sample_interval; }));
     t.push_back(number_binding(
         "output.event_min_drop", [](auto& p) -> auto& { return p.output.event_min_drop; }));
     t.push_back(number_binding(
         "output.snapshot_interval", [](auto& p) -> auto& { return p.output.snapshot_interval; }));
-    t.push_back(number_binding("checkpoint.every_model_time",
-                               [](auto& p) -> auto& { return p.checkpoint.every_model_time; }));
-    t.push_back(number_binding("checkpoint.every_wall_seconds",
-                               [](auto& p) -> auto& { return p.checkpoint.every_wall_seconds; }));
-    t.push_back(integer_binding("checkpoint.keep", [](auto& p) -> auto& { return p.checkpoint.keep; }));
+    t.push_back(number_binding(
+        "checkpoint.every_model_time",
+        [](auto& p) -> auto& { return p.checkpoint.every_model_time; }));
+    t.push_back(number_binding(
+        "checkpoint.every_wall_seconds",
+        [](auto& p) -> auto& { return p.checkpoint.every_wall_seconds; }));
+    t.push_back(integer_binding(
+        "checkpoint.keep", [](auto& p) -> auto& { return p.checkpoint.keep; }));
     return t;
 }
 

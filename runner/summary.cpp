@@ -15,7 +15,8 @@ namespace fs = std::filesystem;
 void write_file_atomic(const std::string& path, const std::string& text) {
     const fs::path final_path(path);
     const fs::path dir = final_path.has_parent_path() ? final_path.parent_path() : fs::path(".");
-    const fs::path tmp = dir / (final_path.filename().string() + ".tmp." + std::to_string(::getpid()));
+    const fs::path tmp =
+        dir / (final_path.filename().string() + ".tmp." + std::to_string(::getpid()));
     auto fail = [&](const std::string& what) {
         const std::string reason = std::strerror(errno);
         ::unlink(tmp.c_str());

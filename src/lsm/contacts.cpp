@@ -12,7 +12,8 @@ void rebuild_surface(const Model& m, const State& s, Workspace& ws) {
         bool open = m.open_face[static_cast<std::size_t>(p)] != 0;
         for (std::int32_t q = m.slot_begin[static_cast<std::size_t>(p)];
              !open && q < m.slot_begin[static_cast<std::size_t>(p) + 1]; ++q)
-            open = s.bond_broken[static_cast<std::size_t>(m.slots[static_cast<std::size_t>(q)].bond)] != 0;
+            open = s.bond_broken[static_cast<std::size_t>(
+                       m.slots[static_cast<std::size_t>(q)].bond)] != 0;
         if (open) ws.surface.push_back(p);
     }
     ws.surface_dirty = false;
@@ -111,11 +112,14 @@ void build_candidates(const Model& m, const State& s, Workspace& ws) {
             const std::int64_t xspan = (ncx >= 3 || !wrap) ? 1 : 0;
             for (std::int64_t dxc = -xspan; dxc <= xspan; ++dxc) {
                 std::int64_t xc = cx + dxc;
-                if (wrap) xc = (xc + ncx) % ncx;
-                else if (xc < 0 || xc >= ncx) continue;
+                if (wrap)
+                    xc = (xc + ncx) % ncx;
+                else if (xc < 0 || xc >= ncx)
+                    continue;
                 const auto c = static_cast<std::size_t>(zc * ncx + xc);
                 for (std::int32_t it = ws.cell_start[c]; it < ws.cell_start[c + 1]; ++it) {
-                    const auto l = static_cast<std::size_t>(ws.cell_items[static_cast<std::size_t>(it)]);
+                    const auto l =
+                        static_cast<std::size_t>(ws.cell_items[static_cast<std::size_t>(it)]);
                     const std::int32_t pj = ws.surface[l];
                     if (pj <= pi) continue;
                     const double dx = min_image(m, ws.ref_x[k] - ws.ref_x[l]);
@@ -139,7 +143,8 @@ void update_contacts(const Model& m, const State& s, Workspace& ws) {
     for (std::uint64_t key : ws.candidates) {
         const auto i = static_cast<std::int32_t>(key >> 32);
         const auto j = static_cast<std::int32_t>(key & 0xffffffffu);
-        const double dx = min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
+        const double dx =
+            min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
         const double dz = s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
         const double r2 = dx * dx + dz * dz;
         if (r2 >= m.r0 * m.r0) continue;

@@ -18,9 +18,13 @@ struct Hasher {
         if (len) EVP_DigestUpdate(ctx, data, len);
     }
     template <class T>
-    void scalar(std::string_view name, T& v) { bytes(name, &v, sizeof v); }
+    void scalar(std::string_view name, T& v) {
+        bytes(name, &v, sizeof v);
+    }
     template <class T>
-    void array(std::string_view name, std::vector<T>& v) { bytes(name, v.data(), v.size() * sizeof(T)); }
+    void array(std::string_view name, std::vector<T>& v) {
+        bytes(name, v.data(), v.size() * sizeof(T));
+    }
 };
 }  // namespace
 

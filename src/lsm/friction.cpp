@@ -90,13 +90,16 @@ void compute_coupling_values(const std::vector<Contact>& contacts, const HalfSte
                              ContactCoupling& g) {
     for (int p = 0; p < g.n; ++p) {
         const Contact& cp = contacts[static_cast<std::size_t>(p)];
-        for (int q = g.col_begin[static_cast<std::size_t>(p)]; q < g.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
+        for (int q = g.col_begin[static_cast<std::size_t>(p)];
+             q < g.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
             const std::int32_t k = g.entry_particle[static_cast<std::size_t>(q)];
             if (k < 0) {  // diagonal: both particles, t . t = 1
-                g.value[static_cast<std::size_t>(q)] = hs.h * (hs.response[cp.i] + hs.response[cp.j]);
+                g.value[static_cast<std::size_t>(q)] =
+                    hs.h * (hs.response[cp.i] + hs.response[cp.j]);
                 continue;
             }
-            const Contact& cr = contacts[static_cast<std::size_t>(g.row[static_cast<std::size_t>(q)])];
+            const Contact& cr =
+                contacts[static_cast<std::size_t>(g.row[static_cast<std::size_t>(q)])];
             const double s_col = (k == cp.i) ? 1.0 : -1.0;
             const double s_row = (k == cr.i) ? 1.0 : -1.0;
             g.value[static_cast<std::size_t>(q)] =
@@ -111,8 +114,10 @@ void pair_slips(const std::vector<Contact>& contacts, const HalfStep& hs, std::v
     wfree.resize(contacts.size());
     for (std::size_t k = 0; k < contacts.size(); ++k) {
         const Contact& c = contacts[k];
-        w0[k] = (hs.vx_start[c.i] - hs.vx_start[c.j]) * c.tx + (hs.vz_start[c.i] - hs.vz_start[c.j]) * c.tz;
-        wfree[k] = (hs.vx_free[c.i] - hs.vx_free[c.j]) * c.tx + (hs.vz_free[c.i] - hs.vz_free[c.j]) * c.tz;
+        w0[k] = (hs.vx_start[c.i] - hs.vx_start[c.j]) * c.tx +
+                (hs.vz_start[c.i] - hs.vz_start[c.j]) * c.tz;
+        wfree[k] =
+            (hs.vx_free[c.i] - hs.vx_free[c.j]) * c.tx + (hs.vz_free[c.i] - hs.vz_free[c.j]) * c.tz;
     }
 }
 
@@ -122,14 +127,18 @@ void end_slips(const ContactCoupling& g, const std::vector<double>& wfree,
     for (int p = 0; p < g.n; ++p) {
         const double fp = f[static_cast<std::size_t>(p)];
         if (fp == 0.0) continue;
-        for (int q = g.col_begin[static_cast<std::size_t>(p)]; q < g.col_begin[static_cast<std::size_t>(p) + 1]; ++q)
-            w[static_cast<std::size_t>(g.row[static_cast<std::size_t>(q)])] += g.value[static_cast<std::size_t>(q)] * fp;
+        for (int q = g.col_begin[static_cast<std::size_t>(p)];
+             q < g.col_begin[static_cast<std::size_t>(p) + 1]; ++q)
+            w[static_cast<std::size_t>(g.row[static_cast<std::size_t>(q)])] +=
+                g.value[static_cast<std::size_t>(q)] * fp;
     }
 }
 
 namespace {
 
-double sign_of(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
+double sign_of(double v) {
+    return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
+}
 
 void no_bounce(FrictionOutput& out, std::size_t n) {
     out.tau_reverse.assign(n, std::numeric_limits<double>::quiet_NaN());
@@ -137,10 +146,10 @@ void no_bounce(FrictionOutput& out, std::size_t n) {
 
 // `none`: unbonded pairs repel but never rub; no solve, no heat.
 class NoFriction final : public FrictionSolver {
-public:
+  public:
     FrictionMethod method() const override { return FrictionMethod::none; }
-    void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep&,
-               FrictionPairs&, FrictionCounters&, FrictionOutput& out) override {
+    void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep&, FrictionPairs&,
+               FrictionCounters&, FrictionOutput& out) override {
         out.f.assign(contacts.size(), 0.0);
         no_bounce(out, contacts.size());
     }
@@ -151,7 +160,7 @@ public:
 // f = 0), capped at the dynamic value opposing the start slip. The paper shows this does not
 // converge where pairs interact; we count sweeps, state flips and non-convergence honestly.
 class IterativeFriction final : public FrictionSolver {
-public:
+  public:
     explicit IterativeFriction(const IterativeParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::iterative; }
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
@@ -196,9 +205,11 @@ public:
         if (!converged) ++cnt.unconverged;  // f is already within the cap and opposes slip
         end_slips(g_, wfree_, out.f, w_);
         for (std::size_t p = 0; p < n; ++p) {
-            memory.state[p] = static_cast<std::uint8_t>(dyn_[p] ? PairState::dynamic : PairState::static_);
+            memory.state[p] =
+                static_cast<std::uint8_t>(dyn_[p] ? PairState::dynamic : PairState::static_);
             memory.accel[p] = out.f[p];
-            if (dyn_[p]) ++cnt.sliding_pairs;
+            if (dyn_[p])
+                ++cnt.sliding_pairs;
             else {
                 ++cnt.static_pairs;
                 cnt.max_slip_residual = std::max(cnt.max_slip_residual, std::abs(w_[p]));
@@ -206,7 +217,7 @@ public:
         }
     }
 
-private:
+  private:
     IterativeParams params_;
     ContactCoupling g_;
     std::vector<double> w0_, wfree_, w_, next_;
@@ -217,7 +228,7 @@ private:
 // start of each half step, applied capped at the dynamic value; the stored force is capped
 // too (the spring slides once it reaches mu N), our reading of "capped at the dynamic value".
 class CundallFriction final : public FrictionSolver {
-public:
+  public:
     explicit CundallFriction(const CundallParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::cundall; }
     void solve(const Model& m, const std::vector<Contact>& contacts, const HalfStep& hs,
@@ -225,28 +236,32 @@ public:
         const std::size_t n = contacts.size();
         out.f.assign(n, 0.0);
         no_bounce(out, n);
-        if (hs.h > cundall_max_half_step(params_.ks, params_.c, m.mass)) ++cnt.cundall_dt_violations;
+        if (hs.h > cundall_max_half_step(params_.ks, params_.c, m.mass))
+            ++cnt.cundall_dt_violations;
         for (std::size_t p = 0; p < n; ++p) {
             const Contact& c = contacts[p];
             const double w0 = (hs.vx_start[c.i] - hs.vx_start[c.j]) * c.tx +
                               (hs.vz_start[c.i] - hs.vz_start[c.j]) * c.tz;
             double Fs = memory.shear[p] - params_.ks * hs.h * w0;  // Eqs. 32-34
-            double a = Fs / m.mass;                                  // Eq. 37
-            const bool sliding = std::abs(a) > c.a_dyn;              // Eq. 36
+            double a = Fs / m.mass;                                // Eq. 37
+            const bool sliding = std::abs(a) > c.a_dyn;            // Eq. 36
             if (sliding) {
                 a = sign_of(a) * c.a_dyn;
                 Fs = m.mass * a;
             }
             memory.shear[p] = Fs;
             memory.accel[p] = a;
-            memory.state[p] = static_cast<std::uint8_t>(sliding ? PairState::dynamic : PairState::static_);
-            if (sliding) ++cnt.sliding_pairs;
-            else ++cnt.static_pairs;
+            memory.state[p] =
+                static_cast<std::uint8_t>(sliding ? PairState::dynamic : PairState::static_);
+            if (sliding)
+                ++cnt.sliding_pairs;
+            else
+                ++cnt.static_pairs;
             out.f[p] = a;
         }
     }
 
-private:
+  private:
     CundallParams params_;
 };
 
@@ -254,10 +269,14 @@ private:
 
 std::unique_ptr<FrictionSolver> make_friction_solver(const Model& m) {
     switch (m.params.friction.method) {
-        case FrictionMethod::none: return std::make_unique<NoFriction>();
-        case FrictionMethod::iterative: return std::make_unique<IterativeFriction>(m.params.friction.iterative);
-        case FrictionMethod::cundall: return std::make_unique<CundallFriction>(m.params.friction.cundall);
-        case FrictionMethod::lsm: return make_lsm_solver(m);
+        case FrictionMethod::none:
+            return std::make_unique<NoFriction>();
+        case FrictionMethod::iterative:
+            return std::make_unique<IterativeFriction>(m.params.friction.iterative);
+        case FrictionMethod::cundall:
+            return std::make_unique<CundallFriction>(m.params.friction.cundall);
+        case FrictionMethod::lsm:
+            return make_lsm_solver(m);
     }
     throw std::invalid_argument("unknown friction method");
 }

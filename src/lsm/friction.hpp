@@ -20,7 +20,7 @@ struct HalfStep {
     bool first = true;                 // first half (t-dt/2 -> t, viscosity implicit) or second
     const double* vx_start = nullptr;  // v at the start of the half step, per particle
     const double* vz_start = nullptr;
-    const double* vx_free = nullptr;   // v at the end without friction, per particle
+    const double* vx_free = nullptr;  // v at the end without friction, per particle
     const double* vz_free = nullptr;
     const double* response = nullptr;  // c per particle: 1/(1 + h nu/M) (implicit half), 1
                                        // (explicit half), 0 (plates: infinite mass to friction)
@@ -33,7 +33,7 @@ struct FrictionOutput {
 };
 
 class FrictionSolver {
-public:
+  public:
     virtual ~FrictionSolver() = default;
     virtual FrictionMethod method() const = 0;
     // contacts: this step's touching pairs (sorted); memory: their friction memory, aligned
@@ -62,10 +62,10 @@ void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memo
 // which pairs share a particle; the values on h and the particles' responses.
 struct ContactCoupling {
     int n = 0;
-    std::vector<int> col_begin;   // CSC column pointers (n + 1)
-    std::vector<int> row;         // row indices, sorted within a column
-    std::vector<int> diag;        // position of the diagonal entry of each column
-    std::vector<double> value;    // G values
+    std::vector<int> col_begin;  // CSC column pointers (n + 1)
+    std::vector<int> row;        // row indices, sorted within a column
+    std::vector<int> diag;       // position of the diagonal entry of each column
+    std::vector<double> value;   // G values
     // Construction scratch: per pair its two particles, entry kinds for value computation.
     std::vector<std::int32_t> entry_particle;  // the shared particle of each off-diagonal entry
     std::vector<std::uint64_t> pattern_keys;   // contact keys the pattern was built for

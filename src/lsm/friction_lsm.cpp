@@ -36,8 +36,11 @@ namespace {
 // pivot order while that stays well conditioned (DEPS.md: 2-4x faster than re-factoring)
 // within one solve.
 class Klu {
-public:
-    Klu() { klu_defaults(&common_); common_.halt_if_singular = 0; }
+  public:
+    Klu() {
+        klu_defaults(&common_);
+        common_.halt_if_singular = 0;
+    }
     ~Klu() { release(); }
     Klu(const Klu&) = delete;
     Klu& operator=(const Klu&) = delete;
@@ -74,7 +77,7 @@ public:
         if (num_) klu_free_numeric(&num_, &common_);
     }
 
-private:
+  private:
     void release() {
         if (num_) klu_free_numeric(&num_, &common_);
         if (sym_) klu_free_symbolic(&sym_, &common_);
@@ -88,11 +91,15 @@ private:
 
 enum Kind : std::uint8_t { kFree = 0, kUpper = 1, kLower = 2, kFixed = 3 };
 
-double clip(double v, double lim) { return std::max(-lim, std::min(lim, v)); }
-double sign_of(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
+double clip(double v, double lim) {
+    return std::max(-lim, std::min(lim, v));
+}
+double sign_of(double v) {
+    return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
+}
 
 class LsmFriction final : public FrictionSolver {
-public:
+  public:
     explicit LsmFriction(const LsmParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::lsm; }
     std::int64_t pattern_analyses() const override { return analyses_; }
@@ -178,7 +185,8 @@ public:
                     out.f[p] = fb;
                 } else if (was_bouncing) {
                     left_bouncing_[p] = 1;
-                    kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
+                    kind_[p] =
+                        std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                     out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
                     changed = true;
                 }
@@ -200,9 +208,12 @@ public:
         for (std::size_t p = 0; p < n; ++p) {
             const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
             PairState st;
-            if (kind_[p] == kFixed && std::isfinite(out.tau_reverse[p])) st = PairState::bouncing;
-            else if (std::abs(out.f[p]) < ad_[p]) st = moving ? PairState::stopping : PairState::static_;
-            else st = moving ? PairState::dynamic : PairState::starting;
+            if (kind_[p] == kFixed && std::isfinite(out.tau_reverse[p]))
+                st = PairState::bouncing;
+            else if (std::abs(out.f[p]) < ad_[p])
+                st = moving ? PairState::stopping : PairState::static_;
+            else
+                st = moving ? PairState::dynamic : PairState::starting;
             memory.state[p] = static_cast<std::uint8_t>(st);
             memory.accel[p] = out.f[p];
             if (st == PairState::static_ || st == PairState::stopping) {
@@ -215,12 +226,13 @@ public:
             }
             if (gpp_[p] > 0.0 && st != PairState::bouncing) {
                 const double y = out.f[p] - w_[p] / gpp_[p];
-                cnt.max_kkt_residual = std::max(cnt.max_kkt_residual, std::abs(out.f[p] - clip(y, ad_[p])));
+                cnt.max_kkt_residual =
+                    std::max(cnt.max_kkt_residual, std::abs(out.f[p] - clip(y, ad_[p])));
             }
         }
     }
 
-private:
+  private:
     // Newton solution on the current sets: free rows G_FF f_F = -(w_free_F + G_FB f_B) (the
     // paper's linear system, Eq. 55), other rows keep their value. Result in rhs_.
     bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt) {
@@ -234,8 +246,10 @@ private:
                 const auto qq = static_cast<std::size_t>(q);
                 const auto r = static_cast<std::size_t>(g_.row[qq]);
                 const bool free_c = kind_[cc] == kFree, free_r = kind_[r] == kFree;
-                if (free_c && free_r) ax_[qq] = g_.value[qq] + (r == cc ? shift_ : 0.0);
-                else ax_[qq] = (r == cc) ? 1.0 : 0.0;
+                if (free_c && free_r)
+                    ax_[qq] = g_.value[qq] + (r == cc ? shift_ : 0.0);
+                else
+                    ax_[qq] = (r == cc) ? 1.0 : 0.0;
                 if (free_r && !free_c) rhs_[r] -= g_.value[qq] * f[cc];
             }
         }
@@ -355,15 +369,18 @@ private:
                 if (df == 0.0) continue;
                 f[p] = fn;
                 for (int q = g_.col_begin[p]; q < g_.col_begin[p + 1]; ++q)
-                    w_[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])] += g_.value[static_cast<std::size_t>(q)] * df;
+                    w_[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])] +=
+                        g_.value[static_cast<std::size_t>(q)] * df;
             }
             if (sweep % 10) continue;
             end_slips(g_, wfree_, f, w_);  // drop accumulated update round-off
             bool done = true;
             for (std::size_t p = 0; p < n && done; ++p) {
                 if (kind_[p] == kFixed) continue;
-                if (std::abs(f[p]) < ad_[p]) done = std::abs(w_[p]) <= params_.slip_tolerance;
-                else done = f[p] * w_[p] <= 0.0;
+                if (std::abs(f[p]) < ad_[p])
+                    done = std::abs(w_[p]) <= params_.slip_tolerance;
+                else
+                    done = f[p] * w_[p] <= 0.0;
             }
             if (done) {
                 ++cnt.pgs_rescues;

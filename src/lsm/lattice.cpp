@@ -39,9 +39,15 @@ void finish_topology(Model& m) {
     m.free_particles.clear();
     for (std::int32_t p = 0; p < m.n; ++p) {
         switch (m.kind[static_cast<std::size_t>(p)]) {
-            case ParticleKind::top_plate: m.top_plate.push_back(p); break;
-            case ParticleKind::bottom_plate: m.bottom_plate.push_back(p); break;
-            case ParticleKind::free: m.free_particles.push_back(p); break;
+            case ParticleKind::top_plate:
+                m.top_plate.push_back(p);
+                break;
+            case ParticleKind::bottom_plate:
+                m.bottom_plate.push_back(p);
+                break;
+            case ParticleKind::free:
+                m.free_particles.push_back(p);
+                break;
         }
     }
 }
@@ -131,9 +137,8 @@ Scene build_lattice(const Params& p, const LatticeSpec& spec) {
             }
         }
     }
-    std::sort(m.bonds.begin(), m.bonds.end(), [](const Bond& u, const Bond& v) {
-        return u.i != v.i ? u.i < v.i : u.j < v.j;
-    });
+    std::sort(m.bonds.begin(), m.bonds.end(),
+              [](const Bond& u, const Bond& v) { return u.i != v.i ? u.i < v.i : u.j < v.j; });
     finish_topology(m);
     sc.state = initial_state(m, std::move(x), std::move(z));
     return sc;

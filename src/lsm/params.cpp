@@ -13,10 +13,14 @@ double normal_force_from_mpa(double sigma_n_mpa, double rho_kg_m3, double vp_km_
 
 const char* to_string(FrictionMethod m) {
     switch (m) {
-        case FrictionMethod::none: return "none";
-        case FrictionMethod::iterative: return "iterative";
-        case FrictionMethod::cundall: return "cundall";
-        case FrictionMethod::lsm: return "lsm";
+        case FrictionMethod::none:
+            return "none";
+        case FrictionMethod::iterative:
+            return "iterative";
+        case FrictionMethod::cundall:
+            return "cundall";
+        case FrictionMethod::lsm:
+            return "lsm";
     }
     return "?";
 }
@@ -27,8 +31,10 @@ const char* to_string(LoadMode m) {
 
 const char* to_string(DtPolicy p) {
     switch (p) {
-        case DtPolicy::fixed: return "fixed";
-        case DtPolicy::adaptive: return "adaptive";
+        case DtPolicy::fixed:
+            return "fixed";
+        case DtPolicy::adaptive:
+            return "adaptive";
     }
     return "?";
 }

@@ -35,18 +35,18 @@ struct BreakClasses {
 };
 
 struct MaterialParams {
-    double mu = 0.8;          // intrinsic friction coefficient (Eq. 10), dimensionless
-    double viscosity = 0.064; // nu of the artificial viscosity F_v = -nu v (Eq. 9), M/time
+    double mu = 0.8;           // intrinsic friction coefficient (Eq. 10), dimensionless
+    double viscosity = 0.064;  // nu of the artificial viscosity F_v = -nu v (Eq. 9), M/time
     BreakClasses r_break;
 };
 
 struct LoadingParams {
-    double sigma_n_mpa = 300.0;           // normal stress held on the plates (Eq. 92), MPa
-    double rho_kg_m3 = 3000.0;            // rock density for Eq. 92, kg/m^3
-    double vp_km_s = 5.196152422706632;   // rock P-wave speed for Eq. 92 (3*sqrt(3)), km/s
-    double plate_speed_vp = 0.00024;      // plate speed V as a fraction of the model Vp
-                                          // sqrt(9/8); top plate +V, bottom -V (Fig. 6)
-    LoadMode mode = LoadMode::independent; // Eq. 82 (independent) or Eq. 81 (symmetric)
+    double sigma_n_mpa = 300.0;             // normal stress held on the plates (Eq. 92), MPa
+    double rho_kg_m3 = 3000.0;              // rock density for Eq. 92, kg/m^3
+    double vp_km_s = 5.196152422706632;     // rock P-wave speed for Eq. 92 (3*sqrt(3)), km/s
+    double plate_speed_vp = 0.00024;        // plate speed V as a fraction of the model Vp
+                                            // sqrt(9/8); top plate +V, bottom -V (Fig. 6)
+    LoadMode mode = LoadMode::independent;  // Eq. 82 (independent) or Eq. 81 (symmetric)
 };
 
 struct IterativeParams {
@@ -54,9 +54,9 @@ struct IterativeParams {
 };
 
 struct CundallParams {
-    double ks = 1.0;                 // joint (shear) stiffness K_s (Eq. 33), units of k
-    double c = 0.2;                  // safety factor of the stability bound (Eq. 38)
-    bool enforce_dt_bound = false;   // refuse a run whose dt/2 violates Eq. 38 (else warn)
+    double ks = 1.0;                // joint (shear) stiffness K_s (Eq. 33), units of k
+    double c = 0.2;                 // safety factor of the stability bound (Eq. 38)
+    bool enforce_dt_bound = false;  // refuse a run whose dt/2 violates Eq. 38 (else warn)
 };
 
 struct LsmParams {
@@ -74,28 +74,28 @@ struct FrictionParams {
 
 // Adaptive time step (Eqs. 98-100), model units.
 struct AdaptiveParams {
-    double dt0 = 0.2;      // Delta t_0: the "normal" step (Eq. 99)
-    double dt_min = 0.04;  // lower bound, used in violent events (Eq. 98)
-    double dt_max = 0.5;   // used while |v|max <= K (Eq. 98)
-    double K = 5e-4;       // |v|max at or below which dt = dt_max (Eq. 98), r0 per time unit
-    double K_prime = 1e-3; // scale K' of Eq. 99: dt -> dt0 K'/|v|max, r0 per time unit
-    double gamma1 = 0.1;   // memory when |v|max grows (Eq. 100): adapts fast
-    double gamma2 = 0.9;   // memory when |v|max falls: recovers slowly
+    double dt0 = 0.2;       // Delta t_0: the "normal" step (Eq. 99)
+    double dt_min = 0.04;   // lower bound, used in violent events (Eq. 98)
+    double dt_max = 0.5;    // used while |v|max <= K (Eq. 98)
+    double K = 5e-4;        // |v|max at or below which dt = dt_max (Eq. 98), r0 per time unit
+    double K_prime = 1e-3;  // scale K' of Eq. 99: dt -> dt0 K'/|v|max, r0 per time unit
+    double gamma1 = 0.1;    // memory when |v|max grows (Eq. 100): adapts fast
+    double gamma2 = 0.9;    // memory when |v|max falls: recovers slowly
 };
 
 struct TimeParams {
     DtPolicy policy = DtPolicy::fixed;
-    double dt = 0.1;           // fixed policy: the step; adaptive: the first step. Stable below
-                               // 2/sqrt(6) (lattice vibration limit)
-    double duration = 20000.0; // model time to simulate
+    double dt = 0.1;            // fixed policy: the step; adaptive: the first step. Stable below
+                                // 2/sqrt(6) (lattice vibration limit)
+    double duration = 20000.0;  // model time to simulate
     bool allow_unstable_dt = false;  // accept dt >= 2/sqrt(6) (stability studies)
     AdaptiveParams adaptive;
 };
 
 struct OutputParams {
-    double sample_interval = 10.0;  // model time between samples of mu_f and the ledger
-    double event_min_drop = 0.05;   // mu_f drop that makes a slip event (SPEC §4)
-    double snapshot_interval = 0.0; // model time between particle snapshots (0: none)
+    double sample_interval = 10.0;   // model time between samples of mu_f and the ledger
+    double event_min_drop = 0.05;    // mu_f drop that makes a slip event (SPEC §4)
+    double snapshot_interval = 0.0;  // model time between particle snapshots (0: none)
 };
 
 struct CheckpointParams {
@@ -136,7 +136,9 @@ inline double cundall_max_half_step(double ks, double c, double mass = 1.0) {
 }
 
 // Model P-wave speed of the triangular lattice with k = M = r0 = 1: sqrt(9/8).
-inline double model_vp() { return 1.0606601717798212; }
+inline double model_vp() {
+    return 1.0606601717798212;
+}
 
 const char* to_string(FrictionMethod m);
 const char* to_string(LoadMode m);

@@ -16,7 +16,13 @@ namespace lsm {
 
 // Friction memory of one touching unbonded pair, keyed by the stable pair identity
 // (i << 32 | j, i < j), never by a memory address.
-enum class PairState : std::uint8_t { dynamic = 0, static_ = 1, stopping = 2, starting = 3, bouncing = 4 };
+enum class PairState : std::uint8_t {
+    dynamic = 0,
+    static_ = 1,
+    stopping = 2,
+    starting = 3,
+    bouncing = 4
+};
 
 struct FrictionPairs {
     std::vector<std::uint64_t> key;   // sorted ascending
@@ -29,20 +35,20 @@ struct FrictionPairs {
 // the system by the plates (energy added); E_v, E_h and E_f are energy removed from the
 // mechanical budget. Balance: E_ke + E_p + E_f + E_v + E_h - W_ext = E0.
 struct Ledger {
-    double E0 = 0.0;        // total mechanical energy of the initial state
-    double E_f = 0.0;       // fracture energy (Eq. 70)
-    double E_v = 0.0;       // work done against viscosity (Eqs. 71-73)
-    double E_h = 0.0;       // heat: work done against intrinsic friction (Eqs. 75-77)
-    double E_h_neg = 0.0;   // summed negative heat increments (Eq. 94)
-    double E_th = 0.0;      // theoretical heat mu * N * 2V integrated (SPEC §4, Eq. 96)
-    double W_H = 0.0;       // horizontal plate work (Eq. 79)
-    double W_top = 0.0;     // normal-load work on the top plate (Eq. 80, W+)
-    double W_bottom = 0.0;  // normal-load work on the bottom plate (Eq. 80, W-)
+    double E0 = 0.0;                 // total mechanical energy of the initial state
+    double E_f = 0.0;                // fracture energy (Eq. 70)
+    double E_v = 0.0;                // work done against viscosity (Eqs. 71-73)
+    double E_h = 0.0;                // heat: work done against intrinsic friction (Eqs. 75-77)
+    double E_h_neg = 0.0;            // summed negative heat increments (Eq. 94)
+    double E_th = 0.0;               // theoretical heat mu * N * 2V integrated (SPEC §4, Eq. 96)
+    double W_H = 0.0;                // horizontal plate work (Eq. 79)
+    double W_top = 0.0;              // normal-load work on the top plate (Eq. 80, W+)
+    double W_bottom = 0.0;           // normal-load work on the bottom plate (Eq. 80, W-)
     double max_abs_W = 0.0;          // max |W_ext| so far
     double max_abs_imbalance = 0.0;  // max |E_ke + E_p + E_f + E_v + E_h - W_ext - E0| so far
-    double mu_f_weight = 0.0;   // time over which mu_f was accumulated
-    double mu_f_sum = 0.0;      // time-weighted sum of mu_f
-    double mu_f_sq_sum = 0.0;   // time-weighted sum of mu_f^2
+    double mu_f_weight = 0.0;        // time over which mu_f was accumulated
+    double mu_f_sum = 0.0;           // time-weighted sum of mu_f
+    double mu_f_sq_sum = 0.0;        // time-weighted sum of mu_f^2
     double mu_f_min = std::numeric_limits<double>::infinity();
     double mu_f_max = -std::numeric_limits<double>::infinity();
     std::int64_t bonds_broken = 0;
@@ -59,33 +65,33 @@ struct Ledger {
 // Friction solver diagnostics over the run (SPEC §3, "diagnostics are data"). Part of State so
 // that a resumed run reports exactly what an uninterrupted one does.
 struct FrictionCounters {
-    std::int64_t solves = 0;              // half steps in which the friction solver ran
-    std::int64_t pair_solves = 0;         // sum over solves of the number of pairs
-    std::int64_t newton_iterations = 0;   // lsm: active-set Newton iterations, all solves
-    std::int64_t newton_max = 0;          // lsm: most Newton iterations in one solve
-    std::int64_t state_iterations = 0;    // lsm: outer state (bouncing) loop iterations
-    std::int64_t iterations = 0;          // iterative: Jacobi sweeps, all solves
-    std::int64_t oscillations = 0;        // iterative: static<->dynamic flips inside a solve
-    std::int64_t primal_rescues = 0;      // lsm: solves finished by the primal active-set method
-    std::int64_t pgs_rescues = 0;         // lsm: solves finished by the projected Gauss-Seidel
-    std::int64_t unconverged = 0;         // solves that hit the paper's fallback (Sec. "lsm")
-    std::int64_t factorizations = 0;      // lsm: full KLU factorizations
-    std::int64_t refactorizations = 0;    // lsm: KLU refactorizations on a reused pattern
-    std::int64_t largest_system = 0;      // most pairs in one solve
-    std::int64_t static_pairs = 0;        // pair-solves that ended static or stopping
-    std::int64_t sliding_pairs = 0;       // ... dynamic or starting
-    std::int64_t bouncing_pairs = 0;      // ... bouncing (slip reversed inside the half step)
+    std::int64_t solves = 0;                 // half steps in which the friction solver ran
+    std::int64_t pair_solves = 0;            // sum over solves of the number of pairs
+    std::int64_t newton_iterations = 0;      // lsm: active-set Newton iterations, all solves
+    std::int64_t newton_max = 0;             // lsm: most Newton iterations in one solve
+    std::int64_t state_iterations = 0;       // lsm: outer state (bouncing) loop iterations
+    std::int64_t iterations = 0;             // iterative: Jacobi sweeps, all solves
+    std::int64_t oscillations = 0;           // iterative: static<->dynamic flips inside a solve
+    std::int64_t primal_rescues = 0;         // lsm: solves finished by the primal active-set method
+    std::int64_t pgs_rescues = 0;            // lsm: solves finished by the projected Gauss-Seidel
+    std::int64_t unconverged = 0;            // solves that hit the paper's fallback (Sec. "lsm")
+    std::int64_t factorizations = 0;         // lsm: full KLU factorizations
+    std::int64_t refactorizations = 0;       // lsm: KLU refactorizations on a reused pattern
+    std::int64_t largest_system = 0;         // most pairs in one solve
+    std::int64_t static_pairs = 0;           // pair-solves that ended static or stopping
+    std::int64_t sliding_pairs = 0;          // ... dynamic or starting
+    std::int64_t bouncing_pairs = 0;         // ... bouncing (slip reversed inside the half step)
     std::int64_t cundall_dt_violations = 0;  // half steps above the Eq. 38 bound
-    double max_slip_residual = 0.0;       // max |w_end| of static/stopping pairs
-    double max_kkt_residual = 0.0;        // max natural residual |f - clip(f - w/G_pp)|
+    double max_slip_residual = 0.0;          // max |w_end| of static/stopping pairs
+    double max_kkt_residual = 0.0;           // max natural residual |f - clip(f - w/G_pp)|
 };
 
 // Time-step record and the memory of the adaptive rule (Eqs. 98-100).
 struct DtRecord {
     static constexpr int kBins = 12;  // time-weighted histogram, log bins from 0.01 to 1
-    double next = 0.0;          // the step the next step() takes
-    double gamma_memory = 0.0;  // Delta t_gamma of the last step (Eq. 99); 0: none yet
-    double vmax_prev = 0.0;     // |v|max at the end of the last step (Eq. 100)
+    double next = 0.0;                // the step the next step() takes
+    double gamma_memory = 0.0;        // Delta t_gamma of the last step (Eq. 99); 0: none yet
+    double vmax_prev = 0.0;           // |v|max at the end of the last step (Eq. 100)
     double min = 0.0, max = 0.0;
     double max_precision_factor = 0.0;  // max of |v|max dt / r0 (Eq. 67)
     std::int64_t redone = 0;            // steps redone with half the step
@@ -96,8 +102,8 @@ struct State {
     std::int64_t step = 0;
     double time = 0.0;  // t of positions and velocities
 
-    std::vector<double> x, z;    // positions at t (x wrapped into [0, length_x))
-    std::vector<double> vx, vz;  // velocities at t (after the first half kick into t)
+    std::vector<double> x, z;               // positions at t (x wrapped into [0, length_x))
+    std::vector<double> vx, vz;             // velocities at t (after the first half kick into t)
     std::vector<std::uint8_t> bond_broken;  // per Model::bonds entry; irreversible
     std::vector<double> heat;               // friction heat per particle (half of each pair's)
     FrictionPairs pairs;
@@ -109,8 +115,10 @@ struct State {
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
 inline constexpr int kStateLayoutVersion = 3;
 static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: bump kStateLayoutVersion");
-static_assert(sizeof(FrictionCounters) == 19 * 8, "FrictionCounters changed: bump kStateLayoutVersion");
-static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8, "DtRecord changed: bump kStateLayoutVersion");
+static_assert(sizeof(FrictionCounters) == 19 * 8,
+              "FrictionCounters changed: bump kStateLayoutVersion");
+static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8,
+              "DtRecord changed: bump kStateLayoutVersion");
 
 // Every State field, once, in a fixed order. The visitor has
 //   template <class T> void scalar(std::string_view name, T& value);        // trivially copyable

@@ -30,7 +30,7 @@ void Simulation::set_state(State s) {
 
 // Contacts, friction memory alignment and elastic forces at the current positions.
 void Simulation::forces_at_current_positions() {
-    update_contacts(model_, state_, ws_);  // unbonded touching pairs (SPEC §1)
+    update_contacts(model_, state_, ws_);             // unbonded touching pairs (SPEC §1)
     if (friction_->method() != FrictionMethod::none)  // friction memory follows its pairs
         align_pair_memory(ws_.contacts, state_.pairs, pair_scratch_);
     compute_forces();  // F_I with every bond intact at this instant (Eqs. 5-6)
@@ -53,7 +53,8 @@ void Simulation::step() {
     if (state_.step == 0 && state_.ledger.E0 == 0.0) {  // E0: the initial mechanical energy
         for (std::int32_t p = 0; p < model_.n; ++p) {
             const auto q = static_cast<std::size_t>(p);
-            ws_.scratch[q] = 0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
+            ws_.scratch[q] =
+                0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
         }
         state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
     }
@@ -61,15 +62,15 @@ void Simulation::step() {
     double dt = state_.dt.next;
     if (adaptive) saved_ = state_;
     for (;;) {
-        book_theoretical_heat(0.5 * dt);  // E_th over [t, t + dt/2] with N(t)
+        book_theoretical_heat(0.5 * dt);               // E_th over [t, t + dt/2] with N(t)
         kick(0.5 * dt, /*implicit_viscosity=*/false);  // v(t + dt/2), Table V second half
         drift(dt);                                     // x(t + dt) = x(t) + dt v(t + dt/2)
         forces_at_current_positions();                 // F_I(t + dt-)
         kick(0.5 * dt, /*implicit_viscosity=*/true);   // v(t + dt): Tables I, IV
         break_bonds();                                 // Eq. 2 at t + dt: E_f, F_I(t + dt+)
         state_.time += dt;
-        observe(dt);                                   // ledger, mu_f, energy error at t + dt
-        book_theoretical_heat(0.5 * dt);               // E_th over [t + dt/2, t + dt]
+        observe(dt);                      // ledger, mu_f, energy error at t + dt
+        book_theoretical_heat(0.5 * dt);  // E_th over [t + dt/2, t + dt]
         if (!adaptive) break;
         const double next = adaptive_dt(dt);
         // Paper: "If at the end of a time step the calculated increment decreases, a value
@@ -91,7 +92,9 @@ void Simulation::step() {
     state_.step += 1;
 }
 
-void Simulation::compute_forces() { E_p_ = compute_elastic_forces(model_, state_, ws_); }
+void Simulation::compute_forces() {
+    E_p_ = compute_elastic_forces(model_, state_, ws_);
+}
 
 // Rigid plates (Fig. 6): each plate row moves as one body in z, pressed inward by the normal
 // load; horizontally the rows move at the prescribed +-V. F_bar is the mean force exerted by
@@ -178,7 +181,8 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
         friction_->solve(m, ws_.contacts, hs, s.pairs, s.friction, friction_out_);
         s.friction.solves += 1;
         s.friction.pair_solves += static_cast<std::int64_t>(ws_.contacts.size());
-        s.friction.largest_system = std::max<std::int64_t>(s.friction.largest_system, static_cast<std::int64_t>(ws_.contacts.size()));
+        s.friction.largest_system = std::max<std::int64_t>(
+            s.friction.largest_system, static_cast<std::int64_t>(ws_.contacts.size()));
         // Apply every pair's friction first: a particle in several pairs ends the half step
         // with the sum, and each pair's heat needs those final velocities.
         for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
@@ -192,15 +196,20 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
         for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
             const Contact& c = ws_.contacts[k];
             const double f = friction_out_.f[k];
-            const double w0 = (ws_.vx_start[static_cast<std::size_t>(c.i)] - ws_.vx_start[static_cast<std::size_t>(c.j)]) * c.tx +
-                              (ws_.vz_start[static_cast<std::size_t>(c.i)] - ws_.vz_start[static_cast<std::size_t>(c.j)]) * c.tz;
+            const double w0 = (ws_.vx_start[static_cast<std::size_t>(c.i)] -
+                               ws_.vx_start[static_cast<std::size_t>(c.j)]) *
+                                  c.tx +
+                              (ws_.vz_start[static_cast<std::size_t>(c.i)] -
+                               ws_.vz_start[static_cast<std::size_t>(c.j)]) *
+                                  c.tz;
             const double w1 = (vx[c.i] - vx[c.j]) * c.tx + (vz[c.i] - vz[c.j]) * c.tz;
             // Eq. 76 in mid-point form; for a bouncing pair the true friction before and after
             // the reversal instant tau (SPEC §6): a_d against |w| on both sides.
             const double tau = friction_out_.tau_reverse[k];
-            const double heat = std::isfinite(tau)
-                ? m.mass * c.a_dyn * 0.5 * (std::abs(w0) * tau + std::abs(w1) * (h - tau))
-                : -m.mass * f * h * 0.5 * (w0 + w1);
+            const double heat =
+                std::isfinite(tau)
+                    ? m.mass * c.a_dyn * 0.5 * (std::abs(w0) * tau + std::abs(w1) * (h - tau))
+                    : -m.mass * f * h * 0.5 * (w0 + w1);
             L.E_h += heat;
             if (heat < 0.0) L.E_h_neg += heat;
             s.heat[static_cast<std::size_t>(c.i)] += 0.5 * heat;  // where the heat is made
@@ -348,7 +357,8 @@ void Simulation::book_theoretical_heat(double h) {
     for (std::int32_t p : m.bottom_plate) f2 += ws_.fz[static_cast<std::size_t>(p)];
     const double normal = 0.5 * (f1 / static_cast<double>(m.top_plate.size()) -
                                  f2 / static_cast<double>(m.bottom_plate.size()));
-    state_.ledger.E_th += m.mu * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
+    state_.ledger.E_th +=
+        m.mu * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
 }
 
 // Eqs. 98-100 from |v|max at the end of the step just taken (obs_.vmax):
@@ -363,8 +373,8 @@ double Simulation::adaptive_dt(double dt_used) {
     const double v = obs_.vmax;
     const double gamma = v >= r.vmax_prev ? a.gamma1 : a.gamma2;
     const double previous = r.gamma_memory > 0.0 ? r.gamma_memory : dt_used;
-    const double dt_gamma = v > 0.0 ? a.dt0 * (1.0 - gamma) * a.K_prime / v + gamma * previous
-                                    : a.dt_max;
+    const double dt_gamma =
+        v > 0.0 ? a.dt0 * (1.0 - gamma) * a.K_prime / v + gamma * previous : a.dt_max;
     r.gamma_memory = std::min(dt_gamma, a.dt_max);  // bounded memory: no runaway after quiet spells
     r.vmax_prev = v;
     if (v <= a.K) return a.dt_max;
@@ -375,7 +385,8 @@ void Simulation::record_dt(double dt) {
     DtRecord& r = state_.dt;
     r.min = state_.step == 0 ? dt : std::min(r.min, dt);
     r.max = std::max(r.max, dt);
-    r.max_precision_factor = std::max(r.max_precision_factor, obs_.vmax * dt / model_.r0);  // Eq. 67
+    r.max_precision_factor =
+        std::max(r.max_precision_factor, obs_.vmax * dt / model_.r0);  // Eq. 67
     // Log bins from 0.01 to 1 (12 bins): model time spent at each dt.
     const double u = (std::log10(dt) + 2.0) / 2.0 * DtRecord::kBins;
     const int bin = std::clamp(static_cast<int>(std::floor(u)), 0, DtRecord::kBins - 1);
@@ -395,8 +406,10 @@ void Simulation::drift(double dt) {
     for (std::int32_t p = 0; p < m.n; ++p) {
         double xn = x[p] + dt * vx[p];
         if (periodic) {
-            if (xn >= L) xn -= L;
-            else if (xn < 0.0) xn += L;
+            if (xn >= L)
+                xn -= L;
+            else if (xn < 0.0)
+                xn += L;
         }
         x[p] = xn;
         z[p] += dt * vz[p];
@@ -409,14 +422,19 @@ void Simulation::check_finite() const {
     const LimitParams& lim = model_.params.limits;
     std::ostringstream msg;
     msg << "numerical failure at step " << state_.step + 1 << ", t = " << state_.time << ": ";
-    if (!std::isfinite(obs_.E_ke)) msg << "non-finite kinetic energy (velocities)";
-    else if (!std::isfinite(obs_.E_p)) msg << "non-finite potential energy (positions)";
-    else if (!std::isfinite(obs_.energy_error)) msg << "non-finite energy error";
+    if (!std::isfinite(obs_.E_ke))
+        msg << "non-finite kinetic energy (velocities)";
+    else if (!std::isfinite(obs_.E_p))
+        msg << "non-finite potential energy (positions)";
+    else if (!std::isfinite(obs_.energy_error))
+        msg << "non-finite energy error";
     else if (obs_.energy_error > lim.max_energy_error)
-        msg << "energy error " << obs_.energy_error << " exceeds limits.max_energy_error = " << lim.max_energy_error
+        msg << "energy error " << obs_.energy_error
+            << " exceeds limits.max_energy_error = " << lim.max_energy_error
             << " (runaway energy; dt " << obs_.dt << ")";
     else if (obs_.vmax > lim.max_speed)
-        msg << "particle speed " << obs_.vmax << " exceeds limits.max_speed = " << lim.max_speed << " (dt " << obs_.dt << ")";
+        msg << "particle speed " << obs_.vmax << " exceeds limits.max_speed = " << lim.max_speed
+            << " (dt " << obs_.dt << ")";
     else
         return;
     throw NumericalFailure(msg.str());

@@ -21,22 +21,22 @@ struct NumericalFailure : std::runtime_error {
 // the runner samples. Recomputed every step; not state.
 struct Observables {
     double time = 0.0;
-    double dt = 0.0;             // the step taken from t
-    double E_ke = 0.0;           // Eq. 68 at v(t), all particles
-    double E_p = 0.0;            // Eq. 69 at x(t), after breaks
-    double energy_error = 0.0;   // SPEC §6
-    double mu_f = 0.0;           // Eq. 95, resisting shear > 0
-    double plate_normal = 0.0;   // mean normal force per plate particle, 1/2 (F1 - F2).z
-    double plate_shear = 0.0;    // mean shear force per plate particle, -1/2 (F1 - F2).x
-    double top_z = 0.0;          // plate positions (rows are rigid)
+    double dt = 0.0;            // the step taken from t
+    double E_ke = 0.0;          // Eq. 68 at v(t), all particles
+    double E_p = 0.0;           // Eq. 69 at x(t), after breaks
+    double energy_error = 0.0;  // SPEC §6
+    double mu_f = 0.0;          // Eq. 95, resisting shear > 0
+    double plate_normal = 0.0;  // mean normal force per plate particle, 1/2 (F1 - F2).z
+    double plate_shear = 0.0;   // mean shear force per plate particle, -1/2 (F1 - F2).x
+    double top_z = 0.0;         // plate positions (rows are rigid)
     double bottom_z = 0.0;
-    double vmax = 0.0;           // max |v(t)| over free particles
-    std::int32_t contacts = 0;   // touching unbonded pairs
-    bool loaded = false;         // plate_normal above half the target load: mu_f meaningful
+    double vmax = 0.0;          // max |v(t)| over free particles
+    std::int32_t contacts = 0;  // touching unbonded pairs
+    bool loaded = false;        // plate_normal above half the target load: mu_f meaningful
 };
 
 class Simulation {
-public:
+  public:
     explicit Simulation(Scene scene);
 
     // One step: x(t), v(t) -> x(t + dt), v(t + dt) (Table V, see stepper.cpp).
@@ -52,7 +52,7 @@ public:
     // The observables of the step that led to a checkpointed State (reporting only).
     void restore_observables(const Observables& o) { obs_ = o; }
 
-private:
+  private:
     void compute_forces();
     void forces_at_current_positions();
     void plate_accelerations(double& a_top, double& a_bottom) const;
@@ -72,9 +72,9 @@ private:
     FrictionOutput friction_out_;
     FrictionPairs pair_scratch_;
     Observables obs_;
-    State saved_;               // start of the current step (adaptive redo)
-    bool forces_valid_ = false; // Workspace forces/contacts belong to the current State
-    double E_p_ = 0.0;  // potential energy at the current positions (bonds as of now)
+    State saved_;                // start of the current step (adaptive redo)
+    bool forces_valid_ = false;  // Workspace forces/contacts belong to the current State
+    double E_p_ = 0.0;           // potential energy at the current positions (bonds as of now)
 };
 
 }  // namespace lsm

@@ -16,7 +16,7 @@ struct Contact {
     double r = 0.0;
     double ex = 0.0, ez = 0.0;  // e_r = (x_i - x_j) / r, minimum image
     double tx = 0.0, tz = 0.0;  // t = perp(e_r) = (-ez, ex)
-    double a_dyn = 0.0;  // dynamic friction acceleration a_d = mu k/M (r0 - r)/r0 (Eq. 10)
+    double a_dyn = 0.0;         // dynamic friction acceleration a_d = mu k/M (r0 - r)/r0 (Eq. 10)
 };
 
 struct Workspace {

@@ -47,7 +47,8 @@ TEST(Checkpoint, LockstepRoundTripIsBitExact) {
     prog.series.append(a);
     prog.next_sample = 123.0;
     const fs::path f = temp_file("rt.h5");
-    write_checkpoint(f.string(), a.state(), a.observables(), prog, "name: busy\n", nlohmann::json{{"name", "busy"}}, "abc");
+    write_checkpoint(f.string(), a.state(), a.observables(), prog, "name: busy\n",
+                     nlohmann::json{{"name", "busy"}}, "abc");
     CheckpointData c = read_checkpoint(f.string());
     fs::remove(f);
     EXPECT_EQ(state_digest(c.state), state_digest(a.state()));
@@ -69,7 +70,8 @@ TEST(Checkpoint, DamagedOrTruncatedFilesAreRefused) {
     for (int k = 0; k < 200; ++k) a.step();
     RunProgress prog;
     const fs::path f = temp_file("dmg.h5");
-    write_checkpoint(f.string(), a.state(), a.observables(), prog, "", nlohmann::json::object(), "");
+    write_checkpoint(f.string(), a.state(), a.observables(), prog, "", nlohmann::json::object(),
+                     "");
     const auto size = fs::file_size(f);
     std::string bytes(size, '\0');
     {
@@ -117,9 +119,11 @@ TEST(Checkpoint, AtomicWriteLeavesNoTemporaryAndReplacesStale) {
         std::ofstream out(f);
         out << "stale, not HDF5";
     }
-    write_checkpoint(f.string(), a.state(), a.observables(), RunProgress{}, "", nlohmann::json::object(), "");
+    write_checkpoint(f.string(), a.state(), a.observables(), RunProgress{}, "",
+                     nlohmann::json::object(), "");
     EXPECT_NO_THROW(read_checkpoint(f.string()));
     for (const auto& e : fs::directory_iterator(f.parent_path()))
-        EXPECT_EQ(e.path().filename().string().find(f.filename().string() + ".tmp"), std::string::npos);
+        EXPECT_EQ(e.path().filename().string().find(f.filename().string() + ".tmp"),
+                  std::string::npos);
     fs::remove(f);
 }

@@ -68,10 +68,14 @@ struct Harness {
         s.vz = vfz;
         for (std::size_t k = 0; k < ws.contacts.size(); ++k) {
             const Contact& c = ws.contacts[k];
-            s.vx[static_cast<std::size_t>(c.i)] += h * resp[static_cast<std::size_t>(c.i)] * out.f[k] * c.tx;
-            s.vz[static_cast<std::size_t>(c.i)] += h * resp[static_cast<std::size_t>(c.i)] * out.f[k] * c.tz;
-            s.vx[static_cast<std::size_t>(c.j)] -= h * resp[static_cast<std::size_t>(c.j)] * out.f[k] * c.tx;
-            s.vz[static_cast<std::size_t>(c.j)] -= h * resp[static_cast<std::size_t>(c.j)] * out.f[k] * c.tz;
+            s.vx[static_cast<std::size_t>(c.i)] +=
+                h * resp[static_cast<std::size_t>(c.i)] * out.f[k] * c.tx;
+            s.vz[static_cast<std::size_t>(c.i)] +=
+                h * resp[static_cast<std::size_t>(c.i)] * out.f[k] * c.tz;
+            s.vx[static_cast<std::size_t>(c.j)] -=
+                h * resp[static_cast<std::size_t>(c.j)] * out.f[k] * c.tx;
+            s.vz[static_cast<std::size_t>(c.j)] -=
+                h * resp[static_cast<std::size_t>(c.j)] * out.f[k] * c.tz;
         }
     }
     double slip(std::size_t k) const {
@@ -85,8 +89,8 @@ struct Harness {
 // friction), overlapping by 0.01 r0: a_d = mu k/M * 0.01 (Eq. 10). The contact tangent is
 // along x (up to sign), so an x acceleration of particle 1 is a pure tangential load.
 Harness pressed_pair(FrictionMethod method, double ks = 1.0) {
-    return Harness(method, {0.0, 0.0}, {0.0, 0.99}, {ParticleKind::bottom_plate, ParticleKind::free},
-                   0.8, ks);
+    return Harness(method, {0.0, 0.0}, {0.0, 0.99},
+                   {ParticleKind::bottom_plate, ParticleKind::free}, 0.8, ks);
 }
 
 }  // namespace
@@ -176,8 +180,10 @@ Kkt kkt(const Harness& H) {
     for (std::size_t k = 0; k < H.ws.contacts.size(); ++k) {
         const double ad = H.ws.contacts[k].a_dyn, f = H.out.f[k], w = H.slip(k);
         r.bound = std::max(r.bound, std::abs(f) - ad);
-        if (std::abs(f) < ad * (1 - 1e-12)) r.slip = std::max(r.slip, std::abs(w));
-        else r.sign = std::max(r.sign, (f > 0 ? 1.0 : -1.0) * w);  // slip along f: wrong
+        if (std::abs(f) < ad * (1 - 1e-12))
+            r.slip = std::max(r.slip, std::abs(w));
+        else
+            r.sign = std::max(r.sign, (f > 0 ? 1.0 : -1.0) * w);  // slip along f: wrong
     }
     return r;
 }
@@ -210,11 +216,14 @@ TEST(Coupled, LsmHoldsAllStaticConstraintsWhereIterativeFails) {
         it_worst_slip = std::max(it_worst_slip, kkt(I).slip);
         it_osc += I.s.friction.oscillations;
         it_unconv += I.s.friction.unconverged;
-        EXPECT_EQ(L.s.friction.unconverged, 0) << "newton " << L.s.friction.newton_iterations << " pgs " << L.s.friction.pgs_rescues << " pairs " << L.ws.contacts.size() << " fact " << L.s.friction.factorizations;
+        EXPECT_EQ(L.s.friction.unconverged, 0)
+            << "newton " << L.s.friction.newton_iterations << " pgs " << L.s.friction.pgs_rescues
+            << " pairs " << L.ws.contacts.size() << " fact " << L.s.friction.factorizations;
     }
-    std::printf("[measured] iterative on 40 clusters: %lld state flips, %lld unconverged, "
-                "worst static slip %.3g\n",
-                static_cast<long long>(it_osc), static_cast<long long>(it_unconv), it_worst_slip);
+    std::printf(
+        "[measured] iterative on 40 clusters: %lld state flips, %lld unconverged, "
+        "worst static slip %.3g\n",
+        static_cast<long long>(it_osc), static_cast<long long>(it_unconv), it_worst_slip);
     EXPECT_TRUE(it_osc > 0 || it_unconv > 0 || it_worst_slip > 1e-6);
 }
 
@@ -360,11 +369,12 @@ TEST(FrictionLedger, FlatFaultWithLsmBalancesEnergyThroughSlips) {
     const Ledger& L = sim.state().ledger;
     const FrictionCounters& c = sim.state().friction;
     const double eps_h = std::abs(L.E_h_neg / (L.E_h - L.E_h_neg));
-    std::printf("[measured] small fault lsm: max energy error %.3g, E_h %.4g, E_th %.4g, eps_h %.3g, "
-                "mu_f max %.3f min after peak %.3f, solves %lld, newton max %lld, unconverged %lld\n",
-                L.max_energy_error(), L.E_h, L.E_th, eps_h, mu_max, mu_min_after_peak,
-                static_cast<long long>(c.solves), static_cast<long long>(c.newton_max),
-                static_cast<long long>(c.unconverged));
+    std::printf(
+        "[measured] small fault lsm: max energy error %.3g, E_h %.4g, E_th %.4g, eps_h %.3g, "
+        "mu_f max %.3f min after peak %.3f, solves %lld, newton max %lld, unconverged %lld\n",
+        L.max_energy_error(), L.E_h, L.E_th, eps_h, mu_max, mu_min_after_peak,
+        static_cast<long long>(c.solves), static_cast<long long>(c.newton_max),
+        static_cast<long long>(c.unconverged));
     EXPECT_LT(L.max_energy_error(), 1e-3);
     EXPECT_GT(L.E_h, 0.0);
     EXPECT_LT(eps_h, 1e-4);

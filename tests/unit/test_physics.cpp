@@ -4,12 +4,12 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <numbers>
 #include <random>
 #include <set>
-#include <cstring>
 
 #include "lsm/contacts.hpp"
 #include "lsm/digest.hpp"
@@ -46,8 +46,8 @@ TEST(ForceLaws, TwoParticleBondByHand) {
     // (0.9, 1.2): r = 1.5, stretch 0.5; the force on particle 0 points to particle 1 with
     // magnitude 0.5: (0.3, 0.4). Energy 1/2 * 0.25 = 0.125 (Eq. 1 without V0).
     Params p = quiet_params();
-    Scene sc = build_custom(p, 0.0, {0.0, 0.9}, {0.0, 1.2}, {ParticleKind::free, ParticleKind::free},
-                            {Bond{0, 1, 0}}, {0, 0});
+    Scene sc = build_custom(p, 0.0, {0.0, 0.9}, {0.0, 1.2},
+                            {ParticleKind::free, ParticleKind::free}, {Bond{0, 1, 0}}, {0, 0});
     Workspace ws;
     for (auto* v : {&ws.fx, &ws.fz}) v->assign(2, 0.0);
     const double ep = compute_elastic_forces(sc.model, sc.state, ws);
@@ -66,9 +66,11 @@ TEST(ForceLaws, ForceIsMinusEnergyGradient) {
     const RepulsionLaw rep{1.0, 1.0};
     const double eps = 1e-6;
     for (double r : {0.7, 0.95, 1.0 - 1e-3, 1.05, 1.3}) {
-        EXPECT_NEAR(bond.force_along_er(r), -(bond.energy(r + eps) - bond.energy(r - eps)) / (2 * eps), 1e-8);
+        EXPECT_NEAR(bond.force_along_er(r),
+                    -(bond.energy(r + eps) - bond.energy(r - eps)) / (2 * eps), 1e-8);
         if (std::abs(r - 1.0) > 2 * eps) {
-            EXPECT_NEAR(rep.force_along_er(r), -(rep.energy(r + eps) - rep.energy(r - eps)) / (2 * eps), 1e-8);
+            EXPECT_NEAR(rep.force_along_er(r),
+                        -(rep.energy(r + eps) - rep.energy(r - eps)) / (2 * eps), 1e-8);
         }
     }
     // Unbonded pairs do not attract (Eq. 6 with R = r0).
@@ -175,7 +177,8 @@ TEST(Integrator, FreeLatticeConservesEnergyWithinVerletBound) {
             sim.step();
             worst = std::max(worst, sim.observables().energy_error);
         }
-        std::printf("[measured] free lattice dt %.2f: max energy error %.3g (bound %.3g)\n", dt, worst, bound);
+        std::printf("[measured] free lattice dt %.2f: max energy error %.3g (bound %.3g)\n", dt,
+                    worst, bound);
         EXPECT_LT(worst, bound) << "dt = " << dt;
         EXPECT_GT(worst, 0.0);  // the measured band is real, not zero by construction
     }
@@ -206,7 +209,8 @@ TEST(Integrator, TimeReversalReturnsToStart) {
         dx -= 12.0 * std::round(dx / 12.0);
         err = std::max({err, std::abs(dx), std::abs(sim.state().z[q] - z0[q])});
     }
-    std::printf("[measured] time reversal: max position error %.3g r0 after 2 x %d steps\n", err, N);
+    std::printf("[measured] time reversal: max position error %.3g r0 after 2 x %d steps\n", err,
+                N);
     EXPECT_LT(err, 1e-11);
 }
 
@@ -331,7 +335,8 @@ TEST(Plates, SymmetricModeMovesPlatesOppositely) {
     Simulation sim(build_two_blocks(p));
     for (int k = 0; k < 500; ++k) sim.step();
     const Model& m = sim.model();
-    const double top = sim.state().z[static_cast<std::size_t>(m.top_plate[0])] - (m.nrows - 1) * m.row_spacing;
+    const double top =
+        sim.state().z[static_cast<std::size_t>(m.top_plate[0])] - (m.nrows - 1) * m.row_spacing;
     const double bot = sim.state().z[static_cast<std::size_t>(m.bottom_plate[0])];
     EXPECT_LT(top, 0.0);
     EXPECT_NEAR(top, -bot, 1e-12);
@@ -371,12 +376,18 @@ TEST(Contacts, VerletListFindsExactlyTheTouchingUnbondedPairs) {
         const State& s = sim.state();
         for (std::int32_t i = 0; i < m.n; ++i)
             for (std::int32_t j = i + 1; j < m.n; ++j) {
-                const double dx = min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
-                const double dz = s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
+                const double dx = min_image(
+                    m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
+                const double dz =
+                    s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
                 if (dx * dx + dz * dz >= 1.0) continue;
                 bool bonded = false;
-                for (std::int32_t q = m.slot_begin[static_cast<std::size_t>(i)]; q < m.slot_begin[static_cast<std::size_t>(i) + 1]; ++q)
-                    if (m.slots[static_cast<std::size_t>(q)].other == j && !s.bond_broken[static_cast<std::size_t>(m.slots[static_cast<std::size_t>(q)].bond)]) bonded = true;
+                for (std::int32_t q = m.slot_begin[static_cast<std::size_t>(i)];
+                     q < m.slot_begin[static_cast<std::size_t>(i) + 1]; ++q)
+                    if (m.slots[static_cast<std::size_t>(q)].other == j &&
+                        !s.bond_broken[static_cast<std::size_t>(
+                            m.slots[static_cast<std::size_t>(q)].bond)])
+                        bonded = true;
                 if (!bonded) expect.insert(pair_key(i, j));
             }
         Workspace ws = sim.workspace();
@@ -488,9 +499,11 @@ TEST(AdaptiveDt, FlatFaultBalancesEnergyWithFewerSteps) {
     pf.time.dt = 0.1;
     Simulation f(build_two_blocks(pf));
     while (f.state().time < 2000.0 - 0.05) f.step();
-    std::printf("[measured] adaptive: %lld steps (fixed 0.1: %lld), max energy error %.3g, E_h %.5g vs %.5g\n",
-                static_cast<long long>(a.state().step), static_cast<long long>(f.state().step),
-                a.state().ledger.max_energy_error(), a.state().ledger.E_h, f.state().ledger.E_h);
+    std::printf(
+        "[measured] adaptive: %lld steps (fixed 0.1: %lld), max energy error %.3g, E_h %.5g vs "
+        "%.5g\n",
+        static_cast<long long>(a.state().step), static_cast<long long>(f.state().step),
+        a.state().ledger.max_energy_error(), a.state().ledger.E_h, f.state().ledger.E_h);
     EXPECT_LT(a.state().ledger.max_energy_error(), 1e-3);
     EXPECT_LT(a.state().step, f.state().step);
     EXPECT_EQ(a.state().friction.unconverged, 0);
