@@ -95,6 +95,7 @@ add_library(lsm_io
   runner/series.cpp
   runner/events.cpp
   runner/summary.cpp
+  runner/sweep.cpp
   runner/run.cpp)
 target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)
 target_compile_definitions(lsm_io PUBLIC LSM_VERSION="${PROJECT_VERSION}")

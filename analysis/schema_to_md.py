@@ -26,6 +26,8 @@ def fmt_num(x):
         return "true" if x else "false"
     if isinstance(x, int):
         return str(x)
+    if isinstance(x, (list, dict)):
+        return json.dumps(x)
     if x.is_integer() and abs(x) < 1e6:
         return str(int(x))
     if x.is_integer():

@@ -5,7 +5,9 @@
 //   4 output / I/O failure, 5 interrupted by SIGINT/SIGTERM (checkpoint written),
 //   1 internal error (a bug: please report).
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <csignal>
+#include <thread>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -14,6 +16,7 @@
 #include "run.hpp"
 #include "scenario.hpp"
 #include "summary.hpp"
+#include "sweep.hpp"
 
 namespace {
 constexpr int kExitInvalidInput = 2;
@@ -40,6 +43,9 @@ int main(int argc, char** argv) {
     int threads = 1;
     bool quiet = false;
     bool resume = false;
+    int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    int sweep_case = -1;
+    std::string emit_slurm;
     app.add_option("scenario", scenario_path, "Scenario file (YAML), see docs/SCENARIO.md")
         ->required();
     app.add_option("--out", out_dir, "Output directory (default: runs/<scenario name>)");
@@ -55,6 +61,11 @@ int main(int argc, char** argv) {
                  "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
                  "the newest is damaged; a fresh run if there is none). Only fields marked "
                  "resume-safe in the schema (duration, output and checkpoint cadences) may differ");
+    app.add_option("-j,--jobs", jobs, "Sweeps: cases run at once as separate processes (default: the core count)")
+        ->check(CLI::Range(1, 1024));
+    app.add_option("--sweep-case", sweep_case, "Sweeps: run only case N (what each parallel process or Slurm task does)")
+        ->check(CLI::Range(0, 1000000));
+    app.add_option("--emit-slurm", emit_slurm, "Sweeps: write a Slurm job-array script (one case per task) to FILE and exit");
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -67,10 +78,52 @@ int main(int argc, char** argv) {
     }
 
     try {
-        const lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(scenario_path, overrides);
-        lsm::io::RunOptions opt;
-        opt.out_dir =
+        lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(scenario_path, overrides);
+        const std::string base =
             out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string() : out_dir;
+        const auto cases = lsm::io::expand_sweep(sc);
+        lsm::io::RunOptions opt;
+        opt.out_dir = base;
+        if (sweep_case >= 0) {
+            const auto q = static_cast<std::size_t>(sweep_case);
+            if (q >= cases.size())
+                throw lsm::io::ScenarioError(sc.source, 0, 0, "sweep",
+                                             "--sweep-case " + std::to_string(sweep_case) +
+                                                 ": the scenario's sweep has " +
+                                                 std::to_string(cases.size()) + " cases");
+            auto all = overrides;
+            for (const auto& o : cases[q].overrides) all.push_back(o);
+            sc = lsm::io::load_scenario_file(scenario_path, all);
+            opt.out_dir = (std::filesystem::path(base) / cases[q].name).string();
+            opt.sweep_case = {{"index", sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
+        } else if (!cases.empty()) {
+            lsm::io::SweepOptions so;
+            so.scenario_path = scenario_path;
+            so.user_overrides = overrides;
+            so.out_dir = base;
+            so.jobs = jobs;
+            so.threads = threads;
+            so.quiet = quiet;
+            if (!emit_slurm.empty()) {
+                lsm::io::write_slurm_script(emit_slurm, sc, cases, so);
+                if (!quiet)
+                    std::fprintf(stderr, "lsm-runner: wrote %s (%zu cases)\n", emit_slurm.c_str(),
+                                 cases.size());
+                return 0;
+            }
+            // Signals must interrupt the wait for the cases so that they can be forwarded.
+            struct sigaction sa {};
+            sa.sa_handler = on_stop_signal;
+            sigemptyset(&sa.sa_mask);
+            sa.sa_flags = 0;
+            sigaction(SIGINT, &sa, nullptr);
+            sigaction(SIGTERM, &sa, nullptr);
+            const int rc = lsm::io::run_sweep(sc, cases, so);
+            if (!quiet)
+                std::fprintf(stderr, "lsm-runner: sweep of %zu cases %s; index in %s/sweep_index.json\n",
+                             cases.size(), rc == 0 ? "completed" : "incomplete", base.c_str());
+            return rc;
+        }
         opt.threads = threads;
         opt.quiet = quiet;
         opt.resume = resume;

@@ -446,6 +446,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
 
     nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, final);
     if (!final.warnings.empty()) summary["warnings"] = final.warnings;
+    if (!opt.sweep_case.is_null()) summary["sweep_case"] = opt.sweep_case;
     write_file_atomic((out / "timeseries.csv").string(), final.series.csv());
     write_series_h5((out / "timeseries.h5").string(), final.series);
     write_file_atomic(summary_path, dump_json(summary));

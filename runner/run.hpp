@@ -16,6 +16,7 @@ struct RunOptions {
     int threads = 1;      // OpenMP threads of the step
     bool quiet = false;   // no progress output
     bool resume = false;  // continue from the newest usable checkpoint in out_dir/checkpoints
+    nlohmann::json sweep_case;  // set for one case of a sweep: echoed in the summary
 };
 
 // Set by the SIGINT/SIGTERM handler: the run finishes its step, checkpoints and throws

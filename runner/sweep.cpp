@@ -1,0 +1,211 @@
+#include "sweep.hpp"
+
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "run.hpp"
+#include "summary.hpp"
+
+extern char** environ;
+
+namespace lsm::io {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string value_text(const nlohmann::json& v) {
+    if (v.is_string()) return v.get<std::string>();
+    if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
+    if (v.is_number_integer()) return std::to_string(v.get<long long>());
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.17g", v.get<double>());
+    return buf;
+}
+
+}  // namespace
+
+std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
+    std::vector<SweepCase> cases;
+    const nlohmann::json& sw = sc.resolved.at("sweep");
+    const nlohmann::json& over = sw.at("over");
+    if (over.empty()) return cases;
+    std::vector<std::pair<std::string, std::vector<nlohmann::json>>> axes;
+    for (std::size_t k = 0; k < over.size(); ++k) {
+        const nlohmann::json& e = over[k];
+        const std::string where = "sweep.over[" + std::to_string(k) + "]";
+        // Defaults fill both: 'values' is [] and 'range.count' 0 unless given.
+        const bool has_values = e.contains("values") && !e["values"].empty();
+        const bool has_range = e.contains("range") && e["range"].value("count", 0) > 0;
+        if (has_values == has_range)
+            throw scenario_error_at(sc, "sweep.over", where + " needs exactly one of 'values' and 'range'");
+        std::vector<nlohmann::json> vals;
+        if (has_values) {
+            for (const auto& v : e["values"]) vals.push_back(v);
+        } else {
+            const double a = e["range"]["from"].get<double>(), b = e["range"]["to"].get<double>();
+            const int n = e["range"]["count"].get<int>();
+            for (int q = 0; q < n; ++q) vals.push_back(n == 1 ? a : a + (b - a) * q / (n - 1));
+        }
+        axes.emplace_back(e["key"].get<std::string>(), std::move(vals));
+    }
+    std::vector<std::vector<std::size_t>> picks;
+    if (sw.at("mode") == "zip") {
+        const std::size_t n = axes[0].second.size();
+        for (const auto& a : axes)
+            if (a.second.size() != n)
+                throw scenario_error_at(sc, "sweep.over", "zip mode needs lists of equal length; '" + a.first +
+                                                              "' has " + std::to_string(a.second.size()) +
+                                                              ", '" + axes[0].first + "' " + std::to_string(n));
+        for (std::size_t q = 0; q < n; ++q) picks.push_back(std::vector<std::size_t>(axes.size(), q));
+    } else {
+        std::size_t total = 1;
+        for (const auto& a : axes) total *= a.second.size();
+        if (total > 100000) throw scenario_error_at(sc, "sweep.over", "the sweep has " + std::to_string(total) + " cases (limit 100000)");
+        for (std::size_t q = 0; q < total; ++q) {  // first axis varies slowest
+            std::vector<std::size_t> idx(axes.size());
+            std::size_t r = q;
+            for (std::size_t a = axes.size(); a-- > 0;) {
+                idx[a] = r % axes[a].second.size();
+                r /= axes[a].second.size();
+            }
+            picks.push_back(idx);
+        }
+    }
+    for (std::size_t q = 0; q < picks.size(); ++q) {
+        SweepCase c;
+        char name[32];
+        std::snprintf(name, sizeof name, "case_%03zu", q);
+        c.name = name;
+        c.values = nlohmann::json::object();
+        for (std::size_t a = 0; a < axes.size(); ++a) {
+            const nlohmann::json& v = axes[a].second[picks[q][a]];
+            c.overrides.push_back(axes[a].first + "=" + value_text(v));
+            c.values[axes[a].first] = v;
+        }
+        cases.push_back(std::move(c));
+    }
+    // Validate every case now, with the same messages as --set, before anything runs.
+    for (std::size_t q = 0; q < cases.size(); ++q) {
+        std::vector<std::string> all = {};
+        for (const auto& o : cases[q].overrides) all.push_back(o);
+        try {
+            (void)load_scenario_text(sc.text, sc.source, all);
+        } catch (const ScenarioError& e) {
+            throw ScenarioError(e.file, e.line, e.column, e.key_path,
+                                "sweep " + cases[q].name + ": " + e.message);
+        }
+    }
+    return cases;
+}
+
+namespace {
+
+std::vector<std::string> case_args(const std::string& exe, const SweepOptions& o, std::size_t index) {
+    std::vector<std::string> a = {exe, o.scenario_path, "--out", o.out_dir, "--sweep-case", std::to_string(index),
+                                  "--resume", "--quiet", "--threads", std::to_string(o.threads)};
+    for (const auto& s : o.user_overrides) {
+        a.push_back("--set");
+        a.push_back(s);
+    }
+    return a;
+}
+
+void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases, const SweepOptions& o,
+                 const std::vector<std::string>& status) {
+    nlohmann::json idx;
+    idx["format"] = "lsm-sweep-index/1";
+    idx["scenario"] = sc.params.name;
+    idx["scenario_sha256"] = sc.sha256;
+    idx["mode"] = sc.resolved["sweep"]["mode"];
+    idx["cases"] = nlohmann::json::array();
+    for (std::size_t q = 0; q < cases.size(); ++q)
+        idx["cases"].push_back({{"index", q}, {"name", cases[q].name}, {"dir", cases[q].name},
+                                {"values", cases[q].values}, {"status", status[q]}});
+    write_file_atomic((fs::path(o.out_dir) / "sweep_index.json").string(), dump_json(idx));
+}
+
+}  // namespace
+
+int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, const SweepOptions& o) {
+    fs::create_directories(o.out_dir);
+    const std::string exe = fs::read_symlink("/proc/self/exe").string();
+    std::vector<std::string> status(cases.size(), "pending");
+    std::vector<std::size_t> todo;
+    for (std::size_t q = 0; q < cases.size(); ++q) {
+        if (fs::exists(fs::path(o.out_dir) / cases[q].name / "summary.json")) status[q] = "completed";
+        else todo.push_back(q);
+    }
+    write_index(sc, cases, o, status);
+    std::map<pid_t, std::size_t> running;
+    int first_failure = 0;
+    std::size_t next = 0;
+    while (next < todo.size() || !running.empty()) {
+        while (next < todo.size() && static_cast<int>(running.size()) < o.jobs && !g_stop_signal) {
+            const std::size_t q = todo[next++];
+            auto args = case_args(exe, o, q);
+            std::vector<char*> argv;
+            for (auto& s : args) argv.push_back(s.data());
+            argv.push_back(nullptr);
+            pid_t pid = 0;
+            if (posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), environ) != 0)
+                throw OutputError("cannot start a sweep case process");
+            running[pid] = q;
+            status[q] = "running";
+            if (!o.quiet) std::fprintf(stderr, "lsm-runner: sweep %s started\n", cases[q].name.c_str());
+        }
+        if (g_stop_signal && next < todo.size()) next = todo.size();  // start no more
+        int ws = 0;
+        const pid_t pid = ::waitpid(-1, &ws, 0);
+        if (pid < 0) {
+            if (errno == EINTR) {
+                for (const auto& r : running) ::kill(r.first, SIGTERM);  // each checkpoints and stops
+                continue;
+            }
+            break;
+        }
+        const auto it = running.find(pid);
+        if (it == running.end()) continue;
+        const std::size_t q = it->second;
+        running.erase(it);
+        const int code = WIFEXITED(ws) ? WEXITSTATUS(ws) : 128 + WTERMSIG(ws);
+        status[q] = code == 0 ? "completed" : "exit " + std::to_string(code);
+        if (code != 0 && first_failure == 0) first_failure = code;
+        if (!o.quiet) std::fprintf(stderr, "lsm-runner: sweep %s %s\n", cases[q].name.c_str(), status[q].c_str());
+        write_index(sc, cases, o, status);
+    }
+    write_index(sc, cases, o, status);
+    if (g_stop_signal && first_failure == 0) first_failure = 5;
+    return first_failure;
+}
+
+void write_slurm_script(const std::string& path, const LoadedScenario& sc, const std::vector<SweepCase>& cases,
+                        const SweepOptions& o) {
+    const std::string exe = fs::read_symlink("/proc/self/exe").string();
+    const std::string out = fs::absolute(o.out_dir).string();
+    std::string s = "#!/bin/bash\n# Slurm job array for the sweep of " + sc.params.name + " (" +
+                    std::to_string(cases.size()) + " cases): one case per array task, the same layout as\n"
+                    "# lsm-runner's own sweep (" + out + "/case_NNN). Re-submitting resumes unfinished cases.\n";
+    s += "#SBATCH --job-name=lsm-" + sc.params.name + "\n";
+    s += "#SBATCH --array=0-" + std::to_string(cases.size() - 1) + "\n";
+    s += "#SBATCH --cpus-per-task=" + std::to_string(o.threads) + "\n";
+    s += "#SBATCH --output=" + out + "/slurm-%A_%a.out\n";
+    s += "set -euo pipefail\nmkdir -p " + out + "\n";
+    s += "if [ -f " + out + "/case_$(printf %03d $SLURM_ARRAY_TASK_ID)/summary.json ]; then exit 0; fi\n";
+    std::string cmd = "srun " + exe + " " + fs::absolute(o.scenario_path).string() + " --out " + out +
+                      " --sweep-case ${SLURM_ARRAY_TASK_ID} --resume --quiet --threads " + std::to_string(o.threads);
+    for (const auto& u : o.user_overrides) cmd += " --set '" + u + "'";
+    s += cmd + "\n";
+    write_file_atomic(path, s);
+    ::chmod(path.c_str(), 0755);
+}
+
+}  // namespace lsm::io

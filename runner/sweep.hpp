@@ -1,0 +1,40 @@
+// Parameter sweeps (scenario key `sweep`): expansion into cases, parallel execution of one
+// lsm-runner process per case, the index file, and a Slurm job-array script.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "scenario.hpp"
+
+namespace lsm::io {
+
+struct SweepCase {
+    std::string name;                    // case_000, ...
+    std::vector<std::string> overrides;  // "key=value", applied like --set
+    nlohmann::json values;               // {key: value}
+};
+
+// The cases of resolved["sweep"]; empty when the scenario has no sweep. Throws ScenarioError
+// for inconsistent entries (zip lengths, an entry with neither or both of values/range).
+std::vector<SweepCase> expand_sweep(const LoadedScenario& sc);
+
+struct SweepOptions {
+    std::string scenario_path;
+    std::vector<std::string> user_overrides;  // the command line's --set, passed to every case
+    std::string out_dir;
+    int jobs = 1;
+    int threads = 1;
+    bool quiet = false;
+};
+
+// Runs every unfinished case (a case with summary.json is skipped; others resume), at most
+// `jobs` at a time, and writes out_dir/sweep_index.json. Returns 0 if every case completed,
+// else the exit code of the first case that failed (5 if the sweep was interrupted).
+int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, const SweepOptions& o);
+
+// Writes a Slurm job-array script running one case per array task with the same layout.
+void write_slurm_script(const std::string& path, const LoadedScenario& sc,
+                        const std::vector<SweepCase>& cases, const SweepOptions& o);
+
+}  // namespace lsm::io

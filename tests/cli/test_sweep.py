@@ -1,0 +1,123 @@
+#!/usr/bin/python3
+"""Sweeps: a two-case sweep runs its cases in parallel processes, writes an index listing
+both, skips finished cases on a re-run, resumes interrupted ones bit for bit, and emits a
+Slurm job-array script with the same layout.
+
+    /usr/bin/python3 tests/cli/test_sweep.py RUNNER SOURCE_DIR
+"""
+import glob
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+RUNNER = SRC = None
+SCENARIO = """name: sweep_test
+geometry: {nx: 32, block_rows: 16}
+loading: {plate_speed_vp: 0.003}
+friction: {method: lsm}
+time: {policy: fixed, dt: 0.1, duration: %s}
+checkpoint: {every_model_time: 300}
+sweep:
+  mode: cartesian
+  over:
+    - key: material.mu
+      values: [0.3, 0.6]
+"""
+
+
+class Sweep(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="lsm-sweep-")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def scenario(self, duration):
+        p = os.path.join(self.tmp, f"sweep_{duration}.yaml")
+        with open(p, "w") as f:
+            f.write(SCENARIO % duration)
+        return p
+
+    def test_two_cases_in_parallel_index_and_skip(self):
+        sc, out = self.scenario(600), os.path.join(self.tmp, "s")
+        p = subprocess.run([RUNNER, sc, "--out", out, "-j", "2"], capture_output=True, text=True, timeout=600)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        lines = [l for l in p.stderr.splitlines() if "sweep case_" in l]
+        # Both started before either completed: they ran side by side.
+        self.assertEqual([l.split()[-1] for l in lines[:2]], ["started", "started"], lines)
+        idx = json.load(open(os.path.join(out, "sweep_index.json")))
+        self.assertEqual([c["name"] for c in idx["cases"]], ["case_000", "case_001"])
+        self.assertEqual([c["status"] for c in idx["cases"]], ["completed", "completed"])
+        self.assertEqual([c["values"]["material.mu"] for c in idx["cases"]], [0.3, 0.6])
+        for c in idx["cases"]:
+            s = json.load(open(os.path.join(out, c["dir"], "summary.json")))
+            self.assertEqual(s["model"]["mu"], c["values"]["material.mu"])
+            self.assertEqual(s["sweep_case"]["name"], c["name"])
+        p = subprocess.run([RUNNER, sc, "--out", out, "-j", "2"], capture_output=True, text=True, timeout=600)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertNotIn("started", p.stderr)  # finished cases are skipped
+
+    def test_interrupted_sweep_resumes_bit_exact(self):
+        sc, out = self.scenario(6000), os.path.join(self.tmp, "r")
+        ref = os.path.join(self.tmp, "ref")
+        subprocess.run([RUNNER, sc, "--out", ref, "-j", "2", "--quiet"], check=True, timeout=900)
+        proc = subprocess.Popen([RUNNER, sc, "--out", out, "-j", "2", "--quiet"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        t0 = time.time()
+        while len(glob.glob(os.path.join(out, "case_*", "checkpoints", "ckpt_*.h5"))) < 2:
+            self.assertIsNone(proc.poll(), "sweep ended before it could be interrupted")
+            self.assertLess(time.time() - t0, 300)
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=300)
+        self.assertEqual(proc.returncode, 5, err)
+        idx = json.load(open(os.path.join(out, "sweep_index.json")))
+        self.assertTrue(all(c["status"] != "completed" for c in idx["cases"]), idx)
+        p = subprocess.run([RUNNER, sc, "--out", out, "-j", "2", "--quiet"], capture_output=True, text=True, timeout=900)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        for name in ("case_000", "case_001"):
+            a = json.load(open(os.path.join(ref, name, "summary.json")))
+            b = json.load(open(os.path.join(out, name, "summary.json")))
+            self.assertEqual(a["state_digest"], b["state_digest"], name)
+            self.assertEqual(b["run"]["resumes"], 1, name)
+
+    def test_emit_slurm(self):
+        sc, out = self.scenario(600), os.path.join(self.tmp, "slurm")
+        job = os.path.join(self.tmp, "job.sh")
+        p = subprocess.run([RUNNER, sc, "--out", out, "--emit-slurm", job, "--threads", "2"],
+                           capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        text = open(job).read()
+        self.assertIn("#SBATCH --array=0-1", text)
+        self.assertIn("--sweep-case ${SLURM_ARRAY_TASK_ID} --resume", text)
+        self.assertIn("#SBATCH --cpus-per-task=2", text)
+        self.assertFalse(os.path.exists(os.path.join(out, "case_000")))  # nothing ran
+        # What one array task runs: a single case, in the sweep's layout.
+        p = subprocess.run([RUNNER, sc, "--out", out, "--sweep-case", "1", "--quiet"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        s = json.load(open(os.path.join(out, "case_001", "summary.json")))
+        self.assertEqual(s["model"]["mu"], 0.6)
+        p = subprocess.run([RUNNER, sc, "--out", out, "--sweep-case", "2"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 2)
+
+    def test_bad_case_is_refused_before_anything_runs(self):
+        p = os.path.join(self.tmp, "bad.yaml")
+        with open(p, "w") as f:
+            f.write((SCENARIO % 600).replace("[0.3, 0.6]", "[0.3, -1]"))
+        out = os.path.join(self.tmp, "bad")
+        r = subprocess.run([RUNNER, p, "--out", out], capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("sweep case_001", r.stderr)
+        self.assertIn("material.mu", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(out, "case_000")))
+
+
+if __name__ == "__main__":
+    RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
+    unittest.main(argv=[sys.argv[0], "-v"])
