@@ -134,7 +134,7 @@ TEST(ScenarioSchema, EveryFieldIsDocumented) {
     EXPECT_EQ(resume_safe, (std::vector<std::string>{
                                "checkpoint.every_model_time", "checkpoint.every_wall_seconds",
                                "checkpoint.keep", "output.event_min_drop", "output.sample_interval",
-                               "output.snapshot_interval", "time.duration"}));
+                               "output.snapshot_interval", "sweep.mode", "sweep.over", "time.duration"}));
 }
 
 // Each default, written back as a --set value, passes the validator: the defaults are valid.
