@@ -101,14 +101,29 @@ void Simulation::compute_forces() {
 // the block on one plate particle (Eq. 83).
 //   independent (Eq. 82): each plate on its own, M a = F_bar.z -+ F_n;
 //   symmetric   (Eq. 81): dF = F_n - (F_bar1 - F_bar2).z / 2, M a_top = -dF, M a_bottom = +dF.
+Simulation::PlateForces Simulation::plate_forces() const {
+    PlateForces f;
+    const Model& m = model_;
+    for (std::int32_t p : m.top_plate) {
+        f.x1 += ws_.fx[static_cast<std::size_t>(p)];
+        f.z1 += ws_.fz[static_cast<std::size_t>(p)];
+    }
+    for (std::int32_t p : m.bottom_plate) {
+        f.x2 += ws_.fx[static_cast<std::size_t>(p)];
+        f.z2 += ws_.fz[static_cast<std::size_t>(p)];
+    }
+    f.x1 /= static_cast<double>(m.top_plate.size());
+    f.z1 /= static_cast<double>(m.top_plate.size());
+    f.x2 /= static_cast<double>(m.bottom_plate.size());
+    f.z2 /= static_cast<double>(m.bottom_plate.size());
+    return f;
+}
+
 void Simulation::plate_accelerations(double& a_top, double& a_bottom) const {
     a_top = a_bottom = 0.0;
     if (model_.top_plate.empty() || model_.bottom_plate.empty()) return;
-    double f1 = 0.0, f2 = 0.0;
-    for (std::int32_t p : model_.top_plate) f1 += ws_.fz[static_cast<std::size_t>(p)];
-    for (std::int32_t p : model_.bottom_plate) f2 += ws_.fz[static_cast<std::size_t>(p)];
-    f1 /= static_cast<double>(model_.top_plate.size());
-    f2 /= static_cast<double>(model_.bottom_plate.size());
+    const PlateForces pf = plate_forces();
+    const double f1 = pf.z1, f2 = pf.z2;
     const double fn = model_.normal_force;
     if (model_.params.loading.mode == LoadMode::independent) {
         a_top = (f1 - fn) / model_.mass;
@@ -317,19 +332,8 @@ void Simulation::observe(double dt) {
     obs_.mu_f = 0.0;
     obs_.plate_normal = obs_.plate_shear = 0.0;
     if (!m.top_plate.empty() && !m.bottom_plate.empty()) {
-        double f1x = 0.0, f1z = 0.0, f2x = 0.0, f2z = 0.0;
-        for (std::int32_t p : m.top_plate) {
-            f1x += ws_.fx[static_cast<std::size_t>(p)];
-            f1z += ws_.fz[static_cast<std::size_t>(p)];
-        }
-        for (std::int32_t p : m.bottom_plate) {
-            f2x += ws_.fx[static_cast<std::size_t>(p)];
-            f2z += ws_.fz[static_cast<std::size_t>(p)];
-        }
-        f1x /= static_cast<double>(m.top_plate.size());
-        f1z /= static_cast<double>(m.top_plate.size());
-        f2x /= static_cast<double>(m.bottom_plate.size());
-        f2z /= static_cast<double>(m.bottom_plate.size());
+        const PlateForces pf = plate_forces();
+        const double f1x = pf.x1, f1z = pf.z1, f2x = pf.x2, f2z = pf.z2;
         obs_.plate_normal = 0.5 * (f1z - f2z);
         obs_.plate_shear = -0.5 * (f1x - f2x);
         obs_.top_z = s.z[static_cast<std::size_t>(m.top_plate.front())];
@@ -352,11 +356,8 @@ void Simulation::observe(double dt) {
 void Simulation::book_theoretical_heat(double h) {
     const Model& m = model_;
     if (m.top_plate.empty() || m.bottom_plate.empty()) return;
-    double f1 = 0.0, f2 = 0.0;
-    for (std::int32_t p : m.top_plate) f1 += ws_.fz[static_cast<std::size_t>(p)];
-    for (std::int32_t p : m.bottom_plate) f2 += ws_.fz[static_cast<std::size_t>(p)];
-    const double normal = 0.5 * (f1 / static_cast<double>(m.top_plate.size()) -
-                                 f2 / static_cast<double>(m.bottom_plate.size()));
+    const PlateForces pf = plate_forces();
+    const double normal = 0.5 * (pf.z1 - pf.z2);
     state_.ledger.E_th +=
         m.mu * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
 }

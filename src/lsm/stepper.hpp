@@ -53,6 +53,11 @@ class Simulation {
     void restore_observables(const Observables& o) { obs_ = o; }
 
   private:
+    // Mean force of the block on one particle of the top (1) and bottom (2) plate (Eq. 83).
+    struct PlateForces {
+        double x1 = 0.0, z1 = 0.0, x2 = 0.0, z2 = 0.0;
+    };
+    PlateForces plate_forces() const;
     void compute_forces();
     void forces_at_current_positions();
     void plate_accelerations(double& a_top, double& a_bottom) const;
