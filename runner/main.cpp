@@ -7,10 +7,10 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <csignal>
-#include <thread>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <thread>
 
 #include "lsm/stepper.hpp"
 #include "run.hpp"
@@ -61,11 +61,14 @@ int main(int argc, char** argv) {
                  "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
                  "the newest is damaged; a fresh run if there is none). Only fields marked "
                  "resume-safe in the schema (duration, output and checkpoint cadences) may differ");
-    app.add_option("-j,--jobs", jobs, "Sweeps: cases run at once as separate processes (default: the core count)")
+    app.add_option("-j,--jobs", jobs,
+                   "Sweeps: cases run at once as separate processes (default: the core count)")
         ->check(CLI::Range(1, 1024));
-    app.add_option("--sweep-case", sweep_case, "Sweeps: run only case N (what each parallel process or Slurm task does)")
+    app.add_option("--sweep-case", sweep_case,
+                   "Sweeps: run only case N (what each parallel process or Slurm task does)")
         ->check(CLI::Range(0, 1000000));
-    app.add_option("--emit-slurm", emit_slurm, "Sweeps: write a Slurm job-array script (one case per task) to FILE and exit");
+    app.add_option("--emit-slurm", emit_slurm,
+                   "Sweeps: write a Slurm job-array script (one case per task) to FILE and exit");
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -95,7 +98,8 @@ int main(int argc, char** argv) {
             for (const auto& o : cases[q].overrides) all.push_back(o);
             sc = lsm::io::load_scenario_file(scenario_path, all);
             opt.out_dir = (std::filesystem::path(base) / cases[q].name).string();
-            opt.sweep_case = {{"index", sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
+            opt.sweep_case = {
+                {"index", sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
         } else if (!cases.empty()) {
             lsm::io::SweepOptions so;
             so.scenario_path = scenario_path;
@@ -120,7 +124,8 @@ int main(int argc, char** argv) {
             sigaction(SIGTERM, &sa, nullptr);
             const int rc = lsm::io::run_sweep(sc, cases, so);
             if (!quiet)
-                std::fprintf(stderr, "lsm-runner: sweep of %zu cases %s; index in %s/sweep_index.json\n",
+                std::fprintf(stderr,
+                             "lsm-runner: sweep of %zu cases %s; index in %s/sweep_index.json\n",
                              cases.size(), rc == 0 ? "completed" : "incomplete", base.c_str());
             return rc;
         }

@@ -12,10 +12,10 @@
 namespace lsm::io {
 
 struct RunOptions {
-    std::string out_dir;  // where summary.json and timeseries.csv go
-    int threads = 1;      // OpenMP threads of the step
-    bool quiet = false;   // no progress output
-    bool resume = false;  // continue from the newest usable checkpoint in out_dir/checkpoints
+    std::string out_dir;        // where summary.json and timeseries.csv go
+    int threads = 1;            // OpenMP threads of the step
+    bool quiet = false;         // no progress output
+    bool resume = false;        // continue from the newest usable checkpoint in out_dir/checkpoints
     nlohmann::json sweep_case;  // set for one case of a sweep: echoed in the summary
 };
 

@@ -46,7 +46,8 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
         const bool has_values = e.contains("values") && !e["values"].empty();
         const bool has_range = e.contains("range") && e["range"].value("count", 0) > 0;
         if (has_values == has_range)
-            throw scenario_error_at(sc, "sweep.over", where + " needs exactly one of 'values' and 'range'");
+            throw scenario_error_at(sc, "sweep.over",
+                                    where + " needs exactly one of 'values' and 'range'");
         std::vector<nlohmann::json> vals;
         if (has_values) {
             for (const auto& v : e["values"]) vals.push_back(v);
@@ -62,14 +63,19 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
         const std::size_t n = axes[0].second.size();
         for (const auto& a : axes)
             if (a.second.size() != n)
-                throw scenario_error_at(sc, "sweep.over", "zip mode needs lists of equal length; '" + a.first +
-                                                              "' has " + std::to_string(a.second.size()) +
-                                                              ", '" + axes[0].first + "' " + std::to_string(n));
-        for (std::size_t q = 0; q < n; ++q) picks.push_back(std::vector<std::size_t>(axes.size(), q));
+                throw scenario_error_at(sc, "sweep.over",
+                                        "zip mode needs lists of equal length; '" + a.first +
+                                            "' has " + std::to_string(a.second.size()) + ", '" +
+                                            axes[0].first + "' " + std::to_string(n));
+        for (std::size_t q = 0; q < n; ++q)
+            picks.push_back(std::vector<std::size_t>(axes.size(), q));
     } else {
         std::size_t total = 1;
         for (const auto& a : axes) total *= a.second.size();
-        if (total > 100000) throw scenario_error_at(sc, "sweep.over", "the sweep has " + std::to_string(total) + " cases (limit 100000)");
+        if (total > 100000)
+            throw scenario_error_at(
+                sc, "sweep.over",
+                "the sweep has " + std::to_string(total) + " cases (limit 100000)");
         for (std::size_t q = 0; q < total; ++q) {  // first axis varies slowest
             std::vector<std::size_t> idx(axes.size());
             std::size_t r = q;
@@ -109,9 +115,18 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
 
 namespace {
 
-std::vector<std::string> case_args(const std::string& exe, const SweepOptions& o, std::size_t index) {
-    std::vector<std::string> a = {exe, o.scenario_path, "--out", o.out_dir, "--sweep-case", std::to_string(index),
-                                  "--resume", "--quiet", "--threads", std::to_string(o.threads)};
+std::vector<std::string> case_args(const std::string& exe, const SweepOptions& o,
+                                   std::size_t index) {
+    std::vector<std::string> a = {exe,
+                                  o.scenario_path,
+                                  "--out",
+                                  o.out_dir,
+                                  "--sweep-case",
+                                  std::to_string(index),
+                                  "--resume",
+                                  "--quiet",
+                                  "--threads",
+                                  std::to_string(o.threads)};
     for (const auto& s : o.user_overrides) {
         a.push_back("--set");
         a.push_back(s);
@@ -119,8 +134,8 @@ std::vector<std::string> case_args(const std::string& exe, const SweepOptions& o
     return a;
 }
 
-void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases, const SweepOptions& o,
-                 const std::vector<std::string>& status) {
+void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
+                 const SweepOptions& o, const std::vector<std::string>& status) {
     nlohmann::json idx;
     idx["format"] = "lsm-sweep-index/1";
     idx["scenario"] = sc.params.name;
@@ -128,21 +143,27 @@ void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases, 
     idx["mode"] = sc.resolved["sweep"]["mode"];
     idx["cases"] = nlohmann::json::array();
     for (std::size_t q = 0; q < cases.size(); ++q)
-        idx["cases"].push_back({{"index", q}, {"name", cases[q].name}, {"dir", cases[q].name},
-                                {"values", cases[q].values}, {"status", status[q]}});
+        idx["cases"].push_back({{"index", q},
+                                {"name", cases[q].name},
+                                {"dir", cases[q].name},
+                                {"values", cases[q].values},
+                                {"status", status[q]}});
     write_file_atomic((fs::path(o.out_dir) / "sweep_index.json").string(), dump_json(idx));
 }
 
 }  // namespace
 
-int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, const SweepOptions& o) {
+int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
+              const SweepOptions& o) {
     fs::create_directories(o.out_dir);
     const std::string exe = fs::read_symlink("/proc/self/exe").string();
     std::vector<std::string> status(cases.size(), "pending");
     std::vector<std::size_t> todo;
     for (std::size_t q = 0; q < cases.size(); ++q) {
-        if (fs::exists(fs::path(o.out_dir) / cases[q].name / "summary.json")) status[q] = "completed";
-        else todo.push_back(q);
+        if (fs::exists(fs::path(o.out_dir) / cases[q].name / "summary.json"))
+            status[q] = "completed";
+        else
+            todo.push_back(q);
     }
     write_index(sc, cases, o, status);
     std::map<pid_t, std::size_t> running;
@@ -160,14 +181,16 @@ int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, con
                 throw OutputError("cannot start a sweep case process");
             running[pid] = q;
             status[q] = "running";
-            if (!o.quiet) std::fprintf(stderr, "lsm-runner: sweep %s started\n", cases[q].name.c_str());
+            if (!o.quiet)
+                std::fprintf(stderr, "lsm-runner: sweep %s started\n", cases[q].name.c_str());
         }
         if (g_stop_signal && next < todo.size()) next = todo.size();  // start no more
         int ws = 0;
         const pid_t pid = ::waitpid(-1, &ws, 0);
         if (pid < 0) {
             if (errno == EINTR) {
-                for (const auto& r : running) ::kill(r.first, SIGTERM);  // each checkpoints and stops
+                for (const auto& r : running)
+                    ::kill(r.first, SIGTERM);  // each checkpoints and stops
                 continue;
             }
             break;
@@ -179,7 +202,9 @@ int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, con
         const int code = WIFEXITED(ws) ? WEXITSTATUS(ws) : 128 + WTERMSIG(ws);
         status[q] = code == 0 ? "completed" : "exit " + std::to_string(code);
         if (code != 0 && first_failure == 0) first_failure = code;
-        if (!o.quiet) std::fprintf(stderr, "lsm-runner: sweep %s %s\n", cases[q].name.c_str(), status[q].c_str());
+        if (!o.quiet)
+            std::fprintf(stderr, "lsm-runner: sweep %s %s\n", cases[q].name.c_str(),
+                         status[q].c_str());
         write_index(sc, cases, o, status);
     }
     write_index(sc, cases, o, status);
@@ -187,21 +212,25 @@ int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, con
     return first_failure;
 }
 
-void write_slurm_script(const std::string& path, const LoadedScenario& sc, const std::vector<SweepCase>& cases,
-                        const SweepOptions& o) {
+void write_slurm_script(const std::string& path, const LoadedScenario& sc,
+                        const std::vector<SweepCase>& cases, const SweepOptions& o) {
     const std::string exe = fs::read_symlink("/proc/self/exe").string();
     const std::string out = fs::absolute(o.out_dir).string();
     std::string s = "#!/bin/bash\n# Slurm job array for the sweep of " + sc.params.name + " (" +
-                    std::to_string(cases.size()) + " cases): one case per array task, the same layout as\n"
-                    "# lsm-runner's own sweep (" + out + "/case_NNN). Re-submitting resumes unfinished cases.\n";
+                    std::to_string(cases.size()) +
+                    " cases): one case per array task, the same layout as\n"
+                    "# lsm-runner's own sweep (" +
+                    out + "/case_NNN). Re-submitting resumes unfinished cases.\n";
     s += "#SBATCH --job-name=lsm-" + sc.params.name + "\n";
     s += "#SBATCH --array=0-" + std::to_string(cases.size() - 1) + "\n";
     s += "#SBATCH --cpus-per-task=" + std::to_string(o.threads) + "\n";
     s += "#SBATCH --output=" + out + "/slurm-%A_%a.out\n";
     s += "set -euo pipefail\nmkdir -p " + out + "\n";
-    s += "if [ -f " + out + "/case_$(printf %03d $SLURM_ARRAY_TASK_ID)/summary.json ]; then exit 0; fi\n";
-    std::string cmd = "srun " + exe + " " + fs::absolute(o.scenario_path).string() + " --out " + out +
-                      " --sweep-case ${SLURM_ARRAY_TASK_ID} --resume --quiet --threads " + std::to_string(o.threads);
+    s += "if [ -f " + out +
+         "/case_$(printf %03d $SLURM_ARRAY_TASK_ID)/summary.json ]; then exit 0; fi\n";
+    std::string cmd = "srun " + exe + " " + fs::absolute(o.scenario_path).string() + " --out " +
+                      out + " --sweep-case ${SLURM_ARRAY_TASK_ID} --resume --quiet --threads " +
+                      std::to_string(o.threads);
     for (const auto& u : o.user_overrides) cmd += " --set '" + u + "'";
     s += cmd + "\n";
     write_file_atomic(path, s);

@@ -131,10 +131,11 @@ TEST(ScenarioSchema, EveryFieldIsDocumented) {
     }
     std::sort(resume_safe.begin(), resume_safe.end());
     // Fields that only shape outputs or extend the run; everything else must match on resume.
-    EXPECT_EQ(resume_safe, (std::vector<std::string>{
-                               "checkpoint.every_model_time", "checkpoint.every_wall_seconds",
-                               "checkpoint.keep", "output.event_min_drop", "output.sample_interval",
-                               "output.snapshot_interval", "sweep.mode", "sweep.over", "time.duration"}));
+    EXPECT_EQ(resume_safe,
+              (std::vector<std::string>{
+                  "checkpoint.every_model_time", "checkpoint.every_wall_seconds", "checkpoint.keep",
+                  "output.event_min_drop", "output.sample_interval", "output.snapshot_interval",
+                  "sweep.mode", "sweep.over", "time.duration"}));
 }
 
 // Each default, written back as a --set value, passes the validator: the defaults are valid.
