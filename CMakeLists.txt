@@ -27,6 +27,10 @@ if(LSM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
+if(LSM_FUZZ)  # coverage instrumentation for every library the fuzz targets reach
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(SuiteSparse REQUIRED COMPONENTS KLU)
@@ -113,4 +117,13 @@ endif()
 
 if(LSM_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+
+# libFuzzer targets (clang only): cmake -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_C_COMPILER=clang-14
+#   -DLSM_FUZZ=ON; tools/fuzz.sh builds and runs them.
+option(LSM_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+if(LSM_FUZZ)
+  add_executable(fuzz_scenario fuzz/fuzz_scenario.cpp)
+  target_link_libraries(fuzz_scenario PRIVATE lsm_scenario)
+  target_link_options(fuzz_scenario PRIVATE -fsanitize=fuzzer)
 endif()

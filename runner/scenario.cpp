@@ -4,13 +4,18 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <initializer_list>
+#include <memory>
+#include <string_view>
+#include <thread>
 #include <utility>
 
 #include "scenario_schema.hpp"
@@ -33,6 +38,63 @@ ScenarioError::ScenarioError(const Location& where, std::string key_path_, std::
                     std::move(message_)) {}
 
 namespace {
+
+// yaml-cpp 0.7 loops forever, allocating without bound, on some malformed flow collections
+// (the fuzzer found several). The parse runs on a worker thread; if it has not finished after
+// kParseDeadline the input is refused. The stuck thread cannot be stopped: it is left to the
+// process, which is about to exit with code 2 (the runner) or moves on (tests, fuzzer).
+constexpr std::chrono::seconds kParseDeadline{3};
+
+std::vector<YAML::Node> load_all_with_deadline(const std::string& text, const std::string& src) {
+    auto task = std::make_shared<std::packaged_task<std::vector<YAML::Node>()>>(
+        [copy = text] { return YAML::LoadAll(copy); });
+    std::future<std::vector<YAML::Node>> result = task->get_future();
+    std::thread worker([task] { (*task)(); });
+    if (result.wait_for(kParseDeadline) == std::future_status::timeout) {
+        worker.detach();
+        throw ScenarioError(src, 0, 0, "",
+                            "YAML syntax error: the parser did not finish within 3 s (yaml-cpp 0.7 "
+                            "loops on some malformed flow collections); check the brackets, braces "
+                            "and commas");
+    }
+    worker.join();
+    return result.get();  // rethrows the parser's exception
+}
+
+// yaml-cpp 0.7 never returns on a document whose first token is ',' (found by the fuzzer:
+// ",s" loops, allocating without bound). A plain scalar cannot start with ',' anyway, so such
+// a document is refused here, before yaml-cpp sees it. Returns the 1-based line and column of
+// the offending ',' (0 if none): the first character of each document that is not blank, a
+// comment, a directive or the document marker itself.
+std::pair<int, int> document_starting_with_comma(const std::string& text) {
+    int line = 1;
+    std::size_t pos = 0;
+    bool at_document_start = true;
+    while (pos <= text.size()) {
+        const std::size_t end = std::min(text.find('\n', pos), text.size());
+        std::string_view l(text.data() + pos, end - pos);
+        if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
+        std::size_t c = 0;
+        if (l.substr(0, 3) == "---" && (l.size() == 3 || l[3] == ' ' || l[3] == '\t')) {
+            at_document_start = true;
+            c = 3;
+        } else if (l.substr(0, 3) == "..." && (l.size() == 3 || l[3] == ' ')) {
+            at_document_start = true;
+            c = l.size();
+        } else if (at_document_start && !l.empty() && l[0] == '%') {
+            c = l.size();  // a directive
+        }
+        while (c < l.size() && (l[c] == ' ' || l[c] == '\t')) ++c;
+        if (at_document_start && c < l.size() && l[c] != '#') {
+            if (l[c] == ',') return {line, static_cast<int>(c) + 1};
+            at_document_start = false;
+        }
+        if (end == text.size()) break;
+        pos = end + 1;
+        ++line;
+    }
+    return {0, 0};
+}
 
 // ---------------------------------------------------------------------------------------------
 // Schema
@@ -195,6 +257,9 @@ Override parse_override(const std::string& text) {
     }
     const std::string value_text = text.substr(eq + 1);
     o.value_col0 = static_cast<int>(eq) + 1;
+    if (const auto [cl, cc] = document_starting_with_comma(value_text); cl > 0)
+        throw ScenarioError(o.source, 1, o.value_col0 + cc, join(o.keys, o.keys.size()),
+                            "YAML syntax error in the value: a value cannot start with ','");
     try {
         o.value = YAML::Load(value_text);
     } catch (const YAML::ParserException& e) {
@@ -526,10 +591,12 @@ LoadedScenario load_scenario_text(const std::string& text, const std::string& di
                                 " bytes (4 MiB)");
     if (text.empty()) throw ScenarioError(src, 0, 0, "", "the scenario is empty");
     check_text(text, src, true);
+    if (const auto [cl, cc] = document_starting_with_comma(text); cl > 0)
+        throw ScenarioError(src, cl, cc, "", "YAML syntax error: a document cannot start with ','");
 
     std::vector<YAML::Node> docs;
     try {
-        docs = YAML::LoadAll(text);
+        docs = load_all_with_deadline(text, src);
     } catch (const YAML::Exception& e) {
         if (e.mark.is_null()) throw ScenarioError(src, 0, 0, "", "YAML syntax error: " + e.msg);
         throw ScenarioError(src, e.mark.line + 1, e.mark.column + 1, "",

@@ -6,7 +6,7 @@ add_executable(test_scenario unit/test_scenario.cpp)
 target_link_libraries(test_scenario PRIVATE lsm_scenario GTest::gtest_main lsm_warnings)
 target_compile_definitions(test_scenario PRIVATE
   LSM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(test_scenario DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)
+gtest_discover_tests(test_scenario DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit TIMEOUT 120)
 
 # Physics of the core.
 add_executable(test_physics unit/test_physics.cpp)

@@ -4,7 +4,8 @@ set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config
       libeigen3-dev libsuitesparse-dev libhdf5-dev libyaml-cpp-dev nlohmann-json3-dev
       libgtest-dev libbenchmark-dev libcli11-dev libssl-dev
-      python3 python3-numpy python3-h5py python3-matplotlib python3-jsonschema)
+      python3 python3-numpy python3-h5py python3-matplotlib python3-jsonschema
+      clang-14 libclang-rt-14-dev)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -103,6 +103,17 @@ class Cli(unittest.TestCase):
                 self.assertIn(os.path.basename(path) + ":", err)
                 self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
 
+    def test_parser_hangs_found_by_the_fuzzer_are_refused_promptly(self):
+        # yaml-cpp 0.7 never returns on these inputs (tools/fuzz.sh found them); the loader's
+        # parse deadline (3 s) turns them into exit 2 with a message.
+        import time
+        for path in sorted(glob.glob(os.path.join(SRC, "tests", "data", "fuzz_hangs", "*"))):
+            t0 = time.time()
+            rc, _, err = run(path, "--out", os.path.join(self.tmp, "hang"), "--quiet")
+            self.assertEqual(rc, 2, err)
+            self.assertIn("did not finish within 3 s", err)
+            self.assertLess(time.time() - t0, 30)
+
     def test_missing_file_and_directory(self):
         rc, _, err = run(os.path.join(self.tmp, "nope.yaml"))
         self.assertEqual(rc, 2)

@@ -571,3 +571,23 @@ TEST(SchemaHelpers, PathsAndNumbers) {
 }
 
 }  // namespace
+
+// Inputs the fuzzer (tools/fuzz.sh) once found a problem with: each must now load or be
+// refused with a ScenarioError, promptly (CTest's timeout catches a hang).
+TEST(FuzzRegressions, EachLoadsOrIsRefused) {
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::path(LSM_SOURCE_DIR) / "tests" / "data" / "fuzz_regressions";
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir)) {
+        std::ifstream in(e.path(), std::ios::binary);
+        const std::string text((std::istreambuf_iterator<char>(in)),
+                               std::istreambuf_iterator<char>());
+        SCOPED_TRACE(e.path().filename().string());
+        try {
+            (void)lsm::io::load_scenario_text(text, e.path().filename().string());
+        } catch (const lsm::io::ScenarioError&) {
+        }
+        ++n;
+    }
+    EXPECT_GE(n, 1);
+}

@@ -1,0 +1,2 @@
+# expecys mustname: 8:1
+,s]  :b1
