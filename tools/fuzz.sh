@@ -7,7 +7,7 @@
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 seconds="${1:-60}"
-"$root/tools/install-deps.sh"
+"$root/tools/install-deps.sh" clang-14 libclang-rt-14-dev
 cmake -S "$root" -B "$root/build-fuzz" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 -DLSM_FUZZ=ON -DLSM_NATIVE=OFF \
   -DLSM_BUILD_TESTS=OFF -DLSM_BUILD_BENCH=OFF >/dev/null

@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages lsm needs, only those missing (no network use otherwise).
+# Installs the Debian 12 packages lsm needs (plus any given as arguments), only those missing
+# (no network use otherwise).
 set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config
       libeigen3-dev libsuitesparse-dev libhdf5-dev libyaml-cpp-dev nlohmann-json3-dev
       libgtest-dev libbenchmark-dev libcli11-dev libssl-dev
       python3 python3-numpy python3-h5py python3-matplotlib python3-jsonschema
-      clang-14 libclang-rt-14-dev)
+      "$@")  # extra packages a caller needs (tools/fuzz.sh: clang)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
