@@ -2,7 +2,6 @@
 
 #include <H5Cpp.h>
 #include <fcntl.h>
-#include <openssl/evp.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -114,26 +113,6 @@ struct StateReader {
     }
 };
 
-std::string sha256_hex(const void* data, std::size_t n, EVP_MD_CTX* ctx = nullptr) {
-    std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> own(nullptr, EVP_MD_CTX_free);
-    if (!ctx) {
-        own.reset(EVP_MD_CTX_new());
-        ctx = own.get();
-        EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
-    }
-    EVP_DigestUpdate(ctx, data, n);
-    unsigned char md[EVP_MAX_MD_SIZE];
-    unsigned int len = 0;
-    EVP_DigestFinal_ex(ctx, md, &len);
-    static const char* hex = "0123456789abcdef";
-    std::string s;
-    for (unsigned int k = 0; k < len; ++k) {
-        s += hex[md[k] >> 4];
-        s += hex[md[k] & 15];
-    }
-    return s;
-}
-
 // Digest of the runner progress: series columns, cursor, counters, warnings.
 std::string progress_digest(const RunProgress& p, const Observables& obs) {
     std::string buf;
@@ -148,7 +127,7 @@ std::string progress_digest(const RunProgress& p, const Observables& obs) {
     put(&p.resumes, sizeof p.resumes);
     put(&p.resumed_from_step, sizeof p.resumed_from_step);
     for (const auto& w : p.warnings) buf += w + '\n';
-    return sha256_hex(buf.data(), buf.size());
+    return sha256_hex(buf);
 }
 
 void fsync_path(const fs::path& p, bool directory) {

@@ -10,6 +10,16 @@
 namespace lsm {
 
 namespace {
+std::string hex_of(const unsigned char* md, unsigned int len) {
+    static const char* hex = "0123456789abcdef";
+    std::string out;
+    for (unsigned int k = 0; k < len; ++k) {
+        out += hex[md[k] >> 4];
+        out += hex[md[k] & 15];
+    }
+    return out;
+}
+
 struct Hasher {
     EVP_MD_CTX* ctx;
     void bytes(std::string_view name, const void* data, std::uint64_t len) {
@@ -39,13 +49,15 @@ std::string state_digest(const State& cs) {
     std::array<unsigned char, EVP_MAX_MD_SIZE> md{};
     unsigned int mdlen = 0;
     EVP_DigestFinal_ex(ctx.get(), md.data(), &mdlen);
-    static const char* hex = "0123456789abcdef";
-    std::string out;
-    for (unsigned int k = 0; k < mdlen; ++k) {
-        out += hex[md[k] >> 4];
-        out += hex[md[k] & 15];
-    }
-    return out;
+    return hex_of(md.data(), mdlen);
+}
+
+std::string sha256_hex(std::string_view bytes) {
+    unsigned char md[EVP_MAX_MD_SIZE];
+    unsigned int len = 0;
+    if (EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr) != 1)
+        throw std::runtime_error("SHA-256 unavailable");
+    return hex_of(md, len);
 }
 
 }  // namespace lsm

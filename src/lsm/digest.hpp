@@ -3,11 +3,15 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "lsm/state.hpp"
 
 namespace lsm {
 
 std::string state_digest(const State& s);  // lowercase hex
+
+// SHA-256 of a byte string, lowercase hex.
+std::string sha256_hex(std::string_view bytes);
 
 }  // namespace lsm

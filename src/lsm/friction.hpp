@@ -17,7 +17,6 @@ namespace lsm {
 
 struct HalfStep {
     double h = 0.0;                    // half-step length (Delta tau = dt/2)
-    bool first = true;                 // first half (t-dt/2 -> t, viscosity implicit) or second
     const double* vx_start = nullptr;  // v at the start of the half step, per particle
     const double* vz_start = nullptr;
     const double* vx_free = nullptr;  // v at the end without friction, per particle

@@ -19,8 +19,7 @@ Simulation::Simulation(Scene scene)
 void Simulation::set_state(State s) {
     state_ = std::move(s);
     const auto n = static_cast<std::size_t>(model_.n);
-    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.ax_fric, &ws_.az_fric, &ws_.vx_start, &ws_.vz_start,
-                    &ws_.response, &ws_.scratch})
+    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch})
         v->assign(n, 0.0);
     ws_.surface_dirty = true;
     ws_.candidates_valid = false;
@@ -187,7 +186,6 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     if (friction_->method() != FrictionMethod::none && m.mu > 0.0 && !ws_.contacts.empty()) {
         HalfStep hs;
         hs.h = h;
-        hs.first = first;
         hs.vx_start = ws_.vx_start.data();
         hs.vz_start = ws_.vz_start.data();
         hs.vx_free = vx;

@@ -22,8 +22,6 @@ struct Contact {
 struct Workspace {
     // Elastic forces F_I at x(t) (Eq. 5): bonds + unbonded repulsion, per particle.
     std::vector<double> fx, fz;
-    // Friction accelerations per particle of the current half step (sum over pairs, Eq. 11).
-    std::vector<double> ax_fric, az_fric;
     // Velocities at the start of the current half step (for the ledger's mid-point rule).
     std::vector<double> vx_start, vz_start;
     // Per-bond results of the force pass at x(t): force on the bond's first particle, length
@@ -45,9 +43,8 @@ struct Workspace {
 
     std::vector<Contact> contacts;  // sorted by (i, j)
 
-    // Friction of the current half step: response c per particle, one acceleration per contact.
+    // Friction of the current half step: response c per particle.
     std::vector<double> response;
-    std::vector<double> pair_f;
     // Per-particle scratch values for deterministic reductions (energies).
     std::vector<double> scratch;
 
