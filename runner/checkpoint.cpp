@@ -275,7 +275,7 @@ void write_series_h5(const std::string& path, const Series& series) {
 void write_snapshot(const std::string& path, const Model& m, const State& s) {
     const auto n = static_cast<std::size_t>(m.n);
     std::vector<double> pos(3 * n), vel(3 * n), speed(n);
-    std::vector<std::uint8_t> kind(n), broken(n, 0);
+    std::vector<std::uint8_t> kind(n), broken(n, 0), region(n);
     for (std::size_t p = 0; p < n; ++p) {
         pos[3 * p] = s.x[p];
         pos[3 * p + 1] = s.z[p];
@@ -283,6 +283,7 @@ void write_snapshot(const std::string& path, const Model& m, const State& s) {
         vel[3 * p + 1] = s.vz[p];
         speed[p] = std::sqrt(s.vx[p] * s.vx[p] + s.vz[p] * s.vz[p]);
         kind[p] = static_cast<std::uint8_t>(m.kind[p]);
+        region[p] = static_cast<std::uint8_t>(m.region[p]);
     }
     for (std::size_t b = 0; b < m.bonds.size(); ++b)
         if (s.bond_broken[b]) {
@@ -307,6 +308,11 @@ void write_snapshot(const std::string& path, const Model& m, const State& s) {
             .write(kind.data(), H5::PredType::NATIVE_UINT8);
         file.createDataSet("broken_bonds", H5::PredType::NATIVE_UINT8, H5::DataSpace(1, d1))
             .write(broken.data(), H5::PredType::NATIVE_UINT8);
+        // 0 lower block, 1 gouge, 2 upper block; grain index in the gouge, -1 elsewhere.
+        file.createDataSet("region", H5::PredType::NATIVE_UINT8, H5::DataSpace(1, d1))
+            .write(region.data(), H5::PredType::NATIVE_UINT8);
+        file.createDataSet("grain", H5::PredType::NATIVE_INT32, H5::DataSpace(1, d1))
+            .write(m.grain.data(), H5::PredType::NATIVE_INT32);
     });
 }
 
@@ -365,6 +371,10 @@ void write_xdmf_index(const std::string& out_dir) {
              item("kind", N.c_str(), "UChar", 1) + "</Attribute>\n";
         x += "    <Attribute Name=\"broken_bonds\" AttributeType=\"Scalar\" Center=\"Node\">" +
              item("broken_bonds", N.c_str(), "UChar", 1) + "</Attribute>\n";
+        x += "    <Attribute Name=\"region\" AttributeType=\"Scalar\" Center=\"Node\">" +
+             item("region", N.c_str(), "UChar", 1) + "</Attribute>\n";
+        x += "    <Attribute Name=\"grain\" AttributeType=\"Scalar\" Center=\"Node\">" +
+             item("grain", N.c_str(), "Int", 4) + "</Attribute>\n";
         x += "   </Grid>\n";
     }
     x += "  </Grid>\n </Domain>\n</Xdmf>\n";

@@ -39,6 +39,8 @@ std::vector<SlipEvent> detect_slip_events(const std::vector<SeriesPoint>& s, dou
             e.kinetic_max = std::max(e.kinetic_max, s[q].E_ke);
             e.vmax = std::max(e.vmax, s[q].vmax);
         }
+        e.radiated = e.kinetic_max - s[peak].E_ke;
+        e.slip = s[trough].slip - s[peak].slip;
         out.push_back(e);
         in_event = false;
         peak = k;

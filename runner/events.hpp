@@ -11,13 +11,17 @@ struct SlipEvent {
     double t_start = 0.0, t_end = 0.0;  // peak and trough times
     double mu_peak = 0.0, mu_trough = 0.0;
     double heat = 0.0;         // E_h released between t_start and t_end
-    double kinetic_max = 0.0;  // largest E_ke sample inside the event (radiated energy proxy)
+    double kinetic_max = 0.0;  // largest E_ke sample inside the event
+    double radiated = 0.0;     // kinetic_max minus E_ke at the start: the burst of kinetic
+                               // (seismic) energy the slip radiated, model energy units
+    double slip = 0.0;         // fault slip (Ledger::fault_slip) from start to end, r0
     double vmax = 0.0;
     double drop() const { return mu_peak - mu_trough; }
+    double duration() const { return t_end - t_start; }
 };
 
 struct SeriesPoint {
-    double t, mu_f, E_h, E_th, E_ke, vmax;
+    double t, mu_f, E_h, E_th, E_ke, vmax, slip;
     bool loaded;
 };
 

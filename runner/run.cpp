@@ -38,6 +38,10 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
         {"solves", c.solves},
         {"pair_solves", c.pair_solves},
         {"largest_system", c.largest_system},
+        // System size: pairs per solve, and contacts per particle (each pair touches two).
+        {"pairs_per_solve_mean", solves > 0 ? static_cast<double>(c.pair_solves) / solves : 0.0},
+        {"contacts_per_particle_mean",
+         solves > 0 ? 2.0 * static_cast<double>(c.pair_solves) / solves / m.n : 0.0},
         {"unconverged_solves", c.unconverged},
         {"max_slip_residual", c.max_slip_residual},
         {"pairs_static_or_stopping", c.static_pairs},
@@ -72,6 +76,25 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
     return j;
 }
 
+// The gouge as built: grains by shape, and the particles they hold.
+nlohmann::json gouge_summary(const Model& m) {
+    static const char* names[kGrainShapes] = {"triangle", "diamond", "hexagon", "elongated_hexagon",
+                                              "single"};
+    static const int sizes[kGrainShapes] = {3, 4, 7, 10, 1};
+    std::int64_t count[kGrainShapes] = {};
+    for (const Grain& g : m.grains) ++count[static_cast<int>(g.shape)];
+    std::int64_t particles = 0;
+    nlohmann::json shapes = nlohmann::json::object();
+    for (int k = 0; k < kGrainShapes; ++k) {
+        shapes[names[k]] = {{"grains", count[k]}, {"particles_each", sizes[k]}};
+        particles += count[k] * sizes[k];
+    }
+    return {{"rows", m.params.geometry.gouge.rows},
+            {"grains", m.grains.size()},
+            {"particles", particles},
+            {"shapes", shapes}};
+}
+
 nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, double wall,
                             int threads, const RunProgress& prog) {
     const double final_error = sim.observables().energy_error;
@@ -95,6 +118,9 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         {"mu", m.mu},
         {"viscosity", m.viscosity},
         {"friction_method", to_string(p.friction.method)},
+        {"gouge", gouge_summary(m)},
+        {"fault_amplitude", p.geometry.fault.amplitude},
+        {"geometry_seed", p.geometry.seed},
     };
     const DtRecord& dr = s.dt;
     nlohmann::json hist = nlohmann::json::array();
@@ -163,16 +189,21 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
     // never stopped, like the wall time).
     j["process"] = {{"wall_seconds", wall},
                     {"klu_symbolic_analyses", sim.friction_solver().pattern_analyses()},
-                    {"candidate_list_builds", sim.workspace().candidate_builds}};
+                    {"candidate_list_builds", sim.workspace().candidate_builds},
+                    // Share of this invocation's wall time spent solving friction (the paper:
+                    // up to 40 % in gouge runs).
+                    {"friction_seconds", sim.workspace().friction_seconds},
+                    {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0}};
 
     std::vector<SeriesPoint> series;
     const Series& S = prog.series;
     series.reserve(S.size());
     const auto &t = S.column("t"), &mu = S.column("mu_f"), &eh = S.column("E_h"),
                &eth = S.column("E_th"), &eke = S.column("E_ke"), &vm = S.column("vmax"),
-               &pn = S.column("plate_normal");
+               &pn = S.column("plate_normal"), &slip = S.column("fault_slip");
     for (std::size_t q = 0; q < S.size(); ++q)
-        series.push_back({t[q], mu[q], eh[q], eth[q], eke[q], vm[q], pn[q] > 0.5 * m.normal_force});
+        series.push_back(
+            {t[q], mu[q], eh[q], eth[q], eke[q], vm[q], slip[q], pn[q] > 0.5 * m.normal_force});
     const auto events = detect_slip_events(series, p.output.event_min_drop);
     const HeatFriction hf = heat_friction(series, events, m.mu);
     j["heat"]["mu_h"] = hf.mu_h;
@@ -189,9 +220,33 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
                           {"mu_peak", e.mu_peak},
                           {"mu_trough", e.mu_trough},
                           {"stress_drop", e.drop()},
+                          {"stress_drop_mpa", e.drop() * p.loading.sigma_n_mpa},
+                          {"duration", e.duration()},
+                          {"slip", e.slip},
                           {"heat", e.heat},
+                          {"radiated", e.radiated},
                           {"kinetic_max", e.kinetic_max},
                           {"vmax", e.vmax}});
+    }
+    // Size distribution of the events: counts of stress drops in bins of a quarter decade
+    // from min_drop up (the paper's "broad distribution of event sizes", Fig. 14).
+    nlohmann::json size_bins = nlohmann::json::array();
+    if (!events.empty() && p.output.event_min_drop > 0.0) {
+        const int nbins =
+            1 + static_cast<int>(std::floor(4.0 * std::log10(drop_max / p.output.event_min_drop)));
+        std::vector<std::int64_t> counts(static_cast<std::size_t>(std::max(nbins, 1)), 0);
+        for (const SlipEvent& e : events) {
+            const int b =
+                static_cast<int>(std::floor(4.0 * std::log10(e.drop() / p.output.event_min_drop)));
+            ++counts[static_cast<std::size_t>(
+                std::clamp(b, 0, static_cast<int>(counts.size()) - 1))];
+        }
+        for (std::size_t b = 0; b < counts.size(); ++b)
+            size_bins.push_back({{"drop_from", p.output.event_min_drop *
+                                                   std::pow(10.0, 0.25 * static_cast<double>(b))},
+                                 {"drop_to", p.output.event_min_drop *
+                                                 std::pow(10.0, 0.25 * static_cast<double>(b + 1))},
+                                 {"count", counts[b]}});
     }
     const double n_ev = static_cast<double>(events.size());
     j["events"] = {
@@ -199,11 +254,31 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
         {"min_drop", p.output.event_min_drop},
         {"stress_drop_mean", events.empty() ? 0.0 : drop_sum / n_ev},
         {"stress_drop_max", drop_max},
+        {"size_distribution", size_bins},
         {"recurrence_mean",
          events.size() >= 2 ? (events.back().t_start - events.front().t_start) / (n_ev - 1) : 0.0},
         {"list", ev},
     };
-    j["bonds"] = {{"broken", L.bonds_broken}};
+    // Bonds by class (inside blocks, inside grains, between grains, gouge-block): how many the
+    // lattice has, how many may break, how many did.
+    static const char* class_names[kBondClasses] = {"block", "grain", "between_grains",
+                                                    "gouge_block"};
+    std::int64_t total[kBondClasses] = {}, broken[kBondClasses] = {};
+    for (std::size_t b = 0; b < m.bonds.size(); ++b) {
+        ++total[m.bonds[b].break_class];
+        if (s.bond_broken[b]) ++broken[m.bonds[b].break_class];
+    }
+    nlohmann::json by_class = nlohmann::json::object();
+    for (int c = 0; c < kBondClasses; ++c) {
+        const double rb = m.r_break_of_class[static_cast<std::size_t>(c)];
+        by_class[class_names[c]] = {
+            {"bonds", total[c]},
+            {"broken", broken[c]},
+            {"r_break", rb == kUnbonded ? nlohmann::json("unbonded")
+                                        : (std::isinf(rb) ? nlohmann::json("unbreakable")
+                                                          : nlohmann::json(rb))}};
+    }
+    j["bonds"] = {{"broken", L.bonds_broken}, {"by_class", by_class}};
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);
     return j;

@@ -16,6 +16,7 @@
 #include <memory>
 #include <string_view>
 #include <thread>
+#include <type_traits>
 #include <utility>
 
 #include "scenario_schema.hpp"
@@ -323,13 +324,41 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     // product is not.
     const long long nx = r["geometry"]["nx"].get<long long>();
     const long long rows = r["geometry"]["block_rows"].get<long long>();
-    const long long particles = nx * 2 * rows;
+    const json& gouge = r["geometry"]["gouge"];
+    const long long gouge_rows = gouge["rows"].get<long long>();
+    const long long particles = nx * (2 * rows + gouge_rows);
     if (particles > kMaxParticles)
         throw ScenarioError(nearest_location(locations, source, "geometry"), "geometry",
                             "the lattice would have " + std::to_string(particles) +
-                                " particles (nx " + std::to_string(nx) + " x 2 blocks x " +
-                                "block_rows " + std::to_string(rows) + "); the limit is " +
+                                " particles (nx " + std::to_string(nx) + " x (2 x block_rows " +
+                                std::to_string(rows) + " + gouge.rows " +
+                                std::to_string(gouge_rows) + ")); the limit is " +
                                 std::to_string(kMaxParticles));
+    // The plate rows and their neighbours must stay in their blocks (a profile reaching a plate
+    // would bond the plate to the gouge or cut it).
+    const double amplitude = r["geometry"]["fault"]["amplitude"].get<double>();
+    const double max_amplitude = static_cast<double>(rows - 2) * std::sqrt(3.0) / 2.0;
+    if (amplitude >= max_amplitude)
+        throw ScenarioError(
+            nearest_location(locations, source, "geometry.fault.amplitude"),
+            "geometry.fault.amplitude",
+            "amplitude " + format_number(amplitude) +
+                " reaches the plates: it must be < (block_rows - 2) * sqrt(3)/2 = " +
+                format_number(max_amplitude) + " r0");
+    if (gouge_rows > 0) {
+        if (gouge_rows < 2)
+            throw ScenarioError(nearest_location(locations, source, "geometry.gouge.rows"),
+                                "geometry.gouge.rows",
+                                "a gouge layer needs at least 2 rows (the smallest grain, a "
+                                "triangle, spans two), got " +
+                                    std::to_string(gouge_rows));
+        double total = 0.0;
+        for (const auto& [shape, w] : gouge["weights"].items()) total += w.get<double>();
+        if (!(total > 0.0))
+            throw ScenarioError(nearest_location(locations, source, "geometry.gouge.weights"),
+                                "geometry.gouge.weights",
+                                "every grain weight is 0: no grain shape could be drawn");
+    }
     // The lattice vibration limit (SPEC §1): above 2/sqrt(6) velocity Verlet is unstable.
     if (!r["time"]["allow_unstable_dt"].get<bool>()) {
         const double dt = r["time"]["dt"].get<double>();
@@ -387,7 +416,9 @@ template <class Access>
 Binding integer_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
-    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<int>(); };
+    b.set = [access](lsm::Params& p, const json& v) {
+        access(p) = v.get<std::remove_reference_t<decltype(access(p))>>();
+    };
     b.get = [access](const lsm::Params& p) { return json(access(p)); };
     return b;
 }
@@ -431,16 +462,21 @@ Binding enum_binding(std::string path, Access access, std::initializer_list<E> a
     return b;
 }
 
-// r_break: a number of r0, or "unbreakable" for +infinity (no break test at all).
+// r_break: a number of r0, "unbreakable" for +infinity (no break test at all), or "unbonded"
+// (kUnbonded: no bond at all; the schema allows it only between grains and gouge-block).
 template <class Access>
 Binding break_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
     b.set = [access](lsm::Params& p, const json& v) {
-        access(p) = v.is_string() ? lsm::kUnbreakable : v.get<double>();
+        if (v.is_string())
+            access(p) = v.get<std::string>() == "unbonded" ? lsm::kUnbonded : lsm::kUnbreakable;
+        else
+            access(p) = v.get<double>();
     };
     b.get = [access](const lsm::Params& p) {
         const double r = access(p);
+        if (r == lsm::kUnbonded) return json("unbonded");
         return std::isinf(r) ? json("unbreakable") : json(r);
     };
     return b;
@@ -457,12 +493,41 @@ std::vector<Binding> make_bindings() {
         "geometry.nx", [](auto& p) -> auto& { return p.geometry.nx; }));
     t.push_back(integer_binding(
         "geometry.block_rows", [](auto& p) -> auto& { return p.geometry.block_rows; }));
+    t.push_back(integer_binding(
+        "geometry.seed", [](auto& p) -> auto& { return p.geometry.seed; }));
+    t.push_back(number_binding(
+        "geometry.fault.amplitude", [](auto& p) -> auto& { return p.geometry.fault.amplitude; }));
+    t.push_back(number_binding(
+        "geometry.fault.correlation_length",
+        [](auto& p) -> auto& { return p.geometry.fault.correlation_length; }));
+    t.push_back(integer_binding(
+        "geometry.gouge.rows", [](auto& p) -> auto& { return p.geometry.gouge.rows; }));
+    t.push_back(number_binding(
+        "geometry.gouge.weights.triangle",
+        [](auto& p) -> auto& { return p.geometry.gouge.weight_triangle; }));
+    t.push_back(number_binding(
+        "geometry.gouge.weights.diamond",
+        [](auto& p) -> auto& { return p.geometry.gouge.weight_diamond; }));
+    t.push_back(number_binding(
+        "geometry.gouge.weights.hexagon",
+        [](auto& p) -> auto& { return p.geometry.gouge.weight_hexagon; }));
+    t.push_back(number_binding(
+        "geometry.gouge.weights.elongated_hexagon",
+        [](auto& p) -> auto& { return p.geometry.gouge.weight_elongated_hexagon; }));
     t.push_back(number_binding(
         "material.mu", [](auto& p) -> auto& { return p.material.mu; }));
     t.push_back(number_binding(
         "material.viscosity", [](auto& p) -> auto& { return p.material.viscosity; }));
     t.push_back(break_binding(
         "material.r_break.block", [](auto& p) -> auto& { return p.material.r_break.block; }));
+    t.push_back(break_binding(
+        "material.r_break.grain", [](auto& p) -> auto& { return p.material.r_break.grain; }));
+    t.push_back(break_binding(
+        "material.r_break.between_grains",
+        [](auto& p) -> auto& { return p.material.r_break.between_grains; }));
+    t.push_back(break_binding(
+        "material.r_break.gouge_block",
+        [](auto& p) -> auto& { return p.material.r_break.gouge_block; }));
     t.push_back(number_binding(
         "loading.sigma_n_mpa", [](auto& p) -> auto& { return p.loading.sigma_n_mpa; }));
     t.push_back(number_binding(

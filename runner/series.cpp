@@ -7,9 +7,9 @@ namespace lsm::io {
 
 const std::vector<std::string>& Series::columns() {
     static const std::vector<std::string> c = {
-        "t",    "dt",    "mu_f",     "plate_normal", "plate_shear", "E_ke", "E_p",
-        "E_f",  "E_v",   "E_h",      "E_h_neg",      "W_ext",       "E_th", "energy_error",
-        "vmax", "top_z", "bottom_z", "contacts",     "bonds_broken"};
+        "t",    "dt",    "mu_f",     "plate_normal", "plate_shear",  "E_ke",      "E_p",
+        "E_f",  "E_v",   "E_h",      "E_h_neg",      "W_ext",        "E_th",      "energy_error",
+        "vmax", "top_z", "bottom_z", "contacts",     "bonds_broken", "fault_slip"};
     return c;
 }
 
@@ -34,8 +34,9 @@ void Series::append(const Simulation& sim) {
                           o.top_z,
                           o.bottom_z,
                           static_cast<double>(o.contacts),
-                          static_cast<double>(L.bonds_broken)};
-    static_assert(sizeof(row) / sizeof(row[0]) == 19);
+                          static_cast<double>(L.bonds_broken),
+                          L.fault_slip};
+    static_assert(sizeof(row) / sizeof(row[0]) == 20);
     for (std::size_t k = 0; k < data.size(); ++k) data[k].push_back(row[k]);
 }
 

@@ -1,3 +1,5 @@
+# Unit tests run one OpenMP thread each (ctest runs them side by side; oversubscribed OpenMP
+# barriers cost milliseconds each). Tests of threading set their thread counts themselves.
 find_package(GTest 1.12 REQUIRED)
 include(GoogleTest)
 
@@ -6,17 +8,22 @@ add_executable(test_scenario unit/test_scenario.cpp)
 target_link_libraries(test_scenario PRIVATE lsm_scenario GTest::gtest_main lsm_warnings)
 target_compile_definitions(test_scenario PRIVATE
   LSM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(test_scenario DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit TIMEOUT 120)
+gtest_discover_tests(test_scenario DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1 TIMEOUT 120)
 
 # Physics of the core.
 add_executable(test_physics unit/test_physics.cpp)
 target_link_libraries(test_physics PRIVATE lsm_core GTest::gtest_main lsm_warnings)
-gtest_discover_tests(test_physics DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)
+gtest_discover_tests(test_physics DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# Grains, gouge and rough faults: the geometry builder and a short gouge run.
+add_executable(test_gouge unit/test_gouge.cpp)
+target_link_libraries(test_gouge PRIVATE lsm_core GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_gouge DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
 # Friction methods.
 add_executable(test_friction unit/test_friction.cpp)
 target_link_libraries(test_friction PRIVATE lsm_core GTest::gtest_main lsm_warnings)
-gtest_discover_tests(test_friction DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)
+gtest_discover_tests(test_friction DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
 # End-to-end command-line tests (Debian's python3 with jsonschema).
 if(LSM_PYTHON)
@@ -61,7 +68,7 @@ endif()
 # Checkpoints (HDF5 round trip, lockstep, damaged files).
 add_executable(test_checkpoint unit/test_checkpoint.cpp)
 target_link_libraries(test_checkpoint PRIVATE lsm_io GTest::gtest_main lsm_warnings)
-gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit)
+gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
 # Golden summaries (issue 7): short deterministic runs compared field by field; never rewritten
 # by the tests (tools/update-goldens.sh shows the diff and asks).

@@ -11,6 +11,35 @@ namespace lsm {
 
 enum class ParticleKind : std::uint8_t { free = 0, top_plate = 1, bottom_plate = 2 };
 
+// Where a particle belongs (SPEC §7): the lower block (with the bottom plate), the gouge
+// layer, or the upper block (with the top plate).
+enum class Region : std::uint8_t { lower_block = 0, gouge = 1, upper_block = 2 };
+
+// Bond classes: the index of a bond's r_break in Model::r_break_of_class.
+enum BondClass : std::uint8_t {
+    kBondBlock = 0,          // inside a block
+    kBondGrain = 1,          // inside a gouge grain
+    kBondBetweenGrains = 2,  // between two gouge grains
+    kBondGougeBlock = 3,     // between a gouge grain and a block
+    kBondClasses = 4
+};
+
+// Grain shapes of the gouge (paper: "Grains and particles"); `single` is a lone lattice site
+// that no shape could cover when the layer was tiled.
+enum class GrainShape : std::uint8_t {
+    triangle = 0,           // 3 particles
+    diamond = 1,            // 4
+    hexagon = 2,            // 7
+    elongated_hexagon = 3,  // 10
+    single = 4              // 1
+};
+inline constexpr int kGrainShapes = 5;
+
+// One grain of the gouge.
+struct Grain {
+    GrainShape shape = GrainShape::single;
+};
+
 // A bond of the lattice (Eq. 6 while intact; Eq. 2: breaks forever once r > r_break).
 struct Bond {
     std::int32_t i = 0;  // i < j
@@ -47,9 +76,16 @@ struct Model {
     double mu = 0.0;
     double viscosity = 0.0;
 
-    std::vector<ParticleKind> kind;          // per particle
-    std::vector<std::int32_t> top_plate;     // indices of the top plate row, ascending
-    std::vector<std::int32_t> bottom_plate;  // indices of the bottom plate row, ascending
+    std::vector<ParticleKind> kind;           // per particle
+    std::vector<Region> region;               // per particle
+    std::vector<std::int32_t> grain;          // per particle: index into grains, -1 outside gouge
+    std::vector<Grain> grains;                // the gouge's grains, in tiling order
+    std::vector<std::int32_t> lower_face;     // block particles next to the other region: the
+    std::vector<std::int32_t> upper_face;     //   fault's faces (fault slip), ascending
+    std::vector<double> fault_profile_lower;  // per column: height of the lower interface
+    std::vector<double> fault_profile_upper;  //   and the upper one about their mean lines, r0
+    std::vector<std::int32_t> top_plate;      // indices of the top plate row, ascending
+    std::vector<std::int32_t> bottom_plate;   // indices of the bottom plate row, ascending
     std::vector<std::int32_t> free_particles;
 
     std::vector<Bond> bonds;

@@ -24,14 +24,45 @@ enum class DtPolicy { fixed, adaptive };
 // r_break value meaning "never breaks": no break test is ever made for such a bond (Eq. 2).
 inline constexpr double kUnbreakable = std::numeric_limits<double>::infinity();
 
-struct GeometryParams {
-    int nx = 64;          // particles per row; the periodic length along x is nx * r0
-    int block_rows = 32;  // rows of each of the two blocks (lower block first), incl. plate row
+// The fault's profile (SPEC §7, Fig. 1): flat (a row boundary) when amplitude = 0, else a
+// seeded random profile: white noise smoothed by a Gaussian of the correlation length,
+// periodic along x, mean removed, scaled so that its largest |height| is the amplitude.
+struct FaultParams {
+    double amplitude = 0.0;           // peak height of the profile about its mean line, r0
+    double correlation_length = 8.0;  // width of the Gaussian smoothing kernel, r0
 };
+
+// A gouge layer of grains between the blocks (SPEC §7; paper, "Grains and particles",
+// Figs. 13-16). Grains are triangles (3 particles), diamonds (4), hexagons (7) and elongated
+// hexagons (10) of lattice sites. The weights are the relative numbers of grains drawn of each
+// shape; the default 1/size makes the number of grains inversely proportional to grain size
+// (the paper's set-up), so that each shape covers about the same area.
+struct GougeParams {
+    int rows = 0;  // rows of the gouge layer between the blocks (0: no gouge)
+    double weight_triangle = 1.0 / 3.0;
+    double weight_diamond = 1.0 / 4.0;
+    double weight_hexagon = 1.0 / 7.0;
+    double weight_elongated_hexagon = 1.0 / 10.0;
+};
+
+struct GeometryParams {
+    int nx = 64;            // particles per row; the periodic length along x is nx * r0
+    int block_rows = 32;    // rows of each of the two blocks (lower block first), incl. plate row
+    std::int64_t seed = 1;  // seed of every random stream of the geometry (profile, tiling)
+    FaultParams fault;
+    GougeParams gouge;
+};
+
+// r_break value meaning "no bond at all": the pair starts as an unbonded pair (between grains
+// or between gouge and blocks only; grains "not bonded mutually" in the paper's set-up).
+inline constexpr double kUnbonded = 0.0;
 
 // r_break classes (Eq. 2), in units of r0. Each bond carries the class of what it joins.
 struct BreakClasses {
-    double block = 1.1;  // bonds inside a block (incl. bonds to the plate rows)
+    double block = 1.1;            // bonds inside a block (incl. bonds to the plate rows)
+    double grain = 1.5;            // bonds inside a grain of the gouge (paper: 1.5, Fig. 13)
+    double between_grains = 1.04;  // bonds between two grains of the gouge (paper: 1.04)
+    double gouge_block = 1.04;     // bonds between a gouge grain and a block
 };
 
 struct MaterialParams {

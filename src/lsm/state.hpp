@@ -52,6 +52,8 @@ struct Ledger {
     double mu_f_min = std::numeric_limits<double>::infinity();
     double mu_f_max = -std::numeric_limits<double>::infinity();
     std::int64_t bonds_broken = 0;
+    double fault_slip = 0.0;  // mean x-displacement of the upper block's fault face minus the
+                              // lower block's (Model::upper_face, lower_face), r0
 
     double W_ext() const { return W_H + W_top + W_bottom; }
     // SPEC §6: max over the run of |imbalance| / max(|E0|, max |W_ext|), the scale taken over
@@ -113,8 +115,8 @@ struct State {
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 3;
-static_assert(sizeof(Ledger) == 17 * 8, "Ledger changed: bump kStateLayoutVersion");
+inline constexpr int kStateLayoutVersion = 4;
+static_assert(sizeof(Ledger) == 18 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == 19 * 8,
               "FrictionCounters changed: bump kStateLayoutVersion");
 static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8,

@@ -1,6 +1,7 @@
 #include "lsm/stepper.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <sstream>
 
@@ -64,6 +65,7 @@ void Simulation::step() {
         book_theoretical_heat(0.5 * dt);               // E_th over [t, t + dt/2] with N(t)
         kick(0.5 * dt, /*implicit_viscosity=*/false);  // v(t + dt/2), Table V second half
         drift(dt);                                     // x(t + dt) = x(t) + dt v(t + dt/2)
+        book_fault_slip(dt);                           // the faces' relative displacement
         forces_at_current_positions();                 // F_I(t + dt-)
         kick(0.5 * dt, /*implicit_viscosity=*/true);   // v(t + dt): Tables I, IV
         break_bonds();                                 // Eq. 2 at t + dt: E_f, F_I(t + dt+)
@@ -191,7 +193,10 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
         hs.vx_free = vx;
         hs.vz_free = vz;
         hs.response = response;
+        const auto t0 = std::chrono::steady_clock::now();
         friction_->solve(m, ws_.contacts, hs, s.pairs, s.friction, friction_out_);
+        ws_.friction_seconds +=
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         s.friction.solves += 1;
         s.friction.pair_solves += static_cast<std::int64_t>(ws_.contacts.size());
         s.friction.largest_system = std::max<std::int64_t>(
@@ -413,6 +418,18 @@ void Simulation::drift(double dt) {
         x[p] = xn;
         z[p] += dt * vz[p];
     }
+}
+
+// Fault slip for the event catalogue: the drift's mean x-displacement of the upper face minus
+// the lower face (exactly what drift() moved them, summed in ascending particle order).
+void Simulation::book_fault_slip(double dt) {
+    const Model& m = model_;
+    if (m.lower_face.empty() || m.upper_face.empty()) return;
+    double upper = 0.0, lower = 0.0;
+    for (std::int32_t p : m.upper_face) upper += state_.vx[static_cast<std::size_t>(p)];
+    for (std::int32_t p : m.lower_face) lower += state_.vx[static_cast<std::size_t>(p)];
+    state_.ledger.fault_slip += dt * (upper / static_cast<double>(m.upper_face.size()) -
+                                      lower / static_cast<double>(m.lower_face.size()));
 }
 
 // Blow-up detection after every step: NaN/Inf, runaway energy, particles faster than any

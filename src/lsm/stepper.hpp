@@ -68,6 +68,7 @@ class Simulation {
     double adaptive_dt(double dt_used);
     void record_dt(double dt);
     void drift(double dt);
+    void book_fault_slip(double dt);
     void check_finite() const;
 
     Model model_;

@@ -38,6 +38,9 @@ struct Workspace {
     double skin = 0.3;
     bool candidates_valid = false;
     std::int64_t candidate_builds = 0;
+    // Wall-clock seconds spent in the friction solver (reporting only, like the run's wall
+    // time: never enters the State or the results).
+    double friction_seconds = 0.0;
     // Cell binning scratch for building the list.
     std::vector<std::int32_t> cell_of, cell_start, cell_items;
 

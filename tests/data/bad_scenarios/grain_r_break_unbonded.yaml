@@ -1,0 +1,7 @@
+# expect: unbonded
+# at: 7:12
+# key: material.r_break.grain
+name: unbonded_grain
+material:
+  r_break:
+    grain: unbonded
