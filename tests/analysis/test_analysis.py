@@ -40,7 +40,9 @@ def summary(events=3):
     """A small summary.json in the shape lsm-runner writes."""
     ev = [{"t_start": 1000.0 + 700 * i, "t_end": 1100.0 + 700 * i, "stress_drop": d,
            "heat": 0.2 * d, "kinetic_max": 0.04 * d, "vmax": 0.008, "mu_peak": 2.4,
-           "mu_trough": 2.4 - d} for i, d in enumerate([1.9, 0.06, 1.7, 0.3, 1.2][:events])]
+           "mu_trough": 2.4 - d, "duration": 100.0, "slip": 0.5 * d, "radiated": 0.03 * d,
+           "stress_drop_mpa": 300.0 * d}
+          for i, d in enumerate([1.9, 0.06, 1.7, 0.3, 1.2][:events])]
     return {
         "format": "lsm-summary/1",
         "scenario": {"name": "synthetic_fault", "sha256": "a" * 64, "source": "x.yaml"},
@@ -82,7 +84,7 @@ def timeseries(n=240):
         "energy_error": np.where(t > 0, 1e-6 * (1 + np.sin(t / 100.0) ** 2), 0.0),
         "vmax": np.where(t > 0, 2.5e-4 + 8e-3 * (mu_f < 0.1), 0.0),
         "top_z": np.full(n, 54.5), "bottom_z": np.zeros(n), "contacts": np.full(n, 128.0),
-        "bonds_broken": np.zeros(n),
+        "bonds_broken": np.zeros(n), "fault_slip": 2 * 0.000254558 * t,
     }
     return {c: cols[c] for c in lsmio.COLUMNS}
 
