@@ -30,6 +30,9 @@ if(LSM_PYTHON)
   add_test(NAME cli COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME output_failures COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_output_failures.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(output_failures PROPERTIES LABELS cli TIMEOUT 900)
   add_test(NAME resume COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(resume PROPERTIES LABELS cli TIMEOUT 900)
