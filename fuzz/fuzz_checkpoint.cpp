@@ -14,7 +14,8 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     // HDF5 reads files, not memory: one scratch file per fuzzing process.
-    static const std::string path = "/tmp/lsm_fuzz_checkpoint_" + std::to_string(::getpid()) + ".h5";
+    static const std::string path =
+        "/tmp/lsm_fuzz_checkpoint_" + std::to_string(::getpid()) + ".h5";
     std::FILE* f = std::fopen(path.c_str(), "wb");
     if (!f) return 0;
     std::fwrite(data, 1, size, f);

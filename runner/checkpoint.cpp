@@ -5,10 +5,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <memory>
 
 #include "lsm/digest.hpp"
@@ -138,12 +141,37 @@ void fsync_path(const fs::path& p, bool directory) {
     if (rc != 0 && !directory) throw OutputError("fsync failed for " + p.string());
 }
 
+std::string file_bytes(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    if (!in) throw std::runtime_error("cannot open " + p.string() + " for reading");
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) throw std::runtime_error("cannot read " + p.string());
+    return bytes;
+}
+
+void write_text_synced(const fs::path& p, const std::string& text) {
+    {
+        std::ofstream out(p, std::ios::binary | std::ios::trunc);
+        out << text;
+        out.flush();
+        if (!out) throw std::runtime_error("write: " + std::string(std::strerror(errno)));
+    }
+    fsync_path(p, false);
+}
+
 // Runs `fill` on a fresh HDF5 file at a temporary name beside `path`, then makes it `path`.
+// With `checksum`, also writes `path`.sha256: the SHA-256 of the whole file, so that a reader
+// can refuse a damaged or truncated file before the HDF5 library parses any of it (libhdf5
+// 1.10 reads out of bounds on some damaged files: found by fuzzing, docs/RELIABILITY.md).
+// The checksum is renamed into place after the file: a crash between the two renames leaves a
+// file without its checksum, which readers refuse, never a checksum naming a partial file.
 template <class F>
-void write_h5_atomic(const std::string& path, F&& fill) {
+void write_h5_atomic(const std::string& path, F&& fill, bool checksum = false) {
     const fs::path final_path(path);
-    const fs::path tmp = final_path.parent_path() /
-                         (final_path.filename().string() + ".tmp." + std::to_string(::getpid()));
+    const std::string suffix = ".tmp." + std::to_string(::getpid());
+    const fs::path tmp = final_path.parent_path() / (final_path.filename().string() + suffix);
+    const fs::path sum_final = checksum_path(path);
+    const fs::path sum_tmp = sum_final.parent_path() / (sum_final.filename().string() + suffix);
     H5::Exception::dontPrint();
     try {
         {
@@ -152,16 +180,20 @@ void write_h5_atomic(const std::string& path, F&& fill) {
             file.flush(H5F_SCOPE_GLOBAL);
         }  // closed here
         fsync_path(tmp, false);
+        if (checksum) write_text_synced(sum_tmp, sha256_hex(file_bytes(tmp)) + "\n");
         fs::rename(tmp, final_path);
+        if (checksum) fs::rename(sum_tmp, sum_final);
         fsync_path(final_path.parent_path().empty() ? fs::path(".") : final_path.parent_path(),
                    true);
     } catch (const H5::Exception& e) {
         std::error_code ec;
         fs::remove(tmp, ec);
+        fs::remove(sum_tmp, ec);
         throw OutputError("cannot write " + path + ": " + e.getDetailMsg());
     } catch (const std::exception& e) {
         std::error_code ec;
         fs::remove(tmp, ec);
+        fs::remove(sum_tmp, ec);
         throw OutputError("cannot write " + path + ": " + e.what());
     }
 }
@@ -171,36 +203,43 @@ void write_h5_atomic(const std::string& path, F&& fill) {
 void write_checkpoint(const std::string& path, const State& state, const Observables& obs,
                       const RunProgress& progress, const std::string& scenario_text,
                       const nlohmann::json& resolved, const std::string& scenario_sha256) {
-    write_h5_atomic(path, [&](H5::H5File& file) {
-        H5::Group root = file.openGroup("/");
-        string_attr(root, "format", "lsm-checkpoint");
-        scalar_attr<std::int64_t>(root, "format_version", kCheckpointFormatVersion);
-        scalar_attr<std::int64_t>(root, "state_layout_version", kStateLayoutVersion);
-        string_attr(root, "code_version", LSM_VERSION);
-        string_attr(root, "scenario_text", scenario_text);
-        string_attr(root, "scenario_resolved", resolved.dump());
-        string_attr(root, "scenario_sha256", scenario_sha256);
-        scalar_attr<std::int64_t>(root, "step", state.step);
-        scalar_attr<double>(root, "time", state.time);
-        string_attr(root, "state_digest", state_digest(state));
-        string_attr(root, "progress_digest", progress_digest(progress, obs));
+    write_h5_atomic(
+        path,
+        [&](H5::H5File& file) {
+            H5::Group root = file.openGroup("/");
+            string_attr(root, "format", "lsm-checkpoint");
+            scalar_attr<std::int64_t>(root, "format_version", kCheckpointFormatVersion);
+            scalar_attr<std::int64_t>(root, "state_layout_version", kStateLayoutVersion);
+            string_attr(root, "code_version", LSM_VERSION);
+            string_attr(root, "scenario_text", scenario_text);
+            string_attr(root, "scenario_resolved", resolved.dump());
+            string_attr(root, "scenario_sha256", scenario_sha256);
+            scalar_attr<std::int64_t>(root, "step", state.step);
+            scalar_attr<double>(root, "time", state.time);
+            string_attr(root, "state_digest", state_digest(state));
+            string_attr(root, "progress_digest", progress_digest(progress, obs));
 
-        H5::Group g = file.createGroup("/state");
-        for_each_state_field(const_cast<State&>(state), StateWriter{g});
+            H5::Group g = file.createGroup("/state");
+            for_each_state_field(const_cast<State&>(state), StateWriter{g});
 
-        H5::Group r = file.createGroup("/progress");
-        Observables o = obs;
-        StateWriter{r}.scalar("observables", o);
-        scalar_attr<double>(r, "next_sample", progress.next_sample);
-        scalar_attr<std::int64_t>(r, "resumes", progress.resumes);
-        scalar_attr<std::int64_t>(r, "resumed_from_step", progress.resumed_from_step);
-        nlohmann::json w = progress.warnings;
-        string_attr(r, "warnings", w.dump());
-        H5::Group sg = r.createGroup("series");
-        const auto& cols = Series::columns();
-        for (std::size_t k = 0; k < cols.size(); ++k)
-            write_array(sg, cols[k], progress.series.data[k]);
-    });
+            H5::Group r = file.createGroup("/progress");
+            Observables o = obs;
+            StateWriter{r}.scalar("observables", o);
+            scalar_attr<double>(r, "next_sample", progress.next_sample);
+            scalar_attr<std::int64_t>(r, "resumes", progress.resumes);
+            scalar_attr<std::int64_t>(r, "resumed_from_step", progress.resumed_from_step);
+            nlohmann::json w = progress.warnings;
+            string_attr(r, "warnings", w.dump());
+            H5::Group sg = r.createGroup("series");
+            const auto& cols = Series::columns();
+            for (std::size_t k = 0; k < cols.size(); ++k)
+                write_array(sg, cols[k], progress.series.data[k]);
+        },
+        /*checksum=*/true);
+}
+
+std::string checksum_path(const std::string& checkpoint_path) {
+    return checkpoint_path + ".sha256";
 }
 
 CheckpointData read_checkpoint(const std::string& path) {
@@ -208,6 +247,22 @@ CheckpointData read_checkpoint(const std::string& path) {
     CheckpointData c;
     try {
         if (!fs::is_regular_file(path)) throw CheckpointError("not a regular file");
+        // The whole file must match its checksum before HDF5 parses a byte of it.
+        std::string expected;
+        {
+            std::ifstream in(checksum_path(path));
+            if (!(in >> expected) || expected.size() != 64)
+                throw CheckpointError("no valid checksum file " + checksum_path(path) +
+                                      " (incomplete write)");
+        }
+        std::string actual;
+        try {
+            actual = sha256_hex(file_bytes(path));
+        } catch (const std::exception& e) {
+            throw CheckpointError(e.what());
+        }
+        if (actual != expected)
+            throw CheckpointError("file checksum mismatch (damaged or truncated file)");
         if (!H5::H5File::isHdf5(path))
             throw CheckpointError("not an HDF5 file (truncated or damaged)");
         H5::H5File file(path, H5F_ACC_RDONLY);

@@ -50,6 +50,9 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
 // Throws CheckpointError naming the reason; verifies format, versions and both digests.
 CheckpointData read_checkpoint(const std::string& path);
 
+// Where the SHA-256 of a checkpoint file is kept (written with it, verified before reading).
+std::string checksum_path(const std::string& checkpoint_path);
+
 // Time series as /timeseries/<column> 1-D float64 datasets (chunked, unlimited length, so
 // tools can append), written atomically.
 void write_series_h5(const std::string& path, const Series& series);

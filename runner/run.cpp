@@ -439,6 +439,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         auto all = list_checkpoints(ckdir);
         while (static_cast<int>(all.size()) > p.checkpoint.keep) {  // newest complete one kept
             fs::remove(all.front(), ec);
+            fs::remove(checksum_path(all.front().string()), ec);
             all.erase(all.begin());
         }
     };

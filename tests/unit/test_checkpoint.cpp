@@ -95,11 +95,34 @@ TEST(Checkpoint, DamagedOrTruncatedFilesAreRefused) {
         std::ofstream out(f, std::ios::binary | std::ios::trunc);
         out.write(mod.data(), static_cast<std::streamsize>(mod.size()));
     }
+    // First line of defence: the whole-file checksum, checked before HDF5 reads a byte.
+    try {
+        read_checkpoint(f.string());
+        ADD_FAILURE() << "altered checkpoint accepted";
+    } catch (const CheckpointError& e) {
+        EXPECT_NE(std::string(e.what()).find("checksum mismatch"), std::string::npos) << e.what();
+    }
+    // Second: a file whose checksum matches its (altered) bytes, as if the bit had flipped
+    // before the checksum was taken; the State digest catches it.
+    const std::string sum_path = checksum_path(f.string());
+    std::string good_sum;
+    {
+        std::ifstream in(sum_path);
+        in >> good_sum;
+    }
+    {
+        std::ofstream out(sum_path, std::ios::trunc);
+        out << sha256_hex(mod) << "\n";
+    }
     try {
         read_checkpoint(f.string());
         ADD_FAILURE() << "altered checkpoint accepted";
     } catch (const CheckpointError& e) {
         EXPECT_NE(std::string(e.what()).find("digest"), std::string::npos) << e.what();
+    }
+    {
+        std::ofstream out(sum_path, std::ios::trunc);
+        out << good_sum << "\n";
     }
     // The intact bytes still load.
     {
@@ -107,6 +130,14 @@ TEST(Checkpoint, DamagedOrTruncatedFilesAreRefused) {
         out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     }
     EXPECT_NO_THROW(read_checkpoint(f.string()));
+    // A file without its checksum (a crash between the two renames) is refused.
+    fs::remove(sum_path);
+    try {
+        read_checkpoint(f.string());
+        ADD_FAILURE() << "checkpoint without checksum accepted";
+    } catch (const CheckpointError& e) {
+        EXPECT_NE(std::string(e.what()).find("no valid checksum"), std::string::npos) << e.what();
+    }
     fs::remove(f);
     EXPECT_THROW(read_checkpoint(f.string()), CheckpointError);  // missing
 }
