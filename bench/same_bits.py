@@ -1,0 +1,67 @@
+#!/usr/bin/python3
+"""Checks that a changed lsm-runner produces the same bits as a reference one.
+
+    /usr/bin/python3 bench/same_bits.py REFERENCE_RUNNER [NEW_RUNNER]
+
+Runs both on a set of short scenarios that reach every code path a speed change touches
+(each friction method, fixed and adaptive steps with redone steps, breaking and unbreakable
+bonds, nu = 0, 1 and 2 threads) and compares the final state digest (SHA-256 of every State
+field) of each. The golden tests allow 1e-9 relative; this check allows nothing.
+Exit code 0 when every digest agrees.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SMALL = ["geometry.nx=16", "geometry.block_rows=6", "loading.plate_speed_vp=0.003",
+         "time.duration=400", "output.snapshot_interval=0", "checkpoint.every_model_time=0"]
+FULL = ["time.duration=300", "output.snapshot_interval=0", "checkpoint.every_model_time=0",
+        "loading.plate_speed_vp=0.003"]
+CASES = {
+    "lsm_fixed_breaking": SMALL + ["time.policy=fixed", "time.dt=0.1",
+                                   "material.r_break.block=1.03", "loading.sigma_n_mpa=1470"],
+    "lsm_adaptive": SMALL + ["time.policy=adaptive", "material.r_break.block=unbreakable"],
+    "cundall_fixed": SMALL + ["friction.method=cundall", "time.policy=fixed", "time.dt=0.1"],
+    "iterative_fixed": SMALL + ["friction.method=iterative", "time.policy=fixed", "time.dt=0.1"],
+    "none_symmetric": SMALL + ["friction.method=none", "loading.normal_load_mode=symmetric",
+                               "time.policy=fixed", "time.dt=0.2"],
+    "lsm_nu0_breaking": SMALL + ["time.policy=fixed", "time.dt=0.1", "material.viscosity=0",
+                                 "material.r_break.block=1.03", "loading.sigma_n_mpa=1470"],
+    "full_lsm_fixed": FULL + ["time.policy=fixed", "time.dt=0.1"],
+    "full_lsm_adaptive_breaking": FULL + ["material.r_break.block=1.02",
+                                          "loading.sigma_n_mpa=1470"],
+}
+
+
+def digest(runner, sets, threads, out):
+    cmd = [runner, os.path.join(ROOT, "scenarios", "flat_fault.yaml"), "--quiet",
+           "--threads", str(threads), "--out", out]
+    for s in sets:
+        cmd += ["--set", s]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    with open(os.path.join(out, "summary.json")) as f:
+        return json.load(f)["state_digest"]
+
+
+def main():
+    ref = sys.argv[1]
+    new = sys.argv[2] if len(sys.argv) > 2 else os.path.join(ROOT, "build", "lsm-runner")
+    bad = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, sets in CASES.items():
+            a = digest(ref, sets, 1, os.path.join(tmp, name + ".ref"))
+            row = [name, a[:16]]
+            for threads in (1, 2):
+                b = digest(new, sets, threads, os.path.join(tmp, "%s.%d" % (name, threads)))
+                row.append("same" if a == b else "DIFFERENT")
+                bad += a != b
+            print("%-28s %s  1 thread: %-9s 2 threads: %s" % tuple(row))
+    print("all digests agree" if not bad else "%d digests differ" % bad)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
