@@ -1,11 +1,19 @@
 // Micro-benchmarks of the core (Google Benchmark). Speed is measured here, never in tests.
 //   build/bench/bench_core --benchmark_min_time=0.5 [--benchmark_filter=...]
-// Items per second are particle-steps per second for the step benchmarks.
+// Items per second are particle-steps per second for the step benchmarks, bonds per second
+// for the bond pass, pairs per second for the friction solve.
+//
+// BM_SceneRequires pairs a scene with one without a feature it does not need ("model only
+// what a scene requires", issue 8): the difference in time is what the step saves by not
+// modelling it.
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
+#include <string>
+
 #include "lsm/contacts.hpp"
 #include "lsm/forces.hpp"
+#include "lsm/friction.hpp"
 #include "lsm/stepper.hpp"
 
 using namespace lsm;
@@ -21,19 +29,37 @@ Params flat_fault(FrictionMethod method, int nx = 64, int rows = 32) {
     return p;
 }
 
+// The flat fault's 4,096 particles with the fault welded: every lattice neighbour bonded, so
+// no particle can ever touch unbonded (the elastic floor LAMMPS is timed on as well).
+Scene welded(const Params& p) {
+    LatticeSpec spec;
+    spec.nx = p.geometry.nx;
+    spec.nrows = 2 * p.geometry.block_rows;
+    spec.fault_row = 0;  // no fault
+    return build_lattice(p, spec);
+}
+
 // A flat fault loaded for 2000 time units (stick phase, all contacts static) as the start.
-Simulation loaded(FrictionMethod method, int nx = 64, int rows = 32) {
-    Simulation sim(build_two_blocks(flat_fault(method, nx, rows)));
-    for (int k = 0; k < 20000; ++k) sim.step();
+Simulation loaded(const Params& p, int steps = 20000) {
+    Simulation sim(build_two_blocks(p));
+    for (int k = 0; k < steps; ++k) sim.step();
     return sim;
 }
+
+void count_steps(benchmark::State& st, const Simulation& sim) {
+    st.SetItemsProcessed(st.iterations() * sim.model().n);
+    st.counters["contacts"] = static_cast<double>(sim.observables().contacts);
+    st.counters["friction_solves"] = static_cast<double>(sim.state().friction.solves);
+}
+
+// ---- one full step ------------------------------------------------------------------------
 
 void BM_FlatFaultStep(benchmark::State& st) {
     const auto method = static_cast<FrictionMethod>(st.range(0));
     omp_set_num_threads(static_cast<int>(st.range(1)));
-    Simulation sim = loaded(method);
+    Simulation sim = loaded(flat_fault(method));
     for (auto _ : st) sim.step();
-    st.SetItemsProcessed(st.iterations() * sim.model().n);
+    count_steps(st, sim);
     st.SetLabel(to_string(method));
 }
 BENCHMARK(BM_FlatFaultStep)
@@ -42,38 +68,133 @@ BENCHMARK(BM_FlatFaultStep)
     ->ArgNames({"method", "threads"})
     ->Unit(benchmark::kMicrosecond);
 
+// The elastic lattice alone (bonds, viscosity, plates; no unbonded contacts), lsm friction
+// configured: the step never enters the friction code.
+void BM_ElasticLatticeStep(benchmark::State& st) {
+    omp_set_num_threads(static_cast<int>(st.range(0)));
+    Params p = flat_fault(FrictionMethod::lsm);
+    p.material.r_break.block = kUnbreakable;  // as the LAMMPS floor: no break test
+    Simulation sim(welded(p));
+    for (int k = 0; k < 2000; ++k) sim.step();
+    for (auto _ : st) sim.step();
+    count_steps(st, sim);
+}
+BENCHMARK(BM_ElasticLatticeStep)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMicrosecond);
+
 // Cost per particle-step across sizes (issue 8: within 1.5x from 4,096 to 1,048,576).
 void BM_StepBySize(benchmark::State& st) {
-    omp_set_num_threads(1);
+    omp_set_num_threads(static_cast<int>(st.range(1)));
     const int nx = static_cast<int>(st.range(0));
     Simulation sim(build_two_blocks(flat_fault(FrictionMethod::lsm, nx, nx / 2)));
     for (int k = 0; k < 50; ++k) sim.step();
     for (auto _ : st) sim.step();
-    st.SetItemsProcessed(st.iterations() * sim.model().n);
+    count_steps(st, sim);
 }
-BENCHMARK(BM_StepBySize)->Arg(64)->Arg(256)->Arg(1024)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StepBySize)
+    ->ArgsProduct({{64, 128, 256, 512, 1024}, {1}})
+    ->ArgNames({"nx", "threads"})
+    ->Unit(benchmark::kMicrosecond);
 
-void BM_ElasticForces(benchmark::State& st) {
+// ---- "model only what a scene requires" -------------------------------------------------
+
+enum Variant : int { kFull = 0, kNoContacts = 1, kUnbreakable = 2, kInviscid = 3, kBare = 4 };
+const char* variant_name(int v) {
+    switch (v) {
+        case kFull:
+            return "fault, breakable, nu>0";
+        case kNoContacts:
+            return "welded: no unbonded contacts";
+        case kUnbreakable:
+            return "unbreakable bonds";
+        case kInviscid:
+            return "nu = 0";
+        default:
+            return "welded, unbreakable, nu = 0";
+    }
+}
+
+void BM_SceneRequires(benchmark::State& st) {
     omp_set_num_threads(1);
-    Scene sc = build_two_blocks(flat_fault(FrictionMethod::none));
-    Workspace ws;
-    ws.fx.assign(static_cast<std::size_t>(sc.model.n), 0.0);
-    ws.fz.assign(static_cast<std::size_t>(sc.model.n), 0.0);
-    for (auto _ : st) benchmark::DoNotOptimize(compute_elastic_forces(sc.model, sc.state, ws));
-    st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(sc.model.bonds.size()));
+    const int v = static_cast<int>(st.range(0));
+    Params p = flat_fault(FrictionMethod::lsm);
+    if (v == kUnbreakable || v == kBare) p.material.r_break.block = kUnbreakable;
+    if (v == kInviscid || v == kBare) p.material.viscosity = 0.0;
+    const bool weld = v == kNoContacts || v == kBare;
+    // Loaded with the plates' normal force into the stick phase; the inviscid lattice rings,
+    // but nothing breaks within the warm-up (r_break 1.1).
+    Simulation sim(weld ? welded(p) : build_two_blocks(p));
+    for (int k = 0; k < 20000; ++k) sim.step();
+    for (auto _ : st) sim.step();
+    count_steps(st, sim);
+    st.SetLabel(variant_name(v));
 }
-BENCHMARK(BM_ElasticForces)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SceneRequires)->DenseRange(0, 4)->ArgName("variant")->Unit(benchmark::kMicrosecond);
 
+// ---- pieces of the step -------------------------------------------------------------------
+
+// The bond pass (Eqs. 5-7) over the flat fault's 12,032 bonds; arg: r_break finite or not.
+void BM_BondForces(benchmark::State& st) {
+    omp_set_num_threads(1);
+    Params p = flat_fault(FrictionMethod::none);
+    if (st.range(0) == 0) p.material.r_break.block = kUnbreakable;
+    Simulation sim(build_two_blocks(p));
+    for (int k = 0; k < 100; ++k) sim.step();  // strained: not every bond at r0
+    Workspace ws = sim.workspace();
+    for (auto _ : st)
+        benchmark::DoNotOptimize(compute_elastic_forces(sim.model(), sim.state(), ws));
+    st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(sim.model().bonds.size()));
+    st.SetLabel(st.range(0) ? "breakable" : "unbreakable");
+}
+BENCHMARK(BM_BondForces)->Arg(1)->Arg(0)->ArgName("breakable")->Unit(benchmark::kMicrosecond);
+
+// Contact detection over the fault faces (128 face particles per face).
 void BM_ContactUpdate(benchmark::State& st) {
-    Simulation sim = loaded(FrictionMethod::none);
+    omp_set_num_threads(1);
+    Simulation sim = loaded(flat_fault(FrictionMethod::none));
     Workspace ws = sim.workspace();
     for (auto _ : st) {
         ws.candidates_valid = st.range(0) != 0;  // 0: rebuild the Verlet list every time
         update_contacts(sim.model(), sim.state(), ws);
     }
+    st.counters["contacts"] = static_cast<double>(ws.contacts.size());
     st.SetLabel(st.range(0) ? "reuse list" : "rebuild list");
 }
 BENCHMARK(BM_ContactUpdate)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+// One lsm friction solve (a half step's QP) by fault length: thin blocks (4 rows) loaded until
+// the faces touch along the whole fault, then the solve of the last half step repeated from
+// the same friction memory.
+void BM_FrictionSolve(benchmark::State& st) {
+    omp_set_num_threads(1);
+    const int nx = static_cast<int>(st.range(0));
+    Simulation sim = loaded(flat_fault(FrictionMethod::lsm, nx, 4), 3000);
+    const Workspace& ws = sim.workspace();
+    const std::vector<double>& vx = sim.state().vx;
+    const std::vector<double>& vz = sim.state().vz;
+    HalfStep hs;
+    hs.h = 0.05;
+    hs.vx_start = vx.data();
+    hs.vz_start = vz.data();
+    hs.vx_free = vx.data();
+    hs.vz_free = vz.data();
+    hs.response = ws.response.data();
+    auto solver = make_friction_solver(sim.model());
+    FrictionCounters counters;
+    FrictionOutput out;
+    FrictionPairs memory;
+    for (auto _ : st) {
+        memory = sim.state().pairs;
+        solver->solve(sim.model(), ws.contacts, hs, memory, counters, out);
+    }
+    st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(ws.contacts.size()));
+    st.counters["pairs"] = static_cast<double>(ws.contacts.size());
+}
+BENCHMARK(BM_FrictionSolve)
+    ->Arg(64)
+    ->Arg(256)
+    ->Arg(1024)
+    ->ArgName("nx")
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
