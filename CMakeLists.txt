@@ -20,6 +20,9 @@ option(LSM_NATIVE "Optimise for the build machine's CPU" ON)
 
 # Determinism: no FMA contraction, no fast-math anywhere (same bits for the same inputs).
 add_compile_options(-ffp-contract=off -fno-fast-math)
+# sqrt without errno: one correctly rounded instruction instead of a libm call the vectoriser
+# must keep (the same bits; nothing here reads errno after a math function).
+add_compile_options(-fno-math-errno)
 if(LSM_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "lsm/contacts.hpp"
@@ -281,6 +282,8 @@ void Simulation::break_bonds() {
     const Model& m = model_;
     State& s = state_;
     // Bond lengths at x(t) come from the force pass; only breakable bonds are tested.
+    // The force pass counted bonds past their threshold: none, no test (the common step).
+    if (ws_.bonds_over_rbreak == 0) return;
     const double* r = ws_.bond_r.data();
     bool any = false;
     for (std::int32_t b : m.breakable_bonds) {  // in bond order: deterministic E_f
@@ -288,6 +291,7 @@ void Simulation::break_bonds() {
         if (s.bond_broken[q] || r[q] <= m.r_break_of_class[m.bonds[q].break_class]) continue;
         s.bond_broken[q] = 1;
         ws_.bond_on[q] = 0.0;
+        ws_.bond_rbreak[q] = std::numeric_limits<double>::infinity();
         s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r[q]);
         s.ledger.bonds_broken += 1;
         any = true;

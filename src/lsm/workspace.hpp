@@ -27,6 +27,19 @@ struct Workspace {
     // Per-bond results of the force pass at x(t): force on the bond's first particle, length
     // (reused by the break test, Eq. 2), energy; bond_on is 1 for intact bonds, 0 for broken.
     std::vector<double> bond_fx, bond_fz, bond_r, bond_e, bond_on;
+    // The break test's threshold per bond: r_break while the bond is intact and breakable,
+    // +inf otherwise, so the force pass can tell in passing whether any bond may break.
+    std::vector<double> bond_rbreak;
+    std::int64_t bonds_over_rbreak = 0;  // bonds with !(r <= bond_rbreak) in the last pass
+
+    // Per-particle bond slots padded to a fixed degree, slot-major (slot d of particle p at
+    // d * n + p): the per-particle sums run across particles in SIMD lanes, each lane adding
+    // its slots in the Model's slot order. Padding points at a zero entry past the last bond
+    // (bond_fx[nb] = 0), and adding +0 leaves a sum unchanged (a sum started at +0 is never -0).
+    int slot_degree = 0;
+    std::int32_t slot_layout_n = -1;      // particles the layout was built for
+    std::vector<std::int32_t> slot_bond;  // bond index per padded slot
+    std::vector<double> slot_sign;        // +1: p is the bond's first particle, -1 otherwise
 
     // Particles that can touch unbonded: open fault faces and particles that lost a bond.
     std::vector<std::int32_t> surface;
