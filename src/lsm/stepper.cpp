@@ -144,13 +144,15 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     State& s = state_;
     double* vx = s.vx.data();
     double* vz = s.vz.data();
-    std::copy(s.vx.begin(), s.vx.end(), ws_.vx_start.begin());
-    std::copy(s.vz.begin(), s.vz.end(), ws_.vz_start.begin());
+    double* vxs_w = ws_.vx_start.data();
+    double* vzs_w = ws_.vz_start.data();
     double a_top = 0.0, a_bottom = 0.0;
     plate_accelerations(a_top, a_bottom);
 
     // Frictionless end-of-half-step velocities. First half: F_v(t) = -nu v(t) is implicit and
     // linear, so v(t) = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point).
+    // Every particle takes the free-particle update in one branch-free (SIMD) loop that also
+    // keeps the start velocities; the few plate particles are then set from those.
     const double inv_m = 1.0 / m.mass;
     const double damp = first ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
     const double nu = m.viscosity;
@@ -158,29 +160,36 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     const double* fx = ws_.fx.data();
     const double* fz = ws_.fz.data();
     double* response = ws_.response.data();
-#pragma omp parallel for schedule(static)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        switch (kind[p]) {
-            case ParticleKind::free:
-                if (first) {
-                    vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
-                    vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
-                } else {
-                    vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
-                    vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
-                }
-                response[p] = damp;
-                break;
-            case ParticleKind::top_plate:
-                vz[p] += h * a_top;
-                response[p] = 0.0;
-                break;
-            case ParticleKind::bottom_plate:
-                vz[p] += h * a_bottom;
-                response[p] = 0.0;
-                break;
+    if (first) {
+#pragma omp parallel for simd schedule(static)
+        for (std::int32_t p = 0; p < m.n; ++p) {
+            vxs_w[p] = vx[p];
+            vzs_w[p] = vz[p];
+            vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
+            vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
+            response[p] = damp;
+        }
+    } else {
+#pragma omp parallel for simd schedule(static)
+        for (std::int32_t p = 0; p < m.n; ++p) {
+            vxs_w[p] = vx[p];
+            vzs_w[p] = vz[p];
+            vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
+            vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
+            response[p] = damp;
         }
     }
+    // Plates: x velocity prescribed, z from the plate's acceleration; rigid to friction.
+    auto plate_kick = [&](const std::vector<std::int32_t>& plate, double a) {
+        for (std::int32_t p : plate) {
+            const auto q = static_cast<std::size_t>(p);
+            vx[q] = vxs_w[q];
+            vz[q] = vzs_w[q] + h * a;
+            response[q] = 0.0;
+        }
+    };
+    plate_kick(m.top_plate, a_top);
+    plate_kick(m.bottom_plate, a_bottom);
 
     Ledger& L = s.ledger;
     // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
@@ -245,20 +254,21 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     }
 
     // Viscous work (Eqs. 72-73): F_v(t) = -nu v(t), v(t) = v_end (first half) or v_start.
-    double* e = ws_.scratch.data();
+    // An inviscid scene skips it: every term would be +-0, their sum +0, and E_v + 0 == E_v.
     const double* vxs = ws_.vx_start.data();
     const double* vzs = ws_.vz_start.data();
-#pragma omp parallel for schedule(static)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        if (kind[p] != ParticleKind::free) {
-            e[p] = 0.0;
-            continue;
+    if (nu != 0.0) {
+        double* e = ws_.scratch.data();
+        const double* vtx = first ? vx : vxs;
+        const double* vtz = first ? vz : vzs;
+#pragma omp parallel for simd schedule(static)
+        for (std::int32_t p = 0; p < m.n; ++p) {
+            const double w =
+                nu * h * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
+            e[p] = kind[p] == ParticleKind::free ? w : 0.0;
         }
-        const double vtx = first ? vx[p] : vxs[p];
-        const double vtz = first ? vz[p] : vzs[p];
-        e[p] = nu * h * (vtx * 0.5 * (vxs[p] + vx[p]) + vtz * 0.5 * (vzs[p] + vz[p]));
+        L.E_v += deterministic_sum(ws_, m.n, e);
     }
-    L.E_v += deterministic_sum(ws_, m.n, e);
 
     // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it
     // cancels the horizontal force to hold +-V and leaves the load-controlled vertical motion).
@@ -405,16 +415,11 @@ void Simulation::drift(double dt) {
     const double* vz = s.vz.data();
     const double L = m.length_x;
     const bool periodic = m.periodic_x;
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for simd schedule(static)
     for (std::int32_t p = 0; p < m.n; ++p) {
-        double xn = x[p] + dt * vx[p];
-        if (periodic) {
-            if (xn >= L)
-                xn -= L;
-            else if (xn < 0.0)
-                xn += L;
-        }
-        x[p] = xn;
+        const double xn = x[p] + dt * vx[p];
+        // the wrap as selects, so that the loop vectorises (the same values as branches)
+        x[p] = !periodic ? xn : (xn >= L ? xn - L : (xn < 0.0 ? xn + L : xn));
         z[p] += dt * vz[p];
     }
 }
