@@ -33,6 +33,10 @@ CASES = {
     "full_lsm_fixed": FULL + ["time.policy=fixed", "time.dt=0.1"],
     "full_lsm_adaptive_breaking": FULL + ["material.r_break.block=1.02",
                                           "loading.sigma_n_mpa=1470"],
+    # above kParallelMinItems (src/lsm/forces.hpp): the loops really run on 2 threads
+    "large_lsm_fixed": ["geometry.nx=256", "geometry.block_rows=128", "time.duration=30",
+                        "time.policy=fixed", "time.dt=0.1", "output.snapshot_interval=0",
+                        "checkpoint.every_model_time=0", "material.r_break.block=1.0001"],
 }
 
 

@@ -33,7 +33,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     std::int64_t over = 0;
-#pragma omp parallel for simd schedule(static) reduction(+ : over)
+#pragma omp parallel for simd schedule(static) reduction(+ : over) if (parallel : nb >= kParallelMinItems)
     for (std::int32_t b = 0; b < nb; ++b) {
         double dx = x[bi[b]] - x[bj[b]];
         dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
@@ -57,7 +57,7 @@ template <int D>
 void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, const double* bfx,
                    const double* bfz, double* fx, double* fz) {
     const auto stride = static_cast<std::size_t>(n);
-#pragma omp parallel for simd schedule(static)
+#pragma omp parallel for simd schedule(static) if (parallel : n >= kParallelMinItems)
     for (std::int32_t p = 0; p < n; ++p) {
         double sx = 0.0, sz = 0.0;
         for (int d = 0; d < D; ++d) {
@@ -75,7 +75,7 @@ void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, con
 void gather_csr(const Model& m, const double* bfx, const double* bfz, double* fx, double* fz) {
     const BondSlot* slots = m.slots.data();
     const std::int32_t* begin = m.slot_begin.data();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (parallel : m.n >= kParallelMinItems)
     for (std::int32_t p = 0; p < m.n; ++p) {
         double sx = 0.0, sz = 0.0;
         for (std::int32_t q = begin[p]; q < begin[p + 1]; ++q) {
@@ -119,7 +119,7 @@ void build_slot_layout(const Model& m, Workspace& ws) {
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values) {
     const std::int32_t nblocks = (n + kBlock - 1) / kBlock;
     ws.partial.resize(static_cast<std::size_t>(nblocks));
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (parallel : n >= kParallelMinItems)
     for (std::int32_t b = 0; b < nblocks; ++b) {
         // Eight interleaved accumulators: a fixed summation order (same bits for any thread
         // count) without one long dependency chain.

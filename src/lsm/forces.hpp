@@ -23,6 +23,12 @@ struct RepulsionLaw {
     double energy(double r) const { return r < r0 ? 0.5 * k * (r - r0) * (r - r0) : 0.0; }
 };
 
+// Loops over fewer items than this run on one thread. At the flat fault's 4,096 particles a
+// loop takes one to a few microseconds, about what an OpenMP fork-join costs on a quiet
+// machine, and far less than it costs when the other core is busy (a region then waits for a
+// descheduled thread). Results are the same bits either way.
+inline constexpr std::int32_t kParallelMinItems = 32768;
+
 // Fills ws.fx/fz with F_I at the current positions (bonds intact per state.bond_broken, plus
 // repulsion of ws.contacts) and returns the potential energy E_p (Eq. 69).
 // Each particle sums its own bonds in slot order, so the result does not depend on the

@@ -161,7 +161,7 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     const double* fz = ws_.fz.data();
     double* response = ws_.response.data();
     if (first) {
-#pragma omp parallel for simd schedule(static)
+#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
         for (std::int32_t p = 0; p < m.n; ++p) {
             vxs_w[p] = vx[p];
             vzs_w[p] = vz[p];
@@ -170,7 +170,7 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
             response[p] = damp;
         }
     } else {
-#pragma omp parallel for simd schedule(static)
+#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
         for (std::int32_t p = 0; p < m.n; ++p) {
             vxs_w[p] = vx[p];
             vzs_w[p] = vz[p];
@@ -261,7 +261,7 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
         double* e = ws_.scratch.data();
         const double* vtx = first ? vx : vxs;
         const double* vtz = first ? vz : vzs;
-#pragma omp parallel for simd schedule(static)
+#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
         for (std::int32_t p = 0; p < m.n; ++p) {
             const double w =
                 nu * h * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
@@ -317,7 +317,9 @@ void Simulation::observe(double dt) {
     Ledger& L = state_.ledger;
     double* e = ws_.scratch.data();
     double vmax2 = 0.0;
-#pragma omp parallel for schedule(static) reduction(max : vmax2)
+#pragma omp parallel for schedule(static) reduction(max                   \
+                                                    : vmax2) if (parallel \
+                                                                 : m.n >= kParallelMinItems)
     for (std::int32_t p = 0; p < m.n; ++p) {
         const double v2 = s.vx[static_cast<std::size_t>(p)] * s.vx[static_cast<std::size_t>(p)] +
                           s.vz[static_cast<std::size_t>(p)] * s.vz[static_cast<std::size_t>(p)];
@@ -415,7 +417,7 @@ void Simulation::drift(double dt) {
     const double* vz = s.vz.data();
     const double L = m.length_x;
     const bool periodic = m.periodic_x;
-#pragma omp parallel for simd schedule(static)
+#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
     for (std::int32_t p = 0; p < m.n; ++p) {
         const double xn = x[p] + dt * vx[p];
         // the wrap as selects, so that the loop vectorises (the same values as branches)
