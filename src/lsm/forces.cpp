@@ -33,8 +33,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     std::int64_t over = 0;
-#pragma omp parallel for simd schedule(static) reduction(+ : over) if (parallel : nb >= kParallelMinItems)
-    for (std::int32_t b = 0; b < nb; ++b) {
+    auto body = [&](std::int32_t b, std::int64_t& count) {
         double dx = x[bi[b]] - x[bj[b]];
         dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
         const double dz = z[bi[b]] - z[bj[b]];
@@ -44,7 +43,14 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
         bfz[b] = f * dz;
         br[b] = r;
         be[b] = on[b] * bond.energy(r);
-        if constexpr (kBreakTest) over += !(r <= rb[b]);  // NaN counts: the test decides
+        if constexpr (kBreakTest) count += !(r <= rb[b]);  // NaN counts: the test decides
+    };
+    if (nb >= kParallelMinItems) {
+#pragma omp parallel for simd schedule(static) reduction(+ : over)
+        for (std::int32_t b = 0; b < nb; ++b) body(b, over);
+    } else {
+#pragma omp simd reduction(+ : over)
+        for (std::int32_t b = 0; b < nb; ++b) body(b, over);
     }
     return over;
 }
@@ -57,8 +63,7 @@ template <int D>
 void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, const double* bfx,
                    const double* bfz, double* fx, double* fz) {
     const auto stride = static_cast<std::size_t>(n);
-#pragma omp parallel for simd schedule(static) if (parallel : n >= kParallelMinItems)
-    for (std::int32_t p = 0; p < n; ++p) {
+    parallel_simd_for(n, [&](std::int32_t p) {
         double sx = 0.0, sz = 0.0;
         for (int d = 0; d < D; ++d) {
             const std::size_t q =
@@ -68,7 +73,7 @@ void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, con
         }
         fx[p] = sx;
         fz[p] = sz;
-    }
+    });
 }
 
 // The same sums from the Model's CSR slots, for any degree.
@@ -119,8 +124,7 @@ void build_slot_layout(const Model& m, Workspace& ws) {
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values) {
     const std::int32_t nblocks = (n + kBlock - 1) / kBlock;
     ws.partial.resize(static_cast<std::size_t>(nblocks));
-#pragma omp parallel for schedule(static) if (parallel : n >= kParallelMinItems)
-    for (std::int32_t b = 0; b < nblocks; ++b) {
+    auto block_sum = [&](std::int32_t b) {
         // Eight interleaved accumulators: a fixed summation order (same bits for any thread
         // count) without one long dependency chain.
         double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
@@ -131,6 +135,12 @@ double deterministic_sum(Workspace& ws, std::int32_t n, const double* values) {
         for (int l = 0; p < end; ++p, ++l) acc[l] += values[p];
         ws.partial[static_cast<std::size_t>(b)] =
             ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+    };
+    if (n >= kParallelMinItems) {
+#pragma omp parallel for schedule(static)
+        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
+    } else {
+        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
     }
     double total = 0.0;
     for (double v : ws.partial) total += v;

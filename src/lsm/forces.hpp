@@ -29,6 +29,20 @@ struct RepulsionLaw {
 // descheduled thread). Results are the same bits either way.
 inline constexpr std::int32_t kParallelMinItems = 32768;
 
+// body(i) for i in [0, n) as one SIMD loop, across the threads when n is large enough. Below
+// the threshold no OpenMP region is entered at all (an `if` clause would still call into the
+// runtime for a team of one). body must not depend on the order of the iterations.
+template <class Body>
+inline void parallel_simd_for(std::int32_t n, Body&& body) {
+    if (n >= kParallelMinItems) {
+#pragma omp parallel for simd schedule(static)
+        for (std::int32_t i = 0; i < n; ++i) body(i);
+    } else {
+#pragma omp simd
+        for (std::int32_t i = 0; i < n; ++i) body(i);
+    }
+}
+
 // Fills ws.fx/fz with F_I at the current positions (bonds intact per state.bond_broken, plus
 // repulsion of ws.contacts) and returns the potential energy E_p (Eq. 69).
 // Each particle sums its own bonds in slot order, so the result does not depend on the

@@ -161,23 +161,21 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     const double* fz = ws_.fz.data();
     double* response = ws_.response.data();
     if (first) {
-#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
-        for (std::int32_t p = 0; p < m.n; ++p) {
+        parallel_simd_for(m.n, [&](std::int32_t p) {
             vxs_w[p] = vx[p];
             vzs_w[p] = vz[p];
             vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
             vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
             response[p] = damp;
-        }
+        });
     } else {
-#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
-        for (std::int32_t p = 0; p < m.n; ++p) {
+        parallel_simd_for(m.n, [&](std::int32_t p) {
             vxs_w[p] = vx[p];
             vzs_w[p] = vz[p];
             vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
             vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
             response[p] = damp;
-        }
+        });
     }
     // Plates: x velocity prescribed, z from the plate's acceleration; rigid to friction.
     auto plate_kick = [&](const std::vector<std::int32_t>& plate, double a) {
@@ -261,12 +259,11 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
         double* e = ws_.scratch.data();
         const double* vtx = first ? vx : vxs;
         const double* vtz = first ? vz : vzs;
-#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
-        for (std::int32_t p = 0; p < m.n; ++p) {
+        parallel_simd_for(m.n, [&](std::int32_t p) {
             const double w =
                 nu * h * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
             e[p] = kind[p] == ParticleKind::free ? w : 0.0;
-        }
+        });
         L.E_v += deterministic_sum(ws_, m.n, e);
     }
 
@@ -317,14 +314,22 @@ void Simulation::observe(double dt) {
     Ledger& L = state_.ledger;
     double* e = ws_.scratch.data();
     double vmax2 = 0.0;
-#pragma omp parallel for schedule(static) reduction(max                   \
-                                                    : vmax2) if (parallel \
-                                                                 : m.n >= kParallelMinItems)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        const double v2 = s.vx[static_cast<std::size_t>(p)] * s.vx[static_cast<std::size_t>(p)] +
-                          s.vz[static_cast<std::size_t>(p)] * s.vz[static_cast<std::size_t>(p)];
-        e[p] = 0.5 * m.mass * v2;
-        if (m.kind[static_cast<std::size_t>(p)] == ParticleKind::free) vmax2 = std::max(vmax2, v2);
+    // Free particles' |v|^2 max: the others enter as 0 (v2 >= 0), so the loop is branch-free.
+    const double* vx = s.vx.data();
+    const double* vz = s.vz.data();
+    const ParticleKind* kind = m.kind.data();
+    const double half_m = 0.5 * m.mass;
+    auto body = [&](std::int32_t p, double& vm) {
+        const double v2 = vx[p] * vx[p] + vz[p] * vz[p];
+        e[p] = half_m * v2;
+        vm = std::max(vm, kind[p] == ParticleKind::free ? v2 : 0.0);
+    };
+    if (m.n >= kParallelMinItems) {
+#pragma omp parallel for simd schedule(static) reduction(max : vmax2)
+        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
+    } else {
+#pragma omp simd reduction(max : vmax2)
+        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
     }
     obs_.time = s.time;
     obs_.dt = dt;
@@ -417,13 +422,12 @@ void Simulation::drift(double dt) {
     const double* vz = s.vz.data();
     const double L = m.length_x;
     const bool periodic = m.periodic_x;
-#pragma omp parallel for simd schedule(static) if (parallel : m.n >= kParallelMinItems)
-    for (std::int32_t p = 0; p < m.n; ++p) {
+    parallel_simd_for(m.n, [&](std::int32_t p) {
         const double xn = x[p] + dt * vx[p];
         // the wrap as selects, so that the loop vectorises (the same values as branches)
         x[p] = !periodic ? xn : (xn >= L ? xn - L : (xn < 0.0 ? xn + L : xn));
         z[p] += dt * vz[p];
-    }
+    });
 }
 
 // Blow-up detection after every step: NaN/Inf, runaway energy, particles faster than any
