@@ -33,7 +33,10 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     std::int64_t over = 0;
-    auto body = [&](std::int32_t b, std::int64_t& count) {
+    // (one loop with an `if` clause, not the serial/parallel pair of parallel_simd_for: GCC 12
+    // does not vectorise a simd reduction through a lambda's reference parameter)
+#pragma omp parallel for simd schedule(static) reduction(+ : over) if (parallel : nb >= kParallelMinItems)
+    for (std::int32_t b = 0; b < nb; ++b) {
         double dx = x[bi[b]] - x[bj[b]];
         dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
         const double dz = z[bi[b]] - z[bj[b]];
@@ -43,14 +46,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
         bfz[b] = f * dz;
         br[b] = r;
         be[b] = on[b] * bond.energy(r);
-        if constexpr (kBreakTest) count += !(r <= rb[b]);  // NaN counts: the test decides
-    };
-    if (nb >= kParallelMinItems) {
-#pragma omp parallel for simd schedule(static) reduction(+ : over)
-        for (std::int32_t b = 0; b < nb; ++b) body(b, over);
-    } else {
-#pragma omp simd reduction(+ : over)
-        for (std::int32_t b = 0; b < nb; ++b) body(b, over);
+        if constexpr (kBreakTest) over += !(r <= rb[b]);  // NaN counts: the test decides
     }
     return over;
 }
@@ -63,7 +59,8 @@ template <int D>
 void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, const double* bfx,
                    const double* bfz, double* fx, double* fz) {
     const auto stride = static_cast<std::size_t>(n);
-    parallel_simd_for(n, [&](std::int32_t p) {
+#pragma omp parallel for simd schedule(static) if (parallel : n >= kParallelMinItems)
+    for (std::int32_t p = 0; p < n; ++p) {
         double sx = 0.0, sz = 0.0;
         for (int d = 0; d < D; ++d) {
             const std::size_t q =
@@ -73,7 +70,7 @@ void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, con
         }
         fx[p] = sx;
         fz[p] = sz;
-    });
+    }
 }
 
 // The same sums from the Model's CSR slots, for any degree.
