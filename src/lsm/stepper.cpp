@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "lsm/contacts.hpp"
@@ -145,13 +146,15 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     State& s = state_;
     double* vx = s.vx.data();
     double* vz = s.vz.data();
-    std::copy(s.vx.begin(), s.vx.end(), ws_.vx_start.begin());
-    std::copy(s.vz.begin(), s.vz.end(), ws_.vz_start.begin());
+    double* vxs_w = ws_.vx_start.data();
+    double* vzs_w = ws_.vz_start.data();
     double a_top = 0.0, a_bottom = 0.0;
     plate_accelerations(a_top, a_bottom);
 
     // Frictionless end-of-half-step velocities. First half: F_v(t) = -nu v(t) is implicit and
     // linear, so v(t) = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point).
+    // Every particle takes the free-particle update in one branch-free (SIMD) loop that also
+    // keeps the start velocities; the few plate particles are then set from those.
     const double inv_m = 1.0 / m.mass;
     const double damp = first ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
     const double nu = m.viscosity;
@@ -159,29 +162,34 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     const double* fx = ws_.fx.data();
     const double* fz = ws_.fz.data();
     double* response = ws_.response.data();
-#pragma omp parallel for schedule(static)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        switch (kind[p]) {
-            case ParticleKind::free:
-                if (first) {
-                    vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
-                    vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
-                } else {
-                    vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
-                    vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
-                }
-                response[p] = damp;
-                break;
-            case ParticleKind::top_plate:
-                vz[p] += h * a_top;
-                response[p] = 0.0;
-                break;
-            case ParticleKind::bottom_plate:
-                vz[p] += h * a_bottom;
-                response[p] = 0.0;
-                break;
-        }
+    if (first) {
+        parallel_simd_for(m.n, [&](std::int32_t p) {
+            vxs_w[p] = vx[p];
+            vzs_w[p] = vz[p];
+            vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
+            vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
+            response[p] = damp;
+        });
+    } else {
+        parallel_simd_for(m.n, [&](std::int32_t p) {
+            vxs_w[p] = vx[p];
+            vzs_w[p] = vz[p];
+            vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
+            vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
+            response[p] = damp;
+        });
     }
+    // Plates: x velocity prescribed, z from the plate's acceleration; rigid to friction.
+    auto plate_kick = [&](const std::vector<std::int32_t>& plate, double a) {
+        for (std::int32_t p : plate) {
+            const auto q = static_cast<std::size_t>(p);
+            vx[q] = vxs_w[q];
+            vz[q] = vzs_w[q] + h * a;
+            response[q] = 0.0;
+        }
+    };
+    plate_kick(m.top_plate, a_top);
+    plate_kick(m.bottom_plate, a_bottom);
 
     Ledger& L = s.ledger;
     // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
@@ -249,20 +257,20 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     }
 
     // Viscous work (Eqs. 72-73): F_v(t) = -nu v(t), v(t) = v_end (first half) or v_start.
-    double* e = ws_.scratch.data();
+    // An inviscid scene skips it: every term would be +-0, their sum +0, and E_v + 0 == E_v.
     const double* vxs = ws_.vx_start.data();
     const double* vzs = ws_.vz_start.data();
-#pragma omp parallel for schedule(static)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        if (kind[p] != ParticleKind::free) {
-            e[p] = 0.0;
-            continue;
-        }
-        const double vtx = first ? vx[p] : vxs[p];
-        const double vtz = first ? vz[p] : vzs[p];
-        e[p] = nu * h * (vtx * 0.5 * (vxs[p] + vx[p]) + vtz * 0.5 * (vzs[p] + vz[p]));
+    if (nu != 0.0) {
+        double* e = ws_.scratch.data();
+        const double* vtx = first ? vx : vxs;
+        const double* vtz = first ? vz : vzs;
+        parallel_simd_for(m.n, [&](std::int32_t p) {
+            const double w =
+                nu * h * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
+            e[p] = kind[p] == ParticleKind::free ? w : 0.0;
+        });
+        L.E_v += deterministic_sum(ws_, m.n, e);
     }
-    L.E_v += deterministic_sum(ws_, m.n, e);
 
     // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it
     // cancels the horizontal force to hold +-V and leaves the load-controlled vertical motion).
@@ -286,6 +294,8 @@ void Simulation::break_bonds() {
     const Model& m = model_;
     State& s = state_;
     // Bond lengths at x(t) come from the force pass; only breakable bonds are tested.
+    // The force pass counted bonds past their threshold: none, no test (the common step).
+    if (ws_.bonds_over_rbreak == 0) return;
     const double* r = ws_.bond_r.data();
     bool any = false;
     for (std::int32_t b : m.breakable_bonds) {  // in bond order: deterministic E_f
@@ -293,6 +303,7 @@ void Simulation::break_bonds() {
         if (s.bond_broken[q] || r[q] <= m.r_break_of_class[m.bonds[q].break_class]) continue;
         s.bond_broken[q] = 1;
         ws_.bond_on[q] = 0.0;
+        ws_.bond_rbreak[q] = std::numeric_limits<double>::infinity();
         s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r[q]);
         s.ledger.bonds_broken += 1;
         any = true;
@@ -308,12 +319,22 @@ void Simulation::observe(double dt) {
     Ledger& L = state_.ledger;
     double* e = ws_.scratch.data();
     double vmax2 = 0.0;
-#pragma omp parallel for schedule(static) reduction(max : vmax2)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        const double v2 = s.vx[static_cast<std::size_t>(p)] * s.vx[static_cast<std::size_t>(p)] +
-                          s.vz[static_cast<std::size_t>(p)] * s.vz[static_cast<std::size_t>(p)];
-        e[p] = 0.5 * m.mass * v2;
-        if (m.kind[static_cast<std::size_t>(p)] == ParticleKind::free) vmax2 = std::max(vmax2, v2);
+    // Free particles' |v|^2 max: the others enter as 0 (v2 >= 0), so the loop is branch-free.
+    const double* vx = s.vx.data();
+    const double* vz = s.vz.data();
+    const ParticleKind* kind = m.kind.data();
+    const double half_m = 0.5 * m.mass;
+    auto body = [&](std::int32_t p, double& vm) {
+        const double v2 = vx[p] * vx[p] + vz[p] * vz[p];
+        e[p] = half_m * v2;
+        vm = std::max(vm, kind[p] == ParticleKind::free ? v2 : 0.0);
+    };
+    if (m.n >= kParallelMinItems) {
+#pragma omp parallel for simd schedule(static) reduction(max : vmax2)
+        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
+    } else {
+#pragma omp simd reduction(max : vmax2)
+        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
     }
     obs_.time = s.time;
     obs_.dt = dt;
@@ -406,18 +427,12 @@ void Simulation::drift(double dt) {
     const double* vz = s.vz.data();
     const double L = m.length_x;
     const bool periodic = m.periodic_x;
-#pragma omp parallel for schedule(static)
-    for (std::int32_t p = 0; p < m.n; ++p) {
-        double xn = x[p] + dt * vx[p];
-        if (periodic) {
-            if (xn >= L)
-                xn -= L;
-            else if (xn < 0.0)
-                xn += L;
-        }
-        x[p] = xn;
+    parallel_simd_for(m.n, [&](std::int32_t p) {
+        const double xn = x[p] + dt * vx[p];
+        // the wrap as selects, so that the loop vectorises (the same values as branches)
+        x[p] = !periodic ? xn : (xn >= L ? xn - L : (xn < 0.0 ? xn + L : xn));
         z[p] += dt * vz[p];
-    }
+    });
 }
 
 // Fault slip for the event catalogue: the drift's mean x-displacement of the upper face minus
