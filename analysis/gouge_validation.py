@@ -63,6 +63,36 @@ def initial_bond_counts(snap, length_x):
     return counts
 
 
+def heat_windows(ts, width):
+    """E_h / E_th over successive windows of `width` model time (the paper: heat below theory
+    "in some instances"): list of (t0, t1, ratio)."""
+    t, eh, eth = ts["t"], ts["E_h"], ts["E_th"]
+    out = []
+    t0 = t[0]
+    while t0 + width <= t[-1] + 1e-9:
+        i0, i1 = np.searchsorted(t, t0), np.searchsorted(t, t0 + width)
+        i1 = min(i1, len(t) - 1)
+        d = eth[i1] - eth[i0]
+        if d > 0:
+            out.append((float(t[i0]), float(t[i1]), float((eh[i1] - eh[i0]) / d)))
+        t0 += width
+    return out
+
+
+def fig_heat(ts, title, path):
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(ts["t"], ts["E_th"], "k--", lw=1, label="theory E_th = mu N 2V t")
+    ax.plot(ts["t"], ts["E_h"], lw=1, label="heat E_h (Eq. 76)")
+    ax.set_xlabel("model time")
+    ax.set_ylabel("energy (model units)")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def e4(outdir, img, table):
     import matplotlib.pyplot as plt
     s = lsmio.load_summary(outdir)
@@ -110,11 +140,14 @@ def e4(outdir, img, table):
         axes[0].set_ylabel("z / r0")
         fig.suptitle("E4: blocks grey, grains in colours (Fig. 13)")
         fig.tight_layout()
-        fig.savefig(os.path.join(img, "gouge_snapshot.png"), dpi=110)
+        fig.savefig(os.path.join(img, "gouge_snapshot.png"), dpi=75)
         plt.close(fig)
 
     g = s["model"]["gouge"]
+    fig_heat(ts, "E4: heat against theory", os.path.join(img, "gouge_heat.png"))
+    win = heat_windows(ts, 5000.0)
     table["E4"] = {
+        "heat_ratio_5000_windows": [round(w[2], 3) for w in win],
         "dir": outdir,
         "duration": s["run"]["model_time"],
         "steps": s["run"]["steps"],
@@ -214,7 +247,11 @@ def e6(outdir, img, table):
         fig.savefig(os.path.join(img, "free_gouge.png"), dpi=110)
         plt.close(fig)
     h = s["heat"]
+    ts = lsmio.load_timeseries(outdir)
+    fig_heat(ts, "E6: heat against theory (free-particle gouge)", os.path.join(img, "free_gouge_heat.png"))
+    win = heat_windows(ts, 10000.0)
     table["E6"] = {
+        "heat_ratio_10000_windows": [round(w[2], 3) for w in win],
         "dir": outdir,
         "duration": s["run"]["model_time"],
         "wall_seconds": s["process"]["wall_seconds"],
