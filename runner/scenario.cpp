@@ -503,6 +503,8 @@ std::vector<Binding> make_bindings() {
     t.push_back(integer_binding(
         "geometry.gouge.rows", [](auto& p) -> auto& { return p.geometry.gouge.rows; }));
     t.push_back(number_binding(
+        "geometry.gouge.jitter", [](auto& p) -> auto& { return p.geometry.gouge.jitter; }));
+    t.push_back(number_binding(
         "geometry.gouge.weights.triangle",
         [](auto& p) -> auto& { return p.geometry.gouge.weight_triangle; }));
     t.push_back(number_binding(

@@ -469,7 +469,25 @@ Scene build_two_blocks(const Params& p) {
             throw std::invalid_argument("the fault profile reaches a driving plate");
     }
     if (gouge) tile_gouge(m, p);
-    bond_lattice(m);
+    bond_lattice(m);  // topology from the ordered lattice: the jitter moves, it never rebonds
+    if (gouge && g.gouge.jitter > 0.0) {
+        // Rigid shifts per grain (its inner bonds stay at rest length), one draw pair per
+        // grain in tiling order from their own stream.
+        Stream rng(g.seed, "gouge.jitter");
+        std::vector<double> dx(m.grains.size()), dz(m.grains.size());
+        for (std::size_t k = 0; k < m.grains.size(); ++k) {
+            dx[k] = (2.0 * rng.uniform() - 1.0) * g.gouge.jitter;
+            dz[k] = (2.0 * rng.uniform() - 1.0) * g.gouge.jitter;
+        }
+        for (std::size_t q = 0; q < x.size(); ++q) {
+            if (m.grain[q] < 0) continue;
+            const auto k = static_cast<std::size_t>(m.grain[q]);
+            x[q] += dx[k];
+            if (x[q] < 0.0) x[q] += m.length_x;
+            if (x[q] >= m.length_x) x[q] -= m.length_x;
+            z[q] += dz[k];
+        }
+    }
     finish_topology(m);
     sc.state = initial_state(m, std::move(x), std::move(z));
     return sc;

@@ -38,7 +38,9 @@ struct FaultParams {
 // shape; the default 1/size makes the number of grains inversely proportional to grain size
 // (the paper's set-up), so that each shape covers about the same area.
 struct GougeParams {
-    int rows = 0;  // rows of the gouge layer between the blocks (0: no gouge)
+    int rows = 0;         // rows of the gouge layer between the blocks (0: no gouge)
+    double jitter = 0.0;  // each grain shifted rigidly by a uniform random offset in
+                          // [-jitter, jitter]^2, r0: breaks the lattice order of the layer
     double weight_triangle = 1.0 / 3.0;
     double weight_diamond = 1.0 / 4.0;
     double weight_hexagon = 1.0 / 7.0;

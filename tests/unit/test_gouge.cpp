@@ -281,3 +281,35 @@ TEST(Gouge, ShortRunConservesEnergyAndBreaksOnlyBreakableClasses) {
     // book their fracture energy, so the balance closes at the Verlet quadrature level.
     EXPECT_LT(s.ledger.max_energy_error(), 1e-3);
 }
+
+TEST(Gouge, JitterShiftsWholeGrainsReproducibly) {
+    // Each grain moves rigidly (its inner bonds keep their rest length, to round-off), by at
+    // most the jitter along each axis; the same seed moves it the same way.
+    Params p = gouge_params(4);
+    p.geometry.gouge.jitter = 0.05;
+    const Scene a = build_two_blocks(p), b = build_two_blocks(p);
+    const Scene flat = build_two_blocks(gouge_params(4));
+    EXPECT_EQ(a.state.x, b.state.x);
+    EXPECT_EQ(a.state.z, b.state.z);
+    const Model& m = a.model;
+    std::map<std::int32_t, std::pair<double, double>> shift;
+    bool moved = false;
+    for (std::size_t q = 0; q < static_cast<std::size_t>(m.n); ++q) {
+        const double dx = min_image(m, a.state.x[q] - flat.state.x[q]);
+        const double dz = a.state.z[q] - flat.state.z[q];
+        if (m.grain[q] < 0) {
+            EXPECT_EQ(dx, 0.0);
+            EXPECT_EQ(dz, 0.0);
+            continue;
+        }
+        EXPECT_LE(std::abs(dx), 0.05 + 1e-12);
+        EXPECT_LE(std::abs(dz), 0.05 + 1e-12);
+        moved = moved || dx != 0.0;
+        auto [it, fresh] = shift.emplace(m.grain[q], std::pair{dx, dz});
+        if (!fresh) {  // the same shift for every particle of the grain
+            EXPECT_NEAR(it->second.first, dx, 1e-12);
+            EXPECT_NEAR(it->second.second, dz, 1e-12);
+        }
+    }
+    EXPECT_TRUE(moved);
+}
