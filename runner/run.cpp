@@ -318,8 +318,14 @@ std::vector<std::string> unsafe_differences(const nlohmann::json& a, const nlohm
             pointer.append(key);
         }
         const nlohmann::json::json_pointer ptr(pointer);
-        const bool ina = a.contains(ptr), inb = b.contains(ptr);
-        if (ina != inb || (ina && a.at(ptr) != b.at(ptr))) diff.push_back(path);
+        // A key one document lacks (a checkpoint written before the key existed) counts as
+        // its schema default: that is the value the older program ran with.
+        if (!a.contains(ptr) && !b.contains(ptr)) continue;
+        const nlohmann::json none;
+        const nlohmann::json& dflt = s && s->contains("default") ? s->at("default") : none;
+        const nlohmann::json& va = a.contains(ptr) ? a.at(ptr) : dflt;
+        const nlohmann::json& vb = b.contains(ptr) ? b.at(ptr) : dflt;
+        if (va.is_null() || vb.is_null() || va != vb) diff.push_back(path);
     }
     return diff;
 }

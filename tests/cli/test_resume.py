@@ -132,6 +132,30 @@ class Resume(unittest.TestCase):
         self.assertEqual(rc, 0, err)
         self.assertEqual(summary(out)["state_digest"], summary(longer)["state_digest"])
 
+    def test_checkpoint_from_before_a_new_key_resumes_when_the_key_has_its_default(self):
+        # A checkpoint written before a scenario key existed lacks it in its resolved
+        # document; resuming treats it as the key's default (what the older program ran with)
+        # and refuses once the key is set to anything else.
+        import hashlib
+        import h5py
+        out = os.path.join(self.tmp, "newkey")
+        shutil.copytree(self.ref, out)
+        newest = checkpoints(out)[-1]
+        with h5py.File(newest, "r+") as f:
+            resolved = json.loads(f.attrs["scenario_resolved"])
+            del resolved["geometry"]["seed"]
+            f.attrs["scenario_resolved"] = json.dumps(resolved)
+        with open(newest, "rb") as f:
+            digest = hashlib.sha256(f.read()).hexdigest()
+        with open(newest + ".sha256", "w") as f:
+            f.write(digest + "\n")
+        rc, err = finish(runner(out, "--resume", "--set", "geometry.seed=2"))
+        self.assertEqual(rc, 2, err)
+        self.assertIn("geometry.seed", err)
+        rc, err = finish(runner(out, "--resume", "--set", "time.duration=12500"))
+        self.assertEqual(rc, 0, err)
+        self.assertGreater(summary(out)["run"]["resumed_from_step"], 0)
+
     def test_second_runner_on_the_same_directory_is_refused(self):
         out = os.path.join(self.tmp, "locked")
         p = runner(out)
