@@ -63,6 +63,23 @@ def initial_bond_counts(snap, length_x):
     return counts
 
 
+def run_figures(s):
+    """The figures every gouge table quotes, from one summary."""
+    h = s["heat"]
+    return {
+        "wall_seconds": s["process"]["wall_seconds"],
+        "friction_share": s["process"].get("friction_share"),
+        "events": s["events"]["count"],
+        "mu_f_mean": s["mu_f"]["mean"],
+        "mu_h": h["mu_h"],
+        "mu_h_cycles": h["mu_h_cycles"],
+        "E_h_over_E_th": h["E_h"] / h["E_th"] if h["E_th"] else None,
+        "energy_max_error": s["energy"]["max_error"],
+        "eps_h": h["eps_h"],
+        "unconverged_solves": s["friction"]["unconverged_solves"],
+    }
+
+
 def heat_windows(ts, width):
     """E_h / E_th over successive windows of `width` model time (the paper: heat below theory
     "in some instances"): list of (t0, t1, ratio)."""
@@ -151,21 +168,14 @@ def e4(outdir, img, table):
         "dir": outdir,
         "duration": s["run"]["model_time"],
         "steps": s["run"]["steps"],
-        "wall_seconds": s["process"]["wall_seconds"],
         "particle_steps_per_second": s["run"]["particle_steps_per_second"],
-        "friction_share": s["process"].get("friction_share"),
         "grains": g["grains"],
         "grains_by_shape": {k: v["grains"] for k, v in g["shapes"].items()},
-        "events": ev["count"],
         "stress_drop_min": float(drops.min()) if len(drops) else None,
         "stress_drop_max": float(drops.max()) if len(drops) else None,
         "stress_drop_median": float(np.median(drops)) if len(drops) else None,
         "size_distribution": ev.get("size_distribution"),
-        "mu_f_mean": s["mu_f"]["mean"],
-        "mu_h": s["heat"]["mu_h"],
-        "E_h_over_E_th": s["heat"]["E_h"] / s["heat"]["E_th"] if s["heat"]["E_th"] else None,
-        "energy_max_error": s["energy"]["max_error"],
-        "eps_h": s["heat"]["eps_h"],
+        **run_figures(s),
         "friction": {k: s["friction"][k] for k in (
             "solves", "pairs_per_solve_mean", "contacts_per_particle_mean", "largest_system",
             "newton_iterations_mean", "newton_iterations_max", "state_iterations",
@@ -182,22 +192,12 @@ def e5(sweepdir, img, table):
             s = lsmio.load_summary(case)
         except lsmio.LsmIOError:
             continue
-        h = s["heat"]
         rows.append({
             "mu": s["model"]["mu"],
-            "E_h": h["E_h"],
-            "E_th": h["E_th"],
-            "E_h_over_E_th": h["E_h"] / h["E_th"] if h["E_th"] else None,
-            "mu_h": h["mu_h"],
-            "mu_h_cycles": h["mu_h_cycles"],
-            "mu_f_mean": s["mu_f"]["mean"],
-            "events": s["events"]["count"],
-            "energy_max_error": s["energy"]["max_error"],
-            "eps_h": h["eps_h"],
-            "unconverged_solves": s["friction"]["unconverged_solves"],
+            "E_h": s["heat"]["E_h"],
+            "E_th": s["heat"]["E_th"],
             "pairs_per_solve_mean": s["friction"]["pairs_per_solve_mean"],
-            "friction_share": s["process"].get("friction_share"),
-            "wall_seconds": s["process"]["wall_seconds"],
+            **run_figures(s),
         })
     rows.sort(key=lambda r: r["mu"])
     table["E5"] = rows
@@ -246,27 +246,18 @@ def e6(outdir, img, table):
         fig.tight_layout()
         fig.savefig(os.path.join(img, "free_gouge.png"), dpi=110)
         plt.close(fig)
-    h = s["heat"]
     ts = lsmio.load_timeseries(outdir)
-    fig_heat(ts, "E6: heat against theory (free-particle gouge)", os.path.join(img, "free_gouge_heat.png"))
+    fig_heat(ts, "E6: heat against theory (free-particle gouge)",
+             os.path.join(img, "free_gouge_heat.png"))
     win = heat_windows(ts, 10000.0)
     table["E6"] = {
         "heat_ratio_10000_windows": [round(w[2], 3) for w in win],
         "dir": outdir,
         "duration": s["run"]["model_time"],
-        "wall_seconds": s["process"]["wall_seconds"],
         "bonds_broken": s["bonds"]["broken"],
         "free_particle_fraction": free_fraction,
         "damaged_particle_fraction": damaged_fraction,
-        "E_h_over_E_th": h["E_h"] / h["E_th"] if h["E_th"] else None,
-        "mu_h": h["mu_h"],
-        "mu_h_cycles": h["mu_h_cycles"],
-        "events": s["events"]["count"],
-        "mu_f_mean": s["mu_f"]["mean"],
-        "energy_max_error": s["energy"]["max_error"],
-        "eps_h": h["eps_h"],
-        "unconverged_solves": s["friction"]["unconverged_solves"],
-        "friction_share": s["process"].get("friction_share"),
+        **run_figures(s),
     }
 
 

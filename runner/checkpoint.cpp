@@ -172,6 +172,12 @@ void write_h5_atomic(const std::string& path, F&& fill, bool checksum = false) {
     const fs::path tmp = final_path.parent_path() / (final_path.filename().string() + suffix);
     const fs::path sum_final = checksum_path(path);
     const fs::path sum_tmp = sum_final.parent_path() / (sum_final.filename().string() + suffix);
+    auto fail = [&](const std::string& why) {  // leave no partial file behind
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        fs::remove(sum_tmp, ec);
+        throw OutputError("cannot write " + path + ": " + why);
+    };
     H5::Exception::dontPrint();
     try {
         {
@@ -186,15 +192,9 @@ void write_h5_atomic(const std::string& path, F&& fill, bool checksum = false) {
         fsync_path(final_path.parent_path().empty() ? fs::path(".") : final_path.parent_path(),
                    true);
     } catch (const H5::Exception& e) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        fs::remove(sum_tmp, ec);
-        throw OutputError("cannot write " + path + ": " + e.getDetailMsg());
+        fail(e.getDetailMsg());
     } catch (const std::exception& e) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        fs::remove(sum_tmp, ec);
-        throw OutputError("cannot write " + path + ": " + e.what());
+        fail(e.what());
     }
 }
 

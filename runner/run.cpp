@@ -80,14 +80,14 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
 nlohmann::json gouge_summary(const Model& m) {
     static const char* names[kGrainShapes] = {"triangle", "diamond", "hexagon", "elongated_hexagon",
                                               "single"};
-    static const int sizes[kGrainShapes] = {3, 4, 7, 10, 1};
     std::int64_t count[kGrainShapes] = {};
     for (const Grain& g : m.grains) ++count[static_cast<int>(g.shape)];
     std::int64_t particles = 0;
     nlohmann::json shapes = nlohmann::json::object();
     for (int k = 0; k < kGrainShapes; ++k) {
-        shapes[names[k]] = {{"grains", count[k]}, {"particles_each", sizes[k]}};
-        particles += count[k] * sizes[k];
+        const int size = grain_size(static_cast<GrainShape>(k));
+        shapes[names[k]] = {{"grains", count[k]}, {"particles_each", size}};
+        particles += count[k] * size;
     }
     return {{"rows", m.params.geometry.gouge.rows},
             {"grains", m.grains.size()},
@@ -231,22 +231,20 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
     // Size distribution of the events: counts of stress drops in bins of a quarter decade
     // from min_drop up (the paper's "broad distribution of event sizes", Fig. 14).
     nlohmann::json size_bins = nlohmann::json::array();
-    if (!events.empty() && p.output.event_min_drop > 0.0) {
-        const int nbins =
-            1 + static_cast<int>(std::floor(4.0 * std::log10(drop_max / p.output.event_min_drop)));
-        std::vector<std::int64_t> counts(static_cast<std::size_t>(std::max(nbins, 1)), 0);
-        for (const SlipEvent& e : events) {
-            const int b =
-                static_cast<int>(std::floor(4.0 * std::log10(e.drop() / p.output.event_min_drop)));
-            ++counts[static_cast<std::size_t>(
-                std::clamp(b, 0, static_cast<int>(counts.size()) - 1))];
-        }
-        for (std::size_t b = 0; b < counts.size(); ++b)
-            size_bins.push_back({{"drop_from", p.output.event_min_drop *
-                                                   std::pow(10.0, 0.25 * static_cast<double>(b))},
-                                 {"drop_to", p.output.event_min_drop *
-                                                 std::pow(10.0, 0.25 * static_cast<double>(b + 1))},
+    const double min_drop = p.output.event_min_drop;
+    if (!events.empty() && min_drop > 0.0) {
+        auto bin_of = [&](double drop) {  // drops >= min_drop: bins 0, 1, ...
+            return std::max(0, static_cast<int>(std::floor(4.0 * std::log10(drop / min_drop))));
+        };
+        std::vector<std::int64_t> counts(static_cast<std::size_t>(bin_of(drop_max)) + 1, 0);
+        for (const SlipEvent& e : events)
+            ++counts[static_cast<std::size_t>(bin_of(e.drop()))];  // drop <= drop_max
+        for (std::size_t b = 0; b < counts.size(); ++b) {
+            const double from = min_drop * std::pow(10.0, 0.25 * static_cast<double>(b));
+            size_bins.push_back({{"drop_from", from},
+                                 {"drop_to", from * std::pow(10.0, 0.25)},
                                  {"count", counts[b]}});
+        }
     }
     const double n_ev = static_cast<double>(events.size());
     j["events"] = {

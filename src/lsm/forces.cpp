@@ -1,8 +1,10 @@
 #include "lsm/forces.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace lsm {
 
@@ -72,6 +74,14 @@ void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, con
         fz[p] = sz;
     }
 }
+
+// gather_padded<1> ... gather_padded<kMaxPaddedDegree>, indexed by degree - 1.
+template <std::size_t... I>
+constexpr auto padded_gathers(std::index_sequence<I...>) {
+    return std::array{&gather_padded<static_cast<int>(I) + 1>...};
+}
+constexpr auto kPaddedGathers =
+    padded_gathers(std::make_index_sequence<static_cast<std::size_t>(kMaxPaddedDegree)>{});
 
 // The same sums from the Model's CSR slots, for any degree.
 void gather_csr(const Model& m, const double* bfx, const double* bfz, double* fx, double* fz) {
@@ -172,35 +182,10 @@ double compute_elastic_forces(const Model& m, const State& s, Workspace& ws) {
     double* fz = ws.fz.data();
     const std::int32_t* sb = ws.slot_bond.data();
     const double* sg = ws.slot_sign.data();
-    switch (ws.slot_degree) {
-        case 1:
-            gather_padded<1>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 2:
-            gather_padded<2>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 3:
-            gather_padded<3>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 4:
-            gather_padded<4>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 5:
-            gather_padded<5>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 6:
-            gather_padded<6>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 7:
-            gather_padded<7>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        case 8:
-            gather_padded<8>(m.n, sb, sg, bfx, bfz, fx, fz);
-            break;
-        default:
-            gather_csr(m, bfx, bfz, fx, fz);
-            break;
-    }
+    if (ws.slot_degree >= 1)
+        kPaddedGathers[static_cast<std::size_t>(ws.slot_degree - 1)](m.n, sb, sg, bfx, bfz, fx, fz);
+    else
+        gather_csr(m, bfx, bfz, fx, fz);
     double ep = deterministic_sum(ws, static_cast<std::int32_t>(m.bonds.size()), ws.bond_e.data());
 
     // Unbonded repulsion: few pairs, applied serially in sorted pair order (deterministic).

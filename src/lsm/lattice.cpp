@@ -221,15 +221,17 @@ void tile_gouge(Model& m, const Params& p) {
         const int col = ((q + row / 2) % nx + nx) % nx;
         return row * nx + col;
     };
+    auto open_site = [&](std::int32_t s) {  // a gouge site no grain has taken yet
+        return s >= 0 && m.region[static_cast<std::size_t>(s)] == Region::gouge &&
+               m.grain[static_cast<std::size_t>(s)] < 0;
+    };
     std::vector<std::int32_t> cells;
     auto fits = [&](int row, int col, const std::vector<Axial>& shape) {
         cells.clear();
         const int q0 = col - row / 2;
         for (const Axial& a : shape) {
             const std::int32_t s = site_of(row + a.r, q0 + a.q);
-            if (s < 0 || m.region[static_cast<std::size_t>(s)] != Region::gouge ||
-                m.grain[static_cast<std::size_t>(s)] >= 0)
-                return false;
+            if (!open_site(s)) return false;
             for (std::int32_t c : cells)
                 if (c == s) return false;  // a shape wider than the periodic length
             cells.push_back(s);
@@ -240,11 +242,8 @@ void tile_gouge(Model& m, const Params& p) {
     // not a free gouge site (taken, or outside the gouge), -8 per free neighbour the placement
     // would leave with at most one free neighbour of its own (a hole no grain can fill).
     static constexpr Axial kNeighbours[6] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, -1}, {-1, 1}};
-    auto is_free = [&](std::int32_t site) {
-        if (site < 0 || m.region[static_cast<std::size_t>(site)] != Region::gouge ||
-            m.grain[static_cast<std::size_t>(site)] >= 0)
-            return false;
-        return std::find(cells.begin(), cells.end(), site) == cells.end();
+    auto is_free = [&](std::int32_t site) {  // open, and not in the placement being scored
+        return open_site(site) && std::find(cells.begin(), cells.end(), site) == cells.end();
     };
     auto neighbour = [&](std::int32_t site, const Axial& d) {
         const int row = site / nx, q = site % nx - row / 2;

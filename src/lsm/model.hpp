@@ -34,6 +34,11 @@ enum class GrainShape : std::uint8_t {
     single = 4              // 1
 };
 inline constexpr int kGrainShapes = 5;
+// Particles in a grain of each shape.
+inline constexpr int grain_size(GrainShape s) {
+    constexpr int sizes[kGrainShapes] = {3, 4, 7, 10, 1};
+    return sizes[static_cast<int>(s)];
+}
 
 // One grain of the gouge.
 struct Grain {
