@@ -1,21 +1,20 @@
 #include "scenario.hpp"
 
 #include <openssl/evp.h>
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cerrno>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <deque>
 #include <filesystem>
 #include <fstream>
-#include <future>
 #include <initializer_list>
 #include <memory>
+#include <sstream>
 #include <string_view>
-#include <thread>
 #include <type_traits>
 #include <utility>
 
@@ -40,61 +39,48 @@ ScenarioError::ScenarioError(const Location& where, std::string key_path_, std::
 
 namespace {
 
-// yaml-cpp 0.7 loops forever, allocating without bound, on some malformed flow collections
-// (the fuzzer found several). The parse runs on a worker thread; if it has not finished after
-// kParseDeadline the input is refused. The stuck thread cannot be stopped: it is left to the
-// process, which is about to exit with code 2 (the runner) or moves on (tests, fuzzer).
-constexpr std::chrono::seconds kParseDeadline{3};
+// The one document of `text`. yaml-cpp 0.7's LoadAll never returns on a ',' outside a flow
+// collection (",s", or "{a: 1},\nb: 2"; the fuzzer found both): the parser reports an empty
+// document without consuming the ',' and LoadAll asks for the next document forever, allocating a
+// null node each time (yaml-cpp issue #1040, fixed upstream in 2024 by pull request #1319). So the
+// stream is walked here with a handler that only records where documents start, and the walk
+// stops at the second one: every call consumes tokens or is the last. A second start that is not
+// a '---' line is such a stray token. Throws YAML::ParserException with the position (0-based).
+struct DocumentStarts final : YAML::EventHandler {
+    std::vector<YAML::Mark> starts;
+    void OnDocumentStart(const YAML::Mark& mark) override { starts.push_back(mark); }
+    void OnDocumentEnd() override {}
+    void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+    void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+    void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  const std::string&) override {}
+    void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                         YAML::EmitterStyle::value) override {}
+    void OnSequenceEnd() override {}
+    void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                    YAML::EmitterStyle::value) override {}
+    void OnMapEnd() override {}
+};
 
-std::vector<YAML::Node> load_all_with_deadline(const std::string& text, const std::string& src) {
-    auto task = std::make_shared<std::packaged_task<std::vector<YAML::Node>()>>(
-        [copy = text] { return YAML::LoadAll(copy); });
-    std::future<std::vector<YAML::Node>> result = task->get_future();
-    std::thread worker([task] { (*task)(); });
-    if (result.wait_for(kParseDeadline) == std::future_status::timeout) {
-        worker.detach();
-        throw ScenarioError(src, 0, 0, "",
-                            "YAML syntax error: the parser did not finish within 3 s (yaml-cpp 0.7 "
-                            "loops on some malformed flow collections); check the brackets, braces "
-                            "and commas");
-    }
-    worker.join();
-    return result.get();  // rethrows the parser's exception
-}
+enum class Documents { kNone, kOne };
 
-// yaml-cpp 0.7 never returns on a document whose first token is ',' (found by the fuzzer:
-// ",s" loops, allocating without bound). A plain scalar cannot start with ',' anyway, so such
-// a document is refused here, before yaml-cpp sees it. Returns the 1-based line and column of
-// the offending ',' (0 if none): the first character of each document that is not blank, a
-// comment, a directive or the document marker itself.
-std::pair<int, int> document_starting_with_comma(const std::string& text) {
-    int line = 1;
-    std::size_t pos = 0;
-    bool at_document_start = true;
-    while (pos <= text.size()) {
-        const std::size_t end = std::min(text.find('\n', pos), text.size());
-        std::string_view l(text.data() + pos, end - pos);
-        if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
-        std::size_t c = 0;
-        if (l.substr(0, 3) == "---" && (l.size() == 3 || l[3] == ' ' || l[3] == '\t')) {
-            at_document_start = true;
-            c = 3;
-        } else if (l.substr(0, 3) == "..." && (l.size() == 3 || l[3] == ' ')) {
-            at_document_start = true;
-            c = l.size();
-        } else if (at_document_start && !l.empty() && l[0] == '%') {
-            c = l.size();  // a directive
-        }
-        while (c < l.size() && (l[c] == ' ' || l[c] == '\t')) ++c;
-        if (at_document_start && c < l.size() && l[c] != '#') {
-            if (l[c] == ',') return {line, static_cast<int>(c) + 1};
-            at_document_start = false;
-        }
-        if (end == text.size()) break;
-        pos = end + 1;
-        ++line;
+Documents check_single_document(const std::string& text) {
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    DocumentStarts seen;
+    while (seen.starts.size() < 2 && parser.HandleNextDocument(seen)) {
     }
-    return {0, 0};
+    if (seen.starts.empty()) return Documents::kNone;
+    if (seen.starts.size() == 1) return Documents::kOne;
+    const YAML::Mark& m = seen.starts[1];
+    const std::size_t at = static_cast<std::size_t>(m.pos);
+    if (text.compare(at, 3, "---") == 0)
+        throw YAML::ParserException(m,
+                                    "more than one YAML document ('---'); a scenario is one "
+                                    "document");
+    const char c = at < text.size() ? text[at] : ' ';
+    throw YAML::ParserException(m, std::string("unexpected '") + c +
+                                       "' outside any [ ] or { } (a stray comma or bracket?)");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -258,10 +244,8 @@ Override parse_override(const std::string& text) {
     }
     const std::string value_text = text.substr(eq + 1);
     o.value_col0 = static_cast<int>(eq) + 1;
-    if (const auto [cl, cc] = document_starting_with_comma(value_text); cl > 0)
-        throw ScenarioError(o.source, 1, o.value_col0 + cc, join(o.keys, o.keys.size()),
-                            "YAML syntax error in the value: a value cannot start with ','");
     try {
+        (void)check_single_document(value_text);
         o.value = YAML::Load(value_text);
     } catch (const YAML::ParserException& e) {
         const int col = e.mark.is_null() ? o.value_col0 + 1 : o.value_col0 + e.mark.column + 1;
@@ -658,26 +642,17 @@ LoadedScenario load_scenario_text(const std::string& text, const std::string& di
                                 " bytes (4 MiB)");
     if (text.empty()) throw ScenarioError(src, 0, 0, "", "the scenario is empty");
     check_text(text, src, true);
-    if (const auto [cl, cc] = document_starting_with_comma(text); cl > 0)
-        throw ScenarioError(src, cl, cc, "", "YAML syntax error: a document cannot start with ','");
-
-    std::vector<YAML::Node> docs;
+    YAML::Node root;
     try {
-        docs = load_all_with_deadline(text, src);
+        if (check_single_document(text) == Documents::kNone)
+            throw ScenarioError(src, 0, 0, "",
+                                "the scenario is empty (it holds only comments or blank lines)");
+        root = YAML::Load(text);
     } catch (const YAML::Exception& e) {
         if (e.mark.is_null()) throw ScenarioError(src, 0, 0, "", "YAML syntax error: " + e.msg);
         throw ScenarioError(src, e.mark.line + 1, e.mark.column + 1, "",
                             "YAML syntax error: " + e.msg);
     }
-    if (docs.empty())
-        throw ScenarioError(src, 0, 0, "",
-                            "the scenario is empty (it holds only comments or blank lines)");
-    if (docs.size() > 1) {
-        const YAML::Mark m = docs[1].Mark();
-        throw ScenarioError(src, m.is_null() ? 0 : m.line + 1, m.is_null() ? 0 : m.column + 1, "",
-                            "more than one YAML document ('---'); a scenario is one document");
-    }
-    YAML::Node root = docs[0];
 
     // Overrides are parsed (and their paths checked) before they are spliced, so that their
     // errors come first and name the --set.

@@ -104,15 +104,19 @@ class Cli(unittest.TestCase):
                 self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
 
     def test_parser_hangs_found_by_the_fuzzer_are_refused_promptly(self):
-        # yaml-cpp 0.7 never returns on these inputs (tools/fuzz.sh found them); the loader's
-        # parse deadline (3 s) turns them into exit 2 with a message.
+        # yaml-cpp 0.7's LoadAll never returns on a stray ',' outside a flow collection (the
+        # fuzzer found these); the loader walks the documents itself and refuses them with the
+        # position of the ','. 30 s is ten times a normal refusal on a loaded CI machine.
         import time
-        for path in sorted(glob.glob(os.path.join(SRC, "tests", "data", "fuzz_hangs", "*"))):
+        files = sorted(glob.glob(os.path.join(SRC, "tests", "data", "fuzz_regressions", "*comma*")))
+        self.assertGreaterEqual(len(files), 2)
+        for path in files:
             t0 = time.time()
             rc, _, err = run(path, "--out", os.path.join(self.tmp, "hang"), "--quiet")
-            self.assertEqual(rc, 2, err)
-            self.assertIn("did not finish within 3 s", err)
-            self.assertLess(time.time() - t0, 30)
+            with self.subTest(path=os.path.basename(path)):
+                self.assertEqual(rc, 2, err)
+                self.assertIn("unexpected ',' outside any [ ] or { }", err)
+                self.assertLess(time.time() - t0, 30)
 
     def test_missing_file_and_directory(self):
         rc, _, err = run(os.path.join(self.tmp, "nope.yaml"))

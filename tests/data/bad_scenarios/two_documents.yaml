@@ -1,5 +1,5 @@
 # expect: more than one YAML document
-# at: 5:1
+# at: 4:1
 name: x
 ---
 name: y

@@ -1,0 +1,3 @@
+# expect: unexpected ',' outside any [ ] or { }
+# at: 3:1
+, name: x
