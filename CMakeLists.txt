@@ -75,6 +75,7 @@ add_library(lsm_core
   src/lsm/friction.cpp
   src/lsm/friction_lsm.cpp
   src/lsm/stepper.cpp
+  src/lsm/state_check.cpp
   src/lsm/digest.cpp)
 target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lsm_core

@@ -408,6 +408,15 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
                         it->c_str(), e.what());
                     continue;
                 }
+                // Matching bytes and digests do not make the State this model's (a program
+                // defect, or a file put together by hand): refused like a damaged file.
+                if (const std::string why = state_mismatch(sim.model(), c.state); !why.empty()) {
+                    std::fprintf(stderr,
+                                 "lsm-runner: checkpoint %s is unusable (its State does not fit "
+                                 "the model: %s); trying an older one\n",
+                                 it->c_str(), why.c_str());
+                    continue;
+                }
                 const auto diff = unsafe_differences(c.resolved, sc.resolved);
                 if (!diff.empty()) {
                     std::string list;

@@ -19,6 +19,8 @@ Simulation::Simulation(Scene scene)
 }
 
 void Simulation::set_state(State s) {
+    if (const std::string why = state_mismatch(model_, s); !why.empty())
+        throw InvalidState("the State does not fit the model: " + why);
     state_ = std::move(s);
     const auto n = static_cast<std::size_t>(model_.n);
     for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch})

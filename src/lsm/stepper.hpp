@@ -35,6 +35,15 @@ struct Observables {
     bool loaded = false;        // plate_normal above half the target load: mu_f meaningful
 };
 
+// Raised by Simulation::set_state for a State that cannot belong to the Model.
+struct InvalidState : std::invalid_argument {
+    using std::invalid_argument::invalid_argument;
+};
+
+// Why `s` cannot be the State of a run of `m`, or "" if it can (state_check.cpp): sizes, index
+// ranges and order, finiteness, rigid plates, speeds under limits.max_speed, dt in range.
+std::string state_mismatch(const Model& m, const State& s);
+
 class Simulation {
   public:
     explicit Simulation(Scene scene);
@@ -47,7 +56,8 @@ class Simulation {
     const Observables& observables() const { return obs_; }
     const Workspace& workspace() const { return ws_; }
     const FrictionSolver& friction_solver() const { return *friction_; }
-    // Replace the State (e.g. from a checkpoint); the Workspace is rebuilt from it.
+    // Replace the State (e.g. from a checkpoint); the Workspace is rebuilt from it. Throws
+    // InvalidState (naming the reason) if state_mismatch() finds one.
     void set_state(State s);
     // The observables of the step that led to a checkpointed State (reporting only).
     void restore_observables(const Observables& o) { obs_ = o; }

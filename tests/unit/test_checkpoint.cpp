@@ -2,6 +2,7 @@
 // step, with friction active and after bonds broke); damaged files are refused.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -157,4 +158,72 @@ TEST(Checkpoint, AtomicWriteLeavesNoTemporaryAndReplacesStale) {
         EXPECT_EQ(e.path().filename().string().find(f.filename().string() + ".tmp"),
                   std::string::npos);
     fs::remove(f);
+}
+
+// Behind the checksum: a file whose bytes and digests match can still hold a State that is not
+// this model's (a program defect, or a file assembled by hand). Each edit below breaks one
+// invariant the step relies on or every produced State keeps; each must be refused by name,
+// by state_mismatch (what resume asks first) and by set_state.
+TEST(Checkpoint, StateThatDoesNotFitTheModelIsRefused) {
+    const Params p = busy_fault();
+    Simulation a(build_two_blocks(p));
+    for (int k = 0; k < 3000; ++k) a.step();
+    const State good = a.state();
+    ASSERT_GT(good.ledger.bonds_broken, 0);
+    ASSERT_GT(good.pairs.key.size(), 1u);
+    const Model& m = a.model();
+    EXPECT_EQ(state_mismatch(m, good), "");
+
+    struct Edit {
+        const char* reason;  // a word the refusal must contain
+        void (*apply)(State&, const Model&);
+    };
+    const Edit edits[] = {
+        {"one entry per particle", [](State& s, const Model&) { s.x.pop_back(); }},
+        {"one entry per bond", [](State& s, const Model&) { s.bond_broken.push_back(0); }},
+        {"not finite", [](State& s, const Model&) { s.vz[3] = std::nan(""); }},
+        {"outside [0, length_x)", [](State& s, const Model& mm) { s.x[0] = mm.length_x; }},
+        {"not rigid",
+         [](State& s, const Model& mm) { s.z[static_cast<std::size_t>(mm.top_plate[1])] += 1e-9; }},
+        {"slab height",
+         [](State& s, const Model& mm) {
+             s.z[static_cast<std::size_t>(mm.free_particles[0])] = 1e12;
+         }},
+        {"max_speed",
+         [](State& s, const Model& mm) {
+             s.vx[static_cast<std::size_t>(mm.free_particles[0])] =
+                 2.0 * mm.params.limits.max_speed;
+         }},
+        {"0 and 1", [](State& s, const Model&) { s.bond_broken[0] = 7; }},
+        {"bonds_broken disagrees", [](State& s, const Model&) { s.ledger.bonds_broken += 1; }},
+        {"differ in length", [](State& s, const Model&) { s.pairs.shear.pop_back(); }},
+        {"not sorted", [](State& s, const Model&) { std::swap(s.pairs.key[0], s.pairs.key[1]); }},
+        {"do not exist",
+         [](State& s, const Model& mm) {
+             s.pairs.key.back() = (std::uint64_t{1} << 32) | static_cast<std::uint64_t>(mm.n);
+         }},
+        {"unknown state", [](State& s, const Model&) { s.pairs.state[0] = 9; }},
+        {"fixed dt", [](State& s, const Model&) { s.dt.next *= 2.0; }},
+        {"ledger", [](State& s, const Model&) { s.ledger.E_h = INFINITY; }},
+    };
+    for (const Edit& e : edits) {
+        SCOPED_TRACE(e.reason);
+        State s = good;
+        e.apply(s, m);
+        EXPECT_NE(state_mismatch(m, s).find(e.reason), std::string::npos) << state_mismatch(m, s);
+        Simulation b(build_two_blocks(p));
+        EXPECT_THROW(b.set_state(s), InvalidState);
+    }
+
+    // Such a State passes the file's own checks (its digest is computed from it) — which is
+    // why resume asks state_mismatch before set_state.
+    State bad = good;
+    bad.pairs.state[0] = 9;
+    const fs::path f = temp_file("misfit.h5");
+    write_checkpoint(f.string(), bad, a.observables(), RunProgress{}, "", nlohmann::json::object(),
+                     "");
+    CheckpointData c = read_checkpoint(f.string());
+    fs::remove(f);
+    fs::remove(f.string() + ".sha256");
+    EXPECT_NE(state_mismatch(m, c.state), "");
 }

@@ -466,13 +466,14 @@ TEST(AdaptiveDt, RedoneStepLeavesNoTrace) {
         const State before = a.state();
         a.step();
         if (a.state().dt.redone == before.dt.redone) continue;
-        Simulation b(build_two_blocks(pf));
         State s = before;
         // The halved step A finally took: before.dt.next / 2^k (exact; a difference of times
         // would not be).
         double dt = before.dt.next;
         while (before.time + dt != a.state().time && dt > 1e-6) dt *= 0.5;
         s.dt.next = dt;
+        pf.time.dt = dt;  // a fixed-dt run takes its scenario's dt (set_state checks)
+        Simulation b(build_two_blocks(pf));
         b.set_state(s);
         b.step();
         const State& A = a.state();
