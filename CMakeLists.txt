@@ -31,7 +31,9 @@ if(LSM_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(LSM_FUZZ)  # coverage instrumentation for every library the fuzz targets reach
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer
+                      -Wno-pass-failed)  # instrumented loops do not vectorise: not a defect
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -133,4 +135,7 @@ if(LSM_FUZZ)
   add_executable(fuzz_checkpoint fuzz/fuzz_checkpoint.cpp)
   target_link_libraries(fuzz_checkpoint PRIVATE lsm_io)
   target_link_options(fuzz_checkpoint PRIVATE -fsanitize=fuzzer)
+  add_executable(fuzz_state fuzz/fuzz_state.cpp)
+  target_link_libraries(fuzz_state PRIVATE lsm_core)
+  target_link_options(fuzz_state PRIVATE -fsanitize=fuzzer)
 endif()

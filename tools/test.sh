@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # The test command (also what CI runs): installs what it needs, builds with warnings as
 # errors, runs the unit, end-to-end (cli) and golden tests, then builds the unit tests with
-# AddressSanitizer + UndefinedBehaviorSanitizer and runs them again.
-# LSM_SKIP_ASAN=1 skips the sanitizer pass. Long validations: ctest -L validation (build/).
+# AddressSanitizer + UndefinedBehaviorSanitizer and runs them again, then fuzzes the scenario
+# loader, the checkpoint reader and resume's State check for 60 s each (tools/fuzz.sh, clang 14
+# + libFuzzer, installed if missing; two targets at a time on two cores).
+# LSM_SKIP_ASAN=1 skips the sanitizer pass, LSM_SKIP_FUZZ=1 the fuzzing, LSM_FUZZ_SECONDS sets
+# its length per target. Long validations: ctest -L validation (build/).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 "$root/tools/build.sh"
@@ -14,4 +17,7 @@ if [ "${LSM_SKIP_ASAN:-0}" != "1" ]; then
     test_friction test_gouge test_checkpoint
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
      ctest --output-on-failure -j"$(nproc)" -L unit)
+fi
+if [ "${LSM_SKIP_FUZZ:-0}" != "1" ]; then
+  SEED="${SEED:-1}" "$root/tools/fuzz.sh" "${LSM_FUZZ_SECONDS:-60}" all
 fi
