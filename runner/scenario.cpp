@@ -107,37 +107,6 @@ bool is_object_schema(const json& s) {
 // fail with a message ("illegal map value") that does not name the real problem.
 // ---------------------------------------------------------------------------------------------
 
-// Length of the UTF-8 sequence starting at s[i], or 0 if it is not valid UTF-8 (overlong forms,
-// surrogates and code points above U+10FFFF are invalid).
-std::size_t utf8_sequence(const std::string& s, std::size_t i) {
-    const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-    const unsigned char c = b(i);
-    std::size_t n = 0;
-    std::uint32_t cp = 0;
-    if (c < 0x80u) return 1;
-    if (c >= 0xC2u && c <= 0xDFu) {
-        n = 2;
-        cp = c & 0x1Fu;
-    } else if (c >= 0xE0u && c <= 0xEFu) {
-        n = 3;
-        cp = c & 0x0Fu;
-    } else if (c >= 0xF0u && c <= 0xF4u) {
-        n = 4;
-        cp = c & 0x07u;
-    } else {
-        return 0;
-    }
-    if (i + n > s.size()) return 0;
-    for (std::size_t k = 1; k < n; ++k) {
-        if ((b(i + k) & 0xC0u) != 0x80u) return 0;
-        cp = (cp << 6) | (b(i + k) & 0x3Fu);
-    }
-    if ((n == 3 && cp < 0x800u) || (n == 4 && cp < 0x10000u) || cp > 0x10FFFFu ||
-        (cp >= 0xD800u && cp <= 0xDFFFu))
-        return 0;
-    return n;
-}
-
 std::string hex_byte(unsigned char c) {
     static const char* digits = "0123456789abcdef";
     return std::string("0x") + digits[c >> 4] + digits[c & 0xFu];

@@ -101,6 +101,37 @@ const json* schema_at(const json& schema, std::string_view dotted_path) {
     return cur;
 }
 
+// Length of the UTF-8 sequence starting at s[i], or 0 if it is not valid UTF-8 (overlong forms,
+// surrogates and code points above U+10FFFF are invalid).
+std::size_t utf8_sequence(const std::string& s, std::size_t i) {
+    const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+    const unsigned char c = b(i);
+    std::size_t n = 0;
+    std::uint32_t cp = 0;
+    if (c < 0x80u) return 1;
+    if (c >= 0xC2u && c <= 0xDFu) {
+        n = 2;
+        cp = c & 0x1Fu;
+    } else if (c >= 0xE0u && c <= 0xEFu) {
+        n = 3;
+        cp = c & 0x0Fu;
+    } else if (c >= 0xF0u && c <= 0xF4u) {
+        n = 4;
+        cp = c & 0x07u;
+    } else {
+        return 0;
+    }
+    if (i + n > s.size()) return 0;
+    for (std::size_t k = 1; k < n; ++k) {
+        if ((b(i + k) & 0xC0u) != 0x80u) return 0;
+        cp = (cp << 6) | (b(i + k) & 0x3Fu);
+    }
+    if ((n == 3 && cp < 0x800u) || (n == 4 && cp < 0x10000u) || cp > 0x10FFFFu ||
+        (cp >= 0xD800u && cp <= 0xDFFFu))
+        return 0;
+    return n;
+}
+
 namespace {
 
 bool is_object_schema(const json& s) {
@@ -855,6 +886,18 @@ json Walker::typed(const YAML::Node& node, const json& schema, Frame frame, cons
         result = (c == 't' || c == 'T');
     } else if (type == "string") {
         const std::string& s = node.Scalar();
+        // The file is valid UTF-8 (checked before parsing), but yaml-cpp 0.7 decodes the
+        // escapes \_ and \N to the single bytes 0xA0 and 0x85, not to their UTF-8 forms
+        // (the fuzzer found this: the resolved scenario could not be written as JSON).
+        for (std::size_t i = 0; i < s.size();) {
+            const std::size_t n = utf8_sequence(s, i);
+            if (n == 0)
+                throw ValidationError(here, path,
+                                      "the string holds a byte that is not UTF-8 (the YAML "
+                                      "library decodes the escapes \\_ and \\N to such "
+                                      "bytes); write the character itself");
+            i += n;
+        }
         const std::size_t len = utf8_length(s);
         if (schema.contains("minLength") && len < schema["minLength"].get<std::size_t>())
             throw ValidationError(here, path,

@@ -106,6 +106,9 @@ class SchemaValidator {
 // Levenshtein distance (bytes).
 std::size_t edit_distance(std::string_view a, std::string_view b);
 
+// Length of the UTF-8 sequence starting at s[i], or 0 if it is not valid UTF-8.
+std::size_t utf8_sequence(const std::string& s, std::size_t i);
+
 // The candidate nearest to `given` if it is close enough to be a plausible typo (distance <= 2,
 // and less than the length of `given`); "" otherwise. Ties go to the earlier candidate.
 std::string nearest_name(std::string_view given, const std::vector<std::string>& candidates);
