@@ -38,7 +38,7 @@ if(LSM_FUZZ)  # coverage instrumentation for every library the fuzz targets reac
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(SuiteSparse REQUIRED COMPONENTS KLU)
+find_package(SuiteSparse REQUIRED COMPONENTS KLU CHOLMOD)
 find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(yaml-cpp 0.7 REQUIRED)
 if(NOT TARGET yaml-cpp::yaml-cpp)
@@ -82,7 +82,7 @@ add_library(lsm_core
 target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lsm_core
   PUBLIC lsm_params Eigen3::Eigen OpenMP::OpenMP_CXX
-  PRIVATE lsm_warnings SuiteSparse::KLU OpenSSL::Crypto)
+  PRIVATE lsm_warnings SuiteSparse::KLU SuiteSparse::CHOLMOD OpenSSL::Crypto)
 
 # ---- the schema, compiled in: it is the contract the loader validates against ----
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/schemas/scenario.schema.json LSM_SCENARIO_SCHEMA)

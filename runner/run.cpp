@@ -57,8 +57,10 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
             j["max_kkt_residual"] = c.max_kkt_residual;
             j["primal_active_set_rescues"] = c.primal_rescues;
             j["projected_gauss_seidel_rescues"] = c.pgs_rescues;
-            j["klu"] = {{"factorizations", c.factorizations},
-                        {"refactorizations", c.refactorizations}};
+            // LDL' (CHOLMOD) for every Newton system; LU with pivoting (KLU) only where D was
+            // not safely positive.
+            j["factorizations"] = {{"ldl", c.factorizations},
+                                   {"klu_fallback", c.klu_factorizations}};
             break;
         case FrictionMethod::iterative:
             j["iterations_mean"] = solves > 0 ? static_cast<double>(c.iterations) / solves : 0.0;

@@ -44,45 +44,47 @@ bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupli
     g.pattern_keys.resize(n);
     for (std::size_t k = 0; k < n; ++k) g.pattern_keys[k] = pair_key(contacts[k].i, contacts[k].j);
 
-    // Incidence (particle, pair), grouped by particle: pairs sharing a particle couple.
-    std::vector<std::pair<std::int32_t, int>> inc;
-    inc.reserve(2 * n);
+    // Pairs of each particle (CSR, pairs ascending): pairs sharing a particle couple. Built by
+    // counting, and each column below from the two short lists of its pair's particles, so no
+    // sort of all entries (that sort was 5 % of a gouge run).
+    std::int32_t particles = 0;
+    for (const Contact& c : contacts) particles = std::max(particles, std::max(c.i, c.j) + 1);
+    std::vector<int> first(static_cast<std::size_t>(particles) + 1, 0);
+    for (const Contact& c : contacts) {
+        ++first[static_cast<std::size_t>(c.i) + 1];
+        ++first[static_cast<std::size_t>(c.j) + 1];
+    }
+    for (std::size_t p = 0; p + 1 < first.size(); ++p) first[p + 1] += first[p];
+    std::vector<int> pairs_of(2 * n), fill(first.begin(), first.end() - 1);
     for (std::size_t k = 0; k < n; ++k) {
-        inc.emplace_back(contacts[k].i, static_cast<int>(k));
-        inc.emplace_back(contacts[k].j, static_cast<int>(k));
+        pairs_of[static_cast<std::size_t>(fill[static_cast<std::size_t>(contacts[k].i)]++)] =
+            static_cast<int>(k);
+        pairs_of[static_cast<std::size_t>(fill[static_cast<std::size_t>(contacts[k].j)]++)] =
+            static_cast<int>(k);
     }
-    std::sort(inc.begin(), inc.end());
-    struct Entry {
-        int col, row;
-        std::int32_t particle;
-    };
-    std::vector<Entry> e;
-    e.reserve(n * 5);
-    for (std::size_t k = 0; k < n; ++k) e.push_back({static_cast<int>(k), static_cast<int>(k), -1});
-    for (std::size_t a = 0; a < inc.size();) {
-        std::size_t b = a;
-        while (b < inc.size() && inc[b].first == inc[a].first) ++b;
-        for (std::size_t u = a; u < b; ++u)
-            for (std::size_t v = a; v < b; ++v)
-                if (u != v) e.push_back({inc[u].second, inc[v].second, inc[a].first});
-        a = b;
-    }
-    // Two distinct pairs share at most one particle, so there are no duplicate entries.
-    std::sort(e.begin(), e.end(), [](const Entry& x, const Entry& y) {
-        return x.col != y.col ? x.col < y.col : x.row < y.row;
-    });
+    // Column k: the diagonal and every other pair of either particle. Two distinct pairs share
+    // at most one particle, so no row repeats.
     g.col_begin.assign(n + 1, 0);
-    g.row.resize(e.size());
-    g.entry_particle.resize(e.size());
+    g.row.clear();
+    g.entry_particle.clear();
     g.diag.assign(n, -1);
-    for (std::size_t q = 0; q < e.size(); ++q) {
-        ++g.col_begin[static_cast<std::size_t>(e[q].col) + 1];
-        g.row[q] = e[q].row;
-        g.entry_particle[q] = e[q].particle;
-        if (e[q].row == e[q].col) g.diag[static_cast<std::size_t>(e[q].col)] = static_cast<int>(q);
+    std::vector<std::pair<int, std::int32_t>> column;  // (row, shared particle or -1)
+    for (std::size_t k = 0; k < n; ++k) {
+        column.assign(1, {static_cast<int>(k), -1});
+        for (const std::int32_t particle : {contacts[k].i, contacts[k].j})
+            for (int q = first[static_cast<std::size_t>(particle)];
+                 q < first[static_cast<std::size_t>(particle) + 1]; ++q)
+                if (pairs_of[static_cast<std::size_t>(q)] != static_cast<int>(k))
+                    column.emplace_back(pairs_of[static_cast<std::size_t>(q)], particle);
+        std::sort(column.begin(), column.end());
+        for (const auto& [r, particle] : column) {
+            if (r == static_cast<int>(k)) g.diag[k] = static_cast<int>(g.row.size());
+            g.row.push_back(r);
+            g.entry_particle.push_back(particle);
+        }
+        g.col_begin[k + 1] = static_cast<int>(g.row.size());
     }
-    for (std::size_t k = 0; k < n; ++k) g.col_begin[k + 1] += g.col_begin[k];
-    g.value.assign(e.size(), 0.0);
+    g.value.assign(g.row.size(), 0.0);
     return true;
 }
 

@@ -7,7 +7,8 @@
 // with w_end = w_free + G f. The paper's Newton iteration on q(a_s) = 0 (Eq. 49) for a fixed
 // state set, inside the state-update loop (Table III), is a primal-dual active-set method on
 // this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
-// the sparse system factored by KLU, the symbolic analysis reused while the pair set holds.
+// the sparse SPD system factored by LDL' (CHOLMOD), the ordering and symbolic analysis reused
+// while the pair set holds; LU with pivoting (KLU) only if D is not safely positive.
 // G is singular where loops of contacts make tangential constraints redundant (the paper's
 // "numerically irregular" Jacobian); end velocities are still unique, so a tiny diagonal
 // shift (1e-12 of the largest diagonal) makes the factorization safe without moving w_end by
@@ -20,6 +21,7 @@
 // constant acceleration is f = s0 a_d (1 - 2 tau'/h) (Eq. 66), with tau' from the
 // pre-reversal slope. These pairs are held fixed while the QP is re-solved for the others,
 // and the loop repeats until the bouncing set and their tau' settle (Table III).
+#include <cholmod.h>
 #include <klu.h>
 
 #include <algorithm>
@@ -32,9 +34,9 @@
 namespace lsm {
 namespace {
 
-// RAII wrapper of KLU's C API: analyze once per pattern, factor, then refactor with the same
-// pivot order while that stays well conditioned (DEPS.md: 2-4x faster than re-factoring)
-// within one solve.
+// RAII wrapper of KLU's C API, the fallback of Ldl: analyze once per pattern, factor, then
+// refactor with the same pivot order while that stays well conditioned (DEPS.md: 2-4x faster
+// than re-factoring) within one solve.
 class Klu {
   public:
     Klu() {
@@ -45,27 +47,26 @@ class Klu {
     Klu(const Klu&) = delete;
     Klu& operator=(const Klu&) = delete;
 
-    void analyze(int n, std::vector<int> ap, std::vector<int> ai, std::int64_t& analyses) {
+    void analyze(int n, const std::vector<int>& ap, const std::vector<int>& ai) {
         release();
         n_ = n;
-        ap_ = std::move(ap);
-        ai_ = std::move(ai);
+        ap_ = ap;
+        ai_ = ai;
         sym_ = klu_analyze(n_, ap_.data(), ai_.data(), &common_);
         if (!sym_) throw std::runtime_error("KLU analysis failed");
-        ++analyses;
     }
     // Returns false if the matrix is numerically singular.
     bool factor(std::vector<double>& ax, FrictionCounters& cnt) {
         if (num_) {
             if (klu_refactor(ap_.data(), ai_.data(), ax.data(), sym_, num_, &common_) &&
                 klu_rcond(sym_, num_, &common_) && common_.rcond > 1e-13) {
-                ++cnt.refactorizations;
+                ++cnt.klu_factorizations;
                 return true;
             }
             klu_free_numeric(&num_, &common_);
         }
         num_ = klu_factor(ap_.data(), ai_.data(), ax.data(), sym_, &common_);
-        ++cnt.factorizations;
+        ++cnt.klu_factorizations;
         return num_ != nullptr && common_.status == KLU_OK;
     }
     void solve(std::vector<double>& b) { klu_solve(sym_, num_, n_, 1, b.data(), &common_); }
@@ -89,6 +90,163 @@ class Klu {
     std::vector<int> ap_, ai_;
 };
 
+// RAII wrapper of CHOLMOD's simplicial LDL' factorization. The matrix of a Newton solve is
+// symmetric positive definite: G_FF + shift on the free rows, identity on the others, and G
+// is symmetric PSD (Eq. 55's coupling). So it needs no pivoting, and its factor depends only
+// on the values and on the fill-reducing ordering, which depends only on the pattern (AMD,
+// one method, no METIS). Unlike klu_refactor's pivot order, nothing carries over from one
+// step to the next that the State does not determine: the ordering is kept as long as the
+// pattern holds, across steps, and a resumed run still repeats the uninterrupted one bit for
+// bit. LDL' also does half the work of LU. A factor whose D is not safely positive (G is
+// singular where contact loops make constraints redundant, and the shift is only 1e-12 of the
+// largest diagonal) is reported so that the caller falls back to KLU with pivoting.
+class Ldl {
+  public:
+    Ldl() {
+        cholmod_start(&common_);
+        common_.print = 0;  // failures are reported through the return values and counted
+        common_.supernodal = CHOLMOD_SIMPLICIAL;
+        common_.final_ll = 0;  // LDL': no square roots, D read directly
+        common_.nmethods = 1;
+    }
+    ~Ldl() {
+        release();
+        cholmod_finish(&common_);
+    }
+    Ldl(const Ldl&) = delete;
+    Ldl& operator=(const Ldl&) = delete;
+
+    // The pattern of a (both triangles, rows sorted in each column).
+    void analyze(int n, const std::vector<int>& ap, const std::vector<int>& ai) {
+        release();
+        n_ = n;
+        // 1. The fill-reducing order: AMD, postordered by the elimination tree.
+        cholmod_sparse a = header(n, ap, ai);
+        common_.method[0].ordering = CHOLMOD_AMD;
+        common_.postorder = 1;
+        cholmod_factor* order = cholmod_analyze(&a, &common_);
+        if (!order) throw std::runtime_error("CHOLMOD ordering failed");
+        const auto* perm = static_cast<const int*>(order->Perm);
+        perm_.assign(perm, perm + n);
+        cholmod_free_factor(&order, &common_);
+        // 2. B = the upper triangle of A(perm, perm), built here once per pattern, so that each
+        // factorization reads B as it is; cholmod_factorize would otherwise permute and
+        // transpose A twice per call (measured: 18 % of a gouge run).
+        std::vector<int> inverse(static_cast<std::size_t>(n));
+        for (int k = 0; k < n; ++k)
+            inverse[static_cast<std::size_t>(perm_[static_cast<std::size_t>(k)])] = k;
+        // Counting sort by column of B, then each (short) column by row.
+        bp_.assign(static_cast<std::size_t>(n) + 1, 0);
+        for (int c = 0; c < n; ++c)
+            for (int q = ap[static_cast<std::size_t>(c)]; q < ap[static_cast<std::size_t>(c) + 1];
+                 ++q) {
+                const int r = ai[static_cast<std::size_t>(q)];
+                if (r > c) continue;  // G is exactly symmetric: the upper triangle is all of it
+                const int col = std::max(inverse[static_cast<std::size_t>(r)],
+                                         inverse[static_cast<std::size_t>(c)]);
+                ++bp_[static_cast<std::size_t>(col) + 1];
+            }
+        for (int c = 0; c < n; ++c)
+            bp_[static_cast<std::size_t>(c) + 1] += bp_[static_cast<std::size_t>(c)];
+        const auto nnz = static_cast<std::size_t>(bp_[static_cast<std::size_t>(n)]);
+        std::vector<std::pair<int, int>> e(nnz);  // (row in B, entry of A), grouped by column
+        std::vector<int> fill(bp_.begin(), bp_.end() - 1);
+        for (int c = 0; c < n; ++c)
+            for (int q = ap[static_cast<std::size_t>(c)]; q < ap[static_cast<std::size_t>(c) + 1];
+                 ++q) {
+                const int r = ai[static_cast<std::size_t>(q)];
+                if (r > c) continue;
+                const int i = inverse[static_cast<std::size_t>(r)];
+                const int j = inverse[static_cast<std::size_t>(c)];
+                e[static_cast<std::size_t>(fill[static_cast<std::size_t>(std::max(i, j))]++)] = {
+                    std::min(i, j), q};
+            }
+        bi_.resize(nnz);
+        source_.resize(nnz);
+        for (int c = 0; c < n; ++c) {
+            const auto begin = e.begin() + bp_[static_cast<std::size_t>(c)];
+            const auto end = e.begin() + bp_[static_cast<std::size_t>(c) + 1];
+            std::sort(begin, end);
+        }
+        for (std::size_t q = 0; q < nnz; ++q) {
+            bi_[q] = e[q].first;
+            source_[q] = e[q].second;
+        }
+        bx_.assign(e.size(), 0.0);
+        // 3. The symbolic factor of B in its own order (natural, not postordered again).
+        b_ = header(n, bp_, bi_);
+        common_.method[0].ordering = CHOLMOD_NATURAL;
+        common_.postorder = 0;
+        l_ = cholmod_analyze(&b_, &common_);
+        if (!l_) throw std::runtime_error("CHOLMOD analysis failed");
+        rhs_.resize(static_cast<std::size_t>(n));
+    }
+    // Factors the matrix with values ax (entries of the pattern given to analyze). Returns
+    // false if the factor is not usable: D not safely positive.
+    bool factor(const std::vector<double>& ax) {
+        for (std::size_t q = 0; q < bx_.size(); ++q)
+            bx_[q] = ax[static_cast<std::size_t>(source_[q])];
+        b_.x = bx_.data();
+        b_.xtype = CHOLMOD_REAL;
+        const int ok = cholmod_factorize(&b_, l_, &common_);
+        b_.xtype = CHOLMOD_PATTERN;
+        if (!ok || common_.status != CHOLMOD_OK || l_->is_ll) return false;
+        const auto* lp = static_cast<const int*>(l_->p);
+        const auto* lx = static_cast<const double*>(l_->x);
+        double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
+        for (int j = 0; j < n_; ++j) {
+            const double d = lx[lp[j]];  // simplicial LDL': D(j,j) leads column j
+            dmin = std::min(dmin, d);
+            dmax = std::max(dmax, d);
+        }
+        return dmin > 1e-13 * dmax;
+    }
+    void solve(std::vector<double>& b) {
+        for (int k = 0; k < n_; ++k)
+            rhs_[static_cast<std::size_t>(k)] =
+                b[static_cast<std::size_t>(perm_[static_cast<std::size_t>(k)])];
+        cholmod_dense rhs{};
+        rhs.nrow = static_cast<std::size_t>(n_);
+        rhs.ncol = 1;
+        rhs.nzmax = rhs.d = static_cast<std::size_t>(n_);
+        rhs.x = rhs_.data();
+        rhs.xtype = CHOLMOD_REAL;
+        rhs.dtype = CHOLMOD_DOUBLE;
+        cholmod_solve2(CHOLMOD_A, l_, &rhs, nullptr, &x_, nullptr, &y_, &e_, &common_);
+        const auto* x = static_cast<const double*>(x_->x);
+        for (int k = 0; k < n_; ++k)
+            b[static_cast<std::size_t>(perm_[static_cast<std::size_t>(k)])] = x[k];
+    }
+
+  private:
+    static cholmod_sparse header(int n, const std::vector<int>& p, const std::vector<int>& i) {
+        cholmod_sparse a{};
+        a.nrow = a.ncol = static_cast<std::size_t>(n);
+        a.nzmax = i.size();
+        a.p = const_cast<int*>(p.data());  // CHOLMOD reads the pattern, never writes it
+        a.i = const_cast<int*>(i.data());
+        a.stype = 1;  // the upper triangle is read
+        a.itype = CHOLMOD_INT;
+        a.xtype = CHOLMOD_PATTERN;
+        a.dtype = CHOLMOD_DOUBLE;
+        a.sorted = 1;
+        a.packed = 1;
+        return a;
+    }
+    void release() {
+        for (cholmod_dense** d : {&x_, &y_, &e_})
+            if (*d) cholmod_free_dense(d, &common_);
+        if (l_) cholmod_free_factor(&l_, &common_);
+    }
+    cholmod_common common_{};
+    cholmod_sparse b_{};
+    cholmod_factor* l_ = nullptr;
+    cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
+    int n_ = 0;
+    std::vector<int> perm_, bp_, bi_, source_;
+    std::vector<double> bx_, rhs_;
+};
+
 enum Kind : std::uint8_t { kFree = 0, kUpper = 1, kLower = 2, kFixed = 3 };
 
 double clip(double v, double lim) {
@@ -107,8 +265,11 @@ class LsmFriction final : public FrictionSolver {
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
-        if (update_coupling_pattern(contacts, g_))
-            klu_.analyze(g_.n, g_.col_begin, g_.row, analyses_);
+        if (update_coupling_pattern(contacts, g_)) {
+            ldl_.analyze(g_.n, g_.col_begin, g_.row);
+            klu_ready_ = false;  // KLU, the fallback, analyses the new pattern when first needed
+            ++analyses_;
+        }
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
         klu_.begin_solve();
@@ -253,6 +414,16 @@ class LsmFriction final : public FrictionSolver {
                 if (free_r && !free_c) rhs_[r] -= g_.value[qq] * f[cc];
             }
         }
+        if (ldl_.factor(ax_)) {
+            ++cnt.factorizations;
+            ldl_.solve(rhs_);
+            return true;
+        }
+        // D not safely positive: LU with pivoting (KLU), counted.
+        if (!klu_ready_) {
+            klu_.analyze(g_.n, g_.col_begin, g_.row);
+            klu_ready_ = true;
+        }
         if (!klu_.factor(ax_, cnt)) return false;
         klu_.solve(rhs_);
         return true;
@@ -395,7 +566,9 @@ class LsmFriction final : public FrictionSolver {
 
     LsmParams params_;
     ContactCoupling g_;
-    Klu klu_;
+    Ldl ldl_;
+    Klu klu_;  // fallback where LDL' finds D not safely positive
+    bool klu_ready_ = false;
     std::int64_t analyses_ = 0;
     double shift_ = 0.0;
     std::vector<double> w0_, wfree_, w_, ad_, gpp_, ax_, rhs_;

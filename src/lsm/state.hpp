@@ -77,8 +77,9 @@ struct FrictionCounters {
     std::int64_t primal_rescues = 0;         // lsm: solves finished by the primal active-set method
     std::int64_t pgs_rescues = 0;            // lsm: solves finished by the projected Gauss-Seidel
     std::int64_t unconverged = 0;            // solves that hit the paper's fallback (Sec. "lsm")
-    std::int64_t factorizations = 0;         // lsm: full KLU factorizations
-    std::int64_t refactorizations = 0;       // lsm: KLU refactorizations on a reused pattern
+    std::int64_t factorizations = 0;         // lsm: LDL' factorizations (CHOLMOD, ordering kept
+                                             //   while the pair pattern holds)
+    std::int64_t klu_factorizations = 0;     // lsm: LU fallbacks (KLU) where D was not safely > 0
     std::int64_t largest_system = 0;         // most pairs in one solve
     std::int64_t static_pairs = 0;           // pair-solves that ended static or stopping
     std::int64_t sliding_pairs = 0;          // ... dynamic or starting
@@ -115,7 +116,7 @@ struct State {
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 4;
+inline constexpr int kStateLayoutVersion = 5;
 static_assert(sizeof(Ledger) == 18 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == 19 * 8,
               "FrictionCounters changed: bump kStateLayoutVersion");
