@@ -190,7 +190,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
     // What this invocation did (differs between an interrupted-and-resumed run and one that
     // never stopped, like the wall time).
     j["process"] = {{"wall_seconds", wall},
-                    {"klu_symbolic_analyses", sim.friction_solver().pattern_analyses()},
+                    {"symbolic_analyses", sim.friction_solver().pattern_analyses()},
                     {"candidate_list_builds", sim.workspace().candidate_builds},
                     // Share of this invocation's wall time spent solving friction (the paper:
                     // up to 40 % in gouge runs).
