@@ -25,6 +25,7 @@
 #include <klu.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -149,7 +150,7 @@ class Ldl {
         for (int c = 0; c < n; ++c)
             bp_[static_cast<std::size_t>(c) + 1] += bp_[static_cast<std::size_t>(c)];
         const auto nnz = static_cast<std::size_t>(bp_[static_cast<std::size_t>(n)]);
-        std::vector<std::pair<int, int>> e(nnz);  // (row in B, entry of A), grouped by column
+        std::vector<std::array<int, 3>> e(nnz);  // (row in B, entry of A, its column), by column
         std::vector<int> fill(bp_.begin(), bp_.end() - 1);
         for (int c = 0; c < n; ++c)
             for (int q = ap[static_cast<std::size_t>(c)]; q < ap[static_cast<std::size_t>(c) + 1];
@@ -159,18 +160,20 @@ class Ldl {
                 const int i = inverse[static_cast<std::size_t>(r)];
                 const int j = inverse[static_cast<std::size_t>(c)];
                 e[static_cast<std::size_t>(fill[static_cast<std::size_t>(std::max(i, j))]++)] = {
-                    std::min(i, j), q};
+                    std::min(i, j), q, c};
             }
         bi_.resize(nnz);
         source_.resize(nnz);
+        source_col_.resize(nnz);
         for (int c = 0; c < n; ++c) {
             const auto begin = e.begin() + bp_[static_cast<std::size_t>(c)];
             const auto end = e.begin() + bp_[static_cast<std::size_t>(c) + 1];
             std::sort(begin, end);
         }
         for (std::size_t q = 0; q < nnz; ++q) {
-            bi_[q] = e[q].first;
-            source_[q] = e[q].second;
+            bi_[q] = e[q][0];
+            source_[q] = e[q][1];
+            source_col_[q] = e[q][2];
         }
         bx_.assign(e.size(), 0.0);
         // 3. The symbolic factor of B in its own order (natural, not postordered again).
@@ -181,11 +184,12 @@ class Ldl {
         if (!l_) throw std::runtime_error("CHOLMOD analysis failed");
         rhs_.resize(static_cast<std::size_t>(n));
     }
-    // Factors the matrix with values ax (entries of the pattern given to analyze). Returns
-    // false if the factor is not usable: D not safely positive.
-    bool factor(const std::vector<double>& ax) {
-        for (std::size_t q = 0; q < bx_.size(); ++q)
-            bx_[q] = ax[static_cast<std::size_t>(source_[q])];
+    // Factors the matrix whose pattern entry s (in column c) has the value value(s, c), read in
+    // the factor's own order (no matrix in the pattern's order is built). Returns false if the
+    // factor is not usable: D not safely positive.
+    template <class Value>
+    bool factor(Value&& value) {
+        for (std::size_t q = 0; q < bx_.size(); ++q) bx_[q] = value(source_[q], source_col_[q]);
         b_.x = bx_.data();
         b_.xtype = CHOLMOD_REAL;
         const int ok = cholmod_factorize(&b_, l_, &common_);
@@ -243,7 +247,7 @@ class Ldl {
     cholmod_factor* l_ = nullptr;
     cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
     int n_ = 0;
-    std::vector<int> perm_, bp_, bi_, source_;
+    std::vector<int> perm_, bp_, bi_, source_, source_col_;
     std::vector<double> bx_, rhs_;
 };
 
@@ -398,28 +402,34 @@ class LsmFriction final : public FrictionSolver {
     // paper's linear system, Eq. 55), other rows keep their value. Result in rhs_.
     bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt) {
         const std::size_t n = f.size();
-        ax_.resize(g_.value.size());
         rhs_.resize(n);
         for (std::size_t p = 0; p < n; ++p) rhs_[p] = kind_[p] == kFree ? -wfree_[p] : f[p];
-        for (int c = 0; c < g_.n; ++c) {
-            const auto cc = static_cast<std::size_t>(c);
-            for (int q = g_.col_begin[cc]; q < g_.col_begin[cc + 1]; ++q) {
-                const auto qq = static_cast<std::size_t>(q);
-                const auto r = static_cast<std::size_t>(g_.row[qq]);
-                const bool free_c = kind_[cc] == kFree, free_r = kind_[r] == kFree;
-                if (free_c && free_r)
-                    ax_[qq] = g_.value[qq] + (r == cc ? shift_ : 0.0);
-                else
-                    ax_[qq] = (r == cc) ? 1.0 : 0.0;
-                if (free_r && !free_c) rhs_[r] -= g_.value[qq] * f[cc];
+        for (std::size_t c = 0; c < n; ++c) {  // bound columns move the free rows' right side
+            if (kind_[c] == kFree) continue;
+            for (int q = g_.col_begin[c]; q < g_.col_begin[c + 1]; ++q) {
+                const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
+                if (kind_[r] == kFree) rhs_[r] -= g_.value[static_cast<std::size_t>(q)] * f[c];
             }
         }
-        if (ldl_.factor(ax_)) {
+        // The matrix: G plus the shift where row and column are free, identity elsewhere.
+        const auto entry = [this](int s, int c) {
+            const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(s)]);
+            const auto cc = static_cast<std::size_t>(c);
+            if (kind_[cc] == kFree && kind_[r] == kFree)
+                return g_.value[static_cast<std::size_t>(s)] + (r == cc ? shift_ : 0.0);
+            return r == cc ? 1.0 : 0.0;
+        };
+        if (ldl_.factor(entry)) {
             ++cnt.factorizations;
             ldl_.solve(rhs_);
             return true;
         }
         // D not safely positive: LU with pivoting (KLU), counted.
+        ax_.resize(g_.value.size());
+        for (int c = 0; c < g_.n; ++c)
+            for (int q = g_.col_begin[static_cast<std::size_t>(c)];
+                 q < g_.col_begin[static_cast<std::size_t>(c) + 1]; ++q)
+                ax_[static_cast<std::size_t>(q)] = entry(q, c);
         if (!klu_ready_) {
             klu_.analyze(g_.n, g_.col_begin, g_.row);
             klu_ready_ = true;
