@@ -38,8 +38,13 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
 #pragma omp parallel for simd schedule(static)
         for (std::int32_t i = 0; i < n; ++i) body(i);
     } else {
+        // A copy the parallel branch never sees: that branch takes the body's address, after
+        // which g++ 12 must assume the loop's stores may change what the body captured, reloads
+        // it every iteration and leaves the loop scalar (measured: the viscous-work loop, ~10 %
+        // of a flat-fault step).
+        auto local = body;
 #pragma omp simd
-        for (std::int32_t i = 0; i < n; ++i) body(i);
+        for (std::int32_t i = 0; i < n; ++i) local(i);
     }
 }
 

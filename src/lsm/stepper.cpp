@@ -160,7 +160,6 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
     const double inv_m = 1.0 / m.mass;
     const double damp = first ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
     const double nu = m.viscosity;
-    const ParticleKind* kind = m.kind.data();
     const double* fx = ws_.fx.data();
     const double* fz = ws_.fz.data();
     double* response = ws_.response.data();
@@ -266,11 +265,14 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
         double* e = ws_.scratch.data();
         const double* vtx = first ? vx : vxs;
         const double* vtz = first ? vz : vzs;
-        parallel_simd_for(m.n, [&](std::int32_t p) {
-            const double w =
-                nu * h * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
-            e[p] = kind[p] == ParticleKind::free ? w : 0.0;
+        // nu * h * (...) is (nu * h) * (...): nuh gives the same bits.
+        const double nuh = nu * h;
+        parallel_simd_for(m.n, [=](std::int32_t p) {
+            e[p] = nuh * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
         });
+        // Plates are driven, not damped (their velocity is prescribed or load-controlled).
+        for (const auto* plate : {&m.top_plate, &m.bottom_plate})
+            for (std::int32_t p : *plate) e[static_cast<std::size_t>(p)] = 0.0;
         L.E_v += deterministic_sum(ws_, m.n, e);
     }
 
