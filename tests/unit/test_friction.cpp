@@ -10,6 +10,7 @@
 
 #include "lsm/contacts.hpp"
 #include "lsm/friction.hpp"
+#include "lsm/sparse_spd.hpp"
 #include "lsm/stepper.hpp"
 
 using namespace lsm;
@@ -385,4 +386,126 @@ TEST(FrictionLedger, FlatFaultWithLsmBalancesEnergyThroughSlips) {
     double per_particle = 0.0;
     for (double q : sim.state().heat) per_particle += q;
     EXPECT_NEAR(per_particle, L.E_h, 1e-12 * L.E_h);
+}
+
+namespace {
+
+// A sparse symmetric matrix in the friction solve's storage: both triangles, CSC, rows sorted
+// in each column. Graph Laplacian of an m x m grid with random diagonals (one per 7 nodes) and
+// a random renumbering (contact lists are unordered), plus `shift` on the diagonal.
+struct SparseSym {
+    int n = 0;
+    std::vector<int> ap, ai;
+    std::vector<double> ax;
+};
+
+SparseSym grid_laplacian(int m, double shift, std::uint32_t seed, std::uint32_t value_seed = 0) {
+    std::mt19937 rng(seed);
+    std::vector<int> label(static_cast<std::size_t>(m * m));
+    for (std::size_t k = 0; k < label.size(); ++k) label[k] = static_cast<int>(k);
+    std::shuffle(label.begin(), label.end(), rng);
+    rng.seed(seed + value_seed);  // the pattern depends on `seed` only, the values on both
+    std::uniform_real_distribution<double> w(0.5, 2.0);
+    std::vector<std::vector<std::pair<int, double>>> col(label.size());
+    auto edge = [&](int a, int b) {
+        const double v = w(rng);
+        const int i = label[static_cast<std::size_t>(a)], j = label[static_cast<std::size_t>(b)];
+        col[static_cast<std::size_t>(i)].push_back({j, -v});
+        col[static_cast<std::size_t>(j)].push_back({i, -v});
+        col[static_cast<std::size_t>(i)].push_back({i, v});
+        col[static_cast<std::size_t>(j)].push_back({j, v});
+    };
+    for (int r = 0; r < m; ++r)
+        for (int c = 0; c < m; ++c) {
+            if (c + 1 < m) edge(r * m + c, r * m + c + 1);
+            if (r + 1 < m) edge(r * m + c, (r + 1) * m + c);
+            if (r + 1 < m && c + 1 < m && (r * m + c) % 7 == 0)
+                edge(r * m + c, (r + 1) * m + c + 1);
+        }
+    SparseSym a;
+    a.n = m * m;
+    a.ap.push_back(0);
+    for (int c = 0; c < a.n; ++c) {
+        auto& v = col[static_cast<std::size_t>(c)];
+        v.push_back({c, shift});
+        std::sort(v.begin(), v.end(),
+                  [](const auto& x, const auto& y) { return x.first < y.first; });
+        for (std::size_t k = 0; k < v.size();) {  // merge duplicates (the diagonal sums)
+            double sum = 0.0;
+            std::size_t e = k;
+            for (; e < v.size() && v[e].first == v[k].first; ++e) sum += v[e].second;
+            a.ai.push_back(v[k].first);
+            a.ax.push_back(sum);
+            k = e;
+        }
+        a.ap.push_back(static_cast<int>(a.ai.size()));
+    }
+    return a;
+}
+
+double relative_residual(const SparseSym& a, const std::vector<double>& x,
+                         const std::vector<double>& b) {
+    std::vector<double> r = b;
+    for (int c = 0; c < a.n; ++c)
+        for (int q = a.ap[static_cast<std::size_t>(c)]; q < a.ap[static_cast<std::size_t>(c) + 1];
+             ++q)
+            r[static_cast<std::size_t>(a.ai[static_cast<std::size_t>(q)])] -=
+                a.ax[static_cast<std::size_t>(q)] * x[static_cast<std::size_t>(c)];
+    double rn = 0.0, bn = 0.0;
+    for (std::size_t k = 0; k < r.size(); ++k) {
+        rn = std::max(rn, std::abs(r[k]));
+        bn = std::max(bn, std::abs(b[k]));
+    }
+    return rn / bn;
+}
+
+}  // namespace
+
+// The LDL' of the lsm solve (own AMD permutation, upper triangle built once per pattern,
+// natural-order factorization) against the matrix itself and against KLU's pivoted LU. A
+// backward-stable direct solve leaves a residual of order n * eps * |A||x| / |b|; with
+// |A||x| ~ 10 |b| here that is ~1e-12 at n = 900 (tolerance 1e-11). The two solutions agree to
+// cond(A) * residual: the shift 0.1 bounds cond(A) by ~16 / 0.1 = 160, so 1e-9.
+TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
+    for (const std::uint32_t seed : {1u, 2u}) {
+        SparseSym a = grid_laplacian(30, 0.1, seed);
+        Ldl ldl;
+        ldl.analyze(a.n, a.ap, a.ai);
+        Klu klu;
+        klu.analyze(a.n, a.ap, a.ai);
+        std::mt19937 rng(seed + 10);
+        std::uniform_real_distribution<double> u(-1.0, 1.0);
+        for (int round = 0; round < 2; ++round) {  // second round: new values, same analysis
+            if (round == 1) a = grid_laplacian(30, 0.1, seed, 100);  // same pattern, new values
+            std::vector<double> b(static_cast<std::size_t>(a.n));
+            for (double& v : b) v = u(rng);
+            ASSERT_TRUE(ldl.factor([&](int s, int) { return a.ax[static_cast<std::size_t>(s)]; }));
+            std::vector<double> x = b;
+            ldl.solve(x);
+            EXPECT_LT(relative_residual(a, x, b), 1e-11);
+            FrictionCounters cnt;
+            ASSERT_TRUE(klu.factor(a.ax, cnt));
+            std::vector<double> y = b;
+            klu.solve(y);
+            double dmax = 0.0, xmax = 0.0;
+            for (std::size_t k = 0; k < x.size(); ++k) {
+                dmax = std::max(dmax, std::abs(x[k] - y[k]));
+                xmax = std::max(xmax, std::abs(x[k]));
+            }
+            EXPECT_LT(dmax / xmax, 1e-9);
+        }
+    }
+}
+
+// A singular PSD matrix (a graph Laplacian: constants are its null space) has a zero pivot in
+// exact arithmetic; the factor must report it (min D <= 1e-13 max D) so that the friction solve
+// falls back to KLU instead of dividing by rounding noise.
+TEST(SparseSpd, LdlReportsASingularMatrix) {
+    const SparseSym a = grid_laplacian(12, 0.0, 3);
+    Ldl ldl;
+    ldl.analyze(a.n, a.ap, a.ai);
+    EXPECT_FALSE(ldl.factor([&](int s, int) { return a.ax[static_cast<std::size_t>(s)]; }));
+    const SparseSym b = grid_laplacian(12, 1e-3, 3);  // the same graph, shifted: regular
+    ldl.analyze(b.n, b.ap, b.ai);
+    EXPECT_TRUE(ldl.factor([&](int s, int) { return b.ax[static_cast<std::size_t>(s)]; }));
 }
