@@ -198,7 +198,8 @@ class Ldl {
         rhs.x = rhs_.data();
         rhs.xtype = CHOLMOD_REAL;
         rhs.dtype = CHOLMOD_DOUBLE;
-        cholmod_solve2(CHOLMOD_A, l_, &rhs, nullptr, &x_, nullptr, &y_, &e_, &common_);
+        if (!cholmod_solve2(CHOLMOD_A, l_, &rhs, nullptr, &x_, nullptr, &y_, &e_, &common_))
+            throw std::runtime_error("CHOLMOD solve failed (out of memory)");
         const auto* x = static_cast<const double*>(x_->x);
         for (int k = 0; k < n_; ++k)
             b[static_cast<std::size_t>(perm_[static_cast<std::size_t>(k)])] = x[k];
