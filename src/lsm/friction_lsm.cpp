@@ -59,6 +59,7 @@ class LsmFriction final : public FrictionSolver {
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
         klu_.begin_solve();
+        holder_ = Holder::none;  // G changed: no factor of this solve yet
         ad_.resize(n);
         gpp_.resize(n);
         double gmax = 0.0;
@@ -193,7 +194,28 @@ class LsmFriction final : public FrictionSolver {
                 if (kind_[r] == kFree) rhs_[r] -= g_.value[static_cast<std::size_t>(q)] * f[c];
             }
         }
-        // The matrix: G plus the shift where row and column are free, identity elsewhere.
+        // The matrix depends only on which pairs are free (G and the shift are fixed within a
+        // solve): a Newton step on the free set of the last factorization reuses that factor,
+        // which is the factor a new factorization would compute, bit for bit (measured: a
+        // quarter of the gouge's Newton steps, e.g. the outer bouncing loop's re-solves).
+        bool same_set = holder_ != Holder::none && factored_free_.size() == n;
+        for (std::size_t p = 0; same_set && p < n; ++p)
+            same_set = factored_free_[p] == (kind_[p] == kFree ? 1 : 0);
+        if (!same_set && !factor_on_sets(cnt)) return false;
+        if (holder_ == Holder::ldl)
+            ldl_.solve(rhs_);
+        else
+            klu_.solve(rhs_);
+        return true;
+    }
+
+    // Factors the Newton matrix of the current sets: G plus the shift where row and column
+    // are free, identity elsewhere. LDL' first; KLU (counted) where D is not safely positive.
+    bool factor_on_sets(FrictionCounters& cnt) {
+        const std::size_t n = kind_.size();
+        factored_free_.resize(n);
+        for (std::size_t p = 0; p < n; ++p) factored_free_[p] = kind_[p] == kFree ? 1 : 0;
+        holder_ = Holder::none;
         const auto entry = [this](int s, int c) {
             const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(s)]);
             const auto cc = static_cast<std::size_t>(c);
@@ -203,10 +225,9 @@ class LsmFriction final : public FrictionSolver {
         };
         if (ldl_.factor(entry)) {
             ++cnt.factorizations;
-            ldl_.solve(rhs_);
+            holder_ = Holder::ldl;
             return true;
         }
-        // D not safely positive: LU with pivoting (KLU), counted.
         ax_.resize(g_.value.size());
         for (int c = 0; c < g_.n; ++c)
             for (int q = g_.col_begin[static_cast<std::size_t>(c)];
@@ -217,7 +238,7 @@ class LsmFriction final : public FrictionSolver {
             klu_ready_ = true;
         }
         if (!klu_.factor(ax_, cnt)) return false;
-        klu_.solve(rhs_);
+        holder_ = Holder::klu;
         return true;
     }
 
@@ -358,6 +379,9 @@ class LsmFriction final : public FrictionSolver {
 
     LsmParams params_;
     ContactCoupling g_;
+    enum class Holder : std::uint8_t { none, ldl, klu };
+    Holder holder_ = Holder::none;             // which of the two holds the last factorization
+    std::vector<std::uint8_t> factored_free_;  // the free set it was made for
     Ldl ldl_;
     Klu klu_;  // fallback where LDL' finds D not safely positive
     bool klu_ready_ = false;
