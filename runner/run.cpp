@@ -60,6 +60,7 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
             // LDL' (CHOLMOD) for every Newton system; LU with pivoting (KLU) only where D was
             // not safely positive.
             j["factorizations"] = {{"ldl", c.factorizations},
+                                   {"ldl_row_updates", c.factor_updates},
                                    {"klu_fallback", c.klu_factorizations}};
             break;
         case FrictionMethod::iterative:

@@ -198,10 +198,20 @@ class LsmFriction final : public FrictionSolver {
         // solve): a Newton step on the free set of the last factorization reuses that factor,
         // which is the factor a new factorization would compute, bit for bit (measured: a
         // quarter of the gouge's Newton steps, e.g. the outer bouncing loop's re-solves).
-        bool same_set = holder_ != Holder::none && factored_free_.size() == n;
-        for (std::size_t p = 0; same_set && p < n; ++p)
-            same_set = factored_free_[p] == (kind_[p] == kFree ? 1 : 0);
-        if (!same_set && !factor_on_sets(cnt)) return false;
+        free_now_.resize(n);
+        for (std::size_t p = 0; p < n; ++p) free_now_[p] = kind_[p] == kFree ? 1 : 0;
+        const bool same_set = holder_ != Holder::none && factored_free_ == free_now_;
+        // Few pairs changed set: update the LDL' factor row by row (cholmod_rowdel/rowadd)
+        // instead of factoring again; past kMaxRowUpdates a fresh factor is cheaper.
+        const auto entry = [this](int s, int c) { return newton_entry(s, c); };
+        if (!same_set) {
+            if (holder_ == Holder::ldl && ldl_.update(entry, free_now_, kMaxRowUpdates)) {
+                factored_free_ = free_now_;
+                ++cnt.factor_updates;
+            } else if (!factor_on_sets(cnt)) {
+                return false;
+            }
+        }
         if (holder_ == Holder::ldl)
             ldl_.solve(rhs_);
         else
@@ -209,21 +219,25 @@ class LsmFriction final : public FrictionSolver {
         return true;
     }
 
-    // Factors the Newton matrix of the current sets: G plus the shift where row and column
-    // are free, identity elsewhere. LDL' first; KLU (counted) where D is not safely positive.
+    // Entry s (in column c) of the Newton matrix of the current sets: G plus the shift where
+    // row and column are free, identity elsewhere.
+    double newton_entry(int s, int c) const {
+        const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(s)]);
+        const auto cc = static_cast<std::size_t>(c);
+        if (kind_[cc] == kFree && kind_[r] == kFree)
+            return g_.value[static_cast<std::size_t>(s)] + (r == cc ? shift_ : 0.0);
+        return r == cc ? 1.0 : 0.0;
+    }
+
+    // Factors the Newton matrix of the current sets afresh. LDL' first; KLU (counted) where D
+    // is not safely positive.
     bool factor_on_sets(FrictionCounters& cnt) {
         const std::size_t n = kind_.size();
         factored_free_.resize(n);
         for (std::size_t p = 0; p < n; ++p) factored_free_[p] = kind_[p] == kFree ? 1 : 0;
         holder_ = Holder::none;
-        const auto entry = [this](int s, int c) {
-            const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(s)]);
-            const auto cc = static_cast<std::size_t>(c);
-            if (kind_[cc] == kFree && kind_[r] == kFree)
-                return g_.value[static_cast<std::size_t>(s)] + (r == cc ? shift_ : 0.0);
-            return r == cc ? 1.0 : 0.0;
-        };
-        if (ldl_.factor(entry)) {
+        const auto entry = [this](int s, int c) { return newton_entry(s, c); };
+        if (ldl_.factor(entry, factored_free_)) {
             ++cnt.factorizations;
             holder_ = Holder::ldl;
             return true;
@@ -382,6 +396,8 @@ class LsmFriction final : public FrictionSolver {
     enum class Holder : std::uint8_t { none, ldl, klu };
     Holder holder_ = Holder::none;             // which of the two holds the last factorization
     std::vector<std::uint8_t> factored_free_;  // the free set it was made for
+    std::vector<std::uint8_t> free_now_;
+    static constexpr std::size_t kMaxRowUpdates = 128;
     Ldl ldl_;
     Klu klu_;  // fallback where LDL' finds D not safely positive
     bool klu_ready_ = false;

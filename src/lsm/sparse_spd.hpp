@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
 #include <utility>
@@ -158,6 +159,34 @@ class Ldl {
             source_col_[q] = e[q][2];
         }
         bx_.assign(e.size(), 0.0);
+        // Both triangles of B by column, for update(). Column c receives its rows <= c while
+        // column c of B is read and its rows > c later, in order: each column comes out sorted.
+        sym_p_.assign(static_cast<std::size_t>(n) + 1, 0);
+        for (int j = 0; j < n; ++j)
+            for (int q = bp_[static_cast<std::size_t>(j)]; q < bp_[static_cast<std::size_t>(j) + 1];
+                 ++q) {
+                const int i = bi_[static_cast<std::size_t>(q)];
+                ++sym_p_[static_cast<std::size_t>(j) + 1];
+                if (i != j) ++sym_p_[static_cast<std::size_t>(i) + 1];
+            }
+        for (int c = 0; c < n; ++c)
+            sym_p_[static_cast<std::size_t>(c) + 1] += sym_p_[static_cast<std::size_t>(c)];
+        sym_row_.resize(static_cast<std::size_t>(sym_p_[static_cast<std::size_t>(n)]));
+        sym_entry_.resize(sym_row_.size());
+        std::vector<int> at(sym_p_.begin(), sym_p_.end() - 1);
+        const auto put = [&](int col, int row, int q) {
+            const auto k = static_cast<std::size_t>(at[static_cast<std::size_t>(col)]++);
+            sym_row_[k] = row;
+            sym_entry_[k] = q;
+        };
+        for (int j = 0; j < n; ++j)
+            for (int q = bp_[static_cast<std::size_t>(j)]; q < bp_[static_cast<std::size_t>(j) + 1];
+                 ++q) {
+                const int i = bi_[static_cast<std::size_t>(q)];
+                put(j, i, q);
+                if (i != j) put(i, j, q);
+            }
+        in_factor_.assign(static_cast<std::size_t>(n), 0);
         // 3. The symbolic factor of B in its own order (natural, not postordered again).
         b_ = header(n, bp_, bi_);
         common_.method[0].ordering = CHOLMOD_NATURAL;
@@ -169,14 +198,72 @@ class Ldl {
     // Factors the matrix whose pattern entry s (in column c) has the value value(s, c), read in
     // the factor's own order (no matrix in the pattern's order is built). Returns false if the
     // factor is not usable: D not safely positive.
+    // `free_rows` (per row of the pattern, in the caller's order): which rows are not identity
+    // rows, so that update() knows what the factor holds.
     template <class Value>
-    bool factor(Value&& value) {
+    bool factor(Value&& value, const std::vector<std::uint8_t>& free_rows) {
+        for (std::size_t k = 0; k < in_factor_.size(); ++k)
+            in_factor_[k] = free_rows[static_cast<std::size_t>(perm_[k])];
         for (std::size_t q = 0; q < bx_.size(); ++q) bx_[q] = value(source_[q], source_col_[q]);
         b_.x = bx_.data();
         b_.xtype = CHOLMOD_REAL;
         const int ok = cholmod_factorize(&b_, l_, &common_);
         b_.xtype = CHOLMOD_PATTERN;
         if (!ok || common_.status != CHOLMOD_OK || l_->is_ll) return false;
+        return d_safely_positive();
+    }
+    // Turns the factor into that of the matrix with the free rows `free_rows` (the values as in
+    // factor()): rows leaving are deleted (they become identity rows, cholmod_rowdel), rows
+    // joining are added (cholmod_rowadd) in ascending order, each with its entries to the rows
+    // the factor holds at that moment. The result depends only on the factor it starts from and
+    // the two sets: deterministic. Returns false (the caller factors afresh) if more than
+    // `max_changes` rows change or D is not safely positive afterwards.
+    template <class Value>
+    bool update(Value&& value, const std::vector<std::uint8_t>& free_rows,
+                std::size_t max_changes) {
+        const std::size_t n = in_factor_.size();
+        std::size_t changes = 0;
+        for (std::size_t k = 0; k < n && changes <= max_changes; ++k)
+            changes += in_factor_[k] != free_rows[static_cast<std::size_t>(perm_[k])];
+        if (changes > max_changes) return false;
+        for (std::size_t k = 0; k < n; ++k)
+            if (in_factor_[k] && !free_rows[static_cast<std::size_t>(perm_[k])]) {
+                if (!cholmod_rowdel(k, nullptr, l_, &common_)) return false;
+                in_factor_[k] = 0;
+            }
+        for (std::size_t k = 0; k < n; ++k) {
+            if (in_factor_[k] || !free_rows[static_cast<std::size_t>(perm_[k])]) continue;
+            r_row_.clear();
+            r_val_.clear();
+            for (int q = sym_p_[k]; q < sym_p_[k + 1]; ++q) {
+                const auto i = static_cast<std::size_t>(sym_row_[static_cast<std::size_t>(q)]);
+                if (i != k && !in_factor_[i]) continue;
+                const auto e = static_cast<std::size_t>(sym_entry_[static_cast<std::size_t>(q)]);
+                r_row_.push_back(static_cast<int>(i));
+                r_val_.push_back(value(source_[e], source_col_[e]));
+            }
+            int rp[2] = {0, static_cast<int>(r_row_.size())};
+            cholmod_sparse r{};
+            r.nrow = n;
+            r.ncol = 1;
+            r.nzmax = r_row_.size();
+            r.p = rp;
+            r.i = r_row_.data();
+            r.x = r_val_.data();
+            r.stype = 0;
+            r.itype = CHOLMOD_INT;
+            r.xtype = CHOLMOD_REAL;
+            r.dtype = CHOLMOD_DOUBLE;
+            r.sorted = 1;
+            r.packed = 1;
+            if (!cholmod_rowadd(k, &r, l_, &common_)) return false;
+            in_factor_[k] = 1;
+        }
+        return d_safely_positive();
+    }
+
+  private:
+    bool d_safely_positive() const {
         const auto* lp = static_cast<const int*>(l_->p);
         const auto* lx = static_cast<const double*>(l_->x);
         double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
@@ -187,6 +274,8 @@ class Ldl {
         }
         return dmin > 1e-13 * dmax;
     }
+
+  public:
     void solve(std::vector<double>& b) {
         for (int k = 0; k < n_; ++k)
             rhs_[static_cast<std::size_t>(k)] =
@@ -231,6 +320,10 @@ class Ldl {
     cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
     int n_ = 0;
     std::vector<int> perm_, bp_, bi_, source_, source_col_;
+    std::vector<int> sym_p_, sym_row_, sym_entry_;  // both triangles of B, by column
+    std::vector<std::uint8_t> in_factor_;           // per row of B: not an identity row
+    std::vector<int> r_row_;                        // update(): the column being added
+    std::vector<double> r_val_;
     std::vector<double> bx_, rhs_;
 };
 

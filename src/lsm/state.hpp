@@ -80,6 +80,7 @@ struct FrictionCounters {
     std::int64_t factorizations = 0;         // lsm: LDL' factorizations (CHOLMOD, ordering kept
                                              //   while the pair pattern holds)
     std::int64_t klu_factorizations = 0;     // lsm: LU fallbacks (KLU) where D was not safely > 0
+    std::int64_t factor_updates = 0;         // lsm: LDL' factors updated row by row instead
     std::int64_t largest_system = 0;         // most pairs in one solve
     std::int64_t static_pairs = 0;           // pair-solves that ended static or stopping
     std::int64_t sliding_pairs = 0;          // ... dynamic or starting
@@ -116,9 +117,9 @@ struct State {
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 5;
+inline constexpr int kStateLayoutVersion = 6;
 static_assert(sizeof(Ledger) == 18 * 8, "Ledger changed: bump kStateLayoutVersion");
-static_assert(sizeof(FrictionCounters) == 19 * 8,
+static_assert(sizeof(FrictionCounters) == 20 * 8,
               "FrictionCounters changed: bump kStateLayoutVersion");
 static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8,
               "DtRecord changed: bump kStateLayoutVersion");
