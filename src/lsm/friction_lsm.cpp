@@ -229,12 +229,10 @@ class LsmFriction final : public FrictionSolver {
         return r == cc ? 1.0 : 0.0;
     }
 
-    // Factors the Newton matrix of the current sets afresh. LDL' first; KLU (counted) where D
-    // is not safely positive.
+    // Factors the Newton matrix of the current sets (free_now_) afresh. LDL' first; KLU
+    // (counted) where D is not safely positive.
     bool factor_on_sets(FrictionCounters& cnt) {
-        const std::size_t n = kind_.size();
-        factored_free_.resize(n);
-        for (std::size_t p = 0; p < n; ++p) factored_free_[p] = kind_[p] == kFree ? 1 : 0;
+        factored_free_ = free_now_;
         holder_ = Holder::none;
         const auto entry = [this](int s, int c) { return newton_entry(s, c); };
         if (ldl_.factor(entry, factored_free_)) {
