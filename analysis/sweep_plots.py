@@ -42,7 +42,14 @@ def main():
         if not os.path.exists(p):
             continue
         s = json.load(open(p))
-        rows.append({**{k: v for k, v in c["values"].items()}, **{f: get(s, f) for f in fields}, "case": c["name"]})
+        # The values a result was computed with are the ones its own summary echoes: the index
+        # holds the values of the current sweep, which a case left unfinished may not have run.
+        values = s.get("sweep_case", {}).get("values", c["values"])
+        if values != c["values"]:
+            print(f"sweep_plots.py: {c['name']}: its summary is of other values "
+                  f"({values}, index {c['values']}); left out", file=sys.stderr)
+            continue
+        rows.append({**{k: v for k, v in values.items()}, **{f: get(s, f) for f in fields}, "case": c["name"]})
     if not rows:
         print("sweep_plots.py: error: no finished case", file=sys.stderr)
         return 2

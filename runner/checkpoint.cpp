@@ -133,70 +133,71 @@ std::string progress_digest(const RunProgress& p, const Observables& obs) {
     return sha256_hex(buf);
 }
 
-void fsync_path(const fs::path& p, bool directory) {
-    const int fd = ::open(p.c_str(), (directory ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
-    if (fd < 0) return;
-    const int rc = ::fsync(fd);
-    ::close(fd);
-    if (rc != 0 && !directory) throw OutputError("fsync failed for " + p.string());
+// HDF5 builds every file in memory (the core driver, no backing store) and hands over its
+// bytes; write_file_atomic alone touches the disk. A full disk or a failing device is then an
+// ordinary write error with a clean exit, not an HDF5 handle that cannot close (libhdf5 1.10
+// crashed at exit after a failed H5Fflush on a full disk: docs/RELIABILITY.md).
+H5::FileAccPropList in_memory_access() {
+    H5::FileAccPropList fapl;
+    fapl.setCore(1u << 20, /*backing_store=*/false);
+    return fapl;
 }
 
-std::string file_bytes(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    if (!in) throw std::runtime_error("cannot open " + p.string() + " for reading");
-    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) throw std::runtime_error("cannot read " + p.string());
-    return bytes;
+// Core-driver files are named, and opening a memory image under the name of a file on disk
+// fails ("file already exists"): each image gets a name of its own.
+std::string image_name() {
+    static int serial = 0;
+    return "lsm-memory-image-" + std::to_string(++serial);
 }
 
-void write_text_synced(const fs::path& p, const std::string& text) {
-    {
-        std::ofstream out(p, std::ios::binary | std::ios::trunc);
-        out << text;
-        out.flush();
-        if (!out) throw std::runtime_error("write: " + std::string(std::strerror(errno)));
-    }
-    fsync_path(p, false);
+template <class F>
+std::string h5_image(F&& fill) {
+    H5::H5File file(image_name(), H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT,
+                    in_memory_access());
+    fill(file);
+    file.flush(H5F_SCOPE_GLOBAL);
+    const ssize_t n = H5Fget_file_image(file.getId(), nullptr, 0);
+    if (n < 0) throw std::runtime_error("H5Fget_file_image failed");
+    std::string image(static_cast<std::size_t>(n), '\0');
+    if (H5Fget_file_image(file.getId(), image.data(), image.size()) != n)
+        throw std::runtime_error("H5Fget_file_image failed");
+    file.close();
+    return image;
 }
 
-// Runs `fill` on a fresh HDF5 file at a temporary name beside `path`, then makes it `path`.
-// With `checksum`, also writes `path`.sha256: the SHA-256 of the whole file, so that a reader
-// can refuse a damaged or truncated file before the HDF5 library parses any of it (libhdf5
-// 1.10 reads out of bounds on some damaged files: found by fuzzing, docs/RELIABILITY.md).
-// The checksum is renamed into place after the file: a crash between the two renames leaves a
-// file without its checksum, which readers refuse, never a checksum naming a partial file.
+// Opens the HDF5 file whose bytes are `image` (already read and, for checkpoints, checked):
+// the library never opens the path itself, so it cannot block on it or see other bytes.
+H5::H5File open_image(const std::string& image) {
+    H5::FileAccPropList fapl = in_memory_access();
+    if (H5Pset_file_image(fapl.getId(), const_cast<char*>(image.data()), image.size()) < 0)
+        throw CheckpointError("H5Pset_file_image failed");
+    return H5::H5File(image_name(), H5F_ACC_RDONLY, H5::FileCreatPropList::DEFAULT, fapl);
+}
+
+// Builds an HDF5 file with `fill` and writes it to `path` atomically. With `checksum`, also
+// writes `path`.sha256: the SHA-256 of the whole file, so that a reader can refuse a damaged or
+// truncated file before the HDF5 library parses any of it (libhdf5 1.10 reads out of bounds on
+// some damaged files: found by fuzzing, docs/RELIABILITY.md). The checksum is renamed into
+// place after the file: a crash between the two renames leaves a file without its checksum,
+// which readers refuse, never a checksum naming a partial file.
 template <class F>
 void write_h5_atomic(const std::string& path, F&& fill, bool checksum = false) {
-    const fs::path final_path(path);
-    const std::string suffix = ".tmp." + std::to_string(::getpid());
-    const fs::path tmp = final_path.parent_path() / (final_path.filename().string() + suffix);
-    const fs::path sum_final = checksum_path(path);
-    const fs::path sum_tmp = sum_final.parent_path() / (sum_final.filename().string() + suffix);
-    auto fail = [&](const std::string& why) {  // leave no partial file behind
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        fs::remove(sum_tmp, ec);
-        throw OutputError("cannot write " + path + ": " + why);
-    };
     H5::Exception::dontPrint();
+    std::string image;
     try {
-        {
-            H5::H5File file(tmp.string(), H5F_ACC_TRUNC);
-            fill(file);
-            file.flush(H5F_SCOPE_GLOBAL);
-        }  // closed here
-        fsync_path(tmp, false);
-        if (checksum) write_text_synced(sum_tmp, sha256_hex(file_bytes(tmp)) + "\n");
-        fs::rename(tmp, final_path);
-        if (checksum) fs::rename(sum_tmp, sum_final);
-        fsync_path(final_path.parent_path().empty() ? fs::path(".") : final_path.parent_path(),
-                   true);
+        image = h5_image(fill);
     } catch (const H5::Exception& e) {
-        fail(e.getDetailMsg());
-    } catch (const std::exception& e) {
-        fail(e.what());
+        throw OutputError("cannot write " + path + ": HDF5: " + e.getDetailMsg());
+    } catch (const std::runtime_error& e) {
+        throw OutputError("cannot write " + path + ": " + e.what());
     }
+    write_file_atomic(path, image);
+    if (checksum) write_file_atomic(checksum_path(path), sha256_hex(image) + "\n");
 }
+
+// Checkpoints and snapshots are read whole; none comes near this (a 16.8 M-particle State is
+// about 3 GB).
+constexpr std::uintmax_t kMaxH5Bytes = std::uintmax_t{64} << 30;
 
 }  // namespace
 
@@ -246,26 +247,28 @@ CheckpointData read_checkpoint(const std::string& path) {
     H5::Exception::dontPrint();
     CheckpointData c;
     try {
-        if (!fs::is_regular_file(path)) throw CheckpointError("not a regular file");
         // The whole file must match its checksum before HDF5 parses a byte of it.
-        std::string expected;
-        {
-            std::ifstream in(checksum_path(path));
-            if (!(in >> expected) || expected.size() != 64)
-                throw CheckpointError("no valid checksum file " + checksum_path(path) +
-                                      " (incomplete write)");
-        }
-        std::string actual;
+        std::string expected, bytes;
         try {
-            actual = sha256_hex(file_bytes(path));
-        } catch (const std::exception& e) {
+            const std::string sum = read_regular_file(checksum_path(path), 4096);
+            expected = sum.substr(0, sum.find_first_of(" \n"));
+        } catch (const ReadError& e) {
+            throw CheckpointError(std::string("no valid checksum file (incomplete write): ") +
+                                  e.what());
+        }
+        if (expected.size() != 64)
+            throw CheckpointError("no valid checksum file " + checksum_path(path) +
+                                  " (incomplete write)");
+        try {
+            bytes = read_regular_file(path, kMaxH5Bytes);
+        } catch (const ReadError& e) {
             throw CheckpointError(e.what());
         }
-        if (actual != expected)
+        if (sha256_hex(bytes) != expected)
             throw CheckpointError("file checksum mismatch (damaged or truncated file)");
-        if (!H5::H5File::isHdf5(path))
+        if (bytes.compare(0, 8, "\x89HDF\r\n\x1a\n") != 0)
             throw CheckpointError("not an HDF5 file (truncated or damaged)");
-        H5::H5File file(path, H5F_ACC_RDONLY);
+        H5::H5File file = open_image(bytes);
         H5::Group root = file.openGroup("/");
         if (read_string_attr(root, "format") != "lsm-checkpoint")
             throw CheckpointError("not an lsm checkpoint");
@@ -391,7 +394,7 @@ void write_xdmf_index(const std::string& out_dir) {
         double t = 0.0;
         hsize_t n = 0;
         try {
-            H5::H5File file(f.string(), H5F_ACC_RDONLY);
+            H5::H5File file = open_image(read_regular_file(f.string(), kMaxH5Bytes));
             t = read_scalar_attr<double>(file.openGroup("/"), "time");
             hsize_t dims[2] = {0, 0};
             file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);

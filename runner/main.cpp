@@ -15,6 +15,7 @@
 #include "lsm/stepper.hpp"
 #include "run.hpp"
 #include "scenario.hpp"
+#include "schema.hpp"
 #include "summary.hpp"
 #include "sweep.hpp"
 
@@ -68,7 +69,8 @@ int main(int argc, char** argv) {
                    "Sweeps: run only case N (what each parallel process or Slurm task does)")
         ->check(CLI::Range(0, 1000000));
     app.add_option("--emit-slurm", emit_slurm,
-                   "Sweeps: write a Slurm job-array script (one case per task) to FILE and exit");
+                   "Write a Slurm script to FILE and exit: a job array for a sweep (one case per "
+                   "task), one job otherwise");
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -84,7 +86,7 @@ int main(int argc, char** argv) {
         lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(scenario_path, overrides);
         const std::string base =
             out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string() : out_dir;
-        const auto cases = lsm::io::expand_sweep(sc);
+        const auto cases = lsm::io::expand_sweep(sc, overrides);
         lsm::io::RunOptions opt;
         opt.out_dir = base;
         if (sweep_case >= 0) {
@@ -100,6 +102,18 @@ int main(int argc, char** argv) {
             opt.out_dir = (std::filesystem::path(base) / cases[q].name).string();
             opt.sweep_case = {
                 {"index", sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
+        } else if (!emit_slurm.empty()) {
+            lsm::io::SweepOptions so;
+            so.scenario_path = scenario_path;
+            so.user_overrides = overrides;
+            so.out_dir = base;
+            so.threads = threads;
+            lsm::io::write_slurm_script(emit_slurm, sc, cases, so);
+            if (!quiet)
+                std::fprintf(stderr, "lsm-runner: wrote %s (%zu cases)\n",
+                             lsm::io::printable(emit_slurm).c_str(),
+                             std::max<std::size_t>(1, cases.size()));
+            return 0;
         } else if (!cases.empty()) {
             lsm::io::SweepOptions so;
             so.scenario_path = scenario_path;
@@ -108,13 +122,6 @@ int main(int argc, char** argv) {
             so.jobs = jobs;
             so.threads = threads;
             so.quiet = quiet;
-            if (!emit_slurm.empty()) {
-                lsm::io::write_slurm_script(emit_slurm, sc, cases, so);
-                if (!quiet)
-                    std::fprintf(stderr, "lsm-runner: wrote %s (%zu cases)\n", emit_slurm.c_str(),
-                                 cases.size());
-                return 0;
-            }
             // Signals must interrupt the wait for the cases so that they can be forwarded.
             struct sigaction sa {};
             sa.sa_handler = on_stop_signal;
@@ -143,28 +150,28 @@ int main(int argc, char** argv) {
                          summary["run"]["model_time"].get<double>(), opt.out_dir.c_str());
         return 0;
     } catch (const lsm::io::ScenarioError& e) {
-        std::cerr << "lsm-runner: error: " << e.what() << "\n";
+        std::cerr << "lsm-runner: error: " << lsm::io::printable(e.what()) << "\n";
         return kExitInvalidInput;
     } catch (const std::invalid_argument& e) {  // e.g. a friction method this build lacks
-        std::cerr << "lsm-runner: error: " << e.what() << "\n";
+        std::cerr << "lsm-runner: error: " << lsm::io::printable(e.what()) << "\n";
         return kExitInvalidInput;
     } catch (const lsm::io::Interrupted& e) {
-        std::cerr << "lsm-runner: " << e.what() << "\n";
+        std::cerr << "lsm-runner: " << lsm::io::printable(e.what()) << "\n";
         return kExitInterrupted;
     } catch (const lsm::NumericalFailure& e) {
-        std::cerr << "lsm-runner: " << e.what() << "\n";
+        std::cerr << "lsm-runner: " << lsm::io::printable(e.what()) << "\n";
         return kExitNumerical;
     } catch (const lsm::io::OutputError& e) {
-        std::cerr << "lsm-runner: output error: " << e.what() << "\n";
+        std::cerr << "lsm-runner: output error: " << lsm::io::printable(e.what()) << "\n";
         return kExitOutput;
     } catch (const std::filesystem::filesystem_error& e) {
-        std::cerr << "lsm-runner: output error: " << e.what() << "\n";
+        std::cerr << "lsm-runner: output error: " << lsm::io::printable(e.what()) << "\n";
         return kExitOutput;
     } catch (const std::bad_alloc&) {
         std::cerr << "lsm-runner: out of memory\n";
         return kExitInternal;
     } catch (const std::exception& e) {
-        std::cerr << "lsm-runner: internal error: " << e.what() << "\n";
+        std::cerr << "lsm-runner: internal error: " << lsm::io::printable(e.what()) << "\n";
         return kExitInternal;
     }
 }

@@ -3,12 +3,16 @@
 #include <fcntl.h>
 #include <omp.h>
 #include <sys/file.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <sstream>
@@ -99,7 +103,8 @@ nlohmann::json gouge_summary(const Model& m) {
 }
 
 nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, double wall,
-                            int threads, const RunProgress& prog) {
+                            std::int64_t steps_this_invocation, int threads,
+                            const RunProgress& prog) {
     const double final_error = sim.observables().energy_error;
     const Model& m = sim.model();
     const State& s = sim.state();
@@ -145,7 +150,9 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim, dou
                                {"K", a.K},          {"K_prime", a.K_prime}, {"gamma1", a.gamma1},
                                {"gamma2", a.gamma2}};
     }
-    const double steps = static_cast<double>(s.step);
+    // The rate of this invocation: its steps over its wall time (a resumed run's earlier
+    // pieces took wall time this process did not measure).
+    const double steps = static_cast<double>(steps_this_invocation);
     j["run"] = {
         {"status", "completed"},
         {"steps", s.step},
@@ -337,8 +344,17 @@ struct DirLock {
     int fd = -1;
     explicit DirLock(const fs::path& dir) {
         const fs::path p = dir / ".lsm-runner.lock";
-        fd = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-        if (fd < 0) throw OutputError("cannot create lock file " + p.string());
+        // Never through a link planted at the name (it could create a file anywhere).
+        fd = ::open(p.c_str(), O_RDWR | O_CREAT | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC, 0644);
+        if (fd < 0)
+            throw OutputError("cannot create lock file " + p.string() + ": " +
+                              (errno == ELOOP ? std::string("it is a symbolic link")
+                                              : std::string(std::strerror(errno))));
+        struct stat st {};
+        if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+            ::close(fd);
+            throw OutputError("lock file " + p.string() + " is not a regular file");
+        }
         if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
             ::close(fd);
             throw OutputError("another lsm-runner is using " + dir.string());
@@ -351,7 +367,143 @@ struct DirLock {
     DirLock& operator=(const DirLock&) = delete;
 };
 
+// A directory the run writes into: created if missing; refused if the name is taken by
+// anything else, a symbolic link included (it would lead the outputs out of the run's directory).
+void make_real_directory(const fs::path& dir) {
+    std::error_code ec;
+    const fs::file_status st = fs::symlink_status(dir, ec);
+    if (st.type() == fs::file_type::not_found) {
+        fs::create_directory(dir, ec);
+        if (ec) throw OutputError("cannot create " + dir.string() + ": " + ec.message());
+    } else if (st.type() != fs::file_type::directory) {
+        throw OutputError(dir.string() + " is not a directory (" +
+                          (st.type() == fs::file_type::symlink ? "a symbolic link" : "a file") +
+                          "): refusing to write through it");
+    }
+}
+
+// Temporary files of writers that were killed (write_file_atomic names them <name>.tmp.<pid>).
+// Called with the directory lock held, so no live writer owns one.
+int remove_orphaned_temporaries(const fs::path& dir) {
+    int removed = 0;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string n = e.path().filename().string();
+        const std::size_t at = n.rfind(".tmp.");
+        if (at == std::string::npos || at == 0 || at + 5 == n.size()) continue;
+        if (n.find_first_not_of("0123456789", at + 5) != std::string::npos) continue;
+        const fs::file_status st = e.symlink_status(ec);
+        if (ec || fs::is_directory(st)) continue;
+        if (fs::remove(e.path(), ec)) ++removed;
+    }
+    return removed;
+}
+
+std::string joined(const std::vector<std::string>& v) {
+    std::string list;
+    for (const auto& d : v) {
+        if (!list.empty()) list.append(", ");
+        list.append(d);
+    }
+    return list;
+}
+
+// The one rule for a checkpoint written for another scenario (any field that may not change
+// on resume differs): exit 2, whether the run resumes or starts afresh beside it.
+void refuse_foreign_checkpoint(const LoadedScenario& sc, const fs::path& ckpt,
+                               const nlohmann::json& resolved, const char* what) {
+    const auto diff = unsafe_differences(resolved, sc.resolved);
+    if (diff.empty()) return;
+    throw ScenarioError(sc.source, 0, 0, diff.front(),
+                        "checkpoint " + ckpt.string() + " belongs to another scenario (" +
+                            joined(diff) + " differ; only fields marked resume-safe may): " + what);
+}
+
+void remove_checkpoint(const fs::path& ckpt) {
+    std::error_code ec;
+    fs::remove(ckpt, ec);
+    fs::remove(checksum_path(ckpt.string()), ec);
+}
+
+// The summary of a completed run of exactly this scenario, if `summary_path` holds one.
+bool summary_of(const std::string& summary_path, const std::string& scenario_sha256) {
+    try {
+        const auto j = nlohmann::json::parse(read_regular_file(summary_path, 64u << 20));
+        return j.at("run").at("status") == "completed" &&
+               j.at("scenario").at("sha256") == scenario_sha256;
+    } catch (const std::exception&) {
+        return false;
+    }
+}
+
+// The memory this process may use, in bytes, and what sets it: the address-space limit
+// (ulimit -v), the cgroup's memory.max (v2), and the machine's available memory plus free swap.
+std::pair<double, std::string> memory_available() {
+    std::pair<double, std::string> best{std::numeric_limits<double>::infinity(), ""};
+    auto consider = [&](double bytes, const std::string& what) {
+        if (bytes > 0 && bytes < best.first) best = {bytes, what};
+    };
+    struct rlimit rl {};
+    if (::getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY)
+        consider(static_cast<double>(rl.rlim_cur), "the address-space limit (ulimit -v)");
+    try {
+        std::istringstream cg(read_regular_file("/proc/self/cgroup", 1 << 16));
+        std::string line;
+        while (std::getline(cg, line))
+            if (line.rfind("0::", 0) == 0) {
+                const std::string dir = "/sys/fs/cgroup" + line.substr(3);
+                const std::string max = read_regular_file(dir + "/memory.max", 256);
+                if (max.rfind("max", 0) != 0) {
+                    double used = 0.0;
+                    try {
+                        used = std::stod(read_regular_file(dir + "/memory.current", 256));
+                    } catch (const std::exception&) {
+                    }
+                    consider(std::stod(max) - used, "the cgroup's memory.max");
+                }
+            }
+    } catch (const std::exception&) {  // no cgroup v2 here: that limit does not apply
+    }
+    try {
+        std::istringstream mi(read_regular_file("/proc/meminfo", 1 << 20));
+        std::string key;
+        double kb = 0.0, avail = -1.0, swap = 0.0;
+        std::string unit;
+        while (mi >> key >> kb) {
+            std::getline(mi, unit);
+            if (key == "MemAvailable:") avail = kb * 1024.0;
+            if (key == "SwapFree:") swap = kb * 1024.0;
+        }
+        if (avail >= 0) consider(avail + swap, "the machine's available memory and free swap");
+    } catch (const std::exception&) {
+    }
+    return best;
+}
+
+// Refuses, before anything is built, a lattice that cannot fit: the largest allowed one
+// (16.8 M particles) ran 66 s under a memory limit before it failed. Measured peak resident
+// size (docs/RELIABILITY.md): 20 MB + 630 bytes per particle (flat fault and gouge, 65 k to
+// 524 k particles), so this estimate refuses only runs that would not fit.
+void check_memory(const LoadedScenario& sc) {
+    const auto& g = sc.params.geometry;
+    const double particles = static_cast<double>(g.nx) * (2.0 * g.block_rows + g.gouge.rows);
+    const double need = 20e6 + 630.0 * particles;
+    const auto [have, what] = memory_available();
+    if (need > have) {
+        char msg[256];
+        std::snprintf(msg, sizeof msg,
+                      "the lattice of %.0f particles needs about %.2f GB of memory; %s allows "
+                      "%.2f GB",
+                      particles, need / 1e9, what.c_str(), have / 1e9);
+        throw scenario_error_at(sc, "geometry", msg);
+    }
+}
+
 }  // namespace
+
+bool completed_run_of(const std::string& out_dir, const std::string& scenario_sha256) {
+    return summary_of((fs::path(out_dir) / "summary.json").string(), scenario_sha256);
+}
 
 volatile std::sig_atomic_t g_stop_signal = 0;
 
@@ -369,10 +521,26 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const fs::path out(opt.out_dir);
     DirLock lock(out);
     const std::string summary_path = (out / "summary.json").string();
-    // A stale summary from an earlier run must not survive a run that fails.
-    fs::remove(summary_path, ec);
     const fs::path ckdir = out / "checkpoints";
+    make_real_directory(ckdir);
+    if (fs::exists(out / "snapshots")) make_real_directory(out / "snapshots");
+    // Writers killed mid-write (SIGKILL, power loss) leave <name>.tmp.<pid> files behind.
+    int orphans = remove_orphaned_temporaries(out) + remove_orphaned_temporaries(ckdir);
+    if (fs::exists(out / "snapshots")) orphans += remove_orphaned_temporaries(out / "snapshots");
+    if (orphans > 0 && !opt.quiet)
+        std::fprintf(stderr, "lsm-runner: removed %d temporary file(s) of an interrupted write\n",
+                     orphans);
 
+    if (opt.resume && completed_run_of(opt.out_dir, sc.sha256)) {
+        // Resuming a run that finished with exactly this scenario: nothing to do, and the
+        // summary of the run that did the work stays as it is.
+        if (!opt.quiet)
+            std::fprintf(stderr, "lsm-runner: %s is a completed run of this scenario\n",
+                         summary_path.c_str());
+        return nlohmann::json::parse(read_regular_file(summary_path, 64u << 20));
+    }
+
+    check_memory(sc);
     Simulation sim(build_two_blocks(p));
     RunProgress prog;
     if (p.friction.method == FrictionMethod::cundall) {
@@ -393,69 +561,78 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         }
     }
 
+    const auto found = list_checkpoints(ckdir);
     if (opt.resume) {
-        const auto found = list_checkpoints(ckdir);
-        if (found.empty()) {
-            if (!opt.quiet)
-                std::fprintf(stderr, "lsm-runner: no checkpoint in %s: starting a fresh run\n",
-                             ckdir.c_str());
-        } else {
-            bool loaded = false;
-            for (auto it = found.rbegin(); it != found.rend() && !loaded; ++it) {
-                CheckpointData c;
-                try {
-                    c = read_checkpoint(it->string());
-                } catch (const CheckpointError& e) {
-                    std::fprintf(
-                        stderr, "lsm-runner: checkpoint %s is unusable (%s); trying an older one\n",
-                        it->c_str(), e.what());
-                    continue;
-                }
-                // Matching bytes and digests do not make the State this model's (a program
-                // defect, or a file put together by hand): refused like a damaged file.
-                if (const std::string why = state_mismatch(sim.model(), c.state); !why.empty()) {
-                    std::fprintf(stderr,
-                                 "lsm-runner: checkpoint %s is unusable (its State does not fit "
-                                 "the model: %s); trying an older one\n",
-                                 it->c_str(), why.c_str());
-                    continue;
-                }
-                const auto diff = unsafe_differences(c.resolved, sc.resolved);
-                if (!diff.empty()) {
-                    std::string list;
-                    for (const auto& d : diff) {
-                        if (!list.empty()) list.append(", ");
-                        list.append(d);
-                    }
-                    throw ScenarioError(
-                        sc.source, 0, 0, diff.front(),
-                        "the scenario differs from the one checkpoint " + it->string() +
-                            " was written for, in fields that may not change on resume: " + list);
-                }
-                sim.set_state(std::move(c.state));
-                sim.restore_observables(c.observables);
-                prog = std::move(c.progress);
-                prog.resumes += 1;
-                prog.resumed_from_step = sim.state().step;
-                loaded = true;
-                if (!opt.quiet)
-                    std::fprintf(stderr, "lsm-runner: resuming from %s (step %lld, t = %.6g)\n",
-                                 it->c_str(), static_cast<long long>(sim.state().step),
-                                 sim.state().time);
+        if (found.empty() && !opt.quiet)
+            std::fprintf(stderr, "lsm-runner: no checkpoint in %s: starting a fresh run\n",
+                         ckdir.c_str());
+        bool loaded = found.empty();
+        for (auto it = found.rbegin(); it != found.rend() && !loaded; ++it) {
+            CheckpointData c;
+            try {
+                c = read_checkpoint(it->string());
+            } catch (const CheckpointError& e) {
+                std::fprintf(stderr,
+                             "lsm-runner: checkpoint %s is unusable (%s); trying an older one\n",
+                             it->c_str(), e.what());
+                continue;
             }
-            if (!loaded) throw OutputError("no usable checkpoint in " + ckdir.string());
+            refuse_foreign_checkpoint(sc, *it, c.resolved, "nothing was changed");
+            // Matching bytes, digests and scenario do not make the State this model's (a
+            // program defect, or a file put together by hand): refused like a damaged file.
+            if (const std::string why = state_mismatch(sim.model(), c.state); !why.empty()) {
+                std::fprintf(stderr,
+                             "lsm-runner: checkpoint %s is unusable (its State does not fit "
+                             "the model: %s); trying an older one\n",
+                             it->c_str(), why.c_str());
+                continue;
+            }
+            sim.set_state(std::move(c.state));
+            sim.restore_observables(c.observables);
+            prog = std::move(c.progress);
+            prog.resumes += 1;
+            prog.resumed_from_step = sim.state().step;
+            loaded = true;
+            if (!opt.quiet)
+                std::fprintf(stderr, "lsm-runner: resuming from %s (step %lld, t = %.6g)\n",
+                             it->c_str(), static_cast<long long>(sim.state().step),
+                             sim.state().time);
         }
+        if (!loaded) throw OutputError("no usable checkpoint in " + ckdir.string());
+    } else if (!found.empty()) {
+        // A fresh run beside checkpoints: those of another scenario are never mixed with (nor
+        // pruned as older than) this run's; those of an unfinished run of this scenario are
+        // its only copy of that work. Only a finished run's are superseded.
+        const bool finished = fs::exists(summary_path);
+        for (auto it = found.rbegin(); it != found.rend(); ++it) {
+            try {
+                refuse_foreign_checkpoint(sc, *it, read_checkpoint(it->string()).resolved,
+                                          "choose another --out, or remove them");
+            } catch (const CheckpointError&) {
+                continue;  // damaged: removed below with the rest
+            }
+            if (!finished)
+                throw ScenarioError(sc.source, 0, 0, "",
+                                    ckdir.string() +
+                                        " holds checkpoints of an unfinished run of this "
+                                        "scenario (newest " +
+                                        it->filename().string() +
+                                        "): continue it with --resume, or remove them to "
+                                        "start afresh");
+        }
+        for (const auto& f : found) remove_checkpoint(f);
     }
+    // A stale summary from an earlier run must not survive a run that fails; it is removed
+    // only now that the run is going to step (a refused resume leaves it).
+    fs::remove(summary_path, ec);
 
-    fs::create_directories(ckdir, ec);
     auto checkpoint = [&] {
         const fs::path path = ckdir / checkpoint_name(sim.state().step);
         write_checkpoint(path.string(), sim.state(), sim.observables(), prog, sc.text, sc.resolved,
                          sc.sha256);
         auto all = list_checkpoints(ckdir);
         while (static_cast<int>(all.size()) > p.checkpoint.keep) {  // newest complete one kept
-            fs::remove(all.front(), ec);
-            fs::remove(checksum_path(all.front().string()), ec);
+            remove_checkpoint(all.front());
             all.erase(all.begin());
         }
     };
@@ -471,7 +648,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         char name[64];
         std::snprintf(name, sizeof name, "snap_%09lld.h5",
                       static_cast<long long>(std::llround(next_snap / snap_dt)));
-        fs::create_directories(out / "snapshots", ec);
+        make_real_directory(out / "snapshots");
         write_snapshot((out / "snapshots" / name).string(), sim.model(), sim.state());
         write_xdmf_index(out.string());
         while (next_snap <= sim.state().time + 1e-6 * p.time.dt) next_snap += snap_dt;
@@ -536,7 +713,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     if (final.series.size() == 0 || final.series.column("t").back() != sim.observables().time)
         final.series.append(sim);
 
-    nlohmann::json summary = make_summary(sc, sim, wall, opt.threads, final);
+    nlohmann::json summary =
+        make_summary(sc, sim, wall, sim.state().step - step0, opt.threads, final);
     if (!final.warnings.empty()) summary["warnings"] = final.warnings;
     if (!opt.sweep_case.is_null()) summary["sweep_case"] = opt.sweep_case;
     write_file_atomic((out / "timeseries.csv").string(), final.series.csv());

@@ -27,6 +27,10 @@ struct Interrupted : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
+// Whether out_dir/summary.json is the summary of a completed run of the scenario whose
+// resolved document hashes to scenario_sha256 (LoadedScenario::sha256).
+bool completed_run_of(const std::string& out_dir, const std::string& scenario_sha256);
+
 // Runs the scenario and returns the summary that was written to out_dir/summary.json.
 // Throws lsm::NumericalFailure (exit 3) or OutputError (exit 4); on either no summary.json is
 // left in out_dir.

@@ -271,6 +271,37 @@ Location nearest_location(const std::map<std::string, Location>& locations,
     }
 }
 
+// Outputs happen at step boundaries, so a model-time cadence shorter than the smallest step
+// cannot be honoured: its next due time would be advanced by an amount lost in rounding (the
+// runner spun on 1e-300) and its output numbers overflow. The same holds for the duration: a
+// step must change the model time by more than rounding.
+void check_cadences(const json& r, const std::map<std::string, Location>& locations,
+                    const std::string& source, double smallest_step) {
+    const std::string step_key =
+        r["time"]["policy"] == "adaptive" ? "time.adaptive.dt_min" : "time.dt";
+    // At most 1e12 steps: each then advances t by >= 1e-12 of the duration, far above the
+    // 2.2e-16 relative rounding of the sum (and far beyond any run's wall time).
+    const double duration = r["time"]["duration"].get<double>();
+    if (duration > 1e12 * smallest_step)
+        throw ScenarioError(nearest_location(locations, source, "time.duration"), "time.duration",
+                            "duration " + format_number(duration) +
+                                " needs more than 1e12 steps of " + step_key + " = " +
+                                format_number(smallest_step));
+    for (const char* key :
+         {"output.sample_interval", "output.snapshot_interval", "checkpoint.every_model_time"}) {
+        const std::string k(key);
+        const std::size_t dot = k.find('.');
+        const double every = r[k.substr(0, dot)][k.substr(dot + 1)].get<double>();
+        if (every > 0.0 && every < smallest_step)
+            throw ScenarioError(nearest_location(locations, source, k), k,
+                                format_number(every) + " is shorter than the smallest step (" +
+                                    step_key + " = " + format_number(smallest_step) +
+                                    "): outputs happen at step boundaries; use a value >= " +
+                                    format_number(smallest_step) +
+                                    (k == "output.sample_interval" ? "" : ", or 0 to turn it off"));
+    }
+}
+
 void check_semantics(const json& r, const std::map<std::string, Location>& locations,
                      const std::string& source) {
     // Refuse absurd lattices here, before anything allocates: each bound alone is sane, their
@@ -326,6 +357,8 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     const json& a = r["time"]["adaptive"];
     const double dt_min = a["dt_min"].get<double>(), dt0 = a["dt0"].get<double>(),
                  dt_max = a["dt_max"].get<double>();
+    check_cadences(r, locations, source,
+                   r["time"]["policy"] == "adaptive" ? dt_min : r["time"]["dt"].get<double>());
     if (dt_min > dt_max)
         throw ScenarioError(
             nearest_location(locations, source, "time.adaptive.dt_min"), "time.adaptive.dt_min",

@@ -8,6 +8,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -18,12 +19,28 @@ namespace lsm::io {
 
 using nlohmann::json;
 
+std::string printable(std::string_view text) {
+    std::string out;
+    out.reserve(text.size());
+    for (const char ch : text) {
+        const auto c = static_cast<unsigned char>(ch);
+        if (c < 0x20 || c == 0x7f) {  // ESC, BEL, NUL ... from YAML escapes or file names
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\x%02x", c);
+            out += buf;
+        } else {
+            out += ch;
+        }
+    }
+    return out;
+}
+
 std::string format_diagnostic(const Location& where, const std::string& key_path,
                               const std::string& message) {
     std::string out =
         where.source + ":" + std::to_string(where.line) + ":" + std::to_string(where.column) + ": ";
     if (!key_path.empty()) out += key_path + ": ";
-    return out + message;
+    return printable(out + message);
 }
 
 ValidationError::ValidationError(Location where_, std::string key_path_, std::string message_)

@@ -56,6 +56,10 @@ struct Location {
 };
 
 // "<source>:<line>:<column>: <key.path>: <message>"; the key path part is left out when empty.
+// `text` with every control byte (below 0x20, and DEL) written as \xNN: messages echo values
+// and names from the user, and a terminal must not receive their ESC or BEL, nor a NUL cut them.
+std::string printable(std::string_view text);
+
 std::string format_diagnostic(const Location& where, const std::string& key_path,
                               const std::string& message);
 

@@ -1,7 +1,9 @@
 // Output helpers: atomic file writes and the JSON summary (schemas/summary.schema.json).
 #pragma once
 
+#include <cstdint>
 #include <nlohmann/json_fwd.hpp>
+#include <stdexcept>
 #include <string>
 
 namespace lsm::io {
@@ -14,6 +16,15 @@ struct OutputError : std::runtime_error {
 // Writes `text` to `path` atomically: a temporary file in the same directory, flushed and
 // fsync'd, then renamed over `path`. A half-written file never carries the final name.
 void write_file_atomic(const std::string& path, const std::string& text);
+
+// A file that cannot be read as an ordinary file (missing, a FIFO or device, too large).
+struct ReadError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+// The whole content of the regular file `path`, at most `max_bytes`. Never blocks on a FIFO
+// or a device planted at the name: those are refused (ReadError) like a missing file.
+std::string read_regular_file(const std::string& path, std::uintmax_t max_bytes);
 
 // Serialises a summary; non-finite numbers become null (nlohmann's default) and invalid UTF-8
 // is replaced rather than thrown on.

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
@@ -22,8 +23,29 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// A YAML double-quoted scalar: the override text is parsed as YAML, and a string value must
+// come back as the same string ("a: b" is not a map, "'q'" keeps its quotes).
+std::string yaml_quoted(const std::string& text) {
+    std::string out = "\"";
+    for (const char ch : text) {
+        const auto c = static_cast<unsigned char>(ch);
+        if (ch == '"' || ch == '\\') {
+            out += '\\';
+            out += ch;
+        } else if (c < 0x20 || c == 0x7f) {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\x%02x", c);
+            out += buf;
+        } else {
+            out += ch;
+        }
+    }
+    return out + "\"";
+}
+
+// The override text of a swept value, parsed back by the loader exactly as --set is.
 std::string value_text(const nlohmann::json& v) {
-    if (v.is_string()) return v.get<std::string>();
+    if (v.is_string()) return yaml_quoted(v.get<std::string>());
     if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
     if (v.is_number_integer()) return std::to_string(v.get<long long>());
     char buf[64];
@@ -33,7 +55,8 @@ std::string value_text(const nlohmann::json& v) {
 
 }  // namespace
 
-std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
+std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
+                                    const std::vector<std::string>& user_overrides) {
     std::vector<SweepCase> cases;
     const nlohmann::json& sw = sc.resolved.at("sweep");
     const nlohmann::json& over = sw.at("over");
@@ -70,12 +93,19 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
         for (std::size_t q = 0; q < n; ++q)
             picks.push_back(std::vector<std::size_t>(axes.size(), q));
     } else {
+        // The product is checked factor by factor: 5 axes of 8192 values overflowed a
+        // 64-bit count to 0 cases, and the sweep ran once, unswept.
+        constexpr std::size_t kMaxCases = 100000;
         std::size_t total = 1;
-        for (const auto& a : axes) total *= a.second.size();
-        if (total > 100000)
-            throw scenario_error_at(
-                sc, "sweep.over",
-                "the sweep has " + std::to_string(total) + " cases (limit 100000)");
+        for (const auto& a : axes) {
+            if (a.second.empty() || total > kMaxCases / a.second.size())
+                throw scenario_error_at(sc, "sweep.over",
+                                        a.second.empty()
+                                            ? "'" + a.first + "' has no values"
+                                            : "the sweep has more than " +
+                                                  std::to_string(kMaxCases) + " cases (the limit)");
+            total *= a.second.size();
+        }
         for (std::size_t q = 0; q < total; ++q) {  // first axis varies slowest
             std::vector<std::size_t> idx(axes.size());
             std::size_t r = q;
@@ -99,12 +129,13 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc) {
         }
         cases.push_back(std::move(c));
     }
-    // Validate every case now, with the same messages as --set, before anything runs.
+    // Validate every case now, with the same messages as --set, before anything runs; its
+    // resolved document (the command line's --set included) is what its results belong to.
     for (std::size_t q = 0; q < cases.size(); ++q) {
-        std::vector<std::string> all = {};
+        std::vector<std::string> all = user_overrides;
         for (const auto& o : cases[q].overrides) all.push_back(o);
         try {
-            (void)load_scenario_text(sc.text, sc.source, all);
+            cases[q].sha256 = load_scenario_text(sc.text, sc.source, all).sha256;
         } catch (const ScenarioError& e) {
             throw ScenarioError(e.file, e.line, e.column, e.key_path,
                                 "sweep " + cases[q].name + ": " + e.message);
@@ -160,7 +191,9 @@ int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
     std::vector<std::string> status(cases.size(), "pending");
     std::vector<std::size_t> todo;
     for (std::size_t q = 0; q < cases.size(); ++q) {
-        if (fs::exists(fs::path(o.out_dir) / cases[q].name / "summary.json"))
+        // Done only if the summary there is of this very case (a changed --set or swept value
+        // makes another scenario: it is run, and resume decides whether it may continue).
+        if (completed_run_of((fs::path(o.out_dir) / cases[q].name).string(), cases[q].sha256))
             status[q] = "completed";
         else
             todo.push_back(q);
@@ -212,29 +245,67 @@ int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
     return first_failure;
 }
 
+namespace {
+
+// One word for bash, whatever it holds: single quotes, each ' written as '\''.
+std::string shell_quoted(const std::string& text) {
+    std::string out = "'";
+    for (const char ch : text) {
+        if (ch == '\'')
+            out += "'\\''";
+        else
+            out += ch;
+    }
+    return out + "'";
+}
+
+}  // namespace
+
 void write_slurm_script(const std::string& path, const LoadedScenario& sc,
                         const std::vector<SweepCase>& cases, const SweepOptions& o) {
     const std::string exe = fs::read_symlink("/proc/self/exe").string();
     const std::string out = fs::absolute(o.out_dir).string();
-    std::string s = "#!/bin/bash\n# Slurm job array for the sweep of " + sc.params.name + " (" +
-                    std::to_string(cases.size()) +
-                    " cases): one case per array task, the same layout as\n"
-                    "# lsm-runner's own sweep (" +
-                    out + "/case_NNN). Re-submitting resumes unfinished cases.\n";
+    // sbatch reads its #SBATCH lines itself, without the shell's quoting: a path there must be
+    // one plain word.
+    if (out.find_first_of(" \t\n\r\"'\\$`%") != std::string::npos ||
+        std::any_of(out.begin(), out.end(),
+                    [](char c) { return static_cast<unsigned char>(c) < 0x20 || c == 0x7f; }))
+        throw ScenarioError("--out " + o.out_dir, 0, 0, "",
+                            "--emit-slurm: the output directory's path must not hold blanks, "
+                            "quotes, '\\', '$', '`', '%' or control characters (Slurm's "
+                            "#SBATCH --output line cannot carry them); choose another --out");
+    // The job's output file goes there, and Slurm opens it before the script runs.
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec) throw OutputError("cannot create " + out + ": " + ec.message());
+    const bool array = !cases.empty();
+    std::string s = "#!/bin/bash\n";
+    s += array ? "# Slurm job array for the sweep of " + sc.params.name + " (" +
+                     std::to_string(cases.size()) +
+                     " cases): one case per array task, in the layout of lsm-runner's own "
+                     "sweep\n# (case_NNN under the output directory). Re-submitting resumes "
+                     "unfinished cases.\n"
+               : "# Slurm job for the scenario " + sc.params.name +
+                     ". Re-submitting (or a requeue) resumes it from its newest checkpoint.\n";
     s += "#SBATCH --job-name=lsm-" + sc.params.name + "\n";
-    s += "#SBATCH --array=0-" + std::to_string(cases.size() - 1) + "\n";
+    if (array) s += "#SBATCH --array=0-" + std::to_string(cases.size() - 1) + "\n";
     s += "#SBATCH --cpus-per-task=" + std::to_string(o.threads) + "\n";
-    s += "#SBATCH --output=" + out + "/slurm-%A_%a.out\n";
-    s += "set -euo pipefail\nmkdir -p " + out + "\n";
-    s += "if [ -f " + out +
-         "/case_$(printf %03d $SLURM_ARRAY_TASK_ID)/summary.json ]; then exit 0; fi\n";
-    std::string cmd = "srun " + exe + " " + fs::absolute(o.scenario_path).string() + " --out " +
-                      out + " --sweep-case ${SLURM_ARRAY_TASK_ID} --resume --quiet --threads " +
-                      std::to_string(o.threads);
-    for (const auto& u : o.user_overrides) cmd += " --set '" + u + "'";
+    s += "#SBATCH --output=" + out + (array ? "/slurm-%A_%a.out\n" : "/slurm-%j.out\n");
+    s += "set -euo pipefail\n";
+    std::string cmd = "srun " + shell_quoted(exe) + " " +
+                      shell_quoted(fs::absolute(o.scenario_path).string()) + " --out " +
+                      shell_quoted(out);
+    // A completed case is recognised by lsm-runner itself (--resume of a run whose summary
+    // belongs to this very scenario does nothing).
+    if (array) cmd += " --sweep-case \"${SLURM_ARRAY_TASK_ID}\"";
+    cmd += " --resume --quiet --threads " + std::to_string(o.threads);
+    for (const auto& u : o.user_overrides) cmd += " --set " + shell_quoted(u);
     s += cmd + "\n";
     write_file_atomic(path, s);
     ::chmod(path.c_str(), 0755);
+    // The index the analysis reads, as lsm-runner's own sweep writes it (statuses are the
+    // scheduler's to know; each case's summary records what it ran).
+    if (array) write_index(sc, cases, o, std::vector<std::string>(cases.size(), "submitted"));
 }
 
 }  // namespace lsm::io

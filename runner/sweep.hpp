@@ -13,11 +13,14 @@ struct SweepCase {
     std::string name;                    // case_000, ...
     std::vector<std::string> overrides;  // "key=value", applied like --set
     nlohmann::json values;               // {key: value}
+    std::string sha256;                  // of the case's resolved scenario (LoadedScenario::sha256)
 };
 
 // The cases of resolved["sweep"]; empty when the scenario has no sweep. Throws ScenarioError
-// for inconsistent entries (zip lengths, an entry with neither or both of values/range).
-std::vector<SweepCase> expand_sweep(const LoadedScenario& sc);
+// for inconsistent entries (zip lengths, an entry with neither or both of values/range, more
+// than 100000 cases). `user_overrides` are the command line's --set (sc was loaded with them).
+std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
+                                    const std::vector<std::string>& user_overrides);
 
 struct SweepOptions {
     std::string scenario_path;
@@ -33,7 +36,9 @@ struct SweepOptions {
 // else the exit code of the first case that failed (5 if the sweep was interrupted).
 int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases, const SweepOptions& o);
 
-// Writes a Slurm job-array script running one case per array task with the same layout.
+// Writes a Slurm job-array script running one case per array task with the same layout, or,
+// for a scenario without a sweep (no cases), a job script running the scenario itself. Every
+// value and path is quoted for bash; ScenarioError for an --out the #SBATCH lines cannot carry.
 void write_slurm_script(const std::string& path, const LoadedScenario& sc,
                         const std::vector<SweepCase>& cases, const SweepOptions& o);
 

@@ -95,7 +95,7 @@ class Sweep(unittest.TestCase):
         self.assertEqual(p.returncode, 0, p.stderr)
         text = open(job).read()
         self.assertIn("#SBATCH --array=0-1", text)
-        self.assertIn("--sweep-case ${SLURM_ARRAY_TASK_ID} --resume", text)
+        self.assertIn("--sweep-case \"${SLURM_ARRAY_TASK_ID}\" --resume", text)
         self.assertIn("#SBATCH --cpus-per-task=2", text)
         self.assertFalse(os.path.exists(os.path.join(out, "case_000")))  # nothing ran
         # What one array task runs: a single case, in the sweep's layout.
