@@ -510,6 +510,7 @@ volatile std::sig_atomic_t g_stop_signal = 0;
 nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const Params& p = sc.params;
     omp_set_num_threads(opt.threads);
+    check_memory(sc);  // before anything is written
 
     std::error_code ec;
     fs::create_directories(opt.out_dir, ec);
@@ -523,10 +524,11 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const std::string summary_path = (out / "summary.json").string();
     const fs::path ckdir = out / "checkpoints";
     make_real_directory(ckdir);
-    if (fs::exists(out / "snapshots")) make_real_directory(out / "snapshots");
+    const bool have_snapshots = fs::exists(fs::symlink_status(out / "snapshots"));
+    if (have_snapshots) make_real_directory(out / "snapshots");
     // Writers killed mid-write (SIGKILL, power loss) leave <name>.tmp.<pid> files behind.
     int orphans = remove_orphaned_temporaries(out) + remove_orphaned_temporaries(ckdir);
-    if (fs::exists(out / "snapshots")) orphans += remove_orphaned_temporaries(out / "snapshots");
+    if (have_snapshots) orphans += remove_orphaned_temporaries(out / "snapshots");
     if (orphans > 0 && !opt.quiet)
         std::fprintf(stderr, "lsm-runner: removed %d temporary file(s) of an interrupted write\n",
                      orphans);
@@ -540,7 +542,6 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         return nlohmann::json::parse(read_regular_file(summary_path, 64u << 20));
     }
 
-    check_memory(sc);
     Simulation sim(build_two_blocks(p));
     RunProgress prog;
     if (p.friction.method == FrictionMethod::cundall) {

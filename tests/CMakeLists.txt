@@ -40,6 +40,9 @@ if(LSM_PYTHON)
   add_test(NAME sweep COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_sweep.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(sweep PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME hostile COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_hostile.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(hostile PROPERTIES LABELS cli TIMEOUT 900)
   add_test(NAME extremes COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_extremes.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(extremes PROPERTIES LABELS cli TIMEOUT 900)

@@ -37,24 +37,36 @@ def digest(out):
         return json.load(f)["state_digest"]
 
 
-def small_fs_command(mountpoint, argv):
-    """argv run with a 4 MiB tmpfs at mountpoint: the shell line and how it is wrapped."""
-    line = ("mount -t tmpfs -o size=4m lsmtest %s && %s; rc=$?; cp -a %s/. %s.saved 2>/dev/null; "
-            "umount %s; exit $rc" % (mountpoint, " ".join("'%s'" % a for a in argv), mountpoint,
-                                     mountpoint, mountpoint))
+# The default flat fault with snapshots off (the issue's reproduction): 600 KiB hold two of its
+# ~210 KB checkpoints, so the disk fills while HDF5 data of the third is written. libhdf5 1.10
+# then crashed at exit (SIGSEGV, rc 139) after its failed flush, before HDF5 files were built
+# in memory.
+CHECKPOINT_FILL = ["--quiet", "--set", "time.duration=3000",
+                   "--set", "checkpoint.every_model_time=300",
+                   "--set", "output.snapshot_interval=0"]
+
+
+def small_fs_command(mountpoint, argv, size):
+    """argv run with a tmpfs of `size` at mountpoint: the shell line and how it is wrapped."""
+    line = ("mount -t tmpfs -o size=%s lsmtest %s && %s; rc=$?; cp -a %s/. %s.saved 2>/dev/null; "
+            "umount %s; exit $rc" % (size, mountpoint, " ".join("'%s'" % a for a in argv),
+                                     mountpoint, mountpoint, mountpoint))
     if os.geteuid() == 0:
         return ["sh", "-c", line]
     return ["unshare", "-rm", "sh", "-c", line]
 
 
 class DiskFull(unittest.TestCase):
-    def test_full_disk_stops_with_exit_4_and_a_resumable_checkpoint(self):
+    def check_full_disk(self, args, size):
+        """Exit 4, nothing that looks like a result, no partial file, and the newest complete
+        checkpoint resumes on a roomy disk to the end of an uninterrupted run, bit for bit."""
         tmp = tempfile.mkdtemp(prefix="lsm-diskfull-")
         try:
             mnt = os.path.join(tmp, "small")
             os.mkdir(mnt)
             out = os.path.join(mnt, "run")
-            p = subprocess.run(small_fs_command(mnt, [RUNNER, scenario(), "--out", out, *BASE]),
+            p = subprocess.run(small_fs_command(mnt, [RUNNER, scenario(), "--out", out, *args],
+                                                size),
                                capture_output=True, text=True, timeout=600)
             if "mount" in p.stderr and "permission denied" in p.stderr.lower():
                 self.fail("cannot mount a small tmpfs here (neither root nor unshare -rm): "
@@ -62,22 +74,24 @@ class DiskFull(unittest.TestCase):
             saved = mnt + ".saved"
             self.assertEqual(p.returncode, 4, p.stderr)
             self.assertRegex(p.stderr, r"(No space left on device|cannot write)")
+            self.assertNotIn("H5", p.stderr)  # no HDF5 noise: a plain write error
             # Nothing that looks like a result.
             self.assertFalse(os.path.exists(os.path.join(saved, "run", "summary.json")))
             cks = sorted(glob.glob(os.path.join(saved, "run", "checkpoints", "ckpt_*.h5")))
             self.assertTrue(cks, "no checkpoint survived: " + p.stderr)
             # No temporary (partial) file is left to be mistaken for a checkpoint.
-            self.assertEqual(glob.glob(os.path.join(saved, "run", "checkpoints", "*.tmp*")), [])
+            self.assertEqual(glob.glob(os.path.join(saved, "run", "**", "*.tmp*"),
+                                       recursive=True), [])
             # Resume on a roomy disk from what the full one kept: the same end as a run that was
             # never interrupted (bit for bit: the state digest).
             resumed = os.path.join(tmp, "resumed")
             shutil.copytree(os.path.join(saved, "run"), resumed)
             shutil.rmtree(os.path.join(resumed, "snapshots"), ignore_errors=True)
-            r = subprocess.run([RUNNER, scenario(), "--out", resumed, "--resume", *BASE],
+            r = subprocess.run([RUNNER, scenario(), "--out", resumed, "--resume", *args],
                                capture_output=True, text=True, timeout=600)
             self.assertEqual(r.returncode, 0, r.stderr)
             ref = os.path.join(tmp, "ref")
-            q = subprocess.run([RUNNER, scenario(), "--out", ref, *BASE],
+            q = subprocess.run([RUNNER, scenario(), "--out", ref, *args],
                                capture_output=True, text=True, timeout=600)
             self.assertEqual(q.returncode, 0, q.stderr)
             self.assertEqual(digest(resumed), digest(ref))
@@ -85,6 +99,12 @@ class DiskFull(unittest.TestCase):
                 self.assertGreater(json.load(f)["run"]["resumed_from_step"], 0)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+
+    def test_full_disk_during_snapshots_stops_with_exit_4_and_a_resumable_checkpoint(self):
+        self.check_full_disk(BASE, "4m")
+
+    def test_full_disk_during_a_checkpoint_write_stops_with_exit_4_not_a_crash(self):
+        self.check_full_disk(CHECKPOINT_FILL, "600k")
 
 
 class NotWritable(unittest.TestCase):
