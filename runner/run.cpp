@@ -480,22 +480,27 @@ std::pair<double, std::string> memory_available() {
     return best;
 }
 
-// Refuses, before anything is built, a lattice that cannot fit: the largest allowed one
+// Refuses, before anything is built, a run that cannot fit: the largest allowed lattice
 // (16.8 M particles) ran 66 s under a memory limit before it failed. Measured peak resident
 // size (docs/RELIABILITY.md): 20 MB + 630 bytes per particle (flat fault and gouge, 65 k to
-// 524 k particles), so this estimate refuses only runs that would not fit.
+// 524 k particles), so this estimate refuses only runs that would not fit. The time series
+// adds 8 bytes per column and sample, held about three times at a checkpoint (the growing
+// vectors' spare capacity, and the file image).
 void check_memory(const LoadedScenario& sc) {
     const auto& g = sc.params.geometry;
     const double particles = static_cast<double>(g.nx) * (2.0 * g.block_rows + g.gouge.rows);
-    const double need = 20e6 + 630.0 * particles;
+    const double samples = sc.params.time.duration / sc.params.output.sample_interval;
+    const double series = 24.0 * static_cast<double>(Series::columns().size()) * samples;
+    const double need = 20e6 + 630.0 * particles + series;
     const auto [have, what] = memory_available();
     if (need > have) {
-        char msg[256];
+        char msg[320];
         std::snprintf(msg, sizeof msg,
-                      "the lattice of %.0f particles needs about %.2f GB of memory; %s allows "
-                      "%.2f GB",
-                      particles, need / 1e9, what.c_str(), have / 1e9);
-        throw scenario_error_at(sc, "geometry", msg);
+                      "the run needs about %.2f GB of memory (%.0f particles, %.3g time-series "
+                      "samples); %s allows %.2f GB",
+                      need / 1e9, particles, samples, what.c_str(), have / 1e9);
+        throw scenario_error_at(
+            sc, series > 630.0 * particles ? "output.sample_interval" : "geometry", msg);
     }
 }
 

@@ -283,8 +283,14 @@ class Hostile(unittest.TestCase):
         p = run(data("tiny.yaml"), "--out", out, "--set", "geometry.nx=65536",
                 "--set", "geometry.block_rows=128", preexec_fn=cap, timeout=60)
         self.assertEqual(p.returncode, 2, p.stderr)
-        self.assertRegex(p.stderr, r"needs about 10\.\d+ GB of memory")
+        self.assertRegex(p.stderr, r"needs about 10\.\d+ GB of memory \(16777216 particles")
         self.assertIn("ulimit -v", p.stderr)
+        self.assertFalse(os.path.exists(out))
+        # The time series too: 1e9 samples of a tiny lattice (about 500 GB).
+        p = run(data("tiny.yaml"), "--out", out, "--set", "time.duration=1e8",
+                "--set", "output.sample_interval=0.1", preexec_fn=cap, timeout=60)
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertIn("output.sample_interval: the run needs about", p.stderr)
         self.assertFalse(os.path.exists(out))
 
 
