@@ -101,10 +101,12 @@ target_link_libraries(lsm_scenario
 
 # ---- run driver and outputs (used by the runner and the tests) ----
 add_library(lsm_io
+  runner/files.cpp
+  runner/h5.cpp
   runner/checkpoint.cpp
+  runner/snapshots.cpp
   runner/series.cpp
   runner/events.cpp
-  runner/summary.cpp
   runner/sweep.cpp
   runner/run.cpp)
 target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)

@@ -1,8 +1,8 @@
 // HDF5 checkpoints (SPEC §9): one self-describing file per checkpoint, written atomically
-// (temporary name in the same directory, fsync, rename, fsync of the directory), holding the
-// whole State (for_each_state_field), the runner's progress (time series so far, sampling
-// cursor, resume count), the scenario (text, resolved document, hash), versions and digests
-// that the reader verifies. Also the HDF5 time-series file.
+// (temporary name in the same directory, fsync, rename, fsync of the directory) with its
+// SHA-256 beside it (checksum_path, files.hpp), holding the whole State (for_each_state_field),
+// the runner's progress (time series so far, sampling cursor, resume count), the scenario
+// (text, resolved document, hash), versions and digests that the reader verifies.
 #pragma once
 
 #include <cstdint>
@@ -49,18 +49,5 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
 
 // Throws CheckpointError naming the reason; verifies format, versions and both digests.
 CheckpointData read_checkpoint(const std::string& path);
-
-// Where the SHA-256 of a checkpoint file is kept (written with it, verified before reading).
-std::string checksum_path(const std::string& checkpoint_path);
-
-// Time series as /timeseries/<column> 1-D float64 datasets (chunked, unlimited length, so
-// tools can append), written atomically.
-void write_series_h5(const std::string& path, const Series& series);
-
-// Particle snapshot (positions and velocities as x, y = z, 0 triples, particle kind, broken
-// bonds per particle, speed, friction heat per particle) for ParaView, and the XDMF index of every
-// snapshot in `dir` (rebuilt from the files themselves, so it survives resumes).
-void write_snapshot(const std::string& path, const Model& model, const State& state);
-void write_xdmf_index(const std::string& out_dir);
 
 }  // namespace lsm::io

@@ -12,11 +12,11 @@
 #include <iostream>
 #include <thread>
 
+#include "files.hpp"
 #include "lsm/stepper.hpp"
 #include "run.hpp"
 #include "scenario.hpp"
 #include "schema.hpp"
-#include "summary.hpp"
 #include "sweep.hpp"
 
 namespace {

@@ -20,10 +20,11 @@
 
 #include "checkpoint.hpp"
 #include "events.hpp"
+#include "files.hpp"
 #include "lsm/digest.hpp"
 #include "lsm/stepper.hpp"
 #include "schema.hpp"
-#include "summary.hpp"
+#include "snapshots.hpp"
 
 namespace lsm::io {
 

@@ -3,41 +3,59 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "h5.hpp"
+
 namespace lsm::io {
 
-const std::vector<std::string>& Series::columns() {
-    static const std::vector<std::string> c = {
-        "t",    "dt",    "mu_f",     "plate_normal", "plate_shear",  "E_ke",      "E_p",
-        "E_f",  "E_v",   "E_h",      "E_h_neg",      "W_ext",        "E_th",      "energy_error",
-        "vmax", "top_z", "bottom_z", "contacts",     "bonds_broken", "fault_slip"};
+namespace {
+
+double count(std::int64_t n) {
+    return static_cast<double>(n);
+}
+
+}  // namespace
+
+const std::vector<SeriesColumn>& series_columns() {
+    // clang-format off
+    static const std::vector<SeriesColumn> c = {
+        {"t", "model time", [](const Observables& o, const Ledger&) { return o.time; }},
+        {"dt", "model time", [](const Observables& o, const Ledger&) { return o.dt; }},
+        {"mu_f", "1 (Eq. 95)", [](const Observables& o, const Ledger&) { return o.mu_f; }},
+        {"plate_normal", "force per plate particle", [](const Observables& o, const Ledger&) { return o.plate_normal; }},
+        {"plate_shear", "force per plate particle", [](const Observables& o, const Ledger&) { return o.plate_shear; }},
+        {"E_ke", "energy (Eq. 68)", [](const Observables& o, const Ledger&) { return o.E_ke; }},
+        {"E_p", "energy (Eq. 69)", [](const Observables& o, const Ledger&) { return o.E_p; }},
+        {"E_f", "energy (fracture)", [](const Observables&, const Ledger& L) { return L.E_f; }},
+        {"E_v", "energy (viscous)", [](const Observables&, const Ledger& L) { return L.E_v; }},
+        {"E_h", "energy (Eqs. 75-77)", [](const Observables&, const Ledger& L) { return L.E_h; }},
+        {"E_h_neg", "energy", [](const Observables&, const Ledger& L) { return L.E_h_neg; }},
+        {"W_ext", "energy (plate work)", [](const Observables&, const Ledger& L) { return L.W_ext(); }},
+        {"E_th", "energy (Eq. 96)", [](const Observables&, const Ledger& L) { return L.E_th; }},
+        {"energy_error", "1 (SPEC §6)", [](const Observables& o, const Ledger&) { return o.energy_error; }},
+        {"vmax", "velocity", [](const Observables& o, const Ledger&) { return o.vmax; }},
+        {"top_z", "r0", [](const Observables& o, const Ledger&) { return o.top_z; }},
+        {"bottom_z", "r0", [](const Observables& o, const Ledger&) { return o.bottom_z; }},
+        {"contacts", "count", [](const Observables& o, const Ledger&) { return count(o.contacts); }},
+        {"bonds_broken", "count", [](const Observables&, const Ledger& L) { return count(L.bonds_broken); }},
+        {"fault_slip", "r0", [](const Observables&, const Ledger& L) { return L.fault_slip; }},
+    };
+    // clang-format on
     return c;
 }
 
+const std::vector<std::string>& Series::columns() {
+    static const std::vector<std::string> names = [] {
+        std::vector<std::string> v;
+        for (const SeriesColumn& c : series_columns()) v.push_back(c.name);
+        return v;
+    }();
+    return names;
+}
+
 void Series::append(const Simulation& sim) {
-    const Observables& o = sim.observables();
-    const Ledger& L = sim.state().ledger;
-    const double row[] = {o.time,
-                          o.dt,
-                          o.mu_f,
-                          o.plate_normal,
-                          o.plate_shear,
-                          o.E_ke,
-                          o.E_p,
-                          L.E_f,
-                          L.E_v,
-                          L.E_h,
-                          L.E_h_neg,
-                          L.W_ext(),
-                          L.E_th,
-                          o.energy_error,
-                          o.vmax,
-                          o.top_z,
-                          o.bottom_z,
-                          static_cast<double>(o.contacts),
-                          static_cast<double>(L.bonds_broken),
-                          L.fault_slip};
-    static_assert(sizeof(row) / sizeof(row[0]) == 20);
-    for (std::size_t k = 0; k < data.size(); ++k) data[k].push_back(row[k]);
+    const auto& cols = series_columns();
+    for (std::size_t k = 0; k < cols.size(); ++k)
+        data[k].push_back(cols[k].value(sim.observables(), sim.state().ledger));
 }
 
 const std::vector<double>& Series::column(const std::string& name) const {
@@ -58,6 +76,26 @@ std::string Series::csv() const {
         os << '\n';
     }
     return os.str();
+}
+
+void write_series_h5(const std::string& path, const Series& series) {
+    write_h5_atomic(path, [&](H5::H5File& file) {
+        H5::Group g = file.createGroup("/timeseries");
+        const hsize_t n = series.size();
+        for (std::size_t k = 0; k < series_columns().size(); ++k) {
+            const hsize_t dims[1] = {n}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {1024};
+            H5::DSetCreatPropList pl;
+            pl.setChunk(1, chunk);
+            pl.setShuffle();
+            pl.setDeflate(4);
+            H5::DataSet d = g.createDataSet(series_columns()[k].name, H5::PredType::NATIVE_DOUBLE,
+                                            H5::DataSpace(1, dims, maxdims), pl);
+            if (n) d.write(series.data[k].data(), H5::PredType::NATIVE_DOUBLE);
+        }
+        H5::Group root = file.openGroup("/");
+        string_attr(root, "format", "lsm-timeseries");
+        scalar_attr<std::int64_t>(root, "format_version", 1);
+    });
 }
 
 }  // namespace lsm::io

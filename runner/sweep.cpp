@@ -12,8 +12,8 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "files.hpp"
 #include "run.hpp"
-#include "summary.hpp"
 
 extern char** environ;
 

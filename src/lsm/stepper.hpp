@@ -33,7 +33,11 @@ struct Observables {
     double vmax = 0.0;          // max |v(t)| over free particles
     std::int32_t contacts = 0;  // touching unbonded pairs
     bool loaded = false;        // plate_normal above half the target load: mu_f meaningful
+    // Checkpoints store and digest these bytes whole: padding made explicit and zero, so that
+    // the same run writes the same bytes (the 3 padding bytes were indeterminate).
+    std::uint8_t zero_padding[3] = {0, 0, 0};
 };
+static_assert(sizeof(Observables) == 11 * sizeof(double) + 8, "Observables has hidden padding");
 
 // Raised by Simulation::set_state for a State that cannot belong to the Model.
 struct InvalidState : std::invalid_argument {

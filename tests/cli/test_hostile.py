@@ -252,6 +252,18 @@ class Hostile(unittest.TestCase):
         self.assertEqual([o for o in orphans if os.path.exists(o)], [])
         self.assertEqual(glob.glob(os.path.join(out, "**", "*.tmp.*"), recursive=True), [])
 
+    # --- determinism of the files themselves ----------------------------------------------
+    def test_the_same_run_writes_the_same_checkpoint_bytes(self):
+        # Observables' padding bytes were indeterminate, so two identical runs wrote different
+        # checkpoint files (and progress digests) around the same State.
+        a, b = self.finished_run("a"), self.finished_run("b")
+        names = sorted(os.listdir(os.path.join(a, "checkpoints")))
+        self.assertEqual(names, sorted(os.listdir(os.path.join(b, "checkpoints"))))
+        for n in names:
+            with open(os.path.join(a, "checkpoints", n), "rb") as fa, \
+                    open(os.path.join(b, "checkpoints", n), "rb") as fb:
+                self.assertEqual(fa.read(), fb.read(), n)
+
     # --- wrong figures and late refusals --------------------------------------------------
     def test_rate_after_resume_is_of_this_invocation(self):
         out = self.finished_run()

@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "checkpoint.hpp"
+#include "files.hpp"
 #include "lsm/digest.hpp"
 #include "lsm/stepper.hpp"
 

@@ -1,4 +1,4 @@
-#include "summary.hpp"
+#include "files.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -85,6 +85,10 @@ std::string read_regular_file(const std::string& path, std::uintmax_t max_bytes)
     }
     ::close(fd);
     return bytes;
+}
+
+std::string checksum_path(const std::string& path) {
+    return path + ".sha256";
 }
 
 std::string dump_json(const nlohmann::json& j) {

@@ -1,4 +1,5 @@
-// Output helpers: atomic file writes and the JSON summary (schemas/summary.schema.json).
+// File writing and reading for every output: atomic writes (temporary, fsync, rename), whole-file
+// reads that never block, and the JSON dump of summaries and indexes.
 #pragma once
 
 #include <cstdint>
@@ -25,6 +26,9 @@ struct ReadError : std::runtime_error {
 // The whole content of the regular file `path`, at most `max_bytes`. Never blocks on a FIFO
 // or a device planted at the name: those are refused (ReadError) like a missing file.
 std::string read_regular_file(const std::string& path, std::uintmax_t max_bytes);
+
+// Where the SHA-256 of a checksummed file (a checkpoint) is kept: beside it, as <path>.sha256.
+std::string checksum_path(const std::string& path);
 
 // Serialises a summary; non-finite numbers become null (nlohmann's default) and invalid UTF-8
 // is replaced rather than thrown on.

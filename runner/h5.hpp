@@ -1,0 +1,101 @@
+// HDF5 helpers shared by every HDF5 output (checkpoints, snapshots, the time series): typed
+// attributes and 1-D datasets, and files built in memory and written by the one atomic writer.
+#pragma once
+
+#include <H5Cpp.h>
+
+#include <cstdint>
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+namespace lsm::io {
+
+// An attribute or dataset a reader needs is missing or has the wrong shape or type.
+struct H5DataError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+// Files read back whole (checkpoints, snapshots) are refused above this size; none comes near
+// it (a 16.8 M-particle State is about 3 GB).
+inline constexpr std::uintmax_t kMaxH5Bytes = std::uintmax_t{64} << 30;
+
+template <class T>
+const H5::PredType& h5type() {
+    if constexpr (std::is_same_v<T, double>)
+        return H5::PredType::NATIVE_DOUBLE;
+    else if constexpr (std::is_same_v<T, std::int64_t>)
+        return H5::PredType::NATIVE_INT64;
+    else if constexpr (std::is_same_v<T, std::uint64_t>)
+        return H5::PredType::NATIVE_UINT64;
+    else
+        return H5::PredType::NATIVE_UINT8;
+}
+
+inline void string_attr(H5::H5Object& obj, const char* name, const std::string& v) {
+    H5::StrType st(H5::PredType::C_S1, H5T_VARIABLE);
+    st.setCset(H5T_CSET_UTF8);
+    H5::Attribute a = obj.createAttribute(name, st, H5::DataSpace(H5S_SCALAR));
+    const char* p = v.c_str();
+    a.write(st, &p);
+}
+
+inline std::string read_string_attr(const H5::H5Object& obj, const char* name) {
+    if (!obj.attrExists(name)) throw H5DataError(std::string("missing attribute ") + name);
+    H5::Attribute a = obj.openAttribute(name);
+    std::string v;
+    a.read(a.getStrType(), v);
+    return v;
+}
+
+template <class T>
+void scalar_attr(H5::H5Object& obj, const char* name, const T& v) {
+    H5::Attribute a = obj.createAttribute(name, h5type<T>(), H5::DataSpace(H5S_SCALAR));
+    a.write(h5type<T>(), &v);
+}
+
+template <class T>
+T read_scalar_attr(const H5::H5Object& obj, const char* name) {
+    if (!obj.attrExists(name)) throw H5DataError(std::string("missing attribute ") + name);
+    T v{};
+    obj.openAttribute(name).read(h5type<T>(), &v);
+    return v;
+}
+
+template <class T>
+void write_array(H5::Group& g, const std::string& name, const std::vector<T>& v) {
+    const hsize_t dims[1] = {v.size()};
+    H5::DataSet d = g.createDataSet(name, h5type<T>(), H5::DataSpace(1, dims));
+    if (!v.empty()) d.write(v.data(), h5type<T>());
+}
+
+template <class T>
+void read_array(const H5::Group& g, const std::string& name, std::vector<T>& v) {
+    if (!g.nameExists(name)) throw H5DataError("missing dataset " + name);
+    H5::DataSet d = g.openDataSet(name);
+    hsize_t dims[1] = {0};
+    H5::DataSpace sp = d.getSpace();
+    if (sp.getSimpleExtentNdims() != 1) throw H5DataError("dataset " + name + " is not 1-D");
+    sp.getSimpleExtentDims(dims);
+    if (d.getDataType().getSize() != sizeof(T))
+        throw H5DataError("dataset " + name + " has the wrong type");
+    v.resize(dims[0]);
+    if (!v.empty()) d.read(v.data(), h5type<T>());
+}
+
+// Builds an HDF5 file in memory with `fill` and writes its bytes to `path` atomically
+// (write_file_atomic). With `checksum`, also writes checksum_path(path) (files.hpp): the
+// SHA-256 of the whole file, renamed into place after the file, so that a crash between the two
+// renames leaves a file without its checksum (refused by readers), never a checksum naming a
+// partial file. Throws OutputError.
+void write_h5_atomic(const std::string& path, const std::function<void(H5::H5File&)>& fill,
+                     bool checksum = false);
+
+// Opens the HDF5 file whose bytes are `image` (already read and, where it has one, checked
+// against its checksum): the library never opens a path, so it cannot block on one or read
+// other bytes than those checked.
+H5::H5File open_image(const std::string& image);
+
+}  // namespace lsm::io

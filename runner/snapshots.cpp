@@ -1,0 +1,183 @@
+#include "snapshots.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <vector>
+
+#include "files.hpp"
+#include "h5.hpp"
+
+namespace lsm::io {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// One dataset's values, in the member its type names.
+struct SnapshotColumn {
+    std::vector<double> f64;
+    std::vector<std::uint8_t> u8;
+    std::vector<std::int32_t> i32;
+};
+
+enum class ValueType { f64, u8, i32 };
+
+struct SnapshotField {
+    const char* name;
+    const char* xdmf;  // "Geometry", or the XDMF AttributeType of a node attribute
+    int components;    // 1, or 3 for (x, y = z, 0) triples
+    ValueType type;
+    void (*fill)(const Model&, const State&, SnapshotColumn&);
+};
+
+void xz_triples(const std::vector<double>& x, const std::vector<double>& z,
+                std::vector<double>& out) {
+    out.assign(3 * x.size(), 0.0);
+    for (std::size_t p = 0; p < x.size(); ++p) {
+        out[3 * p] = x[p];
+        out[3 * p + 1] = z[p];
+    }
+}
+
+// The table: what a snapshot holds, in file and index order (table-like, one row per dataset).
+const SnapshotField kFields[] = {
+    {"positions", "Geometry", 3, ValueType::f64,
+     [](const Model&, const State& s, SnapshotColumn& c) { xz_triples(s.x, s.z, c.f64); }},
+    {"velocity", "Vector", 3, ValueType::f64,
+     [](const Model&, const State& s, SnapshotColumn& c) { xz_triples(s.vx, s.vz, c.f64); }},
+    {"speed", "Scalar", 1, ValueType::f64,
+     [](const Model&, const State& s, SnapshotColumn& c) {
+         c.f64.resize(s.vx.size());
+         for (std::size_t p = 0; p < s.vx.size(); ++p)
+             c.f64[p] = std::sqrt(s.vx[p] * s.vx[p] + s.vz[p] * s.vz[p]);
+     }},
+    {"heat", "Scalar", 1, ValueType::f64,
+     [](const Model&, const State& s, SnapshotColumn& c) { c.f64 = s.heat; }},
+    {"kind", "Scalar", 1, ValueType::u8,
+     [](const Model& m, const State&, SnapshotColumn& c) {
+         c.u8.resize(m.kind.size());
+         for (std::size_t p = 0; p < m.kind.size(); ++p)
+             c.u8[p] = static_cast<std::uint8_t>(m.kind[p]);
+     }},
+    {"broken_bonds", "Scalar", 1, ValueType::u8,
+     [](const Model& m, const State& s, SnapshotColumn& c) {
+         c.u8.assign(static_cast<std::size_t>(m.n), 0);
+         for (std::size_t b = 0; b < m.bonds.size(); ++b)
+             if (s.bond_broken[b]) {
+                 ++c.u8[static_cast<std::size_t>(m.bonds[b].i)];
+                 ++c.u8[static_cast<std::size_t>(m.bonds[b].j)];
+             }
+     }},
+    // 0 lower block, 1 gouge, 2 upper block; grain index in the gouge, -1 elsewhere.
+    {"region", "Scalar", 1, ValueType::u8,
+     [](const Model& m, const State&, SnapshotColumn& c) {
+         c.u8.resize(m.region.size());
+         for (std::size_t p = 0; p < m.region.size(); ++p)
+             c.u8[p] = static_cast<std::uint8_t>(m.region[p]);
+     }},
+    {"grain", "Scalar", 1, ValueType::i32,
+     [](const Model& m, const State&, SnapshotColumn& c) { c.i32 = m.grain; }},
+};
+
+const H5::PredType& h5_type_of(ValueType t) {
+    switch (t) {
+        case ValueType::u8:
+            return H5::PredType::NATIVE_UINT8;
+        case ValueType::i32:
+            return H5::PredType::NATIVE_INT32;
+        case ValueType::f64:
+            break;
+    }
+    return H5::PredType::NATIVE_DOUBLE;
+}
+
+std::string xdmf_item(const SnapshotField& f, const std::string& rel, hsize_t n) {
+    static const char* number[] = {"Float", "UChar", "Int"};
+    static const int precision[] = {8, 1, 4};
+    const auto t = static_cast<int>(f.type);
+    const std::string dims = std::to_string(n) + (f.components == 3 ? " 3" : "");
+    return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + number[t] + "\" Precision=\"" +
+           std::to_string(precision[t]) + "\" Format=\"HDF\">" + rel + ":/" + f.name +
+           "</DataItem>";
+}
+
+}  // namespace
+
+void write_snapshot(const std::string& path, const Model& m, const State& s) {
+    std::vector<SnapshotColumn> cols(std::size(kFields));
+    for (std::size_t k = 0; k < cols.size(); ++k) kFields[k].fill(m, s, cols[k]);
+    write_h5_atomic(path, [&](H5::H5File& file) {
+        H5::Group root = file.openGroup("/");
+        string_attr(root, "format", "lsm-snapshot");
+        scalar_attr<double>(root, "time", s.time);
+        scalar_attr<std::int64_t>(root, "step", s.step);
+        const auto n = static_cast<hsize_t>(m.n);
+        for (std::size_t k = 0; k < cols.size(); ++k) {
+            const SnapshotField& f = kFields[k];
+            const hsize_t dims[2] = {n, 3};
+            const H5::PredType& type = h5_type_of(f.type);
+            H5::DataSet d =
+                file.createDataSet(f.name, type, H5::DataSpace(f.components == 3 ? 2 : 1, dims));
+            const SnapshotColumn& c = cols[k];
+            d.write(f.type == ValueType::f64  ? static_cast<const void*>(c.f64.data())
+                    : f.type == ValueType::u8 ? static_cast<const void*>(c.u8.data())
+                                              : static_cast<const void*>(c.i32.data()),
+                    type);
+        }
+    });
+}
+
+void write_xdmf_index(const std::string& out_dir) {
+    const fs::path dir = fs::path(out_dir) / "snapshots";
+    std::vector<fs::path> files;
+    std::error_code ec;
+    if (fs::is_directory(dir, ec))
+        for (const auto& e : fs::directory_iterator(dir, ec)) {
+            const std::string name = e.path().filename().string();
+            if (name.rfind("snap_", 0) == 0 && name.size() > 3 &&
+                name.substr(name.size() - 3) == ".h5")
+                files.push_back(e.path());
+        }
+    std::sort(files.begin(), files.end());
+    H5::Exception::dontPrint();
+    std::string x =
+        "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
+        "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    for (const fs::path& f : files) {
+        double t = 0.0;
+        hsize_t n = 0;
+        try {
+            H5::H5File file = open_image(read_regular_file(f.string(), kMaxH5Bytes));
+            t = read_scalar_attr<double>(file.openGroup("/"), "time");
+            hsize_t dims[2] = {0, 0};
+            file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);
+            n = dims[0];
+        } catch (const std::exception&) {
+            continue;  // not a complete snapshot: leave it out of the index
+        } catch (const H5::Exception&) {
+            continue;
+        }
+        const std::string rel = "snapshots/" + f.filename().string();
+        char tbuf[64];
+        std::snprintf(tbuf, sizeof tbuf, "%.17g", t);
+        x += "   <Grid Name=\"" + f.stem().string() + "\" GridType=\"Uniform\">\n";
+        x += std::string("    <Time Value=\"") + tbuf + "\"/>\n";
+        x += "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" + std::to_string(n) +
+             "\"/>\n";
+        for (const SnapshotField& fld : kFields) {
+            if (std::string(fld.xdmf) == "Geometry")
+                x += "    <Geometry GeometryType=\"XYZ\">" + xdmf_item(fld, rel, n) +
+                     "</Geometry>\n";
+            else
+                x += std::string("    <Attribute Name=\"") + fld.name + "\" AttributeType=\"" +
+                     fld.xdmf + "\" Center=\"Node\">" + xdmf_item(fld, rel, n) + "</Attribute>\n";
+        }
+        x += "   </Grid>\n";
+    }
+    x += "  </Grid>\n </Domain>\n</Xdmf>\n";
+    write_file_atomic((fs::path(out_dir) / "snapshots.xdmf").string(), x);
+}
+
+}  // namespace lsm::io

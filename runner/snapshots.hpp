@@ -1,0 +1,20 @@
+// Particle snapshots for ParaView: one HDF5 file per snapshot and the XDMF index of them all,
+// both driven by one table of the datasets a snapshot holds.
+#pragma once
+
+#include <string>
+
+#include "lsm/model.hpp"
+#include "lsm/state.hpp"
+
+namespace lsm::io {
+
+// Writes the snapshot of `state` to `path` atomically (positions and velocities as x, y = z, 0
+// triples; speed, friction heat, particle kind, broken bonds, region and grain per particle).
+void write_snapshot(const std::string& path, const Model& model, const State& state);
+
+// The XDMF index of every snapshot in out_dir/snapshots, written to out_dir/snapshots.xdmf.
+// Rebuilt from the files themselves, so it survives resumes; unreadable files are left out.
+void write_xdmf_index(const std::string& out_dir);
+
+}  // namespace lsm::io
