@@ -92,10 +92,10 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
             string_attr(root, "state_digest", state_digest(state));
             string_attr(root, "progress_digest", progress_digest(progress, obs));
 
-            H5::Group g = file.createGroup("/state");
+            H5::Group g = create_group(file, "/state");
             for_each_state_field(const_cast<State&>(state), StateWriter{g});
 
-            H5::Group r = file.createGroup("/progress");
+            H5::Group r = create_group(file, "/progress");
             Observables o = obs;
             StateWriter{r}.scalar("observables", o);
             scalar_attr<double>(r, "next_sample", progress.next_sample);
@@ -103,7 +103,7 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
             scalar_attr<std::int64_t>(r, "resumed_from_step", progress.resumed_from_step);
             nlohmann::json w = progress.warnings;
             string_attr(r, "warnings", w.dump());
-            H5::Group sg = r.createGroup("series");
+            H5::Group sg = create_group(r, "series");
             const auto& cols = Series::columns();
             for (std::size_t k = 0; k < cols.size(); ++k)
                 write_array(sg, cols[k], progress.series.data[k]);

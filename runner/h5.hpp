@@ -64,10 +64,29 @@ T read_scalar_attr(const H5::H5Object& obj, const char* name) {
     return v;
 }
 
+// Creation properties without modification times: HDF5 stamps each object with the wall clock
+// by default, so the same run wrote different bytes a second later. Files are a function of
+// what they hold.
+inline H5::DSetCreatPropList untimed_dataset() {
+    H5::DSetCreatPropList pl;
+    H5Pset_obj_track_times(pl.getId(), false);
+    return pl;
+}
+inline H5::Group create_group(const H5::Group& parent, const char* name) {
+    const hid_t gcpl = H5Pcreate(H5P_GROUP_CREATE);
+    H5Pset_obj_track_times(gcpl, false);
+    const hid_t id = H5Gcreate2(parent.getId(), name, H5P_DEFAULT, gcpl, H5P_DEFAULT);
+    H5Pclose(gcpl);
+    if (id < 0) throw H5DataError(std::string("cannot create group ") + name);
+    H5::Group g(id);  // holds its own reference to the id
+    H5Gclose(id);
+    return g;
+}
+
 template <class T>
 void write_array(H5::Group& g, const std::string& name, const std::vector<T>& v) {
     const hsize_t dims[1] = {v.size()};
-    H5::DataSet d = g.createDataSet(name, h5type<T>(), H5::DataSpace(1, dims));
+    H5::DataSet d = g.createDataSet(name, h5type<T>(), H5::DataSpace(1, dims), untimed_dataset());
     if (!v.empty()) d.write(v.data(), h5type<T>());
 }
 

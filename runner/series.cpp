@@ -80,11 +80,11 @@ std::string Series::csv() const {
 
 void write_series_h5(const std::string& path, const Series& series) {
     write_h5_atomic(path, [&](H5::H5File& file) {
-        H5::Group g = file.createGroup("/timeseries");
+        H5::Group g = create_group(file, "/timeseries");
         const hsize_t n = series.size();
         for (std::size_t k = 0; k < series_columns().size(); ++k) {
             const hsize_t dims[1] = {n}, maxdims[1] = {H5S_UNLIMITED}, chunk[1] = {1024};
-            H5::DSetCreatPropList pl;
+            H5::DSetCreatPropList pl = untimed_dataset();
             pl.setChunk(1, chunk);
             pl.setShuffle();
             pl.setDeflate(4);

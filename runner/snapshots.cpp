@@ -118,8 +118,8 @@ void write_snapshot(const std::string& path, const Model& m, const State& s) {
             const SnapshotField& f = kFields[k];
             const hsize_t dims[2] = {n, 3};
             const H5::PredType& type = h5_type_of(f.type);
-            H5::DataSet d =
-                file.createDataSet(f.name, type, H5::DataSpace(f.components == 3 ? 2 : 1, dims));
+            H5::DataSet d = file.createDataSet(
+                f.name, type, H5::DataSpace(f.components == 3 ? 2 : 1, dims), untimed_dataset());
             const SnapshotColumn& c = cols[k];
             d.write(f.type == ValueType::f64  ? static_cast<const void*>(c.f64.data())
                     : f.type == ValueType::u8 ? static_cast<const void*>(c.u8.data())

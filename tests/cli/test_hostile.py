@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import unittest
 
 import h5py
@@ -254,9 +255,12 @@ class Hostile(unittest.TestCase):
 
     # --- determinism of the files themselves ----------------------------------------------
     def test_the_same_run_writes_the_same_checkpoint_bytes(self):
-        # Observables' padding bytes were indeterminate, so two identical runs wrote different
-        # checkpoint files (and progress digests) around the same State.
-        a, b = self.finished_run("a"), self.finished_run("b")
+        # Observables' padding bytes were indeterminate, and HDF5 stamped every object with the
+        # wall clock, so two identical runs wrote different checkpoint files (and progress
+        # digests) around the same State. The pause puts the runs in different seconds.
+        a = self.finished_run("a")
+        time.sleep(1.1)
+        b = self.finished_run("b")
         names = sorted(os.listdir(os.path.join(a, "checkpoints")))
         self.assertEqual(names, sorted(os.listdir(os.path.join(b, "checkpoints"))))
         for n in names:
