@@ -78,6 +78,7 @@ add_library(lsm_core
   src/lsm/friction_lsm.cpp
   src/lsm/stepper.cpp
   src/lsm/state_check.cpp
+  src/lsm/stability.cpp
   src/lsm/digest.cpp)
 target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(lsm_core
@@ -106,7 +107,8 @@ add_library(lsm_io
   runner/events.cpp
   runner/summary.cpp
   runner/sweep.cpp
-  runner/run.cpp)
+  runner/run.cpp
+  runner/step_limit.cpp)
 target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)
 target_compile_definitions(lsm_io PUBLIC LSM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(lsm_io

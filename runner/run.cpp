@@ -19,6 +19,7 @@
 #include "lsm/digest.hpp"
 #include "lsm/stepper.hpp"
 #include "schema.hpp"
+#include "step_limit.hpp"
 #include "summary.hpp"
 
 namespace lsm::io {
@@ -358,6 +359,10 @@ volatile std::sig_atomic_t g_stop_signal = 0;
 nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const Params& p = sc.params;
     omp_set_num_threads(opt.threads);
+    // Built before anything is written: a step above the lattice's measured limit is refused
+    // with nothing in the output directory (step_limit.hpp).
+    Simulation sim(build_two_blocks(p));
+    const StepLimitCheck step_limit = check_step_limit(sc, sim.model(), sim.state());
 
     std::error_code ec;
     fs::create_directories(opt.out_dir, ec);
@@ -373,8 +378,17 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     fs::remove(summary_path, ec);
     const fs::path ckdir = out / "checkpoints";
 
-    Simulation sim(build_two_blocks(p));
     RunProgress prog;
+    if (!opt.quiet)
+        std::fprintf(stderr,
+                     "lsm-runner: step limit 2/omega_max = %.6g under the normal load (%.6g "
+                     "unloaded)\n",
+                     step_limit.limit_loaded, step_limit.limit_initial);
+    // A resumed run takes the warnings of its start from the checkpoint instead.
+    for (const std::string& w : step_limit.warnings) {
+        prog.warnings.push_back(w);
+        if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", w.c_str());
+    }
     if (p.friction.method == FrictionMethod::cundall) {
         // Eq. 38: the shear spring is stable only for dt/2 < 2 c sqrt(M / (2 K_s)).
         const double bound =

@@ -525,6 +525,8 @@ std::vector<Binding> make_bindings() {
     t.push_back(boolean_binding(
         "time.allow_unstable_dt", [](auto& p) -> auto& { return p.time.allow_unstable_dt; }));
     t.push_back(number_binding(
+        "time.step_limit_margin", [](auto& p) -> auto& { return p.time.step_limit_margin; }));
+    t.push_back(number_binding(
         "limits.max_energy_error", [](auto& p) -> auto& { return p.limits.max_energy_error; }));
     t.push_back(number_binding(
         "limits.max_speed", [](auto& p) -> auto& { return p.limits.max_speed; }));

@@ -121,7 +121,9 @@ struct TimeParams {
     double dt = 0.1;            // fixed policy: the step; adaptive: the first step. Stable below
                                 // 2/sqrt(6) (lattice vibration limit)
     double duration = 20000.0;  // model time to simulate
-    bool allow_unstable_dt = false;  // accept dt >= 2/sqrt(6) (stability studies)
+    bool allow_unstable_dt = false;   // accept dt >= 2/sqrt(6) (stability studies)
+    double step_limit_margin = 0.01;  // warn within this fraction of the measured step limit
+                                      // (lsm/stability.hpp; the runner's start check)
     AdaptiveParams adaptive;
 };
 

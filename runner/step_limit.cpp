@@ -1,0 +1,63 @@
+#include "step_limit.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+#include "lsm/stability.hpp"
+
+namespace lsm::io {
+
+namespace {
+std::string number(double v, int digits = 6) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+    return buf;
+}
+}  // namespace
+
+StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const State& s) {
+    const Params& p = sc.params;
+    StepLimitCheck c;
+    c.limit_initial = estimate_stability(m, s).dt_limit;
+    // The normal load F_n per plate particle compresses the lattice uniaxially (x is periodic):
+    // strain F_n / (C11 r0), C11 = 3 sqrt(3) k / 4 the lattice's P-wave modulus, the inverse of
+    // Eq. 92 (sigma_n / (rho Vp^2)). Compression along z stiffens the lattice (the inclined
+    // bonds turn towards x; docs/VALIDATION.md).
+    const double strain = 4.0 * m.normal_force / (3.0 * std::sqrt(3.0) * m.k);
+    c.limit_loaded = m.top_plate.empty() || m.bottom_plate.empty() || !(strain > 0.0)
+                         ? c.limit_initial
+                         : estimate_stability(m, strained_state(m, s, 0.0, -strain, 0.0)).dt_limit;
+    c.limit = std::min(c.limit_initial, c.limit_loaded);
+    if (!(c.limit > 0.0)) return c;  // nothing can vibrate
+
+    const double margin = p.time.step_limit_margin;
+    auto check = [&](const std::string& key, double dt) {
+        const std::string what = key + " = " + number(dt) + " ";
+        const std::string limit = "the step limit 2/omega_max = " + number(c.limit) +
+                                  " measured on this lattice under its normal load (unloaded " +
+                                  number(c.limit_initial) +
+                                  "; velocity Verlet is unstable above it)";
+        if (dt >= c.limit) {
+            const std::string msg = what + "is above " + limit;
+            if (!p.time.allow_unstable_dt)
+                throw scenario_error_at(sc, key,
+                                        msg + "; set time.allow_unstable_dt to run it anyway");
+            c.warnings.push_back(msg + " (time.allow_unstable_dt is set: expect a blow-up)");
+        } else if (dt >= (1.0 - margin) * c.limit) {
+            c.warnings.push_back(
+                what + "is within time.step_limit_margin = " + number(margin) + " of " + limit +
+                ": shear lowers the limit as the blocks load, and the run may blow up or lose "
+                "accuracy; a step below " +
+                number((1.0 - margin) * c.limit) + " keeps the margin");
+        }
+    };
+    if (p.time.policy == DtPolicy::fixed) {
+        check("time.dt", p.time.dt);
+    } else {
+        check("time.adaptive.dt_max", p.time.adaptive.dt_max);
+        if (p.time.dt > p.time.adaptive.dt_max) check("time.dt", p.time.dt);
+    }
+    return c;
+}
+
+}  // namespace lsm::io

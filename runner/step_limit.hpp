@@ -1,0 +1,27 @@
+// The runner's check of the time step against the step limit measured on the lattice
+// (lsm/stability.hpp), made once at the start of a fresh run.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "lsm/model.hpp"
+#include "lsm/state.hpp"
+#include "scenario.hpp"
+
+namespace lsm::io {
+
+struct StepLimitCheck {
+    double limit_initial = 0.0;  // 2/omega_max of the State as built
+    double limit_loaded = 0.0;   // ... with the normal load's uniaxial strain applied
+    double limit = 0.0;          // the smaller one: what the step is checked against
+    std::vector<std::string> warnings;
+};
+
+// Measures the limits and checks the step the run will use (fixed: time.dt; adaptive:
+// time.dt and time.adaptive.dt_max). A step at or above the limit throws the ScenarioError of
+// its key (exit 2) unless time.allow_unstable_dt is set (then it is a warning); a step within
+// time.step_limit_margin of it is a warning.
+StepLimitCheck check_step_limit(const LoadedScenario& scenario, const Model& m, const State& s);
+
+}  // namespace lsm::io
