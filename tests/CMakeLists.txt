@@ -81,3 +81,8 @@ if(LSM_PYTHON)
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(goldens PROPERTIES LABELS golden TIMEOUT 900)
 endif()
+
+# The step limit measured on a State (lsm/stability.hpp): theory and the integrator.
+add_executable(test_stability unit/test_stability.cpp)
+target_link_libraries(test_stability PRIVATE lsm_core GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_stability DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
