@@ -1,0 +1,89 @@
+#!/usr/bin/python3
+"""The start-of-run check of the time step against the step limit measured on the lattice
+under its normal load (issue 16, item 8): refused above it (exit 2, nothing written), warned
+within time.step_limit_margin of it, silent below.
+
+The figures are the flat fault's (64 x 2 x 32, 300 MPa): 2/omega_max = 0.816623 unloaded,
+0.816434 under the normal load (docs/RELIABILITY.md); a step between 0.816434 and 2/sqrt(6) =
+0.816497 passes the old fixed check and is refused by the measured one.
+
+    /usr/bin/python3 tests/cli/test_step_limit.py RUNNER SOURCE_DIR
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+
+RUNNER = SRC = None
+SHORT = ["--quiet", "--set", "time.duration=5", "--set", "output.snapshot_interval=0"]
+
+
+class StepLimit(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="lsm-step-limit-")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def run_case(self, name, *sets):
+        out = os.path.join(self.tmp, name)
+        args = [RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out, *SHORT]
+        for s in sets:
+            args += ["--set", s]
+        p = subprocess.run(args, capture_output=True, text=True, timeout=300)
+        return p.returncode, p.stderr, out
+
+    def warnings(self, out):
+        with open(os.path.join(out, "summary.json")) as f:
+            return json.load(f).get("warnings", [])
+
+    def test_fixed_dt_above_the_measured_limit_is_refused_and_writes_nothing(self):
+        rc, err, out = self.run_case("above", "time.policy=fixed", "time.dt=0.81645")
+        self.assertEqual(rc, 2, err)
+        self.assertIn("time.dt", err)
+        self.assertIn("0.816434", err)  # the limit measured under the normal load
+        self.assertIn("time.allow_unstable_dt", err)
+        self.assertFalse(os.path.exists(out), "a refused run must write nothing")
+
+    def test_dt_within_the_margin_is_warned_about(self):
+        rc, err, out = self.run_case("within", "time.policy=fixed", "time.dt=0.81")
+        self.assertEqual(rc, 0, err)
+        w = [x for x in self.warnings(out) if "step_limit_margin" in x]
+        self.assertEqual(len(w), 1, self.warnings(out))
+        self.assertIn("time.dt = 0.81 ", w[0])
+        self.assertIn("0.816434", w[0])
+        self.assertIn("0.808269", w[0])  # (1 - 0.01) x the limit: below it, no warning
+
+    def test_dt_below_the_margin_is_silent(self):
+        rc, err, out = self.run_case("below", "time.policy=fixed", "time.dt=0.808")
+        self.assertEqual(rc, 0, err)
+        self.assertEqual(self.warnings(out), [])
+
+    def test_the_margin_is_a_scenario_key(self):
+        rc, err, out = self.run_case("wide", "time.policy=fixed", "time.dt=0.808",
+                                     "time.step_limit_margin=0.02")
+        self.assertEqual(rc, 0, err)
+        self.assertTrue(any("step_limit_margin = 0.02" in x for x in self.warnings(out)))
+
+    def test_adaptive_dt_max_is_checked_too(self):
+        rc, err, out = self.run_case("adaptive_within", "time.adaptive.dt_max=0.812")
+        self.assertEqual(rc, 0, err)
+        self.assertTrue(any(x.startswith("time.adaptive.dt_max = 0.812 ") for x in self.warnings(out)))
+        rc, err, out = self.run_case("adaptive_above", "time.adaptive.dt_max=0.81645")
+        self.assertEqual(rc, 2, err)
+        self.assertIn("time.adaptive.dt_max", err)
+        self.assertFalse(os.path.exists(out))
+
+    def test_allow_unstable_dt_turns_the_refusal_into_a_warning(self):
+        rc, err, out = self.run_case("allowed", "time.policy=fixed", "time.dt=0.81645",
+                                     "time.allow_unstable_dt=true")
+        self.assertEqual(rc, 0, err)  # 5 time units: far too short to blow up
+        self.assertTrue(any("expect a blow-up" in x for x in self.warnings(out)))
+
+
+if __name__ == "__main__":
+    RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
+    unittest.main(argv=[sys.argv[0], "-v"])
