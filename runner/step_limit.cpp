@@ -18,15 +18,20 @@ std::string number(double v, int digits = 6) {
 StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const State& s) {
     const Params& p = sc.params;
     StepLimitCheck c;
-    c.limit_initial = estimate_stability(m, s).dt_limit;
+    // The lattice without cundall's shear springs: those are capped at the dynamic friction
+    // and have their own bound (Eq. 38), warned about or refused in run.cpp.
+    StabilityOptions opt;
+    opt.cundall_springs = false;
+    c.limit_initial = estimate_stability(m, s, opt).dt_limit;
     // The normal load F_n per plate particle compresses the lattice uniaxially (x is periodic):
     // strain F_n / (C11 r0), C11 = 3 sqrt(3) k / 4 the lattice's P-wave modulus, the inverse of
     // Eq. 92 (sigma_n / (rho Vp^2)). Compression along z stiffens the lattice (the inclined
     // bonds turn towards x; docs/VALIDATION.md).
     const double strain = 4.0 * m.normal_force / (3.0 * std::sqrt(3.0) * m.k);
-    c.limit_loaded = m.top_plate.empty() || m.bottom_plate.empty() || !(strain > 0.0)
-                         ? c.limit_initial
-                         : estimate_stability(m, strained_state(m, s, 0.0, -strain, 0.0)).dt_limit;
+    c.limit_loaded =
+        m.top_plate.empty() || m.bottom_plate.empty() || !(strain > 0.0)
+            ? c.limit_initial
+            : estimate_stability(m, strained_state(m, s, 0.0, -strain, 0.0), opt).dt_limit;
     c.limit = std::min(c.limit_initial, c.limit_loaded);
     if (!(c.limit > 0.0)) return c;  // nothing can vibrate
 

@@ -18,7 +18,8 @@ struct StepLimitCheck {
     std::vector<std::string> warnings;
 };
 
-// Measures the limits and checks the step the run will use (fixed: time.dt; adaptive:
+// Measures the limits (the lattice: bonds, contacts, plates; not cundall's springs, see
+// lsm/stability.hpp) and checks the step the run will use (fixed: time.dt; adaptive:
 // time.dt and time.adaptive.dt_max). A step at or above the limit throws the ScenarioError of
 // its key (exit 2) unless time.allow_unstable_dt is set (then it is a warning); a step within
 // time.step_limit_margin of it is a warning.

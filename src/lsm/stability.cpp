@@ -60,8 +60,8 @@ double dot(const std::vector<double>& a, const std::vector<double>& b) {
 // The linearised system: u = (ux_0, uz_0, ux_1, uz_1, ...), restricted by the plates.
 class Operator {
   public:
-    Operator(const Model& m, const State& s) : m_(m) {
-        const double ks = m.params.friction.method == FrictionMethod::cundall
+    Operator(const Model& m, const State& s, bool cundall_springs) : m_(m) {
+        const double ks = cundall_springs && m.params.friction.method == FrictionMethod::cundall
                               ? m.params.friction.cundall.ks
                               : 0.0;
         for (std::size_t b = 0; b < m.bonds.size(); ++b) {
@@ -165,7 +165,7 @@ double largest_ritz_value(const std::vector<double>& alpha, const std::vector<do
 }  // namespace
 
 StabilityEstimate estimate_stability(const Model& m, const State& s, const StabilityOptions& opt) {
-    const Operator A(m, s);
+    const Operator A(m, s, opt.cundall_springs);
     StabilityEstimate est;
     est.bonds = A.bonds();
     est.contacts = A.contacts();

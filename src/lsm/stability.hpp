@@ -8,9 +8,13 @@
 // the bonds, so the top frequency moves with the strain (docs/VALIDATION.md, "step limit").
 //
 // What is linearised (the forces the step evaluates, Table V):
-//   - intact bonds (Eq. 6) and touching unbonded pairs (repulsion, r < r0), both with H above;
-//   - cundall friction: the shear spring K_s (Eq. 33) along the tangent of every touching pair,
-//     as if none slid (sliding pairs add nothing: the upper side);
+//   - intact bonds (Eq. 6) and touching unbonded pairs (repulsion, r < r0 (1 + 1e-9): pairs at
+//     r0 to round-off touch as soon as they vibrate), both with H above;
+//   - cundall friction (unless options.cundall_springs is off): the shear spring K_s (Eq. 33)
+//     along the tangent of every touching pair, as if none slid (sliding pairs add nothing: the
+//     upper side). The spring's force is capped at the dynamic value, so past its own bound
+//     (Eq. 38) it saturates rather than diverges: the runner checks the lattice without it and
+//     leaves the springs to Eq. 38 (friction.cundall.enforce_dt_bound);
 //   - the rigid plates as the stepper moves them: no horizontal freedom (prescribed speed),
 //     one vertical freedom per plate (independent load, Eq. 82) or one for both (symmetric,
 //     Eq. 81), the plate's mass being its particles'.
@@ -45,6 +49,7 @@ struct StabilityOptions {
     int check_every = 25;         // steps between convergence checks
     double tolerance = 1e-7;      // relative change of omega_max^2 between two checks
     std::uint64_t seed = 0x5eed;  // start vector's pseudo-random stream
+    bool cundall_springs = true;  // cundall: linearise the shear springs K_s (see above)
 };
 
 struct StabilityEstimate {
