@@ -513,6 +513,13 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         const bool wall_due = p.checkpoint.every_wall_seconds > 0 &&
                               std::chrono::duration<double>(now - last_ck_wall).count() >=
                                   p.checkpoint.every_wall_seconds;
+        if (sim.state().time + slack >= next_ck_time) {  // model-time cadence: deterministic
+            const std::string w = check_step_limit_now(p, sim.model(), sim.state(), prog.warnings);
+            if (!w.empty()) {
+                prog.warnings.push_back(w);
+                if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", w.c_str());
+            }
+        }
         if (sim.state().time + slack >= next_ck_time || wall_due || g_stop_signal) {
             checkpoint();
             last_ck_wall = now;

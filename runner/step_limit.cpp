@@ -65,4 +65,29 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     return c;
 }
 
+std::string check_step_limit_now(const Params& p, const Model& m, const State& s,
+                                 const std::vector<std::string>& warnings) {
+    StabilityOptions opt;
+    opt.cundall_springs = false;  // as at the start (check_step_limit)
+    const double limit = estimate_stability(m, s, opt).dt_limit;
+    if (!(limit > 0.0)) return "";
+    const bool fixed = p.time.policy == DtPolicy::fixed;
+    const double dt = fixed ? p.time.dt : p.time.adaptive.dt_max;
+    const double margin = p.time.step_limit_margin;
+    const bool above = dt >= limit;
+    if (!above && dt < (1.0 - margin) * limit) return "";
+    const std::string kind = above ? "is above the step limit measured at t = "
+                                   : "is within time.step_limit_margin of the step limit "
+                                     "measured at t = ";
+    const std::string key =
+        std::string(fixed ? "time.dt" : "time.adaptive.dt_max") + " = " + number(dt) + " " + kind;
+    for (const std::string& w : warnings)
+        if (w.rfind(key, 0) == 0) return "";
+    return key + number(s.time, 10) + " (step " + std::to_string(s.step) +
+           ") on the lattice as loaded then: 2/omega_max = " + number(limit) +
+           (above ? "; velocity Verlet is unstable above it: expect a blow-up"
+                  : "; shear lowers it as the blocks load: expect a blow-up if it falls below "
+                    "the step");
+}
+
 }  // namespace lsm::io

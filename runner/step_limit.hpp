@@ -25,4 +25,12 @@ struct StepLimitCheck {
 // time.step_limit_margin of it is a warning.
 StepLimitCheck check_step_limit(const LoadedScenario& scenario, const Model& m, const State& s);
 
+// The same measurement on the State as it is now (loaded, sheared), made on the model-time
+// checkpoint cadence (deterministic: an interrupted and resumed run measures at the same
+// times). Returns a warning, or "" if the step keeps time.step_limit_margin below the limit or
+// the same kind of warning (within the margin, above the limit) is already in `warnings`:
+// each kind is given once per run.
+std::string check_step_limit_now(const Params& p, const Model& m, const State& s,
+                                 const std::vector<std::string>& warnings);
+
 }  // namespace lsm::io

@@ -62,6 +62,19 @@ class StepLimit(unittest.TestCase):
         self.assertEqual(rc, 0, err)
         self.assertEqual(self.warnings(out), [])
 
+    def test_the_limit_measured_during_the_run_is_warned_about_once(self):
+        # 0.808 keeps the start margin (limit 0.816434 under the normal load alone), but the
+        # shear the plates build lowers the limit: 0.814568 measured at t = 1000 (docs/
+        # RELIABILITY.md), 0.8 % from the step: one warning, at the first model-time checkpoint.
+        rc, err, out = self.run_case("during", "time.policy=fixed", "time.dt=0.808",
+                                     "time.duration=2100", "checkpoint.every_model_time=1000")
+        self.assertEqual(rc, 0, err)
+        w = self.warnings(out)
+        self.assertEqual(len(w), 1, w)
+        self.assertTrue(w[0].startswith("time.dt = 0.808 is within time.step_limit_margin of the "
+                                        "step limit measured at t = 1000.304 (step 1238)"), w[0])
+        self.assertIn("2/omega_max = 0.814568", w[0])
+
     def test_the_margin_is_a_scenario_key(self):
         rc, err, out = self.run_case("wide", "time.policy=fixed", "time.dt=0.808",
                                      "time.step_limit_margin=0.02")
