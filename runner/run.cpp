@@ -501,7 +501,11 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
     // With the Eq. 38 check above and below, the step used is the one the State announces.
     while (sim.state().time + 0.5 * sim.state().dt.next < duration) {
-        sim.step();
+        try {
+            sim.step();
+        } catch (const NumericalFailure& e) {  // say so if the step limit was warned about
+            throw NumericalFailure(with_step_limit_warnings(e.what(), prog.warnings));
+        }
         if (sim.observables().time + 1e-6 * p.time.dt >= prog.next_sample) {
             prog.series.append(sim);
             prog.next_sample += p.output.sample_interval;

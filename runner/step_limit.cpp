@@ -90,4 +90,12 @@ std::string check_step_limit_now(const Params& p, const Model& m, const State& s
                     "the step");
 }
 
+std::string with_step_limit_warnings(const std::string& failure,
+                                     const std::vector<std::string>& warnings) {
+    std::string msg = failure;
+    for (const std::string& w : warnings)
+        if (w.find("step limit") != std::string::npos) msg += "; warned before: " + w;
+    return msg;
+}
+
 }  // namespace lsm::io

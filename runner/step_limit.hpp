@@ -33,4 +33,9 @@ StepLimitCheck check_step_limit(const LoadedScenario& scenario, const Model& m, 
 std::string check_step_limit_now(const Params& p, const Model& m, const State& s,
                                  const std::vector<std::string>& warnings);
 
+// A numerical failure's message, followed by the step-limit warnings of the run if there are
+// any (a run stopped by a blow-up writes no summary, and --quiet prints no warning).
+std::string with_step_limit_warnings(const std::string& failure,
+                                     const std::vector<std::string>& warnings);
+
 }  // namespace lsm::io

@@ -75,6 +75,17 @@ class StepLimit(unittest.TestCase):
                                         "step limit measured at t = 1000.304 (step 1238)"), w[0])
         self.assertIn("2/omega_max = 0.814568", w[0])
 
+    def test_a_blow_up_after_the_warning_names_it(self):
+        # dt 0.816 passes the start check (below 0.816434) with a warning and blows up at
+        # t = 894 (shear has lowered the limit below it): exit 3, and the message says the
+        # step limit was warned about (with --quiet nothing else would show it).
+        rc, err, out = self.run_case("blowup", "time.policy=fixed", "time.dt=0.816",
+                                     "time.duration=2000")
+        self.assertEqual(rc, 3, err)
+        self.assertRegex(err, r"numerical failure at step \d+, t = [0-9.]+: ")
+        self.assertIn("warned before: time.dt = 0.816 is within time.step_limit_margin", err)
+        self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
+
     def test_the_margin_is_a_scenario_key(self):
         rc, err, out = self.run_case("wide", "time.policy=fixed", "time.dt=0.808",
                                      "time.step_limit_margin=0.02")
