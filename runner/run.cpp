@@ -517,7 +517,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         const bool wall_due = p.checkpoint.every_wall_seconds > 0 &&
                               std::chrono::duration<double>(now - last_ck_wall).count() >=
                                   p.checkpoint.every_wall_seconds;
-        if (sim.state().time + slack >= next_ck_time) {  // model-time cadence: deterministic
+        if (sim.state().step % kStepLimitCheckSteps == 0) {  // by step: resumes check alike
             const std::string w = check_step_limit_now(p, sim.model(), sim.state(), prog.warnings);
             if (!w.empty()) {
                 prog.warnings.push_back(w);

@@ -2,6 +2,7 @@
 // (lsm/stability.hpp), made once at the start of a fresh run.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -25,11 +26,15 @@ struct StepLimitCheck {
 // time.step_limit_margin of it is a warning.
 StepLimitCheck check_step_limit(const LoadedScenario& scenario, const Model& m, const State& s);
 
-// The same measurement on the State as it is now (loaded, sheared), made on the model-time
-// checkpoint cadence (deterministic: an interrupted and resumed run measures at the same
-// times). Returns a warning, or "" if the step keeps time.step_limit_margin below the limit or
-// the same kind of warning (within the margin, above the limit) is already in `warnings`:
-// each kind is given once per run.
+// Steps between two measurements during a run: one costs a few hundred force evaluations
+// without friction (flat fault: 200 Lanczos steps), about 1 % of this many steps.
+inline constexpr std::int64_t kStepLimitCheckSteps = 10000;
+
+// The same measurement on the State as it is now (loaded, sheared), made every
+// kStepLimitCheckSteps steps (by the step count, so an interrupted and resumed run measures at
+// the same steps). Returns a warning, or "" if the step keeps time.step_limit_margin below the
+// limit or the same kind of warning (within the margin, above the limit) is already in
+// `warnings`: each kind is given once per run.
 std::string check_step_limit_now(const Params& p, const Model& m, const State& s,
                                  const std::vector<std::string>& warnings);
 

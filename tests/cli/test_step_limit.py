@@ -64,16 +64,17 @@ class StepLimit(unittest.TestCase):
 
     def test_the_limit_measured_during_the_run_is_warned_about_once(self):
         # 0.808 keeps the start margin (limit 0.816434 under the normal load alone), but the
-        # shear the plates build lowers the limit: 0.814568 measured at t = 1000 (docs/
-        # RELIABILITY.md), 0.8 % from the step: one warning, at the first model-time checkpoint.
+        # shear the plates build lowers the limit: measured every 10,000 steps, 0.81274 at step
+        # 10,000 (t 8,080; docs/RELIABILITY.md), 0.6 % from the step: one warning, none at
+        # step 20,000 (the same kind is given once).
         rc, err, out = self.run_case("during", "time.policy=fixed", "time.dt=0.808",
-                                     "time.duration=2100", "checkpoint.every_model_time=1000")
+                                     "time.duration=16500")
         self.assertEqual(rc, 0, err)
         w = self.warnings(out)
         self.assertEqual(len(w), 1, w)
         self.assertTrue(w[0].startswith("time.dt = 0.808 is within time.step_limit_margin of the "
-                                        "step limit measured at t = 1000.304 (step 1238)"), w[0])
-        self.assertIn("2/omega_max = 0.814568", w[0])
+                                        "step limit measured at t = 8080 (step 10000)"), w[0])
+        self.assertIn("2/omega_max = 0.81274;", w[0])
 
     def test_a_blow_up_after_the_warning_names_it(self):
         # dt 0.816 passes the start check (below 0.816434) with a warning and blows up at
