@@ -76,6 +76,28 @@ class StepLimit(unittest.TestCase):
                                         "step limit measured at t = 8080 (step 10000)"), w[0])
         self.assertIn("2/omega_max = 0.81274;", w[0])
 
+    def test_a_resumed_run_warns_as_an_uninterrupted_one(self):
+        # The measurement is made by the step count and its warnings travel in the
+        # checkpoint: stopping at t 7,000 (before step 10,000) and resuming gives the same
+        # warnings and the same State.
+        sets = ["time.policy=fixed", "time.dt=0.808", "checkpoint.every_model_time=0"]
+        rc, err, a = self.run_case("whole", *sets, "time.duration=9000")
+        self.assertEqual(rc, 0, err)
+        rc, err, b = self.run_case("pieces", *sets, "time.duration=7000")
+        self.assertEqual(rc, 0, err)
+        p = subprocess.run([RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", b,
+                            *SHORT, "--resume", *sum((["--set", s] for s in sets), []),
+                            "--set", "time.duration=9000"], capture_output=True, text=True,
+                           timeout=300)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        with open(os.path.join(a, "summary.json")) as f:
+            sa = json.load(f)
+        with open(os.path.join(b, "summary.json")) as f:
+            sb = json.load(f)
+        self.assertEqual(len(sa["warnings"]), 1, sa["warnings"])
+        self.assertEqual(sa["warnings"], sb["warnings"])
+        self.assertEqual(sa["state_digest"], sb["state_digest"])
+
     def test_a_blow_up_after_the_warning_names_it(self):
         # dt 0.816 passes the start check (below 0.816434) with a warning and blows up at
         # t = 894 (shear has lowered the limit below it): exit 3, and the message says the
