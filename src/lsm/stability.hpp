@@ -22,7 +22,9 @@
 //   - static friction (iterative, lsm) is a constraint (zero slip), not a stiffness: a
 //     constrained system's top frequency is at most the free one's (Rayleigh quotient on a
 //     subspace);
-//   - viscosity damps (Eq. 9) and moves the Verlet limit up, not down;
+//   - viscosity (Eq. 9) as the step applies it (explicit in one half kick, implicit in the
+//     other) damps the modes below the limit and leaves the limit at omega dt / 2 = 1 (the
+//     amplification matrix of one mode: spectral radius 1 up to there, for nu 0 and 0.064);
 //   - the position dependence of the dynamic friction a_d (Eq. 10), mu k / r0 per sliding pair,
 //     is not a stiffness (not symmetric); its effect is inside the margin the runner keeps,
 //     which was measured on runs that slide (docs/RELIABILITY.md).
