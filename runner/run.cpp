@@ -25,6 +25,7 @@
 #include "lsm/stepper.hpp"
 #include "schema.hpp"
 #include "snapshots.hpp"
+#include "step_limit.hpp"
 
 namespace lsm::io {
 
@@ -516,7 +517,11 @@ volatile std::sig_atomic_t g_stop_signal = 0;
 nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const Params& p = sc.params;
     omp_set_num_threads(opt.threads);
-    check_memory(sc);  // before anything is written
+    check_memory(sc);  // before anything is allocated or written
+    // Built before anything is written: a step above the lattice's measured limit is refused
+    // with nothing in the output directory (step_limit.hpp).
+    Simulation sim(build_two_blocks(p));
+    const StepLimitCheck step_limit = check_step_limit(sc, sim.model(), sim.state());
 
     std::error_code ec;
     fs::create_directories(opt.out_dir, ec);
@@ -548,8 +553,17 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         return nlohmann::json::parse(read_regular_file(summary_path, 64u << 20));
     }
 
-    Simulation sim(build_two_blocks(p));
     RunProgress prog;
+    if (!opt.quiet)
+        std::fprintf(stderr,
+                     "lsm-runner: step limit 2/omega_max = %.6g under the normal load (%.6g "
+                     "unloaded)\n",
+                     step_limit.limit_loaded, step_limit.limit_initial);
+    // A resumed run takes the warnings of its start from the checkpoint instead.
+    for (const std::string& w : step_limit.warnings) {
+        prog.warnings.push_back(w);
+        if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", w.c_str());
+    }
     if (p.friction.method == FrictionMethod::cundall) {
         // Eq. 38: the shear spring is stable only for dt/2 < 2 c sqrt(M / (2 K_s)).
         const double bound =
@@ -671,7 +685,11 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
     // With the Eq. 38 check above and below, the step used is the one the State announces.
     while (sim.state().time + 0.5 * sim.state().dt.next < duration) {
-        sim.step();
+        try {
+            sim.step();
+        } catch (const NumericalFailure& e) {  // say so if the step limit was warned about
+            throw NumericalFailure(with_step_limit_warnings(e.what(), prog.warnings));
+        }
         if (sim.observables().time + 1e-6 * p.time.dt >= prog.next_sample) {
             prog.series.append(sim);
             prog.next_sample += p.output.sample_interval;
@@ -683,6 +701,13 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         const bool wall_due = p.checkpoint.every_wall_seconds > 0 &&
                               std::chrono::duration<double>(now - last_ck_wall).count() >=
                                   p.checkpoint.every_wall_seconds;
+        if (sim.state().step % kStepLimitCheckSteps == 0) {  // by step: resumes check alike
+            const std::string w = check_step_limit_now(p, sim.model(), sim.state(), prog.warnings);
+            if (!w.empty()) {
+                prog.warnings.push_back(w);
+                if (!opt.quiet) std::fprintf(stderr, "lsm-runner: warning: %s\n", w.c_str());
+            }
+        }
         if (sim.state().time + slack >= next_ck_time || wall_due || g_stop_signal) {
             checkpoint();
             last_ck_wall = now;

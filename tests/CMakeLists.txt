@@ -46,6 +46,9 @@ if(LSM_PYTHON)
   add_test(NAME extremes COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_extremes.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(extremes PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME step_limit COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_step_limit.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(step_limit PROPERTIES LABELS cli TIMEOUT 300)
   add_test(NAME scenario_docs_current COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/analysis/schema_to_md.py --check)
   set_tests_properties(scenario_docs_current PROPERTIES LABELS unit)
 else()
@@ -84,3 +87,8 @@ if(LSM_PYTHON)
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(goldens PROPERTIES LABELS golden TIMEOUT 900)
 endif()
+
+# The step limit measured on a State (lsm/stability.hpp): theory and the integrator.
+add_executable(test_stability unit/test_stability.cpp)
+target_link_libraries(test_stability PRIVATE lsm_core GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_stability DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
