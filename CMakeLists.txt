@@ -108,6 +108,7 @@ add_library(lsm_io
   runner/snapshots.cpp
   runner/series.cpp
   runner/events.cpp
+  runner/summary.cpp
   runner/sweep.cpp
   runner/run.cpp
   runner/step_limit.cpp)

@@ -367,7 +367,7 @@ void Simulation::observe(double dt) {
         obs_.top_z = s.z[static_cast<std::size_t>(m.top_plate.front())];
         obs_.bottom_z = s.z[static_cast<std::size_t>(m.bottom_plate.front())];
         // The plates push the blocks; mu_f means something once the load is established.
-        obs_.loaded = obs_.plate_normal > 0.5 * m.normal_force;
+        obs_.loaded = normal_load_reached(m, obs_.plate_normal);
         if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z);
         if (obs_.loaded) {  // time-weighted statistics of mu_f (rectangle rule, weight dt)
             L.mu_f_weight += dt;

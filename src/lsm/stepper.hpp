@@ -39,6 +39,13 @@ struct Observables {
 };
 static_assert(sizeof(Observables) == 11 * sizeof(double) + 8, "Observables has hidden padding");
 
+// The loaded rule, in one place: mu_f (Eq. 95) is meaningful once the mean normal force per
+// plate particle exceeds half the applied load (Eq. 92's normal_force); before that the plates
+// are still being pressed together.
+inline bool normal_load_reached(const Model& m, double plate_normal) {
+    return plate_normal > 0.5 * m.normal_force;
+}
+
 // Raised by Simulation::set_state for a State that cannot belong to the Model.
 struct InvalidState : std::invalid_argument {
     using std::invalid_argument::invalid_argument;

@@ -1,0 +1,308 @@
+#include "summary.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "events.hpp"
+#include "lsm/digest.hpp"
+
+namespace lsm::io {
+
+namespace {
+
+nlohmann::json null_if_nonfinite(double v) {
+    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
+}
+
+nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
+    const double solves = static_cast<double>(c.solves);
+    nlohmann::json j = {
+        {"method", to_string(m.params.friction.method)},
+        {"solves", c.solves},
+        {"pair_solves", c.pair_solves},
+        {"largest_system", c.largest_system},
+        // System size: pairs per solve, and contacts per particle (each pair touches two).
+        {"pairs_per_solve_mean", solves > 0 ? static_cast<double>(c.pair_solves) / solves : 0.0},
+        {"contacts_per_particle_mean",
+         solves > 0 ? 2.0 * static_cast<double>(c.pair_solves) / solves / m.n : 0.0},
+        {"unconverged_solves", c.unconverged},
+        {"max_slip_residual", c.max_slip_residual},
+        {"pairs_static_or_stopping", c.static_pairs},
+        {"pairs_dynamic_or_starting", c.sliding_pairs},
+        {"pairs_bouncing", c.bouncing_pairs},
+    };
+    switch (m.params.friction.method) {
+        case FrictionMethod::lsm:
+            j["newton_iterations_mean"] =
+                solves > 0 ? static_cast<double>(c.newton_iterations) / solves : 0.0;
+            j["newton_iterations_max"] = c.newton_max;
+            j["state_iterations"] = c.state_iterations;
+            j["max_kkt_residual"] = c.max_kkt_residual;
+            j["primal_active_set_rescues"] = c.primal_rescues;
+            j["projected_gauss_seidel_rescues"] = c.pgs_rescues;
+            // LDL' (CHOLMOD) for every Newton system; LU with pivoting (KLU) only where D was
+            // not safely positive.
+            j["factorizations"] = {{"ldl", c.factorizations},
+                                   {"ldl_row_updates", c.factor_updates},
+                                   {"klu_fallback", c.klu_factorizations}};
+            break;
+        case FrictionMethod::iterative:
+            j["iterations_mean"] = solves > 0 ? static_cast<double>(c.iterations) / solves : 0.0;
+            j["state_oscillations"] = c.oscillations;
+            break;
+        case FrictionMethod::cundall:
+            j["ks"] = m.params.friction.cundall.ks;
+            j["dt_bound_eq38"] = 2.0 * cundall_max_half_step(m.params.friction.cundall.ks,
+                                                             m.params.friction.cundall.c, m.mass);
+            j["dt_bound_violations"] = c.cundall_dt_violations;
+            break;
+        case FrictionMethod::none:
+            break;
+    }
+    return j;
+}
+
+// The gouge as built: grains by shape, and the particles they hold.
+nlohmann::json gouge_summary(const Model& m) {
+    static const char* names[kGrainShapes] = {"triangle", "diamond", "hexagon", "elongated_hexagon",
+                                              "single"};
+    std::int64_t count[kGrainShapes] = {};
+    for (const Grain& g : m.grains) ++count[static_cast<int>(g.shape)];
+    std::int64_t particles = 0;
+    nlohmann::json shapes = nlohmann::json::object();
+    for (int k = 0; k < kGrainShapes; ++k) {
+        const int size = grain_size(static_cast<GrainShape>(k));
+        shapes[names[k]] = {{"grains", count[k]}, {"particles_each", size}};
+        particles += count[k] * size;
+    }
+    return {{"rows", m.params.geometry.gouge.rows},
+            {"grains", m.grains.size()},
+            {"particles", particles},
+            {"shapes", shapes}};
+}
+
+nlohmann::json model_section(const Model& m) {
+    const Params& p = m.params;
+    return {
+        {"particles", m.n},
+        {"nx", m.nx},
+        {"rows", m.nrows},
+        {"bonds", m.bonds.size()},
+        {"breakable_bonds", m.breakable_bonds.size()},
+        {"normal_force", m.normal_force},
+        {"sigma_n_mpa", p.loading.sigma_n_mpa},
+        {"plate_speed", m.plate_speed},
+        {"normal_load_mode", to_string(p.loading.mode)},
+        {"mu", m.mu},
+        {"viscosity", m.viscosity},
+        {"friction_method", to_string(p.friction.method)},
+        {"gouge", gouge_summary(m)},
+        {"fault_amplitude", p.geometry.fault.amplitude},
+        {"geometry_seed", p.geometry.seed},
+    };
+}
+
+nlohmann::json dt_section(const Params& p, const State& s) {
+    const DtRecord& dr = s.dt;
+    nlohmann::json hist = nlohmann::json::array();
+    for (int b = 0; b < DtRecord::kBins; ++b)
+        hist.push_back({{"dt_from", std::pow(10.0, -2.0 + 2.0 * b / DtRecord::kBins)},
+                        {"dt_to", std::pow(10.0, -2.0 + 2.0 * (b + 1) / DtRecord::kBins)},
+                        {"model_time", dr.histogram[b]}});
+    nlohmann::json j = {{"policy", to_string(p.time.policy)},
+                        {"initial", p.time.dt},
+                        {"min", dr.min},
+                        {"mean", s.step > 0 ? s.time / static_cast<double>(s.step) : 0.0},
+                        {"max", dr.max},
+                        {"redone_steps", dr.redone},
+                        {"max_precision_factor", dr.max_precision_factor},
+                        {"time_histogram", hist}};
+    if (p.time.policy == DtPolicy::adaptive) {
+        const AdaptiveParams& a = p.time.adaptive;
+        j["adaptive"] = {{"dt0", a.dt0},      {"dt_min", a.dt_min},   {"dt_max", a.dt_max},
+                         {"K", a.K},          {"K_prime", a.K_prime}, {"gamma1", a.gamma1},
+                         {"gamma2", a.gamma2}};
+    }
+    return j;
+}
+
+nlohmann::json energy_section(const Ledger& L, const Observables& o) {
+    return {
+        {"max_error", L.max_energy_error()},
+        {"final_error", o.energy_error},
+        {"E0", L.E0},
+        {"E_ke", o.E_ke},
+        {"E_p", o.E_p},
+        {"E_f", L.E_f},
+        {"E_v", L.E_v},
+        {"E_h", L.E_h},
+        {"W_H", L.W_H},
+        {"W_top", L.W_top},
+        {"W_bottom", L.W_bottom},
+        {"W_ext", L.W_ext()},
+        // Share of the horizontal plate work dissipated by the artificial viscosity (SPEC §1:
+        // a block dragged at V feels nu V per particle; reported, not hidden).
+        {"viscous_share_of_W_H", L.W_H != 0.0 ? L.E_v / L.W_H : 0.0},
+    };
+}
+
+nlohmann::json mu_f_section(const Ledger& L) {
+    const double mean =
+        L.mu_f_weight > 0 ? L.mu_f_sum / L.mu_f_weight : std::numeric_limits<double>::quiet_NaN();
+    const double var = L.mu_f_weight > 0 ? L.mu_f_sq_sum / L.mu_f_weight - mean * mean
+                                         : std::numeric_limits<double>::quiet_NaN();
+    return {{"mean", null_if_nonfinite(mean)},
+            {"std", null_if_nonfinite(var >= 0 ? std::sqrt(var) : 0.0)},
+            {"min", null_if_nonfinite(L.mu_f_min)},
+            {"max", null_if_nonfinite(L.mu_f_max)},
+            {"loaded_time", L.mu_f_weight}};
+}
+
+// The samples the event detection reads, from the series' columns.
+std::vector<SeriesPoint> event_samples(const Model& m, const Series& S) {
+    std::vector<SeriesPoint> series;
+    series.reserve(S.size());
+    const auto &t = S.column("t"), &mu = S.column("mu_f"), &eh = S.column("E_h"),
+               &eth = S.column("E_th"), &eke = S.column("E_ke"), &vm = S.column("vmax"),
+               &pn = S.column("plate_normal"), &slip = S.column("fault_slip");
+    for (std::size_t q = 0; q < S.size(); ++q)
+        series.push_back(
+            {t[q], mu[q], eh[q], eth[q], eke[q], vm[q], slip[q], normal_load_reached(m, pn[q])});
+    return series;
+}
+
+// Size distribution of the events: counts of stress drops in bins of a quarter decade from
+// min_drop up (the paper's "broad distribution of event sizes", Fig. 14).
+nlohmann::json size_distribution(const std::vector<SlipEvent>& events, double min_drop,
+                                 double drop_max) {
+    nlohmann::json size_bins = nlohmann::json::array();
+    if (events.empty() || !(min_drop > 0.0)) return size_bins;
+    auto bin_of = [&](double drop) {  // drops >= min_drop: bins 0, 1, ...
+        return std::max(0, static_cast<int>(std::floor(4.0 * std::log10(drop / min_drop))));
+    };
+    std::vector<std::int64_t> counts(static_cast<std::size_t>(bin_of(drop_max)) + 1, 0);
+    for (const SlipEvent& e : events)
+        ++counts[static_cast<std::size_t>(bin_of(e.drop()))];  // drop <= drop_max
+    for (std::size_t b = 0; b < counts.size(); ++b) {
+        const double from = min_drop * std::pow(10.0, 0.25 * static_cast<double>(b));
+        size_bins.push_back(
+            {{"drop_from", from}, {"drop_to", from * std::pow(10.0, 0.25)}, {"count", counts[b]}});
+    }
+    return size_bins;
+}
+
+nlohmann::json events_section(const Params& p, const std::vector<SlipEvent>& events) {
+    nlohmann::json ev = nlohmann::json::array();
+    double drop_sum = 0.0, drop_max = 0.0;
+    for (const SlipEvent& e : events) {
+        drop_sum += e.drop();
+        drop_max = std::max(drop_max, e.drop());
+        if (ev.size() < 1000)
+            ev.push_back({{"t_start", e.t_start},
+                          {"t_end", e.t_end},
+                          {"mu_peak", e.mu_peak},
+                          {"mu_trough", e.mu_trough},
+                          {"stress_drop", e.drop()},
+                          {"stress_drop_mpa", e.drop() * p.loading.sigma_n_mpa},
+                          {"duration", e.duration()},
+                          {"slip", e.slip},
+                          {"heat", e.heat},
+                          {"radiated", e.radiated},
+                          {"kinetic_max", e.kinetic_max},
+                          {"vmax", e.vmax}});
+    }
+    const double n_ev = static_cast<double>(events.size());
+    return {
+        {"count", events.size()},
+        {"min_drop", p.output.event_min_drop},
+        {"stress_drop_mean", events.empty() ? 0.0 : drop_sum / n_ev},
+        {"stress_drop_max", drop_max},
+        {"size_distribution", size_distribution(events, p.output.event_min_drop, drop_max)},
+        {"recurrence_mean",
+         events.size() >= 2 ? (events.back().t_start - events.front().t_start) / (n_ev - 1) : 0.0},
+        {"list", ev},
+    };
+}
+
+// Bonds by class (inside blocks, inside grains, between grains, gouge-block): how many the
+// lattice has, how many may break, how many did.
+nlohmann::json bonds_section(const Model& m, const State& s) {
+    static const char* class_names[kBondClasses] = {"block", "grain", "between_grains",
+                                                    "gouge_block"};
+    std::int64_t total[kBondClasses] = {}, broken[kBondClasses] = {};
+    for (std::size_t b = 0; b < m.bonds.size(); ++b) {
+        ++total[m.bonds[b].break_class];
+        if (s.bond_broken[b]) ++broken[m.bonds[b].break_class];
+    }
+    nlohmann::json by_class = nlohmann::json::object();
+    for (int c = 0; c < kBondClasses; ++c) {
+        const double rb = m.r_break_of_class[static_cast<std::size_t>(c)];
+        by_class[class_names[c]] = {
+            {"bonds", total[c]},
+            {"broken", broken[c]},
+            {"r_break", rb == kUnbonded ? nlohmann::json("unbonded")
+                                        : (std::isinf(rb) ? nlohmann::json("unbreakable")
+                                                          : nlohmann::json(rb))}};
+    }
+    return {{"broken", s.ledger.bonds_broken}, {"by_class", by_class}};
+}
+
+}  // namespace
+
+nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
+                            const RunProgress& prog, const Invocation& inv) {
+    const Model& m = sim.model();
+    const State& s = sim.state();
+    const Ledger& L = s.ledger;
+    const Params& p = m.params;
+    const double wall = inv.wall_seconds;
+    nlohmann::json j;
+    j["format"] = "lsm-summary/1";
+    j["scenario"] = {{"name", p.name}, {"sha256", sc.sha256}, {"source", sc.source}};
+    j["model"] = model_section(m);
+    j["dt"] = dt_section(p, s);
+    j["run"] = {
+        {"status", "completed"},
+        {"steps", s.step},
+        {"model_time", s.time},
+        {"wall_seconds", wall},
+        // The rate of this invocation: its steps over its wall time (a resumed run's earlier
+        // pieces took wall time this process did not measure).
+        {"particle_steps_per_second", wall > 0 ? static_cast<double>(inv.steps) * m.n / wall : 0.0},
+        {"threads", inv.threads},
+        {"code_version", LSM_VERSION},
+        {"resumed_from_step", prog.resumed_from_step},
+        {"resumes", prog.resumes},
+    };
+    j["energy"] = energy_section(L, sim.observables());
+    const double eps_h =
+        (L.E_h - L.E_h_neg) != 0.0 ? std::abs(L.E_h_neg / (L.E_h - L.E_h_neg)) : 0.0;
+    j["heat"] = {{"E_h", L.E_h}, {"E_h_neg", L.E_h_neg}, {"eps_h", eps_h}, {"E_th", L.E_th}};
+    j["mu_f"] = mu_f_section(L);
+    j["friction"] = friction_summary(m, s.friction);
+    // What this invocation did (differs between an interrupted-and-resumed run and one that
+    // never stopped, like the wall time).
+    j["process"] = {{"wall_seconds", wall},
+                    {"symbolic_analyses", sim.friction_solver().pattern_analyses()},
+                    {"candidate_list_builds", sim.workspace().candidate_builds},
+                    // Share of this invocation's wall time spent solving friction (the paper:
+                    // up to 40 % in gouge runs).
+                    {"friction_seconds", sim.workspace().friction_seconds},
+                    {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0}};
+    const std::vector<SeriesPoint> samples = event_samples(m, prog.series);
+    const auto events = detect_slip_events(samples, p.output.event_min_drop);
+    const HeatFriction hf = heat_friction(samples, events, m.mu);
+    j["heat"]["mu_h"] = hf.mu_h;
+    j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
+    j["heat"]["mu_h_cycles"] = hf.cycles;
+    j["events"] = events_section(p, events);
+    j["bonds"] = bonds_section(m, s);
+    j["contacts"] = {{"final", sim.observables().contacts}};
+    j["state_digest"] = state_digest(s);
+    if (!prog.warnings.empty()) j["warnings"] = prog.warnings;
+    return j;
+}
+
+}  // namespace lsm::io

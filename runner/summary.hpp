@@ -1,0 +1,25 @@
+// The run's summary (schemas/summary.schema.json): what was built, how the step went, the
+// energy ledger, heat and friction, the event catalogue, bonds and the State digest.
+#pragma once
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+
+#include "checkpoint.hpp"
+#include "lsm/stepper.hpp"
+#include "scenario.hpp"
+
+namespace lsm::io {
+
+// What this invocation did (a resumed run's earlier pieces are not in it).
+struct Invocation {
+    double wall_seconds = 0.0;
+    std::int64_t steps = 0;
+    int threads = 1;
+};
+
+// `progress` holds the series up to the final time (its last sample at the final State).
+nlohmann::json make_summary(const LoadedScenario& scenario, const Simulation& sim,
+                            const RunProgress& progress, const Invocation& invocation);
+
+}  // namespace lsm::io
