@@ -109,6 +109,10 @@ add_library(lsm_io
   runner/series.cpp
   runner/events.cpp
   runner/summary.cpp
+  runner/output_dir.cpp
+  runner/memory.cpp
+  runner/resume.cpp
+  runner/outputs.cpp
   runner/sweep.cpp
   runner/run.cpp
   runner/step_limit.cpp)

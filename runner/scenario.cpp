@@ -636,6 +636,27 @@ ScenarioError scenario_error_at(const LoadedScenario& scenario, const std::strin
                          message);
 }
 
+namespace {
+
+// Eq. 38: the Cundall shear spring is stable only for dt/2 < 2 c sqrt(M / (2 K_s)). Above it
+// the run is refused if friction.cundall.enforce_dt_bound is set, and warned about otherwise.
+void check_cundall_step(LoadedScenario& sc) {
+    const Params& p = sc.params;
+    if (p.friction.method != FrictionMethod::cundall) return;
+    const double bound = 2.0 * cundall_max_half_step(p.friction.cundall.ks, p.friction.cundall.c);
+    if (p.time.dt <= bound) return;
+    const std::string msg = "time.dt = " + std::to_string(p.time.dt) +
+                            " violates the Cundall stability bound (Eq. 38) dt < " +
+                            std::to_string(bound) +
+                            " for K_s = " + std::to_string(p.friction.cundall.ks) +
+                            ", c = " + std::to_string(p.friction.cundall.c);
+    if (p.friction.cundall.enforce_dt_bound)
+        throw scenario_error_at(sc, "time.dt", msg + " (friction.cundall.enforce_dt_bound is set)");
+    sc.warnings.push_back(msg);
+}
+
+}  // namespace
+
 LoadedScenario load_scenario_text(const std::string& text, const std::string& display_name,
                                   const std::vector<std::string>& overrides) {
     const std::string& src = display_name;
@@ -678,6 +699,7 @@ LoadedScenario load_scenario_text(const std::string& text, const std::string& di
     }
     check_semantics(out.resolved, out.locations, src);
     out.params = params_from_resolved(out.resolved);
+    check_cundall_step(out);
     out.sha256 = sha256_hex(out.resolved.dump());
     return out;
 }

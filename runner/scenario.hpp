@@ -50,6 +50,9 @@ struct LoadedScenario {
     // Where each key path given in the file or by --set was written ("" is the top level).
     // Defaulted keys are absent; scenario_error_at() falls back to the nearest parent.
     std::map<std::string, Location> locations;
+    // What the loader's checks found worth saying without refusing (Eq. 38's bound, say); a
+    // fresh run puts them in its summary's warnings.
+    std::vector<std::string> warnings;
 };
 
 // Throws ScenarioError for every problem with the file, its YAML, or its content.

@@ -1,0 +1,88 @@
+#include "memory.hpp"
+
+#include <sys/resource.h>
+
+#include <cstdio>
+#include <limits>
+#include <sstream>
+#include <string>
+#include <utility>
+
+#include "files.hpp"
+#include "series.hpp"
+
+namespace lsm::io {
+
+namespace {
+
+// The memory this process may use, in bytes, and what sets it: the address-space limit
+// (ulimit -v), the cgroup's memory.max (v2), and the machine's available memory plus free swap.
+std::pair<double, std::string> memory_available() {
+    std::pair<double, std::string> best{std::numeric_limits<double>::infinity(), ""};
+    auto consider = [&](double bytes, const std::string& what) {
+        if (bytes > 0 && bytes < best.first) best = {bytes, what};
+    };
+    struct rlimit rl {};
+    if (::getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY)
+        consider(static_cast<double>(rl.rlim_cur), "the address-space limit (ulimit -v)");
+    try {
+        std::istringstream cg(read_regular_file("/proc/self/cgroup", 1 << 16));
+        std::string line;
+        while (std::getline(cg, line))
+            if (line.rfind("0::", 0) == 0) {
+                const std::string dir = "/sys/fs/cgroup" + line.substr(3);
+                const std::string max = read_regular_file(dir + "/memory.max", 256);
+                if (max.rfind("max", 0) != 0) {
+                    double used = 0.0;
+                    try {
+                        used = std::stod(read_regular_file(dir + "/memory.current", 256));
+                    } catch (const std::exception&) {
+                    }
+                    consider(std::stod(max) - used, "the cgroup's memory.max");
+                }
+            }
+    } catch (const std::exception&) {  // no cgroup v2 here: that limit does not apply
+    }
+    try {
+        std::istringstream mi(read_regular_file("/proc/meminfo", 1 << 20));
+        std::string key;
+        double kb = 0.0, avail = -1.0, swap = 0.0;
+        std::string unit;
+        while (mi >> key >> kb) {
+            std::getline(mi, unit);
+            if (key == "MemAvailable:") avail = kb * 1024.0;
+            if (key == "SwapFree:") swap = kb * 1024.0;
+        }
+        if (avail >= 0) consider(avail + swap, "the machine's available memory and free swap");
+    } catch (const std::exception&) {
+    }
+    return best;
+}
+
+}  // namespace
+
+// Refuses, before anything is built, a run that cannot fit: the largest allowed lattice
+// (16.8 M particles) ran 66 s under a memory limit before it failed. Measured peak resident
+// size (docs/RELIABILITY.md): 20 MB + 630 bytes per particle (flat fault and gouge, 65 k to
+// 524 k particles), so this estimate refuses only runs that would not fit. The time series
+// adds 8 bytes per column and sample, held about three times at a checkpoint (the growing
+// vectors' spare capacity, and the file image).
+void check_memory(const LoadedScenario& sc) {
+    const auto& g = sc.params.geometry;
+    const double particles = static_cast<double>(g.nx) * (2.0 * g.block_rows + g.gouge.rows);
+    const double samples = sc.params.time.duration / sc.params.output.sample_interval;
+    const double series = 24.0 * static_cast<double>(Series::columns().size()) * samples;
+    const double need = 20e6 + 630.0 * particles + series;
+    const auto [have, what] = memory_available();
+    if (need > have) {
+        char msg[320];
+        std::snprintf(msg, sizeof msg,
+                      "the run needs about %.2f GB of memory (%.0f particles, %.3g time-series "
+                      "samples); %s allows %.2f GB",
+                      need / 1e9, particles, samples, what.c_str(), have / 1e9);
+        throw scenario_error_at(
+            sc, series > 630.0 * particles ? "output.sample_interval" : "geometry", msg);
+    }
+}
+
+}  // namespace lsm::io
