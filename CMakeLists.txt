@@ -77,6 +77,7 @@ add_library(lsm_core
   src/lsm/friction.cpp
   src/lsm/friction_lsm.cpp
   src/lsm/stepper.cpp
+  src/lsm/energy_ledger.cpp
   src/lsm/state_check.cpp
   src/lsm/stability.cpp
   src/lsm/digest.cpp)

@@ -65,15 +65,15 @@ void Simulation::step() {
     double dt = state_.dt.next;
     if (adaptive) saved_ = state_;
     for (;;) {
-        book_theoretical_heat(0.5 * dt);               // E_th over [t, t + dt/2] with N(t)
-        kick(0.5 * dt, /*implicit_viscosity=*/false);  // v(t + dt/2), Table V second half
-        drift(dt);                                     // x(t + dt) = x(t) + dt v(t + dt/2)
-        book_fault_slip(dt);                           // the faces' relative displacement
-        forces_at_current_positions();                 // F_I(t + dt-)
-        kick(0.5 * dt, /*implicit_viscosity=*/true);   // v(t + dt): Tables I, IV
-        break_bonds();                                 // Eq. 2 at t + dt: E_f, F_I(t + dt+)
+        book_theoretical_heat(0.5 * dt);       // E_th over [t, t + dt/2] with N(t)
+        kick(0.5 * dt, Viscosity::explicit_);  // v(t + dt/2), Table V second half
+        drift(dt);                             // x(t + dt) = x(t) + dt v(t + dt/2)
+        book_fault_slip(dt);                   // the faces' relative displacement
+        forces_at_current_positions();         // F_I(t + dt-)
+        kick(0.5 * dt, Viscosity::implicit);   // v(t + dt): Tables I, IV
+        break_bonds();                         // Eq. 2 at t + dt: E_f, F_I(t + dt+)
         state_.time += dt;
-        observe(dt);                      // ledger, mu_f, energy error at t + dt
+        observe_and_book(dt);             // ledger, mu_f, energy error at t + dt
         book_theoretical_heat(0.5 * dt);  // E_th over [t + dt/2, t + dt]
         if (!adaptive) break;
         const double next = adaptive_dt(dt);
@@ -139,31 +139,45 @@ void Simulation::plate_accelerations(double& a_top, double& a_bottom) const {
     }
 }
 
-// One half kick of length h. The ledger books every non-conservative force's work over the
-// half step as F . (h v_mid), v_mid = (v_start + v_end)/2: with forces constant over the half
-// step this equals the kinetic-energy change exactly, so the energy error measures only the
-// integrator's potential-energy quadrature (Eqs. 72-73, 76-77, 79-80 in this form).
-void Simulation::kick(double h, bool first) {  // first: implicit viscosity (first half)
-    const Model& m = model_;
-    State& s = state_;
-    double* vx = s.vx.data();
-    double* vz = s.vz.data();
-    double* vxs_w = ws_.vx_start.data();
-    double* vzs_w = ws_.vz_start.data();
+// One half kick of length h (Table V): frictionless velocities, the plates, then friction on
+// the touching pairs, and the energy the half step moves booked in the ledger. The ledger books
+// every non-conservative force's work over the half step as F . (h v_mid), v_mid = (v_start +
+// v_end)/2: with forces constant over the half step this equals the kinetic-energy change
+// exactly, so the energy error measures only the integrator's potential-energy quadrature
+// (Eqs. 72-73, 76-77, 79-80 in this form).
+void Simulation::kick(double h, Viscosity viscosity) {
     double a_top = 0.0, a_bottom = 0.0;
     plate_accelerations(a_top, a_bottom);
+    free_kick(h, viscosity);         // v_end without friction, v_start kept
+    plate_kick(h, a_top, a_bottom);  // plates: x prescribed, z load-controlled
+    // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
+    if (friction_->method() != FrictionMethod::none && model_.mu > 0.0 && !ws_.contacts.empty()) {
+        solve_friction(h);      // f of every touching pair (Tables II-IV)
+        apply_friction(h);      // v_end += h f / M along each pair's tangent
+        book_friction_heat(h);  // Eq. 76 (and what plates absorb, into W_ext)
+    }
+    book_viscous_work(h, viscosity);      // Eqs. 72-73
+    book_plate_work(h, a_top, a_bottom);  // Eqs. 79-80
+}
 
-    // Frictionless end-of-half-step velocities. First half: F_v(t) = -nu v(t) is implicit and
-    // linear, so v(t) = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point).
-    // Every particle takes the free-particle update in one branch-free (SIMD) loop that also
-    // keeps the start velocities; the few plate particles are then set from those.
+// Frictionless end-of-half-step velocities of every particle, start velocities kept. With
+// implicit viscosity (the half step ending at t + dt) F_v = -nu v(t + dt) is linear, so
+// v = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point); otherwise F_v(t) =
+// -nu v(t) is known. One branch-free (SIMD) loop; the few plate particles are set after it.
+void Simulation::free_kick(double h, Viscosity viscosity) {
+    const Model& m = model_;
+    double* vx = state_.vx.data();
+    double* vz = state_.vz.data();
+    double* vxs_w = ws_.vx_start.data();
+    double* vzs_w = ws_.vz_start.data();
+    const bool implicit = viscosity == Viscosity::implicit;
     const double inv_m = 1.0 / m.mass;
-    const double damp = first ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
+    const double damp = implicit ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
     const double nu = m.viscosity;
     const double* fx = ws_.fx.data();
     const double* fz = ws_.fz.data();
-    double* response = ws_.response.data();
-    if (first) {
+    double* response = ws_.response.data();  // dv per unit impulse: damp, 0 on plates
+    if (implicit) {
         parallel_simd_for(m.n, [&](std::int32_t p) {
             vxs_w[p] = vx[p];
             vzs_w[p] = vz[p];
@@ -180,116 +194,60 @@ void Simulation::kick(double h, bool first) {  // first: implicit viscosity (fir
             response[p] = damp;
         });
     }
-    // Plates: x velocity prescribed, z from the plate's acceleration; rigid to friction.
-    auto plate_kick = [&](const std::vector<std::int32_t>& plate, double a) {
+}
+
+// Plates: x velocity prescribed (kept from the start), z from the plate's acceleration; rigid
+// to friction (response 0).
+void Simulation::plate_kick(double h, double a_top, double a_bottom) {
+    double* vx = state_.vx.data();
+    double* vz = state_.vz.data();
+    auto kick_plate = [&](const std::vector<std::int32_t>& plate, double a) {
         for (std::int32_t p : plate) {
             const auto q = static_cast<std::size_t>(p);
-            vx[q] = vxs_w[q];
-            vz[q] = vzs_w[q] + h * a;
-            response[q] = 0.0;
+            vx[q] = ws_.vx_start[q];
+            vz[q] = ws_.vz_start[q] + h * a;
+            ws_.response[q] = 0.0;
         }
     };
-    plate_kick(m.top_plate, a_top);
-    plate_kick(m.bottom_plate, a_bottom);
+    kick_plate(model_.top_plate, a_top);
+    kick_plate(model_.bottom_plate, a_bottom);
+}
 
-    Ledger& L = s.ledger;
-    // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
-    if (friction_->method() != FrictionMethod::none && m.mu > 0.0 && !ws_.contacts.empty()) {
-        HalfStep hs;
-        hs.h = h;
-        hs.vx_start = ws_.vx_start.data();
-        hs.vz_start = ws_.vz_start.data();
-        hs.vx_free = vx;
-        hs.vz_free = vz;
-        hs.response = response;
-        const auto t0 = std::chrono::steady_clock::now();
-        friction_->solve(m, ws_.contacts, hs, s.pairs, s.friction, friction_out_);
-        ws_.friction_seconds +=
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        s.friction.solves += 1;
-        s.friction.pair_solves += static_cast<std::int64_t>(ws_.contacts.size());
-        s.friction.largest_system = std::max<std::int64_t>(
-            s.friction.largest_system, static_cast<std::int64_t>(ws_.contacts.size()));
-        // Apply every pair's friction first: a particle in several pairs ends the half step
-        // with the sum, and each pair's heat needs those final velocities.
-        for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
-            const Contact& c = ws_.contacts[k];
-            const double f = friction_out_.f[k];
-            vx[c.i] += h * response[c.i] * f * c.tx;
-            vz[c.i] += h * response[c.i] * f * c.tz;
-            vx[c.j] -= h * response[c.j] * f * c.tx;
-            vz[c.j] -= h * response[c.j] * f * c.tz;
-        }
-        for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
-            const Contact& c = ws_.contacts[k];
-            const double f = friction_out_.f[k];
-            const double w0 = (ws_.vx_start[static_cast<std::size_t>(c.i)] -
-                               ws_.vx_start[static_cast<std::size_t>(c.j)]) *
-                                  c.tx +
-                              (ws_.vz_start[static_cast<std::size_t>(c.i)] -
-                               ws_.vz_start[static_cast<std::size_t>(c.j)]) *
-                                  c.tz;
-            const double w1 = (vx[c.i] - vx[c.j]) * c.tx + (vz[c.i] - vz[c.j]) * c.tz;
-            // Eq. 76 in mid-point form; for a bouncing pair the true friction before and after
-            // the reversal instant tau (SPEC §6): a_d against |w| on both sides.
-            const double tau = friction_out_.tau_reverse[k];
-            const double heat =
-                std::isfinite(tau)
-                    ? m.mass * c.a_dyn * 0.5 * (std::abs(w0) * tau + std::abs(w1) * (h - tau))
-                    : -m.mass * f * h * 0.5 * (w0 + w1);
-            L.E_h += heat;
-            if (heat < 0.0) L.E_h_neg += heat;
-            s.heat[static_cast<std::size_t>(c.i)] += 0.5 * heat;  // where the heat is made
-            s.heat[static_cast<std::size_t>(c.j)] += 0.5 * heat;
-            // A plate particle does not yield to friction (response 0): the drive absorbs the
-            // pair force, and its work enters W_ext.
-            auto absorb = [&](std::int32_t p, double sign) {
-                const auto q = static_cast<std::size_t>(p);
-                if (response[q] != 0.0) return;
-                const double fx_drive = -sign * m.mass * f * c.tx;
-                const double fz_drive = -sign * m.mass * f * c.tz;
-                L.W_H += h * fx_drive * 0.5 * (ws_.vx_start[q] + vx[q]);
-                (m.kind[q] == ParticleKind::top_plate ? L.W_top : L.W_bottom) +=
-                    h * fz_drive * 0.5 * (ws_.vz_start[q] + vz[q]);
-            };
-            absorb(c.i, +1.0);
-            absorb(c.j, -1.0);
-        }
+// The friction solver's f for every touching pair, from the start and frictionless end
+// velocities; its time and counters are reported.
+void Simulation::solve_friction(double h) {
+    State& s = state_;
+    HalfStep hs;
+    hs.h = h;
+    hs.vx_start = ws_.vx_start.data();
+    hs.vz_start = ws_.vz_start.data();
+    hs.vx_free = s.vx.data();
+    hs.vz_free = s.vz.data();
+    hs.response = ws_.response.data();
+    const auto t0 = std::chrono::steady_clock::now();
+    friction_->solve(model_, ws_.contacts, hs, s.pairs, s.friction, friction_out_);
+    ws_.friction_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    s.friction.solves += 1;
+    s.friction.pair_solves += static_cast<std::int64_t>(ws_.contacts.size());
+    s.friction.largest_system = std::max<std::int64_t>(
+        s.friction.largest_system, static_cast<std::int64_t>(ws_.contacts.size()));
+}
+
+// Every pair's friction applied before any heat is booked: a particle in several pairs ends
+// the half step with the sum, and each pair's heat needs those final velocities.
+void Simulation::apply_friction(double h) {
+    double* vx = state_.vx.data();
+    double* vz = state_.vz.data();
+    const double* response = ws_.response.data();
+    for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
+        const Contact& c = ws_.contacts[k];
+        const double f = friction_out_.f[k];
+        vx[c.i] += h * response[c.i] * f * c.tx;
+        vz[c.i] += h * response[c.i] * f * c.tz;
+        vx[c.j] -= h * response[c.j] * f * c.tx;
+        vz[c.j] -= h * response[c.j] * f * c.tz;
     }
-
-    // Viscous work (Eqs. 72-73): F_v(t) = -nu v(t), v(t) = v_end (first half) or v_start.
-    // An inviscid scene skips it: every term would be +-0, their sum +0, and E_v + 0 == E_v.
-    const double* vxs = ws_.vx_start.data();
-    const double* vzs = ws_.vz_start.data();
-    if (nu != 0.0) {
-        double* e = ws_.scratch.data();
-        const double* vtx = first ? vx : vxs;
-        const double* vtz = first ? vz : vzs;
-        // nu * h * (...) is (nu * h) * (...): nuh gives the same bits.
-        const double nuh = nu * h;
-        parallel_simd_for(m.n, [=](std::int32_t p) {
-            e[p] = nuh * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
-        });
-        // Plates are driven, not damped (their velocity is prescribed or load-controlled).
-        for (const auto* plate : {&m.top_plate, &m.bottom_plate})
-            for (std::int32_t p : *plate) e[static_cast<std::size_t>(p)] = 0.0;
-        L.E_v += deterministic_sum(ws_, m.n, e);
-    }
-
-    // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it
-    // cancels the horizontal force to hold +-V and leaves the load-controlled vertical motion).
-    auto plate_work = [&](const std::vector<std::int32_t>& plate, double a, double& W_normal) {
-        double wh = 0.0, wn = 0.0;
-        for (std::int32_t p : plate) {
-            const auto q = static_cast<std::size_t>(p);
-            wh += -ws_.fx[q] * 0.5 * (vxs[q] + vx[q]);
-            wn += (m.mass * a - ws_.fz[q]) * 0.5 * (vzs[q] + vz[q]);
-        }
-        L.W_H += h * wh;
-        W_normal += h * wn;
-    };
-    plate_work(m.top_plate, a_top, L.W_top);
-    plate_work(m.bottom_plate, a_bottom, L.W_bottom);
 }
 
 // Eq. 2: a bond whose length at t exceeds its r_break breaks forever, exactly at t. Its
@@ -315,79 +273,6 @@ void Simulation::break_bonds() {
     if (!any) return;
     ws_.surface_dirty = true;  // new faces: the contact search must look at them next step
     compute_forces();          // F_I(t+)
-}
-
-void Simulation::observe(double dt) {
-    const Model& m = model_;
-    const State& s = state_;
-    Ledger& L = state_.ledger;
-    double* e = ws_.scratch.data();
-    double vmax2 = 0.0;
-    // Free particles' |v|^2 max: the others enter as 0 (v2 >= 0), so the loop is branch-free.
-    const double* vx = s.vx.data();
-    const double* vz = s.vz.data();
-    const ParticleKind* kind = m.kind.data();
-    const double half_m = 0.5 * m.mass;
-    auto body = [&](std::int32_t p, double& vm) {
-        const double v2 = vx[p] * vx[p] + vz[p] * vz[p];
-        e[p] = half_m * v2;
-        vm = std::max(vm, kind[p] == ParticleKind::free ? v2 : 0.0);
-    };
-    if (m.n >= kParallelMinItems) {
-#pragma omp parallel for simd schedule(static) reduction(max : vmax2)
-        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
-    } else {
-#pragma omp simd reduction(max : vmax2)
-        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
-    }
-    obs_.time = s.time;
-    obs_.dt = dt;
-    obs_.E_ke = deterministic_sum(ws_, m.n, e);
-    obs_.E_p = E_p_;
-    obs_.vmax = std::sqrt(vmax2);
-    obs_.contacts = static_cast<std::int32_t>(ws_.contacts.size());
-
-    const double W = L.W_ext();
-    L.max_abs_W = std::max(L.max_abs_W, std::abs(W));
-    const double imbalance = obs_.E_ke + obs_.E_p + L.E_f + L.E_v + L.E_h - W - L.E0;
-    const double scale = std::max(std::abs(L.E0), L.max_abs_W);
-    obs_.energy_error = scale > 0.0 ? std::abs(imbalance) / scale : std::abs(imbalance);
-    check_finite();
-    L.max_abs_imbalance = std::max(L.max_abs_imbalance, std::abs(imbalance));
-
-    // Eq. 95 from the mean block force on one particle of each plate row (Eq. 83).
-    obs_.loaded = false;
-    obs_.mu_f = 0.0;
-    obs_.plate_normal = obs_.plate_shear = 0.0;
-    if (!m.top_plate.empty() && !m.bottom_plate.empty()) {
-        const PlateForces pf = plate_forces();
-        const double f1x = pf.x1, f1z = pf.z1, f2x = pf.x2, f2z = pf.z2;
-        obs_.plate_normal = 0.5 * (f1z - f2z);
-        obs_.plate_shear = -0.5 * (f1x - f2x);
-        obs_.top_z = s.z[static_cast<std::size_t>(m.top_plate.front())];
-        obs_.bottom_z = s.z[static_cast<std::size_t>(m.bottom_plate.front())];
-        // The plates push the blocks; mu_f means something once the load is established.
-        obs_.loaded = normal_load_reached(m, obs_.plate_normal);
-        if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z);
-        if (obs_.loaded) {  // time-weighted statistics of mu_f (rectangle rule, weight dt)
-            L.mu_f_weight += dt;
-            L.mu_f_sum += dt * obs_.mu_f;
-            L.mu_f_sq_sum += dt * obs_.mu_f * obs_.mu_f;
-            L.mu_f_min = std::min(L.mu_f_min, obs_.mu_f);
-            L.mu_f_max = std::max(L.mu_f_max, obs_.mu_f);
-        }
-    }
-}
-
-// E_th = integral of mu N v_rel dt, N = n_x * (mean normal force per plate particle),
-// v_rel = 2V (SPEC §4; Eq. 96 in words), booked per half step with N from the current forces.
-void Simulation::book_theoretical_heat(double h) {
-    const Model& m = model_;
-    if (m.top_plate.empty() || m.bottom_plate.empty()) return;
-    const PlateForces pf = plate_forces();
-    const double normal = 0.5 * (pf.z1 - pf.z2);
-    state_.ledger.E_th +=
-        m.mu * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
 }
 
 // Eqs. 98-100 from |v|max at the end of the step just taken (obs_.vmax):
@@ -439,21 +324,9 @@ void Simulation::drift(double dt) {
     });
 }
 
-// Fault slip for the event catalogue: the drift's mean x-displacement of the upper face minus
-// the lower face (exactly what drift() moved them, summed in ascending particle order).
-void Simulation::book_fault_slip(double dt) {
-    const Model& m = model_;
-    if (m.lower_face.empty() || m.upper_face.empty()) return;
-    double upper = 0.0, lower = 0.0;
-    for (std::int32_t p : m.upper_face) upper += state_.vx[static_cast<std::size_t>(p)];
-    for (std::int32_t p : m.lower_face) lower += state_.vx[static_cast<std::size_t>(p)];
-    state_.ledger.fault_slip += dt * (upper / static_cast<double>(m.upper_face.size()) -
-                                      lower / static_cast<double>(m.lower_face.size()));
-}
-
 // Blow-up detection after every step: NaN/Inf, runaway energy, particles faster than any
 // wave the lattice carries. The State is left as it is (not checkpointed by the runner).
-void Simulation::check_finite() const {
+void Simulation::check_limits() const {
     const LimitParams& lim = model_.params.limits;
     std::ostringstream msg;
     msg << "numerical failure at step " << state_.step + 1 << ", t = " << state_.time << ": ";

@@ -82,15 +82,27 @@ class Simulation {
     void compute_forces();
     void forces_at_current_positions();
     void plate_accelerations(double& a_top, double& a_bottom) const;
-    void kick(double h, bool first);
+    // Which instant the viscous force of a half kick is taken at: v(t) known (the half step
+    // leaving t) or v(t + dt) solved for (the half step arriving at t + dt).
+    enum class Viscosity { explicit_, implicit };
+    // The half kick and its stages (stepper.cpp).
+    void kick(double h, Viscosity viscosity);
+    void free_kick(double h, Viscosity viscosity);
+    void plate_kick(double h, double a_top, double a_bottom);
+    void solve_friction(double h);
+    void apply_friction(double h);
     void break_bonds();
-    void observe(double dt);
-    void book_theoretical_heat(double h);
     double adaptive_dt(double dt_used);
     void record_dt(double dt);
     void drift(double dt);
+    void check_limits() const;  // NaN/Inf, runaway energy, speed: NumericalFailure
+    // The energy ledger's bookings (energy_ledger.cpp).
+    void book_friction_heat(double h);
+    void book_viscous_work(double h, Viscosity viscosity);
+    void book_plate_work(double h, double a_top, double a_bottom);
+    void book_theoretical_heat(double h);
     void book_fault_slip(double dt);
-    void check_finite() const;
+    void observe_and_book(double dt);
 
     Model model_;
     State state_;

@@ -1,0 +1,40 @@
+// The step's parallel loops: one SIMD loop, across the OpenMP threads when it is long enough,
+// and a sum whose bits do not depend on the thread count.
+#pragma once
+
+#include <cstdint>
+
+#include "lsm/workspace.hpp"
+
+namespace lsm {
+
+// Loops over fewer items than this run on one thread. At the flat fault's 4,096 particles a
+// loop takes one to a few microseconds, about what an OpenMP fork-join costs on a quiet
+// machine, and far less than it costs when the other core is busy (a region then waits for a
+// descheduled thread). Results are the same bits either way.
+inline constexpr std::int32_t kParallelMinItems = 32768;
+
+// body(i) for i in [0, n) as one SIMD loop, across the threads when n is large enough. Below
+// the threshold no OpenMP region is entered at all (an `if` clause would still call into the
+// runtime for a team of one). body must not depend on the order of the iterations.
+template <class Body>
+inline void parallel_simd_for(std::int32_t n, Body&& body) {
+    if (n >= kParallelMinItems) {
+#pragma omp parallel for simd schedule(static)
+        for (std::int32_t i = 0; i < n; ++i) body(i);
+    } else {
+        // A copy the parallel branch never sees: that branch takes the body's address, after
+        // which g++ 12 must assume the loop's stores may change what the body captured, reloads
+        // it every iteration and leaves the loop scalar (measured: the viscous-work loop, ~10 %
+        // of a flat-fault step).
+        auto local = body;
+#pragma omp simd
+        for (std::int32_t i = 0; i < n; ++i) local(i);
+    }
+}
+
+// Sum of values[p] over p in [0, n) in fixed blocks: the same bits for any thread count
+// (forces.cpp).
+double deterministic_sum(Workspace& ws, std::int32_t n, const double* values);
+
+}  // namespace lsm
