@@ -69,6 +69,12 @@ if(LSM_PYTHON)
                        DEPENDS validation_flat_fault)
 endif()
 
+# The core stays format-free (no YAML, JSON or HDF5 header under src/).
+add_test(NAME core_is_format_free
+         COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR}/src
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_format_free.cmake)
+set_tests_properties(core_is_format_free PROPERTIES LABELS unit)
+
 # Analysis scripts (report, summary comparer).
 if(LSM_PYTHON)
   add_test(NAME analysis_scripts COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/analysis/test_analysis.py)

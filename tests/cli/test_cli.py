@@ -162,6 +162,24 @@ class Cli(unittest.TestCase):
         self.assertIn("time.dt", err)
 
 
+class SeriesColumns(unittest.TestCase):
+    def test_lsmio_columns_are_the_runners(self):
+        # One column table in the runner (runner/series.cpp); analysis/lsmio.py lists the same
+        # columns in the same order, and this holds them together.
+        sys.path.insert(0, os.path.join(SRC, "analysis"))
+        import lsmio
+        out = tempfile.mkdtemp(prefix="lsm-columns-")
+        try:
+            rc, _, err = run(os.path.join(SRC, "tests", "data", "hostile", "tiny.yaml"), "--out",
+                             out, "--quiet", "--set", "time.duration=10")
+            self.assertEqual(rc, 0, err)
+            with open(os.path.join(out, "timeseries.csv")) as f:
+                header = f.readline().strip().split(",")
+            self.assertEqual(tuple(header), tuple(lsmio.COLUMNS))
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
+
 if __name__ == "__main__":
     RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
     unittest.main(argv=[sys.argv[0], "-v"])
