@@ -29,15 +29,9 @@ constexpr int kExitInternal = 1;
 extern "C" void on_stop_signal(int sig) {
     lsm::io::g_stop_signal = sig;
 }
-}  // namespace
 
-int main(int argc, char** argv) {
-    CLI::App app{
-        "lsm-runner: Lattice Solid Model with intrinsic friction (Place & Mora 1999).\n"
-        "Builds the lattice a YAML scenario describes, steps it, and writes DIR/summary.json\n"
-        "and DIR/timeseries.csv.\n"
-        "Exit codes: 0 success, 2 invalid input, 3 numerical failure, 4 output failure,\n"
-        "5 interrupted by SIGINT/SIGTERM (checkpoint written; continue with --resume)."};
+// What the command line asks for.
+struct Command {
     std::string scenario_path;
     std::string out_dir;
     std::vector<std::string> overrides;
@@ -47,30 +41,162 @@ int main(int argc, char** argv) {
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     int sweep_case = -1;
     std::string emit_slurm;
-    app.add_option("scenario", scenario_path, "Scenario file (YAML), see docs/SCENARIO.md")
+};
+
+void describe_options(CLI::App& app, Command& c) {
+    app.add_option("scenario", c.scenario_path, "Scenario file (YAML), see docs/SCENARIO.md")
         ->required();
-    app.add_option("--out", out_dir, "Output directory (default: runs/<scenario name>)");
-    app.add_option("--set", overrides,
+    app.add_option("--out", c.out_dir, "Output directory (default: runs/<scenario name>)");
+    app.add_option("--set", c.overrides,
                    "Override a scenario field, e.g. --set time.duration=500 (repeatable; the "
                    "same validation as the file)");
-    app.add_option("--threads", threads,
+    app.add_option("--threads", c.threads,
                    "OpenMP threads for the step (results are identical "
                    "for every thread count)")
         ->check(CLI::Range(1, 256));
-    app.add_flag("--quiet", quiet, "No progress output");
-    app.add_flag("--resume", resume,
+    app.add_flag("--quiet", c.quiet, "No progress output");
+    app.add_flag("--resume", c.resume,
                  "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
                  "the newest is damaged; a fresh run if there is none). Only fields marked "
                  "resume-safe in the schema (duration, output and checkpoint cadences) may differ");
-    app.add_option("-j,--jobs", jobs,
+    app.add_option("-j,--jobs", c.jobs,
                    "Sweeps: cases run at once as separate processes (default: the core count)")
         ->check(CLI::Range(1, 1024));
-    app.add_option("--sweep-case", sweep_case,
-                   "Sweeps: run only case N (what each parallel process or Slurm task does)")
-        ->check(CLI::Range(0, 1000000));
-    app.add_option("--emit-slurm", emit_slurm,
+    auto* one_case =
+        app.add_option("--sweep-case", c.sweep_case,
+                       "Sweeps: run only case N (what each parallel process or Slurm task does)")
+            ->check(CLI::Range(0, 1000000));
+    app.add_option("--emit-slurm", c.emit_slurm,
                    "Write a Slurm script to FILE and exit: a job array for a sweep (one case per "
-                   "task), one job otherwise");
+                   "task), one job otherwise")
+        ->excludes(one_case);
+}
+
+// Signals stop the run at its next step boundary (checkpoint written, exit 5); system calls
+// they interrupt restart. A sweep's wait for its cases must be interrupted instead, so that the
+// signal can be forwarded to them.
+void catch_stop_signals(bool interrupt_waits) {
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = interrupt_waits ? 0 : SA_RESTART;
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+}
+
+lsm::io::SweepOptions sweep_options(const Command& c, const std::string& base) {
+    lsm::io::SweepOptions so;
+    so.scenario_path = c.scenario_path;
+    so.user_overrides = c.overrides;
+    so.out_dir = base;
+    so.jobs = c.jobs;
+    so.threads = c.threads;
+    so.quiet = c.quiet;
+    return so;
+}
+
+int run_one(const Command& c, const lsm::io::LoadedScenario& sc, lsm::io::RunOptions opt) {
+    opt.threads = c.threads;
+    opt.quiet = c.quiet;
+    opt.resume = c.resume;
+    catch_stop_signals(/*interrupt_waits=*/false);
+    const auto summary = lsm::io::run_scenario(sc, opt);
+    if (!c.quiet)
+        std::fprintf(stderr, "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
+                     sc.params.name.c_str(),
+                     static_cast<long long>(summary["run"]["steps"].get<std::int64_t>()),
+                     summary["run"]["model_time"].get<double>(),
+                     lsm::io::printable(opt.out_dir).c_str());
+    return 0;
+}
+
+// The scenario, its one case of a sweep (--sweep-case), the sweep's Slurm script, the sweep,
+// or the single run.
+int dispatch(const Command& c) {
+    lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(c.scenario_path, c.overrides);
+    const std::string base =
+        c.out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string() : c.out_dir;
+    const auto cases = lsm::io::expand_sweep(sc, c.overrides);
+    lsm::io::RunOptions opt;
+    opt.out_dir = base;
+    if (c.sweep_case >= 0) {
+        const auto q = static_cast<std::size_t>(c.sweep_case);
+        if (q >= cases.size())
+            throw lsm::io::ScenarioError(sc.source, 0, 0, "sweep",
+                                         "--sweep-case " + std::to_string(c.sweep_case) +
+                                             ": the scenario's sweep has " +
+                                             std::to_string(cases.size()) + " cases");
+        auto all = c.overrides;
+        for (const auto& o : cases[q].overrides) all.push_back(o);
+        sc = lsm::io::load_scenario_file(c.scenario_path, all);
+        opt.out_dir = (std::filesystem::path(base) / cases[q].name).string();
+        opt.sweep_case = {
+            {"index", c.sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
+        return run_one(c, sc, opt);
+    }
+    if (!c.emit_slurm.empty()) {
+        lsm::io::write_slurm_script(c.emit_slurm, sc, cases, sweep_options(c, base));
+        if (!c.quiet)
+            std::fprintf(stderr, "lsm-runner: wrote %s (%zu cases)\n",
+                         lsm::io::printable(c.emit_slurm).c_str(),
+                         std::max<std::size_t>(1, cases.size()));
+        return 0;
+    }
+    if (cases.empty()) return run_one(c, sc, opt);
+    catch_stop_signals(/*interrupt_waits=*/true);
+    const int rc = lsm::io::run_sweep(sc, cases, sweep_options(c, base));
+    if (!c.quiet)
+        std::fprintf(stderr, "lsm-runner: sweep of %zu cases %s; index in %s/sweep_index.json\n",
+                     cases.size(), rc == 0 ? "completed" : "incomplete",
+                     lsm::io::printable(base).c_str());
+    return rc;
+}
+
+// The exit code of a failure, with its message on stderr (README "Exit codes").
+int report_failure() {
+    auto say = [](const char* what, const char* message) {
+        std::cerr << "lsm-runner: " << what << lsm::io::printable(message) << "\n";
+    };
+    try {
+        throw;
+    } catch (const lsm::io::ScenarioError& e) {
+        say("error: ", e.what());
+        return kExitInvalidInput;
+    } catch (const std::invalid_argument& e) {  // e.g. a friction method this build lacks
+        say("error: ", e.what());
+        return kExitInvalidInput;
+    } catch (const lsm::io::Interrupted& e) {
+        say("", e.what());
+        return kExitInterrupted;
+    } catch (const lsm::NumericalFailure& e) {
+        say("", e.what());
+        return kExitNumerical;
+    } catch (const lsm::io::OutputError& e) {
+        say("output error: ", e.what());
+        return kExitOutput;
+    } catch (const std::filesystem::filesystem_error& e) {
+        say("output error: ", e.what());
+        return kExitOutput;
+    } catch (const std::bad_alloc&) {
+        say("", "out of memory");
+        return kExitInternal;
+    } catch (const std::exception& e) {
+        say("internal error: ", e.what());
+        return kExitInternal;
+    }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{
+        "lsm-runner: Lattice Solid Model with intrinsic friction (Place & Mora 1999).\n"
+        "Builds the lattice a YAML scenario describes, steps it, and writes DIR/summary.json\n"
+        "and DIR/timeseries.csv.\n"
+        "Exit codes: 0 success, 2 invalid input, 3 numerical failure, 4 output failure,\n"
+        "5 interrupted by SIGINT/SIGTERM (checkpoint written; continue with --resume)."};
+    Command command;
+    describe_options(app, command);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -81,97 +207,9 @@ int main(int argc, char** argv) {
         app.exit(e);
         return kExitInvalidInput;
     }
-
     try {
-        lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(scenario_path, overrides);
-        const std::string base =
-            out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string() : out_dir;
-        const auto cases = lsm::io::expand_sweep(sc, overrides);
-        lsm::io::RunOptions opt;
-        opt.out_dir = base;
-        if (sweep_case >= 0) {
-            const auto q = static_cast<std::size_t>(sweep_case);
-            if (q >= cases.size())
-                throw lsm::io::ScenarioError(sc.source, 0, 0, "sweep",
-                                             "--sweep-case " + std::to_string(sweep_case) +
-                                                 ": the scenario's sweep has " +
-                                                 std::to_string(cases.size()) + " cases");
-            auto all = overrides;
-            for (const auto& o : cases[q].overrides) all.push_back(o);
-            sc = lsm::io::load_scenario_file(scenario_path, all);
-            opt.out_dir = (std::filesystem::path(base) / cases[q].name).string();
-            opt.sweep_case = {
-                {"index", sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
-        } else if (!emit_slurm.empty()) {
-            lsm::io::SweepOptions so;
-            so.scenario_path = scenario_path;
-            so.user_overrides = overrides;
-            so.out_dir = base;
-            so.threads = threads;
-            lsm::io::write_slurm_script(emit_slurm, sc, cases, so);
-            if (!quiet)
-                std::fprintf(stderr, "lsm-runner: wrote %s (%zu cases)\n",
-                             lsm::io::printable(emit_slurm).c_str(),
-                             std::max<std::size_t>(1, cases.size()));
-            return 0;
-        } else if (!cases.empty()) {
-            lsm::io::SweepOptions so;
-            so.scenario_path = scenario_path;
-            so.user_overrides = overrides;
-            so.out_dir = base;
-            so.jobs = jobs;
-            so.threads = threads;
-            so.quiet = quiet;
-            // Signals must interrupt the wait for the cases so that they can be forwarded.
-            struct sigaction sa {};
-            sa.sa_handler = on_stop_signal;
-            sigemptyset(&sa.sa_mask);
-            sa.sa_flags = 0;
-            sigaction(SIGINT, &sa, nullptr);
-            sigaction(SIGTERM, &sa, nullptr);
-            const int rc = lsm::io::run_sweep(sc, cases, so);
-            if (!quiet)
-                std::fprintf(stderr,
-                             "lsm-runner: sweep of %zu cases %s; index in %s/sweep_index.json\n",
-                             cases.size(), rc == 0 ? "completed" : "incomplete", base.c_str());
-            return rc;
-        }
-        opt.threads = threads;
-        opt.quiet = quiet;
-        opt.resume = resume;
-        std::signal(SIGINT, on_stop_signal);
-        std::signal(SIGTERM, on_stop_signal);
-        const auto summary = lsm::io::run_scenario(sc, opt);
-        if (!quiet)
-            std::fprintf(stderr,
-                         "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
-                         sc.params.name.c_str(),
-                         static_cast<long long>(summary["run"]["steps"].get<std::int64_t>()),
-                         summary["run"]["model_time"].get<double>(), opt.out_dir.c_str());
-        return 0;
-    } catch (const lsm::io::ScenarioError& e) {
-        std::cerr << "lsm-runner: error: " << lsm::io::printable(e.what()) << "\n";
-        return kExitInvalidInput;
-    } catch (const std::invalid_argument& e) {  // e.g. a friction method this build lacks
-        std::cerr << "lsm-runner: error: " << lsm::io::printable(e.what()) << "\n";
-        return kExitInvalidInput;
-    } catch (const lsm::io::Interrupted& e) {
-        std::cerr << "lsm-runner: " << lsm::io::printable(e.what()) << "\n";
-        return kExitInterrupted;
-    } catch (const lsm::NumericalFailure& e) {
-        std::cerr << "lsm-runner: " << lsm::io::printable(e.what()) << "\n";
-        return kExitNumerical;
-    } catch (const lsm::io::OutputError& e) {
-        std::cerr << "lsm-runner: output error: " << lsm::io::printable(e.what()) << "\n";
-        return kExitOutput;
-    } catch (const std::filesystem::filesystem_error& e) {
-        std::cerr << "lsm-runner: output error: " << lsm::io::printable(e.what()) << "\n";
-        return kExitOutput;
-    } catch (const std::bad_alloc&) {
-        std::cerr << "lsm-runner: out of memory\n";
-        return kExitInternal;
-    } catch (const std::exception& e) {
-        std::cerr << "lsm-runner: internal error: " << lsm::io::printable(e.what()) << "\n";
-        return kExitInternal;
+        return dispatch(command);
+    } catch (...) {
+        return report_failure();
     }
 }
