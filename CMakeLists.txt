@@ -80,6 +80,9 @@ add_library(lsm_core
   src/lsm/state_check.cpp
   src/lsm/digest.cpp)
 target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+# Eigen (the friction solve's small dense factors) as scalar code: its vector kernels would use
+# FMA and sum in another order with -march=native, and results must not depend on the CPU.
+target_compile_definitions(lsm_core PUBLIC EIGEN_DONT_VECTORIZE)
 target_link_libraries(lsm_core
   PUBLIC lsm_params Eigen3::Eigen OpenMP::OpenMP_CXX
   PRIVATE lsm_warnings SuiteSparse::KLU SuiteSparse::CHOLMOD OpenSSL::Crypto)

@@ -9,6 +9,8 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
+#include <map>
+#include <memory>
 #include <string>
 
 #include "lsm/contacts.hpp"
@@ -195,6 +197,104 @@ BENCHMARK(BM_FrictionSolve)
     ->Arg(1024)
     ->ArgName("nx")
     ->Unit(benchmark::kMicrosecond);
+
+// ---- the gouge (scenarios/gouge.yaml scaled by nx: blocks 3/8 and gouge 1/4 of nx rows) ----
+
+Params gouge(int nx) {
+    Params p;
+    p.geometry.nx = nx;
+    p.geometry.block_rows = 3 * nx / 8;
+    p.geometry.gouge.rows = nx / 4;
+    p.material.mu = 0.42;
+    p.material.r_break.grain = 1.5;
+    p.material.r_break.between_grains = kUnbonded;
+    p.material.r_break.gouge_block = kUnbonded;
+    p.material.r_break.block = kUnbreakable;
+    p.loading.sigma_n_mpa = 150.0;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.policy = DtPolicy::adaptive;
+    p.time.dt = 0.2;
+    return p;
+}
+
+// A gouge of nx x nx particles stepped to model time 400 (the layer pressed together and
+// sheared: ~5,700 touching pairs at nx = 128, most of them dynamic). Built once per size.
+const Simulation& loaded_gouge(int nx) {
+    static std::map<int, std::unique_ptr<Simulation>> built;
+    auto& sim = built[nx];
+    if (!sim) {
+        const int threads = omp_get_max_threads();
+        omp_set_num_threads(1);  // the same State whatever the benchmark's thread count
+        sim = std::make_unique<Simulation>(build_two_blocks(gouge(nx)));
+        while (sim->state().time < 400.0) sim->step();
+        omp_set_num_threads(threads);
+    }
+    return *sim;
+}
+
+// One lsm friction solve of a real gouge half step: the State's velocities as the start, the
+// frictionless end of the first (implicit) half kick from the Workspace's elastic forces and
+// responses, the State's friction memory; the solve repeated from that memory.
+void BM_GougeFrictionSolve(benchmark::State& st) {
+    omp_set_num_threads(static_cast<int>(st.range(1)));
+    const Simulation& sim = loaded_gouge(static_cast<int>(st.range(0)));
+    const Model& m = sim.model();
+    const Workspace& ws = sim.workspace();
+    const State& s = sim.state();
+    HalfStep hs;
+    hs.h = 0.5 * s.dt.next;
+    std::vector<double> vfx(s.vx), vfz(s.vz);
+    for (std::size_t p = 0; p < vfx.size(); ++p) {
+        if (ws.response[p] == 0.0) continue;  // plates: prescribed
+        vfx[p] = (s.vx[p] + hs.h * ws.fx[p] / m.mass) * ws.response[p];
+        vfz[p] = (s.vz[p] + hs.h * ws.fz[p] / m.mass) * ws.response[p];
+    }
+    hs.vx_start = s.vx.data();
+    hs.vz_start = s.vz.data();
+    hs.vx_free = vfx.data();
+    hs.vz_free = vfz.data();
+    hs.response = ws.response.data();
+    auto solver = make_friction_solver(m);
+    FrictionCounters counters;
+    FrictionOutput out;
+    FrictionPairs memory;
+    for (auto _ : st) {
+        memory = s.pairs;
+        solver->solve(m, ws.contacts, hs, memory, counters, out);
+    }
+    st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(ws.contacts.size()));
+    st.counters["pairs"] = static_cast<double>(ws.contacts.size());
+    {
+        std::vector<int> deg(static_cast<std::size_t>(m.n), 0);
+        for (const Contact& c : ws.contacts)
+            ++deg[static_cast<std::size_t>(c.i)], ++deg[static_cast<std::size_t>(c.j)];
+        double nnz = 0;
+        for (const Contact& c : ws.contacts)
+            nnz += deg[static_cast<std::size_t>(c.i)] + deg[static_cast<std::size_t>(c.j)] - 1;
+        st.counters["nnz"] = nnz;
+        int stat = 0;
+        for (auto x : s.pairs.state) stat += x == 1 || x == 2;
+        st.counters["static"] = stat;
+    }
+    st.counters["newton"] =
+        static_cast<double>(counters.newton_iterations) / static_cast<double>(st.iterations());
+    st.counters["unconverged"] = static_cast<double>(counters.unconverged);
+}
+BENCHMARK(BM_GougeFrictionSolve)
+    ->ArgsProduct({{32, 64, 128}, {1}})
+    ->Args({128, 2})
+    ->ArgNames({"nx", "threads"})
+    ->Unit(benchmark::kMicrosecond);
+
+// A whole gouge step (adaptive dt, lsm friction) from the loaded nx = 128 gouge.
+void BM_GougeStep(benchmark::State& st) {
+    omp_set_num_threads(static_cast<int>(st.range(0)));
+    Simulation sim(build_two_blocks(gouge(128)));
+    sim.set_state(loaded_gouge(128).state());  // every run starts from the same State
+    for (auto _ : st) sim.step();
+    count_steps(st, sim);
+}
+BENCHMARK(BM_GougeStep)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iterator>
 #include <limits>
 #include <sstream>
 #include <vector>
@@ -62,6 +63,14 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
             j["factorizations"] = {{"ldl", c.factorizations},
                                    {"ldl_row_updates", c.factor_updates},
                                    {"klu_fallback", c.klu_factorizations}};
+            // The Newton systems split into the components of their free pairs.
+            j["components"] = {
+                {"factored_dense", c.component_factorizations_dense},
+                {"factored_sparse", c.component_factorizations_sparse},
+                {"reused", c.components_reused},
+                {"largest", c.largest_component},
+                {"size_histogram", std::vector<std::int64_t>(std::begin(c.component_sizes),
+                                                             std::end(c.component_sizes))}};
             break;
         case FrictionMethod::iterative:
             j["iterations_mean"] = solves > 0 ? static_cast<double>(c.iterations) / solves : 0.0;

@@ -46,20 +46,15 @@ class LsmFriction final : public FrictionSolver {
   public:
     explicit LsmFriction(const LsmParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::lsm; }
-    std::int64_t pattern_analyses() const override { return analyses_; }
+    std::int64_t pattern_analyses() const override { return blocks_.analyses(); }
 
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
-        if (update_coupling_pattern(contacts, g_)) {
-            ldl_.analyze(g_.n, g_.col_begin, g_.row);
-            klu_ready_ = false;  // KLU, the fallback, analyses the new pattern when first needed
-            ++analyses_;
-        }
+        update_coupling_pattern(contacts, g_);
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
-        klu_.begin_solve();
-        holder_ = Holder::none;  // G changed: no factor of this solve yet
+        blocks_.begin_solve();  // G changed: no factor of this solve is kept
         ad_.resize(n);
         gpp_.resize(n);
         double gmax = 0.0;
@@ -183,7 +178,8 @@ class LsmFriction final : public FrictionSolver {
   private:
     // Newton solution on the current sets: free rows G_FF f_F = -(w_free_F + G_FB f_B) (the
     // paper's linear system, Eq. 55), other rows keep their value. Result in rhs_.
-    bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt) {
+    bool solve_on_sets(const std::vector<double>& f,
+                                                 FrictionCounters& cnt) {
         const std::size_t n = f.size();
         rhs_.resize(n);
         for (std::size_t p = 0; p < n; ++p) rhs_[p] = kind_[p] == kFree ? -wfree_[p] : f[p];
@@ -195,62 +191,17 @@ class LsmFriction final : public FrictionSolver {
             }
         }
         // The matrix depends only on which pairs are free (G and the shift are fixed within a
-        // solve): a Newton step on the free set of the last factorization reuses that factor,
-        // which is the factor a new factorization would compute, bit for bit (measured: a
-        // quarter of the gouge's Newton steps, e.g. the outer bouncing loop's re-solves).
+        // solve), and it is block diagonal over the components of the free pairs: a Newton
+        // step refactors only the components whose pairs changed, and keeps the factor of the
+        // others, which is the factor a new factorization would compute, bit for bit.
         free_now_.resize(n);
         for (std::size_t p = 0; p < n; ++p) free_now_[p] = kind_[p] == kFree ? 1 : 0;
-        const bool same_set = holder_ != Holder::none && factored_free_ == free_now_;
-        // Few pairs changed set: update the LDL' factor row by row (cholmod_rowdel/rowadd)
-        // instead of factoring again; past kMaxRowUpdates a fresh factor is cheaper.
-        const auto entry = [this](int s, int c) { return newton_entry(s, c); };
-        if (!same_set) {
-            if (holder_ == Holder::ldl && ldl_.update(entry, free_now_, kMaxRowUpdates)) {
-                factored_free_ = free_now_;
-                ++cnt.factor_updates;
-            } else if (!factor_on_sets(cnt)) {
-                return false;
-            }
-        }
-        if (holder_ == Holder::ldl)
-            ldl_.solve(rhs_);
-        else
-            klu_.solve(rhs_);
-        return true;
-    }
-
-    // Entry s (in column c) of the Newton matrix of the current sets: G plus the shift where
-    // row and column are free, identity elsewhere.
-    double newton_entry(int s, int c) const {
-        const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(s)]);
-        const auto cc = static_cast<std::size_t>(c);
-        if (kind_[cc] == kFree && kind_[r] == kFree)
-            return g_.value[static_cast<std::size_t>(s)] + (r == cc ? shift_ : 0.0);
-        return r == cc ? 1.0 : 0.0;
-    }
-
-    // Factors the Newton matrix of the current sets (free_now_) afresh. LDL' first; KLU
-    // (counted) where D is not safely positive.
-    bool factor_on_sets(FrictionCounters& cnt) {
-        factored_free_ = free_now_;
-        holder_ = Holder::none;
-        const auto entry = [this](int s, int c) { return newton_entry(s, c); };
-        if (ldl_.factor(entry, factored_free_)) {
-            ++cnt.factorizations;
-            holder_ = Holder::ldl;
-            return true;
-        }
-        ax_.resize(g_.value.size());
-        for (int c = 0; c < g_.n; ++c)
-            for (int q = g_.col_begin[static_cast<std::size_t>(c)];
-                 q < g_.col_begin[static_cast<std::size_t>(c) + 1]; ++q)
-                ax_[static_cast<std::size_t>(q)] = entry(q, c);
-        if (!klu_ready_) {
-            klu_.analyze(g_.n, g_.col_begin, g_.row);
-            klu_ready_ = true;
-        }
-        if (!klu_.factor(ax_, cnt)) return false;
-        holder_ = Holder::klu;
+        bool factored = false;
+        const bool ok = blocks_.factor(g_.n, g_.col_begin.data(), g_.row.data(), g_.value.data(),
+                                       free_now_, shift_, cnt, factored);
+        if (factored) ++cnt.factorizations;
+        if (!ok) return false;
+        blocks_.solve(rhs_);
         return true;
     }
 
@@ -271,7 +222,8 @@ class LsmFriction final : public FrictionSolver {
     // active set, superlinear when it works); converged when the sets repeat and free pairs
     // end with |w| <= tolerance. It can cycle on non-M-matrix G: capped, then the monotone
     // method below takes over.
-    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt) {
+    bool active_set_newton(std::vector<double>& f,
+                                                     FrictionCounters& cnt) {
         const std::size_t n = f.size();
         int it = 0;
         bool converged = false;
@@ -391,17 +343,10 @@ class LsmFriction final : public FrictionSolver {
 
     LsmParams params_;
     ContactCoupling g_;
-    enum class Holder : std::uint8_t { none, ldl, klu };
-    Holder holder_ = Holder::none;             // which of the two holds the last factorization
-    std::vector<std::uint8_t> factored_free_;  // the free set it was made for
     std::vector<std::uint8_t> free_now_;
-    static constexpr std::size_t kMaxRowUpdates = 128;
-    Ldl ldl_;
-    Klu klu_;  // fallback where LDL' finds D not safely positive
-    bool klu_ready_ = false;
-    std::int64_t analyses_ = 0;
+    BlockSpd blocks_;  // the Newton matrix, factored by components of the free pairs
     double shift_ = 0.0;
-    std::vector<double> w0_, wfree_, w_, ad_, gpp_, ax_, rhs_;
+    std::vector<double> w0_, wfree_, w_, ad_, gpp_, rhs_;
     std::vector<Kind> kind_;
     std::vector<std::uint8_t> left_bouncing_;
 };

@@ -6,10 +6,13 @@
 #include <cholmod.h>
 #include <klu.h>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
 #include <algorithm>
 #include <array>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <utility>
 #include <vector>
@@ -325,6 +328,260 @@ class Ldl {
     std::vector<int> r_row_;                        // update(): the column being added
     std::vector<double> r_val_;
     std::vector<double> bx_, rhs_;
+};
+
+// The Newton matrix of one lsm solve, A = G_FF + shift I on the free rows and the identity on
+// the others, factored block by block. Pairs couple only through a shared particle, so A is
+// block diagonal over the connected components of the free pairs (two free pairs joined when
+// their entry of G is not zero): each component is factored and solved on its own, and its
+// result depends on its own entries alone. A component of one pair is a division; up to
+// kDenseMax pairs a dense Cholesky factor (Eigen's LLT, scalar code: the same bits with or
+// without -march=native); larger ones CHOLMOD's LDL' with their own AMD ordering; KLU's pivoted
+// LU where the factor is not safely positive. Within a solve (the same G) a component whose
+// pairs are those of a component factored before is the same matrix: its factor is kept,
+// which is the factor a new factorization would compute, bit for bit. Members of a component
+// are in ascending pair order and components in the order of their first pair, so everything
+// depends only on G, the shift and the free set.
+class BlockSpd {
+  public:
+    static constexpr int kDenseMax = 48;
+    static constexpr int kSizeBins = FrictionCounters::kComponentBins;
+
+    // A new G: nothing factored before is kept.
+    void begin_solve() {
+        for (const int b : current_) release(b);
+        current_.clear();
+    }
+
+    // Factors A for the free set `free_rows` (per pair, 1 = free) of the symmetric CSC matrix
+    // G (ap, ai, ax; both triangles, rows sorted). Returns false if some component could not
+    // be factored at all; `factored` tells whether any component was factored anew.
+    bool factor(int n, const int* ap, const int* ai, const double* ax,
+                const std::vector<std::uint8_t>& free_rows, double shift, FrictionCounters& cnt,
+                bool& factored) {
+        factored = false;
+        const auto un = static_cast<std::size_t>(n);
+        if (comp_.size() != un) {
+            comp_.assign(un, -1);
+            local_.assign(un, 0);
+            first_block_.assign(un, -1);
+        }
+        // Components by breadth-first search from each unlabelled free pair, in pair order.
+        std::fill(comp_.begin(), comp_.end(), -1);
+        members_.clear();
+        comp_begin_.assign(1, 0);
+        for (int p = 0; p < n; ++p) {
+            if (!free_rows[static_cast<std::size_t>(p)] || comp_[static_cast<std::size_t>(p)] >= 0)
+                continue;
+            const int id = static_cast<int>(comp_begin_.size()) - 1;
+            const std::size_t start = members_.size();
+            members_.push_back(p);
+            comp_[static_cast<std::size_t>(p)] = id;
+            for (std::size_t k = start; k < members_.size(); ++k) {
+                const int c = members_[k];
+                for (int q = ap[c]; q < ap[c + 1]; ++q) {
+                    const int r = ai[q];
+                    if (r == c || ax[q] == 0.0 || !free_rows[static_cast<std::size_t>(r)] ||
+                        comp_[static_cast<std::size_t>(r)] >= 0)
+                        continue;
+                    comp_[static_cast<std::size_t>(r)] = id;
+                    members_.push_back(r);
+                }
+            }
+            std::sort(members_.begin() + static_cast<std::ptrdiff_t>(start), members_.end());
+            comp_begin_.push_back(static_cast<int>(members_.size()));
+        }
+        // Keep the blocks of unchanged components, factor the others.
+        const std::size_t ncomp = comp_begin_.size() - 1;
+        next_.assign(ncomp, -1);
+        for (std::size_t c = 0; c < ncomp; ++c) {
+            const int* m = members_.data() + comp_begin_[c];
+            const int k = comp_begin_[c + 1] - comp_begin_[c];
+            const int old = first_block_[static_cast<std::size_t>(m[0])];
+            if (old >= 0 &&
+                blocks_[static_cast<std::size_t>(old)].members.size() ==
+                    static_cast<std::size_t>(k) &&
+                std::equal(m, m + k, blocks_[static_cast<std::size_t>(old)].members.begin())) {
+                next_[c] = old;
+                first_block_[static_cast<std::size_t>(m[0])] = -1;  // taken
+                ++cnt.components_reused;
+            }
+        }
+        for (const int b : current_) {  // blocks no component kept
+            const Block& blk = blocks_[static_cast<std::size_t>(b)];
+            if (first_block_[static_cast<std::size_t>(blk.members[0])] == b) release(b);
+        }
+        current_.clear();
+        bool ok = true;
+        for (std::size_t c = 0; c < ncomp; ++c) {
+            if (next_[c] < 0) {
+                next_[c] = acquire();
+                factored = true;
+                ok = factor_block(blocks_[static_cast<std::size_t>(next_[c])], c, ap, ai, ax, shift,
+                                  cnt) &&
+                     ok;
+            }
+            current_.push_back(next_[c]);
+        }
+        for (const int b : current_)
+            first_block_[static_cast<std::size_t>(
+                blocks_[static_cast<std::size_t>(b)].members[0])] = b;
+        return ok;
+    }
+
+    // b <- A^-1 b on the free rows (the others are identity rows: left as they are).
+    void solve(std::vector<double>& b) {
+        for (const int id : current_) {
+            Block& blk = blocks_[static_cast<std::size_t>(id)];
+            const auto k = static_cast<int>(blk.members.size());
+            if (blk.how == How::scalar) {
+                const auto p = static_cast<std::size_t>(blk.members[0]);
+                b[p] = b[p] / blk.l[0];
+                continue;
+            }
+            blk.x.resize(static_cast<std::size_t>(k));
+            for (int a = 0; a < k; ++a)
+                blk.x[static_cast<std::size_t>(a)] =
+                    b[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])];
+            if (blk.how == How::dense) {
+                const Eigen::Map<const Eigen::MatrixXd> l(blk.l.data(), k, k);
+                Eigen::Map<Eigen::VectorXd> x(blk.x.data(), k);
+                l.triangularView<Eigen::Lower>().solveInPlace(x);
+                l.triangularView<Eigen::Lower>().transpose().solveInPlace(x);
+            } else if (blk.how == How::sparse) {
+                blk.ldl->solve(blk.x);
+            } else {
+                blk.klu->solve(blk.x);
+            }
+            for (int a = 0; a < k; ++a)
+                b[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])] =
+                    blk.x[static_cast<std::size_t>(a)];
+        }
+    }
+
+    // CHOLMOD analyses of components (each component above kDenseMax pairs is analysed when
+    // factored).
+    std::int64_t analyses() const { return analyses_; }
+
+  private:
+    enum class How : std::uint8_t { scalar, dense, sparse, lu };
+    struct Block {
+        std::vector<int> members;  // pairs, ascending
+        How how = How::scalar;
+        std::vector<double> l;    // scalar: the diagonal; dense: the Cholesky factor (k x k)
+        std::vector<int> ap, ai;  // sparse and LU: the component's matrix, local indices
+        std::vector<double> ax, x;
+        std::unique_ptr<Ldl> ldl;
+        std::unique_ptr<Klu> klu;
+    };
+
+    int acquire() {
+        if (!pool_.empty()) {
+            const int b = pool_.back();
+            pool_.pop_back();
+            return b;
+        }
+        blocks_.emplace_back();
+        return static_cast<int>(blocks_.size()) - 1;
+    }
+    void release(int b) {
+        Block& blk = blocks_[static_cast<std::size_t>(b)];
+        if (!blk.members.empty() && first_block_[static_cast<std::size_t>(blk.members[0])] == b)
+            first_block_[static_cast<std::size_t>(blk.members[0])] = -1;
+        blk.members.clear();
+        pool_.push_back(b);
+    }
+
+    static int size_bin(int k) {
+        int bin = 0;
+        while (bin + 1 < kSizeBins && (k >> (bin + 1)) > 0) ++bin;
+        return bin;  // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
+    }
+
+    bool factor_block(Block& blk, std::size_t c, const int* ap, const int* ai, const double* ax,
+                      double shift, FrictionCounters& cnt) {
+        const int* m = members_.data() + comp_begin_[c];
+        const int k = comp_begin_[c + 1] - comp_begin_[c];
+        blk.members.assign(m, m + k);
+        ++cnt.component_sizes[size_bin(k)];
+        cnt.largest_component = std::max<std::int64_t>(cnt.largest_component, k);
+        const int id = static_cast<int>(c);
+        for (int a = 0; a < k; ++a) local_[static_cast<std::size_t>(m[a])] = a;
+        if (k <= kDenseMax) {
+            blk.l.assign(static_cast<std::size_t>(k) * static_cast<std::size_t>(k), 0.0);
+            for (int a = 0; a < k; ++a)
+                for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
+                    const int r = ai[q];
+                    if (comp_[static_cast<std::size_t>(r)] != id) continue;
+                    const int row = local_[static_cast<std::size_t>(r)];
+                    if (row < a) continue;  // the lower triangle is read
+                    blk.l[static_cast<std::size_t>(a) * static_cast<std::size_t>(k) +
+                          static_cast<std::size_t>(row)] = ax[q] + (r == m[a] ? shift : 0.0);
+                }
+            if (k == 1) {
+                blk.how = How::scalar;
+                ++cnt.component_factorizations_dense;
+                if (blk.l[0] > 0.0) return true;
+            } else {
+                Eigen::Map<Eigen::MatrixXd> a(blk.l.data(), k, k);
+                Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(a);
+                ++cnt.component_factorizations_dense;
+                if (llt.info() == Eigen::Success) {
+                    double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
+                    for (int j = 0; j < k; ++j) {
+                        const double d = a(j, j) * a(j, j);  // D of the LDL' factor
+                        dmin = std::min(dmin, d);
+                        dmax = std::max(dmax, d);
+                    }
+                    if (dmin > 1e-13 * dmax) {
+                        blk.how = How::dense;
+                        return true;
+                    }
+                }
+            }
+        }
+        // The component's own matrix (both triangles), for CHOLMOD or KLU.
+        blk.ap.assign(1, 0);
+        blk.ai.clear();
+        blk.ax.clear();
+        for (int a = 0; a < k; ++a) {
+            for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
+                const int r = ai[q];
+                if (comp_[static_cast<std::size_t>(r)] != id) continue;
+                blk.ai.push_back(local_[static_cast<std::size_t>(r)]);
+                blk.ax.push_back(ax[q] + (r == m[a] ? shift : 0.0));
+            }
+            blk.ap.push_back(static_cast<int>(blk.ai.size()));
+        }
+        if (k > kDenseMax) {
+            if (!blk.ldl) blk.ldl = std::make_unique<Ldl>();
+            blk.ldl->analyze(k, blk.ap, blk.ai);
+            ++analyses_;
+            ones_.assign(static_cast<std::size_t>(k), 1);
+            ++cnt.component_factorizations_sparse;
+            if (blk.ldl->factor([&](int s, int) { return blk.ax[static_cast<std::size_t>(s)]; },
+                                ones_)) {
+                blk.how = How::sparse;
+                return true;
+            }
+        }
+        if (!blk.klu) blk.klu = std::make_unique<Klu>();
+        blk.klu->analyze(k, blk.ap, blk.ai);
+        blk.how = How::lu;
+        return blk.klu->factor(blk.ax, cnt);
+    }
+
+    std::vector<Block> blocks_;
+    std::vector<int> pool_;         // free blocks
+    std::vector<int> current_;      // the blocks of the last factorization, by component
+    std::vector<int> next_;         // factor(): the block of each component
+    std::vector<int> comp_;         // per pair: its component in the last factorization, -1
+    std::vector<int> local_;        // per pair: its index within its component
+    std::vector<int> first_block_;  // per pair: the current block it is the first pair of, -1
+    std::vector<int> members_;      // pairs by component
+    std::vector<int> comp_begin_;   // component c: members_[comp_begin_[c] .. comp_begin_[c+1])
+    std::vector<std::uint8_t> ones_;
+    std::int64_t analyses_ = 0;
 };
 
 }  // namespace lsm

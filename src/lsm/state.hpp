@@ -67,13 +67,14 @@ struct Ledger {
 // Friction solver diagnostics over the run (SPEC §3, "diagnostics are data"). Part of State so
 // that a resumed run reports exactly what an uninterrupted one does.
 struct FrictionCounters {
-    std::int64_t solves = 0;                 // half steps in which the friction solver ran
-    std::int64_t pair_solves = 0;            // sum over solves of the number of pairs
-    std::int64_t newton_iterations = 0;      // lsm: active-set Newton iterations, all solves
-    std::int64_t newton_max = 0;             // lsm: most Newton iterations in one solve
-    std::int64_t state_iterations = 0;       // lsm: outer state (bouncing) loop iterations
-    std::int64_t iterations = 0;             // iterative: Jacobi sweeps, all solves
-    std::int64_t oscillations = 0;           // iterative: static<->dynamic flips inside a solve
+    static constexpr int kComponentBins = 12;  // component sizes 1, 2-3, 4-7, ..., >= 2048
+    std::int64_t solves = 0;                   // half steps in which the friction solver ran
+    std::int64_t pair_solves = 0;              // sum over solves of the number of pairs
+    std::int64_t newton_iterations = 0;        // lsm: active-set Newton iterations, all solves
+    std::int64_t newton_max = 0;               // lsm: most Newton iterations in one solve
+    std::int64_t state_iterations = 0;         // lsm: outer state (bouncing) loop iterations
+    std::int64_t iterations = 0;               // iterative: Jacobi sweeps, all solves
+    std::int64_t oscillations = 0;             // iterative: static<->dynamic flips inside a solve
     std::int64_t primal_rescues = 0;         // lsm: solves finished by the primal active-set method
     std::int64_t pgs_rescues = 0;            // lsm: solves finished by the projected Gauss-Seidel
     std::int64_t unconverged = 0;            // solves that hit the paper's fallback (Sec. "lsm")
@@ -88,6 +89,12 @@ struct FrictionCounters {
     std::int64_t cundall_dt_violations = 0;  // half steps above the Eq. 38 bound
     double max_slip_residual = 0.0;          // max |w_end| of static/stopping pairs
     double max_kkt_residual = 0.0;           // max natural residual |f - clip(f - w/G_pp)|
+    // lsm: the Newton systems factored by the connected components of their free pairs.
+    std::int64_t component_factorizations_dense = 0;   // components of <= 48 pairs factored
+    std::int64_t component_factorizations_sparse = 0;  // larger ones (CHOLMOD LDL', own AMD)
+    std::int64_t components_reused = 0;  // unchanged components whose factor was kept (same G)
+    std::int64_t largest_component = 0;  // most pairs in one factored component
+    std::int64_t component_sizes[kComponentBins] = {};  // factored components by size, log2 bins
 };
 
 // Time-step record and the memory of the adaptive rule (Eqs. 98-100).
@@ -117,9 +124,9 @@ struct State {
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 6;
+inline constexpr int kStateLayoutVersion = 7;
 static_assert(sizeof(Ledger) == 18 * 8, "Ledger changed: bump kStateLayoutVersion");
-static_assert(sizeof(FrictionCounters) == 20 * 8,
+static_assert(sizeof(FrictionCounters) == (24 + FrictionCounters::kComponentBins) * 8,
               "FrictionCounters changed: bump kStateLayoutVersion");
 static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8,
               "DtRecord changed: bump kStateLayoutVersion");
