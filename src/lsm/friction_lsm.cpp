@@ -23,6 +23,7 @@
 // and the loop repeats until the bouncing set and their tau' settle (Table III).
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -54,7 +55,7 @@ class LsmFriction final : public FrictionSolver {
         update_coupling_pattern(contacts, g_);
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
-        blocks_.begin_solve();  // G changed: no factor of this solve is kept
+        blocks_.begin_solve(g_.n);  // G changed: no factor of this solve is kept
         ad_.resize(n);
         gpp_.resize(n);
         double gmax = 0.0;
@@ -177,31 +178,55 @@ class LsmFriction final : public FrictionSolver {
 
   private:
     // Newton solution on the current sets: free rows G_FF f_F = -(w_free_F + G_FB f_B) (the
-    // paper's linear system, Eq. 55), other rows keep their value. Result in rhs_.
-    bool solve_on_sets(const std::vector<double>& f,
-                                                 FrictionCounters& cnt) {
+    // paper's linear system, Eq. 55), other rows keep their value. The matrix depends only on
+    // which pairs are free (G and the shift are fixed within a solve) and is block diagonal
+    // over the components of the free pairs (BlockSpd): a Newton step refactors only the
+    // components whose pairs changed. `moved` null: every component is solved (result in rhs_
+    // for every free pair); otherwise only the new components and those next to a bound pair
+    // in `moved` (the bound pairs whose value changed since the last call; the right side of
+    // no other component changed). The solved blocks are listed in solved_.
+    bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt,
+                       const std::vector<int>* moved) {
         const std::size_t n = f.size();
         rhs_.resize(n);
-        for (std::size_t p = 0; p < n; ++p) rhs_[p] = kind_[p] == kFree ? -wfree_[p] : f[p];
-        for (std::size_t c = 0; c < n; ++c) {  // bound columns move the free rows' right side
-            if (kind_[c] == kFree) continue;
-            for (int q = g_.col_begin[c]; q < g_.col_begin[c + 1]; ++q) {
-                const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
-                if (kind_[r] == kFree) rhs_[r] -= g_.value[static_cast<std::size_t>(q)] * f[c];
-            }
-        }
-        // The matrix depends only on which pairs are free (G and the shift are fixed within a
-        // solve), and it is block diagonal over the components of the free pairs: a Newton
-        // step refactors only the components whose pairs changed, and keeps the factor of the
-        // others, which is the factor a new factorization would compute, bit for bit.
         free_now_.resize(n);
         for (std::size_t p = 0; p < n; ++p) free_now_[p] = kind_[p] == kFree ? 1 : 0;
-        bool factored = false;
-        const bool ok = blocks_.factor(g_.n, g_.col_begin.data(), g_.row.data(), g_.value.data(),
-                                       free_now_, shift_, cnt, factored);
-        if (factored) ++cnt.factorizations;
+        const bool ok = blocks_.factor(g_.col_begin.data(), g_.row.data(), g_.value.data(),
+                                       free_now_, shift_, cnt);
+        if (!blocks_.fresh().empty()) ++cnt.factorizations;
         if (!ok) return false;
-        blocks_.solve(rhs_);
+        solved_.clear();
+        if (!moved) {
+            blocks_.for_each_block([this](int b) { solved_.push_back(b); });
+        } else {
+            solved_ = blocks_.fresh();
+            block_mark_.resize(blocks_.block_slots(), 0);
+            ++block_tick_;
+            for (const int b : solved_) block_mark_[static_cast<std::size_t>(b)] = block_tick_;
+            for (const int c : *moved)
+                for (int q = g_.col_begin[static_cast<std::size_t>(c)];
+                     q < g_.col_begin[static_cast<std::size_t>(c) + 1]; ++q) {
+                    const int r = g_.row[static_cast<std::size_t>(q)];
+                    if (kind_[static_cast<std::size_t>(r)] != kFree) continue;
+                    const auto b = static_cast<std::size_t>(blocks_.block_of(r));
+                    if (block_mark_[b] == block_tick_) continue;
+                    block_mark_[b] = block_tick_;
+                    solved_.push_back(static_cast<int>(b));
+                }
+        }
+        for (const int b : solved_) {
+            // Right side by rows, bound columns in ascending order (G is exactly symmetric).
+            for (const int p : blocks_.members(b)) {
+                const auto up = static_cast<std::size_t>(p);
+                double v = -wfree_[up];
+                for (int q = g_.col_begin[up]; q < g_.col_begin[up + 1]; ++q) {
+                    const auto c = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
+                    if (kind_[c] != kFree) v -= g_.value[static_cast<std::size_t>(q)] * f[c];
+                }
+                rhs_[up] = v;
+            }
+            blocks_.solve(b, rhs_);
+        }
         return true;
     }
 
@@ -222,27 +247,81 @@ class LsmFriction final : public FrictionSolver {
     // active set, superlinear when it works); converged when the sets repeat and free pairs
     // end with |w| <= tolerance. It can cycle on non-M-matrix G: capped, then the monotone
     // method below takes over.
-    bool active_set_newton(std::vector<double>& f,
-                                                     FrictionCounters& cnt) {
+    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt) {
         const std::size_t n = f.size();
         int it = 0;
         bool converged = false;
+        // After the first step only what changed is redone: the pairs that changed set, the
+        // components they touch, and the end slips next to a pair whose f changed. Each value
+        // is computed as the full step computes it (rows of a symmetric G in ascending order),
+        // so the result is the same, bit for bit, as redoing everything.
+        const auto same_bits = [](double a, double b) {
+            return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+        };
+        row_mark_.assign(n, 0);
+        row_tick_ = 0;
         while (it < params_.max_newton_iterations) {
             ++it;
-            set_bound_values(f);
-            if (!solve_on_sets(f, cnt)) break;
-            for (std::size_t p = 0; p < n; ++p)
-                if (kind_[p] == kFree) f[p] = rhs_[p];
-            end_slips(g_, wfree_, f, w_);
-            bool same = true;
-            for (std::size_t p = 0; p < n; ++p) {
+            if (it == 1) {
+                set_bound_values(f);
+                if (!solve_on_sets(f, cnt, nullptr)) break;
+                for (std::size_t p = 0; p < n; ++p)
+                    if (kind_[p] == kFree) f[p] = rhs_[p];
+                end_slips(g_, wfree_, f, w_);
+                rows_.resize(n);
+                for (std::size_t p = 0; p < n; ++p) rows_[p] = static_cast<int>(p);
+            } else {
+                moved_.clear();
+                for (const int p : changed_) {
+                    const auto up = static_cast<std::size_t>(p);
+                    if (kind_[up] == kFree) continue;
+                    const double v = kind_[up] == kUpper ? ad_[up] : -ad_[up];
+                    if (same_bits(v, f[up])) continue;
+                    f[up] = v;
+                    moved_.push_back(p);
+                }
+                if (!solve_on_sets(f, cnt, &moved_)) break;
+                for (const int b : solved_)
+                    for (const int p : blocks_.members(b)) {
+                        const auto up = static_cast<std::size_t>(p);
+                        if (same_bits(rhs_[up], f[up])) continue;
+                        f[up] = rhs_[up];
+                        moved_.push_back(p);
+                    }
+                // End slips of the rows next to a pair whose f changed, as end_slips() does.
+                ++row_tick_;
+                rows_.clear();
+                for (const int p : moved_)
+                    for (int q = g_.col_begin[static_cast<std::size_t>(p)];
+                         q < g_.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
+                        const auto r =
+                            static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
+                        if (row_mark_[r] == row_tick_) continue;
+                        row_mark_[r] = row_tick_;
+                        rows_.push_back(static_cast<int>(r));
+                    }
+                for (const int r : rows_) {
+                    const auto ur = static_cast<std::size_t>(r);
+                    double v = wfree_[ur];
+                    for (int q = g_.col_begin[ur]; q < g_.col_begin[ur + 1]; ++q) {
+                        const double fp =
+                            f[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])];
+                        if (fp == 0.0) continue;
+                        v += g_.value[static_cast<std::size_t>(q)] * fp;
+                    }
+                    w_[ur] = v;
+                }
+            }
+            changed_.clear();
+            for (const int r : rows_) {
+                const auto p = static_cast<std::size_t>(r);
                 if (kind_[p] == kFixed) continue;
                 const double y = f[p] - w_[p] / gpp_[p];
                 const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
-                if (k != kind_[p]) same = false;
+                if (k != kind_[p]) changed_.push_back(r);
                 kind_[p] = k;
             }
-            if (same) {
+            if (changed_.empty()) {
                 converged = free_pairs_static();
                 break;
             }
@@ -265,7 +344,7 @@ class LsmFriction final : public FrictionSolver {
         const int max_it = 4 * static_cast<int>(n) + 20;
         for (int it = 1; it <= max_it; ++it) {
             ++cnt.newton_iterations;
-            if (!solve_on_sets(f, cnt)) return false;
+            if (!solve_on_sets(f, cnt, nullptr)) return false;
             double alpha = 1.0;
             std::size_t block = n;
             for (std::size_t p = 0; p < n; ++p) {
@@ -344,7 +423,13 @@ class LsmFriction final : public FrictionSolver {
     LsmParams params_;
     ContactCoupling g_;
     std::vector<std::uint8_t> free_now_;
-    BlockSpd blocks_;  // the Newton matrix, factored by components of the free pairs
+    BlockSpd blocks_;           // the Newton matrix, factored by components of the free pairs
+    std::vector<int> solved_;   // solve_on_sets(): the blocks it solved
+    std::vector<int> changed_;  // active_set_newton(): pairs that changed set in the last step
+    std::vector<int> moved_;    // ... pairs whose f changed
+    std::vector<int> rows_;     // ... rows whose end slip was recomputed
+    std::vector<std::uint32_t> block_mark_, row_mark_;
+    std::uint32_t block_tick_ = 0, row_tick_ = 0;
     double shift_ = 0.0;
     std::vector<double> w0_, wfree_, w_, ad_, gpp_, rhs_;
     std::vector<Kind> kind_;

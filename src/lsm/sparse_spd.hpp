@@ -337,127 +337,114 @@ class Ldl {
 // result depends on its own entries alone. A component of one pair is a division; up to
 // kDenseMax pairs a dense Cholesky factor (Eigen's LLT, scalar code: the same bits with or
 // without -march=native); larger ones CHOLMOD's LDL' with their own AMD ordering; KLU's pivoted
-// LU where the factor is not safely positive. Within a solve (the same G) a component whose
-// pairs are those of a component factored before is the same matrix: its factor is kept,
-// which is the factor a new factorization would compute, bit for bit. Members of a component
-// are in ascending pair order and components in the order of their first pair, so everything
-// depends only on G, the shift and the free set.
+// LU where the factor is not safely positive.
+// Within a solve (the same G) the free set changes by a few pairs per Newton step: factor()
+// dissolves only the components that lost a pair or touch a pair that joined, and forms and
+// factors the new components there. A component is defined by the free set alone and its
+// pairs are kept in ascending order, so a kept factor is the one a fresh factorization of
+// the whole matrix would compute, bit for bit.
 class BlockSpd {
   public:
     static constexpr int kDenseMax = 48;
     static constexpr int kSizeBins = FrictionCounters::kComponentBins;
 
-    // A new G: nothing factored before is kept.
-    void begin_solve() {
-        for (const int b : current_) release(b);
-        current_.clear();
+    // A new G with n pairs: every component is dissolved.
+    void begin_solve(int n) {
+        for (std::size_t b = 0; b < blocks_.size(); ++b)
+            if (live_[b]) dissolve(static_cast<int>(b));
+        seeds_.clear();
+        comp_.assign(static_cast<std::size_t>(n), -1);
+        in_.assign(static_cast<std::size_t>(n), 0);
     }
 
-    // Factors A for the free set `free_rows` (per pair, 1 = free) of the symmetric CSC matrix
-    // G (ap, ai, ax; both triangles, rows sorted). Returns false if some component could not
-    // be factored at all; `factored` tells whether any component was factored anew.
-    bool factor(int n, const int* ap, const int* ai, const double* ax,
-                const std::vector<std::uint8_t>& free_rows, double shift, FrictionCounters& cnt,
-                bool& factored) {
-        factored = false;
-        const auto un = static_cast<std::size_t>(n);
-        if (comp_.size() != un) {
-            comp_.assign(un, -1);
-            local_.assign(un, 0);
-            first_block_.assign(un, -1);
-        }
-        // Components by breadth-first search from each unlabelled free pair, in pair order.
-        std::fill(comp_.begin(), comp_.end(), -1);
-        members_.clear();
-        comp_begin_.assign(1, 0);
+    // Brings the factor to the free set `free_rows` (per pair, 1 = free) of the symmetric CSC
+    // matrix G (ap, ai, ax; both triangles, rows sorted). Components factored anew are listed
+    // in fresh(). Returns false if some component could not be factored at all.
+    bool factor(const int* ap, const int* ai, const double* ax,
+                const std::vector<std::uint8_t>& free_rows, double shift, FrictionCounters& cnt) {
+        fresh_.clear();
+        seeds_.clear();
+        const auto n = static_cast<int>(in_.size());
         for (int p = 0; p < n; ++p) {
-            if (!free_rows[static_cast<std::size_t>(p)] || comp_[static_cast<std::size_t>(p)] >= 0)
-                continue;
-            const int id = static_cast<int>(comp_begin_.size()) - 1;
-            const std::size_t start = members_.size();
-            members_.push_back(p);
-            comp_[static_cast<std::size_t>(p)] = id;
-            for (std::size_t k = start; k < members_.size(); ++k) {
-                const int c = members_[k];
-                for (int q = ap[c]; q < ap[c + 1]; ++q) {
-                    const int r = ai[q];
-                    if (r == c || ax[q] == 0.0 || !free_rows[static_cast<std::size_t>(r)] ||
-                        comp_[static_cast<std::size_t>(r)] >= 0)
-                        continue;
-                    comp_[static_cast<std::size_t>(r)] = id;
-                    members_.push_back(r);
+            const auto up = static_cast<std::size_t>(p);
+            if (free_rows[up] == in_[up]) continue;
+            if (in_[up]) {
+                if (comp_[up] >= 0) dissolve(comp_[up]);
+            } else {
+                seeds_.push_back(p);
+                for (int q = ap[p]; q < ap[p + 1]; ++q) {
+                    const auto r = static_cast<std::size_t>(ai[q]);
+                    if (ax[q] != 0.0 && comp_[r] >= 0) dissolve(comp_[r]);
                 }
             }
-            std::sort(members_.begin() + static_cast<std::ptrdiff_t>(start), members_.end());
-            comp_begin_.push_back(static_cast<int>(members_.size()));
+            in_[up] = free_rows[up];
         }
-        // Keep the blocks of unchanged components, factor the others.
-        const std::size_t ncomp = comp_begin_.size() - 1;
-        next_.assign(ncomp, -1);
-        for (std::size_t c = 0; c < ncomp; ++c) {
-            const int* m = members_.data() + comp_begin_[c];
-            const int k = comp_begin_[c + 1] - comp_begin_[c];
-            const int old = first_block_[static_cast<std::size_t>(m[0])];
-            if (old >= 0 &&
-                blocks_[static_cast<std::size_t>(old)].members.size() ==
-                    static_cast<std::size_t>(k) &&
-                std::equal(m, m + k, blocks_[static_cast<std::size_t>(old)].members.begin())) {
-                next_[c] = old;
-                first_block_[static_cast<std::size_t>(m[0])] = -1;  // taken
-                ++cnt.components_reused;
-            }
-        }
-        for (const int b : current_) {  // blocks no component kept
-            const Block& blk = blocks_[static_cast<std::size_t>(b)];
-            if (first_block_[static_cast<std::size_t>(blk.members[0])] == b) release(b);
-        }
-        current_.clear();
+        // New components by breadth-first search from the pairs set loose.
         bool ok = true;
-        for (std::size_t c = 0; c < ncomp; ++c) {
-            if (next_[c] < 0) {
-                next_[c] = acquire();
-                factored = true;
-                ok = factor_block(blocks_[static_cast<std::size_t>(next_[c])], c, ap, ai, ax, shift,
-                                  cnt) &&
-                     ok;
+        for (const int s : seeds_) {
+            const auto us = static_cast<std::size_t>(s);
+            if (!in_[us] || comp_[us] >= 0) continue;
+            const int b = acquire();
+            Block& blk = blocks_[static_cast<std::size_t>(b)];
+            blk.members.assign(1, s);
+            comp_[us] = b;
+            for (std::size_t k = 0; k < blk.members.size(); ++k) {
+                const int c = blk.members[k];
+                for (int q = ap[c]; q < ap[c + 1]; ++q) {
+                    const auto r = static_cast<std::size_t>(ai[q]);
+                    if (ax[q] == 0.0 || !in_[r] || comp_[r] >= 0) continue;
+                    comp_[r] = b;
+                    blk.members.push_back(ai[q]);
+                }
             }
-            current_.push_back(next_[c]);
+            std::sort(blk.members.begin(), blk.members.end());
+            fresh_.push_back(b);
+            ok = factor_block(blk, b, ap, ai, ax, shift, cnt) && ok;
         }
-        for (const int b : current_)
-            first_block_[static_cast<std::size_t>(
-                blocks_[static_cast<std::size_t>(b)].members[0])] = b;
+        cnt.components_reused += live_count_ - static_cast<std::int64_t>(fresh_.size());
         return ok;
     }
 
-    // b <- A^-1 b on the free rows (the others are identity rows: left as they are).
-    void solve(std::vector<double>& b) {
-        for (const int id : current_) {
-            Block& blk = blocks_[static_cast<std::size_t>(id)];
-            const auto k = static_cast<int>(blk.members.size());
-            if (blk.how == How::scalar) {
-                const auto p = static_cast<std::size_t>(blk.members[0]);
-                b[p] = b[p] / blk.l[0];
-                continue;
-            }
-            blk.x.resize(static_cast<std::size_t>(k));
-            for (int a = 0; a < k; ++a)
-                blk.x[static_cast<std::size_t>(a)] =
-                    b[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])];
-            if (blk.how == How::dense) {
-                const Eigen::Map<const Eigen::MatrixXd> l(blk.l.data(), k, k);
-                Eigen::Map<Eigen::VectorXd> x(blk.x.data(), k);
-                l.triangularView<Eigen::Lower>().solveInPlace(x);
-                l.triangularView<Eigen::Lower>().transpose().solveInPlace(x);
-            } else if (blk.how == How::sparse) {
-                blk.ldl->solve(blk.x);
-            } else {
-                blk.klu->solve(blk.x);
-            }
-            for (int a = 0; a < k; ++a)
-                b[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])] =
-                    blk.x[static_cast<std::size_t>(a)];
+    // x <- A_b^-1 x on the pairs of block b (x indexed by pair).
+    void solve(int b, std::vector<double>& x) {
+        Block& blk = blocks_[static_cast<std::size_t>(b)];
+        const auto k = static_cast<int>(blk.members.size());
+        if (blk.how == How::scalar) {
+            const auto p = static_cast<std::size_t>(blk.members[0]);
+            x[p] = x[p] / blk.l[0];
+            return;
         }
+        blk.x.resize(static_cast<std::size_t>(k));
+        for (int a = 0; a < k; ++a)
+            blk.x[static_cast<std::size_t>(a)] =
+                x[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])];
+        if (blk.how == How::dense) {
+            const Eigen::Map<const Eigen::MatrixXd> l(blk.l.data(), k, k);
+            Eigen::Map<Eigen::VectorXd> v(blk.x.data(), k);
+            l.triangularView<Eigen::Lower>().solveInPlace(v);
+            l.triangularView<Eigen::Lower>().transpose().solveInPlace(v);
+        } else if (blk.how == How::sparse) {
+            blk.ldl->solve(blk.x);
+        } else {
+            blk.klu->solve(blk.x);
+        }
+        for (int a = 0; a < k; ++a)
+            x[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])] =
+                blk.x[static_cast<std::size_t>(a)];
     }
+
+    const std::vector<int>& fresh() const { return fresh_; }
+    int block_of(int p) const { return comp_[static_cast<std::size_t>(p)]; }
+    const std::vector<int>& members(int b) const {
+        return blocks_[static_cast<std::size_t>(b)].members;
+    }
+    // Every block of the current factor, in no particular order (results do not depend on it).
+    template <class F>
+    void for_each_block(F&& f) const {
+        for (std::size_t b = 0; b < blocks_.size(); ++b)
+            if (live_[b]) f(static_cast<int>(b));
+    }
+    std::size_t block_slots() const { return blocks_.size(); }
 
     // CHOLMOD analyses of components (each component above kDenseMax pairs is analysed when
     // factored).
@@ -476,19 +463,29 @@ class BlockSpd {
     };
 
     int acquire() {
+        int b;
         if (!pool_.empty()) {
-            const int b = pool_.back();
+            b = pool_.back();
             pool_.pop_back();
-            return b;
+        } else {
+            blocks_.emplace_back();
+            live_.push_back(0);
+            b = static_cast<int>(blocks_.size()) - 1;
         }
-        blocks_.emplace_back();
-        return static_cast<int>(blocks_.size()) - 1;
+        live_[static_cast<std::size_t>(b)] = 1;
+        ++live_count_;
+        return b;
     }
-    void release(int b) {
+    // The block's pairs are set loose (still free, in no component) and seed new components.
+    void dissolve(int b) {
         Block& blk = blocks_[static_cast<std::size_t>(b)];
-        if (!blk.members.empty() && first_block_[static_cast<std::size_t>(blk.members[0])] == b)
-            first_block_[static_cast<std::size_t>(blk.members[0])] = -1;
+        for (const int p : blk.members) {
+            comp_[static_cast<std::size_t>(p)] = -1;
+            seeds_.push_back(p);
+        }
         blk.members.clear();
+        live_[static_cast<std::size_t>(b)] = 0;
+        --live_count_;
         pool_.push_back(b);
     }
 
@@ -498,34 +495,32 @@ class BlockSpd {
         return bin;  // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
     }
 
-    bool factor_block(Block& blk, std::size_t c, const int* ap, const int* ai, const double* ax,
+    bool factor_block(Block& blk, int b, const int* ap, const int* ai, const double* ax,
                       double shift, FrictionCounters& cnt) {
-        const int* m = members_.data() + comp_begin_[c];
-        const int k = comp_begin_[c + 1] - comp_begin_[c];
-        blk.members.assign(m, m + k);
+        const int* m = blk.members.data();
+        const auto k = static_cast<int>(blk.members.size());
         ++cnt.component_sizes[size_bin(k)];
         cnt.largest_component = std::max<std::int64_t>(cnt.largest_component, k);
-        const int id = static_cast<int>(c);
+        local_.resize(comp_.size());
         for (int a = 0; a < k; ++a) local_[static_cast<std::size_t>(m[a])] = a;
         if (k <= kDenseMax) {
             blk.l.assign(static_cast<std::size_t>(k) * static_cast<std::size_t>(k), 0.0);
             for (int a = 0; a < k; ++a)
                 for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
                     const int r = ai[q];
-                    if (comp_[static_cast<std::size_t>(r)] != id) continue;
+                    if (comp_[static_cast<std::size_t>(r)] != b) continue;
                     const int row = local_[static_cast<std::size_t>(r)];
                     if (row < a) continue;  // the lower triangle is read
                     blk.l[static_cast<std::size_t>(a) * static_cast<std::size_t>(k) +
                           static_cast<std::size_t>(row)] = ax[q] + (r == m[a] ? shift : 0.0);
                 }
+            ++cnt.component_factorizations_dense;
             if (k == 1) {
                 blk.how = How::scalar;
-                ++cnt.component_factorizations_dense;
                 if (blk.l[0] > 0.0) return true;
             } else {
                 Eigen::Map<Eigen::MatrixXd> a(blk.l.data(), k, k);
                 Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(a);
-                ++cnt.component_factorizations_dense;
                 if (llt.info() == Eigen::Success) {
                     double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
                     for (int j = 0; j < k; ++j) {
@@ -547,7 +542,7 @@ class BlockSpd {
         for (int a = 0; a < k; ++a) {
             for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
                 const int r = ai[q];
-                if (comp_[static_cast<std::size_t>(r)] != id) continue;
+                if (comp_[static_cast<std::size_t>(r)] != b) continue;
                 blk.ai.push_back(local_[static_cast<std::size_t>(r)]);
                 blk.ax.push_back(ax[q] + (r == m[a] ? shift : 0.0));
             }
@@ -572,14 +567,14 @@ class BlockSpd {
     }
 
     std::vector<Block> blocks_;
-    std::vector<int> pool_;         // free blocks
-    std::vector<int> current_;      // the blocks of the last factorization, by component
-    std::vector<int> next_;         // factor(): the block of each component
-    std::vector<int> comp_;         // per pair: its component in the last factorization, -1
-    std::vector<int> local_;        // per pair: its index within its component
-    std::vector<int> first_block_;  // per pair: the current block it is the first pair of, -1
-    std::vector<int> members_;      // pairs by component
-    std::vector<int> comp_begin_;   // component c: members_[comp_begin_[c] .. comp_begin_[c+1])
+    std::vector<std::uint8_t> live_;  // per block: part of the current factor
+    std::int64_t live_count_ = 0;
+    std::vector<int> pool_;         // blocks not in use
+    std::vector<int> fresh_;        // blocks factored by the last factor()
+    std::vector<int> comp_;         // per pair: its block, -1 if none
+    std::vector<std::uint8_t> in_;  // per pair: free in the current factor
+    std::vector<int> local_;        // per pair: its index within its block
+    std::vector<int> seeds_;        // factor(): pairs set loose
     std::vector<std::uint8_t> ones_;
     std::int64_t analyses_ = 0;
 };
