@@ -42,6 +42,9 @@ double clip(double v, double lim) {
 double sign_of(double v) {
     return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
 }
+bool same_bits(double a, double b) {
+    return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 class LsmFriction final : public FrictionSolver {
   public:
@@ -88,16 +91,22 @@ class LsmFriction final : public FrictionSolver {
 
         left_bouncing_.assign(n, 0);
         bool ok = false;
+        bool newton_converged = false;
         for (int outer = 1; outer <= params_.max_state_iterations; ++outer) {
             ++cnt.state_iterations;
-            ok = active_set_newton(out.f, cnt);
+            // After a converged Newton solve the sets and end slips hold for every pair the
+            // loop below did not touch: the next Newton solve starts from what it changed.
+            ok = active_set_newton(out.f, cnt, newton_converged);
+            newton_converged = ok;
             if (!ok) {
                 ok = primal_active_set(out.f, cnt);
                 if (ok) ++cnt.primal_rescues;
             }
             if (!ok) ok = projected_gauss_seidel(out.f, cnt);
-            end_slips(g_, wfree_, out.f, w_);
+            if (!newton_converged) end_slips(g_, wfree_, out.f, w_);  // else w_ is up to date
             if (!ok) break;
+            changed_.clear();
+            moved_.clear();
             // Bouncing pairs: on the dynamic bound, slip reversed during the half step.
             bool changed = false;
             for (std::size_t p = 0; p < n; ++p) {
@@ -125,6 +134,8 @@ class LsmFriction final : public FrictionSolver {
                     // Settled when the change would move the end slip by less than the slip
                     // tolerance: the same accuracy the static pairs are held to.
                     if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
+                    if (!was_bouncing) changed_.push_back(static_cast<int>(p));
+                    if (!same_bits(fb, out.f[p])) moved_.push_back(static_cast<int>(p));
                     kind_[p] = kFixed;
                     out.f[p] = fb;
                 } else if (was_bouncing) {
@@ -133,6 +144,7 @@ class LsmFriction final : public FrictionSolver {
                         std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                     out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
                     changed = true;
+                    changed_.push_back(static_cast<int>(p));
                 }
             }
             if (!changed) break;
@@ -247,7 +259,10 @@ class LsmFriction final : public FrictionSolver {
     // active set, superlinear when it works); converged when the sets repeat and free pairs
     // end with |w| <= tolerance. It can cycle on non-M-matrix G: capped, then the monotone
     // method below takes over.
-    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt) {
+    // `resume`: the sets and end slips are those of the last (converged) call for every pair
+    // but those in changed_ (set changed) and moved_ (f changed): the first step starts from
+    // them as later steps do.
+    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt, bool resume) {
         const std::size_t n = f.size();
         int it = 0;
         bool converged = false;
@@ -255,14 +270,12 @@ class LsmFriction final : public FrictionSolver {
         // components they touch, and the end slips next to a pair whose f changed. Each value
         // is computed as the full step computes it (rows of a symmetric G in ascending order),
         // so the result is the same, bit for bit, as redoing everything.
-        const auto same_bits = [](double a, double b) {
-            return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
-        };
         row_mark_.assign(n, 0);
         row_tick_ = 0;
+        if (!resume) moved_.clear();
         while (it < params_.max_newton_iterations) {
             ++it;
-            if (it == 1) {
+            if (it == 1 && !resume) {
                 set_bound_values(f);
                 if (!solve_on_sets(f, cnt, nullptr)) break;
                 for (std::size_t p = 0; p < n; ++p)
@@ -271,10 +284,10 @@ class LsmFriction final : public FrictionSolver {
                 rows_.resize(n);
                 for (std::size_t p = 0; p < n; ++p) rows_[p] = static_cast<int>(p);
             } else {
-                moved_.clear();
+                if (it > 1) moved_.clear();
                 for (const int p : changed_) {
                     const auto up = static_cast<std::size_t>(p);
-                    if (kind_[up] == kFree) continue;
+                    if (kind_[up] == kFree || kind_[up] == kFixed) continue;  // fixed: f is set
                     const double v = kind_[up] == kUpper ? ad_[up] : -ad_[up];
                     if (same_bits(v, f[up])) continue;
                     f[up] = v;
@@ -288,9 +301,16 @@ class LsmFriction final : public FrictionSolver {
                         f[up] = rhs_[up];
                         moved_.push_back(p);
                     }
-                // End slips of the rows next to a pair whose f changed, as end_slips() does.
+                // End slips of the rows next to a pair whose f changed, as end_slips() does,
+                // and of the pairs that changed set (their y is looked at again).
                 ++row_tick_;
                 rows_.clear();
+                for (const int p : changed_) {
+                    const auto up = static_cast<std::size_t>(p);
+                    if (row_mark_[up] == row_tick_) continue;
+                    row_mark_[up] = row_tick_;
+                    rows_.push_back(p);
+                }
                 for (const int p : moved_)
                     for (int q = g_.col_begin[static_cast<std::size_t>(p)];
                          q < g_.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
