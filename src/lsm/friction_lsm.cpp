@@ -213,7 +213,10 @@ class LsmFriction final : public FrictionSolver {
         } else {
             solved_ = blocks_.fresh();
             block_mark_.resize(blocks_.block_slots(), 0);
-            ++block_tick_;
+            if (++block_tick_ == 0) {
+                std::fill(block_mark_.begin(), block_mark_.end(), 0);
+                block_tick_ = 1;
+            }
             for (const int b : solved_) block_mark_[static_cast<std::size_t>(b)] = block_tick_;
             for (const int c : *moved)
                 for (int q = g_.col_begin[static_cast<std::size_t>(c)];
@@ -270,8 +273,10 @@ class LsmFriction final : public FrictionSolver {
         // components they touch, and the end slips next to a pair whose f changed. Each value
         // is computed as the full step computes it (rows of a symmetric G in ascending order),
         // so the result is the same, bit for bit, as redoing everything.
-        row_mark_.assign(n, 0);
-        row_tick_ = 0;
+        if (row_mark_.size() != n) {
+            row_mark_.assign(n, 0);
+            row_tick_ = 0;
+        }
         if (!resume) moved_.clear();
         while (it < params_.max_newton_iterations) {
             ++it;
@@ -303,7 +308,10 @@ class LsmFriction final : public FrictionSolver {
                     }
                 // End slips of the rows next to a pair whose f changed, as end_slips() does,
                 // and of the pairs that changed set (their y is looked at again).
-                ++row_tick_;
+                if (++row_tick_ == 0) {  // wrapped: no stale mark may equal the tick
+                    std::fill(row_mark_.begin(), row_mark_.end(), 0);
+                    row_tick_ = 1;
+                }
                 rows_.clear();
                 for (const int p : changed_) {
                     const auto up = static_cast<std::size_t>(p);

@@ -372,10 +372,11 @@ class BlockSpd {
                 if (comp_[up] >= 0) dissolve(comp_[up]);
             } else {
                 seeds_.push_back(p);
-                for (int q = ap[p]; q < ap[p + 1]; ++q) {
-                    const auto r = static_cast<std::size_t>(ai[q]);
-                    if (ax[q] != 0.0 && comp_[r] >= 0) dissolve(comp_[r]);
-                }
+                if (live_count_ > 0)  // else nothing to dissolve (a solve's first factor)
+                    for (int q = ap[p]; q < ap[p + 1]; ++q) {
+                        const auto r = static_cast<std::size_t>(ai[q]);
+                        if (ax[q] != 0.0 && comp_[r] >= 0) dissolve(comp_[r]);
+                    }
             }
             in_[up] = free_rows[up];
         }
@@ -501,9 +502,17 @@ class BlockSpd {
         const auto k = static_cast<int>(blk.members.size());
         ++cnt.component_sizes[size_bin(k)];
         cnt.largest_component = std::max<std::int64_t>(cnt.largest_component, k);
+        if (k == 1) {  // the diagonal alone
+            ++cnt.component_factorizations_dense;
+            blk.how = How::scalar;
+            blk.l.resize(1);
+            for (int q = ap[m[0]]; q < ap[m[0] + 1]; ++q)
+                if (ai[q] == m[0]) blk.l[0] = ax[q] + shift;
+            if (blk.l[0] > 0.0) return true;
+        }
         local_.resize(comp_.size());
         for (int a = 0; a < k; ++a) local_[static_cast<std::size_t>(m[a])] = a;
-        if (k <= kDenseMax) {
+        if (k > 1 && k <= kDenseMax) {
             blk.l.assign(static_cast<std::size_t>(k) * static_cast<std::size_t>(k), 0.0);
             for (int a = 0; a < k; ++a)
                 for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
@@ -515,10 +524,7 @@ class BlockSpd {
                           static_cast<std::size_t>(row)] = ax[q] + (r == m[a] ? shift : 0.0);
                 }
             ++cnt.component_factorizations_dense;
-            if (k == 1) {
-                blk.how = How::scalar;
-                if (blk.l[0] > 0.0) return true;
-            } else {
+            {
                 Eigen::Map<Eigen::MatrixXd> a(blk.l.data(), k, k);
                 Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(a);
                 if (llt.info() == Eigen::Success) {
