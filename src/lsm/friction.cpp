@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -45,42 +46,55 @@ bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupli
     for (std::size_t k = 0; k < n; ++k) g.pattern_keys[k] = pair_key(contacts[k].i, contacts[k].j);
 
     // Pairs of each particle (CSR, pairs ascending): pairs sharing a particle couple. Built by
-    // counting, and each column below from the two short lists of its pair's particles, so no
-    // sort of all entries (that sort was 5 % of a gouge run).
+    // counting, and each column below by merging the two sorted lists of its pair's particles,
+    // so no sort at all (a sort of all entries was 5 % of a gouge run). Scratch kept in g.
     std::int32_t particles = 0;
     for (const Contact& c : contacts) particles = std::max(particles, std::max(c.i, c.j) + 1);
-    std::vector<int> first(static_cast<std::size_t>(particles) + 1, 0);
+    std::vector<int>& first = g.scratch_first;
+    first.assign(static_cast<std::size_t>(particles) + 1, 0);
     for (const Contact& c : contacts) {
         ++first[static_cast<std::size_t>(c.i) + 1];
         ++first[static_cast<std::size_t>(c.j) + 1];
     }
     for (std::size_t p = 0; p + 1 < first.size(); ++p) first[p + 1] += first[p];
-    std::vector<int> pairs_of(2 * n), fill(first.begin(), first.end() - 1);
+    std::vector<int>& pairs_of = g.scratch_pairs_of;
+    std::vector<int>& fill = g.scratch_fill;
+    pairs_of.resize(2 * n);
+    fill.assign(first.begin(), first.end() - 1);
     for (std::size_t k = 0; k < n; ++k) {
         pairs_of[static_cast<std::size_t>(fill[static_cast<std::size_t>(contacts[k].i)]++)] =
             static_cast<int>(k);
         pairs_of[static_cast<std::size_t>(fill[static_cast<std::size_t>(contacts[k].j)]++)] =
             static_cast<int>(k);
     }
-    // Column k: the diagonal and every other pair of either particle. Two distinct pairs share
-    // at most one particle, so no row repeats.
+    // Column k: the diagonal and every other pair of either particle, in row order. Two
+    // distinct pairs share at most one particle, so the two lists have only k in common.
     g.col_begin.assign(n + 1, 0);
     g.row.clear();
     g.entry_particle.clear();
     g.diag.assign(n, -1);
-    std::vector<std::pair<int, std::int32_t>> column;  // (row, shared particle or -1)
     for (std::size_t k = 0; k < n; ++k) {
-        column.assign(1, {static_cast<int>(k), -1});
-        for (const std::int32_t particle : {contacts[k].i, contacts[k].j})
-            for (int q = first[static_cast<std::size_t>(particle)];
-                 q < first[static_cast<std::size_t>(particle) + 1]; ++q)
-                if (pairs_of[static_cast<std::size_t>(q)] != static_cast<int>(k))
-                    column.emplace_back(pairs_of[static_cast<std::size_t>(q)], particle);
-        std::sort(column.begin(), column.end());
-        for (const auto& [r, particle] : column) {
-            if (r == static_cast<int>(k)) g.diag[k] = static_cast<int>(g.row.size());
-            g.row.push_back(r);
-            g.entry_particle.push_back(particle);
+        const std::int32_t pi = contacts[k].i, pj = contacts[k].j;
+        int a = first[static_cast<std::size_t>(pi)], ae = first[static_cast<std::size_t>(pi) + 1];
+        int b = first[static_cast<std::size_t>(pj)], be = first[static_cast<std::size_t>(pj) + 1];
+        while (a < ae || b < be) {
+            const int ra = a < ae ? pairs_of[static_cast<std::size_t>(a)] : INT32_MAX;
+            const int rb = b < be ? pairs_of[static_cast<std::size_t>(b)] : INT32_MAX;
+            if (ra == rb) {  // the diagonal
+                g.diag[k] = static_cast<int>(g.row.size());
+                g.row.push_back(ra);
+                g.entry_particle.push_back(-1);
+                ++a;
+                ++b;
+            } else if (ra < rb) {
+                g.row.push_back(ra);
+                g.entry_particle.push_back(pi);
+                ++a;
+            } else {
+                g.row.push_back(rb);
+                g.entry_particle.push_back(pj);
+                ++b;
+            }
         }
         g.col_begin[k + 1] = static_cast<int>(g.row.size());
     }

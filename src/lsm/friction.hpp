@@ -68,6 +68,7 @@ struct ContactCoupling {
     // Construction scratch: per pair its two particles, entry kinds for value computation.
     std::vector<std::int32_t> entry_particle;  // the shared particle of each off-diagonal entry
     std::vector<std::uint64_t> pattern_keys;   // contact keys the pattern was built for
+    std::vector<int> scratch_first, scratch_pairs_of, scratch_fill;  // pattern build scratch
 };
 
 // Rebuilds the pattern when the contact set changed; returns true if it did.
