@@ -35,6 +35,10 @@ void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memo
     std::swap(memory, scratch);
 }
 
+namespace {
+constexpr int kCouplingParallelMin = 2048;  // pairs (as BlockSpd::kParallelMinPairs)
+}  // namespace
+
 bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupling& g) {
     const std::size_t n = contacts.size();
     bool same = g.pattern_keys.size() == n;
@@ -104,7 +108,7 @@ bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupli
 
 void compute_coupling_values(const std::vector<Contact>& contacts, const HalfStep& hs,
                              ContactCoupling& g) {
-    for (int p = 0; p < g.n; ++p) {
+    const auto column = [&](int p) {
         const Contact& cp = contacts[static_cast<std::size_t>(p)];
         for (int q = g.col_begin[static_cast<std::size_t>(p)];
              q < g.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
@@ -121,6 +125,14 @@ void compute_coupling_values(const std::vector<Contact>& contacts, const HalfSte
             g.value[static_cast<std::size_t>(q)] =
                 hs.h * hs.response[k] * s_col * s_row * (cp.tx * cr.tx + cp.tz * cr.tz);
         }
+    };
+    // Columns are independent: on the threads for large systems (the same values); below the
+    // threshold no OpenMP region is entered.
+    if (g.n >= kCouplingParallelMin) {
+#pragma omp parallel for schedule(static)
+        for (int p = 0; p < g.n; ++p) column(p);
+    } else {
+        for (int p = 0; p < g.n; ++p) column(p);
     }
 }
 

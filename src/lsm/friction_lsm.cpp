@@ -229,7 +229,9 @@ class LsmFriction final : public FrictionSolver {
                     solved_.push_back(static_cast<int>(b));
                 }
         }
-        for (const int b : solved_) {
+        // Each block reads G and f and writes its own pairs' rows: blocks may run on separate
+        // threads with the same result.
+        const auto solve_block = [&](int b) {
             // Right side by rows, bound columns in ascending order (G is exactly symmetric).
             for (const int p : blocks_.members(b)) {
                 const auto up = static_cast<std::size_t>(p);
@@ -241,8 +243,39 @@ class LsmFriction final : public FrictionSolver {
                 rhs_[up] = v;
             }
             blocks_.solve(b, rhs_);
+        };
+        const auto nsolved = static_cast<std::int64_t>(solved_.size());
+        if (!moved && n >= BlockSpd::kParallelMinPairs) {
+#pragma omp parallel for schedule(dynamic, 32)
+            for (std::int64_t k = 0; k < nsolved; ++k)
+                solve_block(solved_[static_cast<std::size_t>(k)]);
+        } else {
+            for (const int b : solved_) solve_block(b);
         }
         return true;
+    }
+
+    // w_r = w_free,r + sum_p G_rp f_p, p ascending, skipping f_p == 0: what end_slips()
+    // computes for row r (G is exactly symmetric, so column r holds row r).
+    void end_slip_row(std::size_t r, const std::vector<double>& f) {
+        double v = wfree_[r];
+        for (int q = g_.col_begin[r]; q < g_.col_begin[r + 1]; ++q) {
+            const double fp = f[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])];
+            if (fp == 0.0) continue;
+            v += g_.value[static_cast<std::size_t>(q)] * fp;
+        }
+        w_[r] = v;
+    }
+    // end_slips() by rows: the same bits, and rows may run on separate threads.
+    void all_end_slips(const std::vector<double>& f) {
+        const auto n = static_cast<std::int64_t>(f.size());
+        w_.resize(f.size());
+        if (static_cast<std::size_t>(n) >= BlockSpd::kParallelMinPairs) {
+#pragma omp parallel for schedule(static)
+            for (std::int64_t r = 0; r < n; ++r) end_slip_row(static_cast<std::size_t>(r), f);
+        } else {
+            for (std::int64_t r = 0; r < n; ++r) end_slip_row(static_cast<std::size_t>(r), f);
+        }
     }
 
     void set_bound_values(std::vector<double>& f) const {
@@ -285,7 +318,7 @@ class LsmFriction final : public FrictionSolver {
                 if (!solve_on_sets(f, cnt, nullptr)) break;
                 for (std::size_t p = 0; p < n; ++p)
                     if (kind_[p] == kFree) f[p] = rhs_[p];
-                end_slips(g_, wfree_, f, w_);
+                all_end_slips(f);
                 rows_.resize(n);
                 for (std::size_t p = 0; p < n; ++p) rows_[p] = static_cast<int>(p);
             } else {
@@ -328,17 +361,7 @@ class LsmFriction final : public FrictionSolver {
                         row_mark_[r] = row_tick_;
                         rows_.push_back(static_cast<int>(r));
                     }
-                for (const int r : rows_) {
-                    const auto ur = static_cast<std::size_t>(r);
-                    double v = wfree_[ur];
-                    for (int q = g_.col_begin[ur]; q < g_.col_begin[ur + 1]; ++q) {
-                        const double fp =
-                            f[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])];
-                        if (fp == 0.0) continue;
-                        v += g_.value[static_cast<std::size_t>(q)] * fp;
-                    }
-                    w_[ur] = v;
-                }
+                for (const int r : rows_) end_slip_row(static_cast<std::size_t>(r), f);
             }
             changed_.clear();
             for (const int r : rows_) {

@@ -346,6 +346,9 @@ class Ldl {
 class BlockSpd {
   public:
     static constexpr int kDenseMax = 48;
+    // Pairs to factor or solve at or above which the components are spread over the threads
+    // (bench_core BM_GougeFrictionSolve, 1 against 2 threads).
+    static constexpr std::size_t kParallelMinPairs = 2048;
     static constexpr int kSizeBins = FrictionCounters::kComponentBins;
 
     // A new G with n pairs: every component is dissolved.
@@ -355,6 +358,7 @@ class BlockSpd {
         seeds_.clear();
         comp_.assign(static_cast<std::size_t>(n), -1);
         in_.assign(static_cast<std::size_t>(n), 0);
+        local_.resize(static_cast<std::size_t>(n));
     }
 
     // Brings the factor to the free set `free_rows` (per pair, 1 = free) of the symmetric CSC
@@ -381,7 +385,6 @@ class BlockSpd {
             in_[up] = free_rows[up];
         }
         // New components by breadth-first search from the pairs set loose.
-        bool ok = true;
         for (const int s : seeds_) {
             const auto us = static_cast<std::size_t>(s);
             if (!in_[us] || comp_[us] >= 0) continue;
@@ -400,9 +403,39 @@ class BlockSpd {
             }
             std::sort(blk.members.begin(), blk.members.end());
             fresh_.push_back(b);
-            ok = factor_block(blk, b, ap, ai, ax, shift, cnt) && ok;
         }
-        cnt.components_reused += live_count_ - static_cast<std::int64_t>(fresh_.size());
+        // Each new component is factored on its own (its entries, its block's storage, its
+        // pairs' slots of local_), so they may be factored on separate threads; the counts are
+        // added up afterwards in component order.
+        const auto nfresh = static_cast<std::int64_t>(fresh_.size());
+        std::size_t work = 0;
+        for (const int b : fresh_) work += blocks_[static_cast<std::size_t>(b)].members.size();
+        if (work >= kParallelMinPairs && nfresh > 1) {
+#pragma omp parallel for schedule(dynamic, 16)
+            for (std::int64_t f = 0; f < nfresh; ++f) {
+                const int b = fresh_[static_cast<std::size_t>(f)];
+                factor_block(blocks_[static_cast<std::size_t>(b)], b, ap, ai, ax, shift);
+            }
+        } else {
+            for (const int b : fresh_)
+                factor_block(blocks_[static_cast<std::size_t>(b)], b, ap, ai, ax, shift);
+        }
+        bool ok = true;
+        for (const int b : fresh_) {
+            const Block& blk = blocks_[static_cast<std::size_t>(b)];
+            const auto k = static_cast<std::int64_t>(blk.members.size());
+            ++cnt.component_sizes[size_bin(static_cast<int>(k))];
+            cnt.largest_component = std::max(cnt.largest_component, k);
+            if (k > kDenseMax) {
+                ++cnt.component_factorizations_sparse;
+                ++analyses_;
+            } else {
+                ++cnt.component_factorizations_dense;
+            }
+            cnt.klu_factorizations += blk.lu_factorizations;
+            ok = ok && blk.ok;
+        }
+        cnt.components_reused += live_count_ - nfresh;
         return ok;
     }
 
@@ -434,8 +467,12 @@ class BlockSpd {
                 blk.x[static_cast<std::size_t>(a)];
     }
 
-    const std::vector<int>& fresh() const { return fresh_; }
-    int block_of(int p) const { return comp_[static_cast<std::size_t>(p)]; }
+    const std::vector<int>& fresh() const {
+        return fresh_;
+    }
+    int block_of(int p) const {
+        return comp_[static_cast<std::size_t>(p)];
+    }
     const std::vector<int>& members(int b) const {
         return blocks_[static_cast<std::size_t>(b)].members;
     }
@@ -445,11 +482,15 @@ class BlockSpd {
         for (std::size_t b = 0; b < blocks_.size(); ++b)
             if (live_[b]) f(static_cast<int>(b));
     }
-    std::size_t block_slots() const { return blocks_.size(); }
+    std::size_t block_slots() const {
+        return blocks_.size();
+    }
 
     // CHOLMOD analyses of components (each component above kDenseMax pairs is analysed when
     // factored).
-    std::int64_t analyses() const { return analyses_; }
+    std::int64_t analyses() const {
+        return analyses_;
+    }
 
   private:
     enum class How : std::uint8_t { scalar, dense, sparse, lu };
@@ -459,8 +500,11 @@ class BlockSpd {
         std::vector<double> l;    // scalar: the diagonal; dense: the Cholesky factor (k x k)
         std::vector<int> ap, ai;  // sparse and LU: the component's matrix, local indices
         std::vector<double> ax, x;
+        std::vector<std::uint8_t> ones;  // sparse: every row free
         std::unique_ptr<Ldl> ldl;
         std::unique_ptr<Klu> klu;
+        bool ok = true;                      // factor_block(): factored
+        std::int64_t lu_factorizations = 0;  // ... KLU factorizations it took
     };
 
     int acquire() {
@@ -496,21 +540,20 @@ class BlockSpd {
         return bin;  // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
     }
 
-    bool factor_block(Block& blk, int b, const int* ap, const int* ai, const double* ax,
-                      double shift, FrictionCounters& cnt) {
+    // Factors block b (its members set); the outcome is left in blk.ok and blk.how.
+    void factor_block(Block& blk, int b, const int* ap, const int* ai, const double* ax,
+                      double shift) {
+        blk.ok = true;
+        blk.lu_factorizations = 0;
         const int* m = blk.members.data();
         const auto k = static_cast<int>(blk.members.size());
-        ++cnt.component_sizes[size_bin(k)];
-        cnt.largest_component = std::max<std::int64_t>(cnt.largest_component, k);
         if (k == 1) {  // the diagonal alone
-            ++cnt.component_factorizations_dense;
             blk.how = How::scalar;
             blk.l.resize(1);
             for (int q = ap[m[0]]; q < ap[m[0] + 1]; ++q)
                 if (ai[q] == m[0]) blk.l[0] = ax[q] + shift;
-            if (blk.l[0] > 0.0) return true;
+            if (blk.l[0] > 0.0) return;
         }
-        local_.resize(comp_.size());
         for (int a = 0; a < k; ++a) local_[static_cast<std::size_t>(m[a])] = a;
         if (k > 1 && k <= kDenseMax) {
             blk.l.assign(static_cast<std::size_t>(k) * static_cast<std::size_t>(k), 0.0);
@@ -523,21 +566,18 @@ class BlockSpd {
                     blk.l[static_cast<std::size_t>(a) * static_cast<std::size_t>(k) +
                           static_cast<std::size_t>(row)] = ax[q] + (r == m[a] ? shift : 0.0);
                 }
-            ++cnt.component_factorizations_dense;
-            {
-                Eigen::Map<Eigen::MatrixXd> a(blk.l.data(), k, k);
-                Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(a);
-                if (llt.info() == Eigen::Success) {
-                    double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
-                    for (int j = 0; j < k; ++j) {
-                        const double d = a(j, j) * a(j, j);  // D of the LDL' factor
-                        dmin = std::min(dmin, d);
-                        dmax = std::max(dmax, d);
-                    }
-                    if (dmin > 1e-13 * dmax) {
-                        blk.how = How::dense;
-                        return true;
-                    }
+            Eigen::Map<Eigen::MatrixXd> a(blk.l.data(), k, k);
+            Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(a);
+            if (llt.info() == Eigen::Success) {
+                double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
+                for (int j = 0; j < k; ++j) {
+                    const double d = a(j, j) * a(j, j);  // D of the LDL' factor
+                    dmin = std::min(dmin, d);
+                    dmax = std::max(dmax, d);
+                }
+                if (dmin > 1e-13 * dmax) {
+                    blk.how = How::dense;
+                    return;
                 }
             }
         }
@@ -557,19 +597,19 @@ class BlockSpd {
         if (k > kDenseMax) {
             if (!blk.ldl) blk.ldl = std::make_unique<Ldl>();
             blk.ldl->analyze(k, blk.ap, blk.ai);
-            ++analyses_;
-            ones_.assign(static_cast<std::size_t>(k), 1);
-            ++cnt.component_factorizations_sparse;
+            blk.ones.assign(static_cast<std::size_t>(k), 1);
             if (blk.ldl->factor([&](int s, int) { return blk.ax[static_cast<std::size_t>(s)]; },
-                                ones_)) {
+                                blk.ones)) {
                 blk.how = How::sparse;
-                return true;
+                return;
             }
         }
         if (!blk.klu) blk.klu = std::make_unique<Klu>();
         blk.klu->analyze(k, blk.ap, blk.ai);
         blk.how = How::lu;
-        return blk.klu->factor(blk.ax, cnt);
+        FrictionCounters lu;
+        blk.ok = blk.klu->factor(blk.ax, lu);
+        blk.lu_factorizations = lu.klu_factorizations;
     }
 
     std::vector<Block> blocks_;
@@ -581,7 +621,6 @@ class BlockSpd {
     std::vector<std::uint8_t> in_;  // per pair: free in the current factor
     std::vector<int> local_;        // per pair: its index within its block
     std::vector<int> seeds_;        // factor(): pairs set loose
-    std::vector<std::uint8_t> ones_;
     std::int64_t analyses_ = 0;
 };
 
