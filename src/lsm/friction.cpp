@@ -36,7 +36,7 @@ void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memo
 }
 
 namespace {
-constexpr int kCouplingParallelMin = 2048;  // pairs (as BlockSpd::kParallelMinPairs)
+constexpr int kCouplingParallelMin = 32768;  // pairs (as BlockSpd::kParallelMinPairs)
 }  // namespace
 
 bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupling& g) {

@@ -346,9 +346,12 @@ class Ldl {
 class BlockSpd {
   public:
     static constexpr int kDenseMax = 48;
-    // Pairs to factor or solve at or above which the components are spread over the threads
-    // (bench_core BM_GougeFrictionSolve, 1 against 2 threads).
-    static constexpr std::size_t kParallelMinPairs = 2048;
+    // Pairs to factor or solve at or above which the components are spread over the threads.
+    // Measured with 2,048 on a shared 2-core box (load average 8): BM_GougeFrictionSolve at
+    // 5,708 pairs took 2.8 ms on 1 thread and 49 ms on 2 (each of the ~5 fork-joins per solve
+    // waits for a core), a 300-unit gouge run 11 s against 99 s. So friction stays on one
+    // thread below the step's own threshold (kParallelMinItems, forces.hpp).
+    static constexpr std::size_t kParallelMinPairs = 32768;
     static constexpr int kSizeBins = FrictionCounters::kComponentBins;
 
     // A new G with n pairs: every component is dissolved.
