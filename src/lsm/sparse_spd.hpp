@@ -330,6 +330,84 @@ class Ldl {
     std::vector<double> bx_, rhs_;
 };
 
+// CHOLMOD's simplicial LDL' of a matrix analysed and factored once (a component of the lsm
+// Newton system: its pattern rarely returns): one cholmod_analyze (AMD, postordered) and one
+// cholmod_factorize, which permutes the upper triangle itself. Ldl above keeps the permuted
+// matrix for repeated factorizations of one pattern; built for one, that would analyse twice.
+class LdlOnce {
+  public:
+    LdlOnce() {
+        cholmod_start(&common_);
+        common_.print = 0;
+        common_.supernodal = CHOLMOD_SIMPLICIAL;
+        common_.final_ll = 0;
+        common_.nmethods = 1;
+        common_.method[0].ordering = CHOLMOD_AMD;
+        common_.postorder = 1;
+    }
+    ~LdlOnce() {
+        release();
+        for (cholmod_dense** d : {&x_, &y_, &e_})
+            if (*d) cholmod_free_dense(d, &common_);
+        cholmod_finish(&common_);
+    }
+    LdlOnce(const LdlOnce&) = delete;
+    LdlOnce& operator=(const LdlOnce&) = delete;
+
+    // a: both triangles, rows sorted (the upper one is read). Returns false if the factor is
+    // not usable (D not safely positive, as Ldl).
+    bool factor(int n, std::vector<int>& ap, std::vector<int>& ai, std::vector<double>& ax) {
+        release();
+        n_ = n;
+        cholmod_sparse a{};
+        a.nrow = a.ncol = static_cast<std::size_t>(n);
+        a.nzmax = ai.size();
+        a.p = ap.data();
+        a.i = ai.data();
+        a.x = ax.data();
+        a.stype = 1;
+        a.itype = CHOLMOD_INT;
+        a.xtype = CHOLMOD_REAL;
+        a.dtype = CHOLMOD_DOUBLE;
+        a.sorted = 1;
+        a.packed = 1;
+        l_ = cholmod_analyze(&a, &common_);
+        if (!l_) throw std::runtime_error("CHOLMOD analysis failed");
+        if (!cholmod_factorize(&a, l_, &common_) || common_.status != CHOLMOD_OK || l_->is_ll)
+            return false;
+        const auto* lp = static_cast<const int*>(l_->p);
+        const auto* lx = static_cast<const double*>(l_->x);
+        double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
+        for (int j = 0; j < n_; ++j) {
+            dmin = std::min(dmin, lx[lp[j]]);
+            dmax = std::max(dmax, lx[lp[j]]);
+        }
+        return dmin > 1e-13 * dmax;
+    }
+    void solve(std::vector<double>& b) {
+        cholmod_dense rhs{};
+        rhs.nrow = static_cast<std::size_t>(n_);
+        rhs.ncol = 1;
+        rhs.nzmax = rhs.d = static_cast<std::size_t>(n_);
+        rhs.x = b.data();
+        rhs.xtype = CHOLMOD_REAL;
+        rhs.dtype = CHOLMOD_DOUBLE;
+        if (!cholmod_solve2(CHOLMOD_A, l_, &rhs, nullptr, &x_, nullptr, &y_, &e_, &common_))
+            throw std::runtime_error("CHOLMOD solve failed (out of memory)");
+        const auto* x = static_cast<const double*>(x_->x);
+        std::copy(x, x + n_, b.begin());
+    }
+
+  private:
+    void release() {
+        if (l_) cholmod_free_factor(&l_, &common_);
+    }
+    cholmod_common common_{};
+    cholmod_factor* l_ = nullptr;
+    cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
+    int n_ = 0;
+};
+
 // The Newton matrix of one lsm solve, A = G_FF + shift I on the free rows and the identity on
 // the others, factored block by block. Pairs couple only through a shared particle, so A is
 // block diagonal over the connected components of the free pairs (two free pairs joined when
@@ -503,8 +581,7 @@ class BlockSpd {
         std::vector<double> l;    // scalar: the diagonal; dense: the Cholesky factor (k x k)
         std::vector<int> ap, ai;  // sparse and LU: the component's matrix, local indices
         std::vector<double> ax, x;
-        std::vector<std::uint8_t> ones;  // sparse: every row free
-        std::unique_ptr<Ldl> ldl;
+        std::unique_ptr<LdlOnce> ldl;
         std::unique_ptr<Klu> klu;
         bool ok = true;                      // factor_block(): factored
         std::int64_t lu_factorizations = 0;  // ... KLU factorizations it took
@@ -598,11 +675,8 @@ class BlockSpd {
             blk.ap.push_back(static_cast<int>(blk.ai.size()));
         }
         if (k > kDenseMax) {
-            if (!blk.ldl) blk.ldl = std::make_unique<Ldl>();
-            blk.ldl->analyze(k, blk.ap, blk.ai);
-            blk.ones.assign(static_cast<std::size_t>(k), 1);
-            if (blk.ldl->factor([&](int s, int) { return blk.ax[static_cast<std::size_t>(s)]; },
-                                blk.ones)) {
+            if (!blk.ldl) blk.ldl = std::make_unique<LdlOnce>();
+            if (blk.ldl->factor(k, blk.ap, blk.ai, blk.ax)) {
                 blk.how = How::sparse;
                 return;
             }
