@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -558,4 +559,58 @@ TEST(SparseSpd, RowUpdatesGiveTheFactorOfTheModifiedMatrix) {
         ldl.solve(x);
         EXPECT_LT(relative_residual(current(), x, b), 1e-11);
     }
+}
+
+// The Newton matrix factored by the components of its free rows (BlockSpd): on a free set
+// whose components run from single rows to more than kDenseMax (dense and CHOLMOD blocks),
+// the solve leaves the residual of a direct solve against the matrix with identity rows for
+// the others (1e-11, as above). A factor brought to that free set from another one (30 rows
+// flipped: components dissolved and formed again, the others kept) solves it bit for bit as
+// the fresh one: what lets a Newton step keep the factors of unchanged components.
+TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
+    const SparseSym a = grid_laplacian(30, 0.1, 9);
+    const auto n = static_cast<std::size_t>(a.n);
+    std::mt19937 rng(11);
+    std::bernoulli_distribution coin(0.55);
+    std::vector<std::uint8_t> f0(n), f1;
+    for (auto& v : f0) v = coin(rng) ? 1 : 0;
+    f1 = f0;
+    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+    for (int k = 0; k < 30; ++k) {
+        const std::size_t r = pick(rng);
+        f1[r] = f1[r] ? 0 : 1;
+    }
+    SparseSym m = a;  // the matrix of free set f1: identity rows and columns elsewhere
+    for (int c = 0; c < m.n; ++c)
+        for (int q = m.ap[static_cast<std::size_t>(c)]; q < m.ap[static_cast<std::size_t>(c) + 1];
+             ++q) {
+            const auto r = static_cast<std::size_t>(m.ai[static_cast<std::size_t>(q)]);
+            if (!(f1[r] && f1[static_cast<std::size_t>(c)]))
+                m.ax[static_cast<std::size_t>(q)] = r == static_cast<std::size_t>(c) ? 1.0 : 0.0;
+        }
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::vector<double> b(n);
+    for (double& v : b) v = u(rng);
+
+    BlockSpd fresh;
+    fresh.begin_solve(a.n);
+    FrictionCounters c1;
+    ASSERT_TRUE(fresh.factor(a.ap.data(), a.ai.data(), a.ax.data(), f1, 0.0, c1));
+    std::vector<double> x = b;
+    fresh.for_each_block([&](int blk) { fresh.solve(blk, x); });
+    EXPECT_LT(relative_residual(m, x, b), 1e-11);
+    EXPECT_GT(c1.component_sizes[0], 0);                   // single rows
+    EXPECT_GT(c1.largest_component, BlockSpd::kDenseMax);  // and a CHOLMOD block
+    EXPECT_GT(c1.component_factorizations_sparse, 0);
+
+    BlockSpd kept;
+    kept.begin_solve(a.n);
+    FrictionCounters c2;
+    ASSERT_TRUE(kept.factor(a.ap.data(), a.ai.data(), a.ax.data(), f0, 0.0, c2));
+    ASSERT_TRUE(kept.factor(a.ap.data(), a.ai.data(), a.ax.data(), f1, 0.0, c2));
+    EXPECT_GT(c2.components_reused, 0);
+    std::vector<double> y = b;
+    kept.for_each_block([&](int blk) { kept.solve(blk, y); });
+    for (std::size_t k = 0; k < n; ++k)
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(x[k]), std::bit_cast<std::uint64_t>(y[k])) << k;
 }
