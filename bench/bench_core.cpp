@@ -264,18 +264,6 @@ void BM_GougeFrictionSolve(benchmark::State& st) {
     }
     st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(ws.contacts.size()));
     st.counters["pairs"] = static_cast<double>(ws.contacts.size());
-    {
-        std::vector<int> deg(static_cast<std::size_t>(m.n), 0);
-        for (const Contact& c : ws.contacts)
-            ++deg[static_cast<std::size_t>(c.i)], ++deg[static_cast<std::size_t>(c.j)];
-        double nnz = 0;
-        for (const Contact& c : ws.contacts)
-            nnz += deg[static_cast<std::size_t>(c.i)] + deg[static_cast<std::size_t>(c.j)] - 1;
-        st.counters["nnz"] = nnz;
-        int stat = 0;
-        for (auto x : s.pairs.state) stat += x == 1 || x == 2;
-        st.counters["static"] = stat;
-    }
     st.counters["newton"] =
         static_cast<double>(counters.newton_iterations) / static_cast<double>(st.iterations());
     st.counters["unconverged"] = static_cast<double>(counters.unconverged);
