@@ -7,8 +7,9 @@
 // with w_end = w_free + G f. The paper's Newton iteration on q(a_s) = 0 (Eq. 49) for a fixed
 // state set, inside the state-update loop (Table III), is a primal-dual active-set method on
 // this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
-// the sparse SPD system factored by LDL' (CHOLMOD), the ordering and symbolic analysis reused
-// while the pair set holds; LU with pivoting (KLU) only if D is not safely positive.
+// the SPD system factored by the connected components of the free pairs (BlockSpd: dense
+// Cholesky for small ones, CHOLMOD's LDL' for large ones; LU with pivoting, KLU, only if D is
+// not safely positive); after a solve's first Newton step only what changed is redone.
 // G is singular where loops of contacts make tangential constraints redundant (the paper's
 // "numerically irregular" Jacobian); end velocities are still unique, so a tiny diagonal
 // shift (1e-12 of the largest diagonal) makes the factorization safe without moving w_end by

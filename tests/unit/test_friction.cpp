@@ -444,10 +444,6 @@ SparseSym grid_laplacian(int m, double shift, std::uint32_t seed, std::uint32_t 
     return a;
 }
 
-std::vector<std::uint8_t> all_free(const SparseSym& a) {
-    return std::vector<std::uint8_t>(static_cast<std::size_t>(a.n), 1);
-}
-
 double relative_residual(const SparseSym& a, const std::vector<double>& x,
                          const std::vector<double>& b) {
     std::vector<double> r = b;
@@ -466,16 +462,15 @@ double relative_residual(const SparseSym& a, const std::vector<double>& x,
 
 }  // namespace
 
-// The LDL' of the lsm solve (own AMD permutation, upper triangle built once per pattern,
-// natural-order factorization) against the matrix itself and against KLU's pivoted LU. A
+// The LDL' of the lsm solve's large components (CHOLMOD, AMD ordering) against the matrix
+// itself and against KLU's pivoted LU, on one pattern with two sets of values. A
 // backward-stable direct solve leaves a residual of order n * eps * |A||x| / |b|; with
 // |A||x| ~ 10 |b| here that is ~1e-12 at n = 900 (tolerance 1e-11). The two solutions agree to
 // cond(A) * residual: the shift 0.1 bounds cond(A) by ~16 / 0.1 = 160, so 1e-9.
 TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
     for (const std::uint32_t seed : {1u, 2u}) {
         SparseSym a = grid_laplacian(30, 0.1, seed);
-        Ldl ldl;
-        ldl.analyze(a.n, a.ap, a.ai);
+        LdlOnce ldl;
         Klu klu;
         klu.analyze(a.n, a.ap, a.ai);
         std::mt19937 rng(seed + 10);
@@ -484,8 +479,7 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
             if (round == 1) a = grid_laplacian(30, 0.1, seed, 100);  // same pattern, new values
             std::vector<double> b(static_cast<std::size_t>(a.n));
             for (double& v : b) v = u(rng);
-            ASSERT_TRUE(ldl.factor([&](int s, int) { return a.ax[static_cast<std::size_t>(s)]; },
-                                   all_free(a)));
+            ASSERT_TRUE(ldl.factor(a.n, a.ap, a.ai, a.ax));
             std::vector<double> x = b;
             ldl.solve(x);
             EXPECT_LT(relative_residual(a, x, b), 1e-11);
@@ -507,58 +501,11 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
 // exact arithmetic; the factor must report it (min D <= 1e-13 max D) so that the friction solve
 // falls back to KLU instead of dividing by rounding noise.
 TEST(SparseSpd, LdlReportsASingularMatrix) {
-    const SparseSym a = grid_laplacian(12, 0.0, 3);
-    Ldl ldl;
-    ldl.analyze(a.n, a.ap, a.ai);
-    EXPECT_FALSE(
-        ldl.factor([&](int s, int) { return a.ax[static_cast<std::size_t>(s)]; }, all_free(a)));
-    const SparseSym b = grid_laplacian(12, 1e-3, 3);  // the same graph, shifted: regular
-    ldl.analyze(b.n, b.ap, b.ai);
-    EXPECT_TRUE(
-        ldl.factor([&](int s, int) { return b.ax[static_cast<std::size_t>(s)]; }, all_free(b)));
-}
-
-// Row updates of the factor (a pair leaving the free set becomes an identity row, cholmod_rowdel;
-// one joining is added back, cholmod_rowadd) must leave the factor of the modified matrix: the
-// solve's residual against that matrix stays at the direct-solve level of the test above
-// (1e-11), after deleting 20 rows and after adding them back.
-TEST(SparseSpd, RowUpdatesGiveTheFactorOfTheModifiedMatrix) {
-    const SparseSym a = grid_laplacian(30, 0.1, 5);
-    std::vector<std::uint8_t> free_rows = all_free(a);
-    // The matrix with the non-free rows and columns replaced by the identity.
-    const auto entry = [&](int s, int c) {
-        const auto r = static_cast<std::size_t>(a.ai[static_cast<std::size_t>(s)]);
-        const auto cc = static_cast<std::size_t>(c);
-        if (free_rows[r] && free_rows[cc]) return a.ax[static_cast<std::size_t>(s)];
-        return r == cc ? 1.0 : 0.0;
-    };
-    const auto current = [&] {
-        SparseSym m = a;
-        for (int c = 0; c < m.n; ++c)
-            for (int q = m.ap[static_cast<std::size_t>(c)];
-                 q < m.ap[static_cast<std::size_t>(c) + 1]; ++q)
-                m.ax[static_cast<std::size_t>(q)] = entry(q, c);
-        return m;
-    };
-    Ldl ldl;
-    ldl.analyze(a.n, a.ap, a.ai);
-    ASSERT_TRUE(ldl.factor(entry, free_rows));
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    std::vector<int> rows(static_cast<std::size_t>(a.n));
-    for (std::size_t k = 0; k < rows.size(); ++k) rows[k] = static_cast<int>(k);
-    std::shuffle(rows.begin(), rows.end(), rng);
-    for (const std::uint8_t value : {std::uint8_t{0}, std::uint8_t{1}}) {  // delete, then add
-        for (int k = 0; k < 20; ++k)
-            free_rows[static_cast<std::size_t>(rows[static_cast<std::size_t>(k)])] = value;
-        EXPECT_FALSE(ldl.update(entry, free_rows, 19));  // over the limit: refused, untouched
-        ASSERT_TRUE(ldl.update(entry, free_rows, 20));
-        std::vector<double> b(static_cast<std::size_t>(a.n));
-        for (double& v : b) v = u(rng);
-        std::vector<double> x = b;
-        ldl.solve(x);
-        EXPECT_LT(relative_residual(current(), x, b), 1e-11);
-    }
+    SparseSym a = grid_laplacian(12, 0.0, 3);
+    LdlOnce ldl;
+    EXPECT_FALSE(ldl.factor(a.n, a.ap, a.ai, a.ax));
+    SparseSym b = grid_laplacian(12, 1e-3, 3);  // the same graph, shifted: regular
+    EXPECT_TRUE(ldl.factor(b.n, b.ap, b.ai, b.ax));
 }
 
 // The Newton matrix factored by the components of its free rows (BlockSpd): on a free set
