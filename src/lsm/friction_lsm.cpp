@@ -7,8 +7,9 @@
 // with w_end = w_free + G f. The paper's Newton iteration on q(a_s) = 0 (Eq. 49) for a fixed
 // state set, inside the state-update loop (Table III), is a primal-dual active-set method on
 // this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
-// the sparse SPD system factored by LDL' (CHOLMOD), the ordering and symbolic analysis reused
-// while the pair set holds; LU with pivoting (KLU) only if D is not safely positive.
+// the SPD system factored by the connected components of the free pairs (BlockSpd: dense
+// Cholesky for small ones, CHOLMOD's LDL' for large ones; LU with pivoting, KLU, only if D is
+// not safely positive); after a solve's first Newton step only what changed is redone.
 // G is singular where loops of contacts make tangential constraints redundant (the paper's
 // "numerically irregular" Jacobian); end velocities are still unique, so a tiny diagonal
 // shift (1e-12 of the largest diagonal) makes the factorization safe without moving w_end by
@@ -23,6 +24,7 @@
 // and the loop repeats until the bouncing set and their tau' settle (Table III).
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -41,25 +43,23 @@ double clip(double v, double lim) {
 double sign_of(double v) {
     return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
 }
+bool same_bits(double a, double b) {
+    return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
+}
 
 class LsmFriction final : public FrictionSolver {
   public:
     explicit LsmFriction(const LsmParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::lsm; }
-    std::int64_t pattern_analyses() const override { return analyses_; }
+    std::int64_t pattern_analyses() const override { return blocks_.analyses(); }
 
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
-        if (update_coupling_pattern(contacts, g_)) {
-            ldl_.analyze(g_.n, g_.col_begin, g_.row);
-            klu_ready_ = false;  // KLU, the fallback, analyses the new pattern when first needed
-            ++analyses_;
-        }
+        update_coupling_pattern(contacts, g_);
         compute_coupling_values(contacts, hs, g_);
         pair_slips(contacts, hs, w0_, wfree_);
-        klu_.begin_solve();
-        holder_ = Holder::none;  // G changed: no factor of this solve yet
+        blocks_.begin_solve(g_.n);  // G changed: no factor of this solve is kept
         ad_.resize(n);
         gpp_.resize(n);
         double gmax = 0.0;
@@ -92,16 +92,22 @@ class LsmFriction final : public FrictionSolver {
 
         left_bouncing_.assign(n, 0);
         bool ok = false;
+        bool newton_converged = false;
         for (int outer = 1; outer <= params_.max_state_iterations; ++outer) {
             ++cnt.state_iterations;
-            ok = active_set_newton(out.f, cnt);
+            // After a converged Newton solve the sets and end slips hold for every pair the
+            // loop below did not touch: the next Newton solve starts from what it changed.
+            ok = active_set_newton(out.f, cnt, newton_converged);
+            newton_converged = ok;
             if (!ok) {
                 ok = primal_active_set(out.f, cnt);
                 if (ok) ++cnt.primal_rescues;
             }
             if (!ok) ok = projected_gauss_seidel(out.f, cnt);
-            end_slips(g_, wfree_, out.f, w_);
+            if (!newton_converged) end_slips(g_, wfree_, out.f, w_);  // else w_ is up to date
             if (!ok) break;
+            changed_.clear();
+            moved_.clear();
             // Bouncing pairs: on the dynamic bound, slip reversed during the half step.
             bool changed = false;
             for (std::size_t p = 0; p < n; ++p) {
@@ -129,6 +135,8 @@ class LsmFriction final : public FrictionSolver {
                     // Settled when the change would move the end slip by less than the slip
                     // tolerance: the same accuracy the static pairs are held to.
                     if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
+                    if (!was_bouncing) changed_.push_back(static_cast<int>(p));
+                    if (!same_bits(fb, out.f[p])) moved_.push_back(static_cast<int>(p));
                     kind_[p] = kFixed;
                     out.f[p] = fb;
                 } else if (was_bouncing) {
@@ -137,6 +145,7 @@ class LsmFriction final : public FrictionSolver {
                         std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                     out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
                     changed = true;
+                    changed_.push_back(static_cast<int>(p));
                 }
             }
             if (!changed) break;
@@ -182,76 +191,92 @@ class LsmFriction final : public FrictionSolver {
 
   private:
     // Newton solution on the current sets: free rows G_FF f_F = -(w_free_F + G_FB f_B) (the
-    // paper's linear system, Eq. 55), other rows keep their value. Result in rhs_.
-    bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt) {
+    // paper's linear system, Eq. 55), other rows keep their value. The matrix depends only on
+    // which pairs are free (G and the shift are fixed within a solve) and is block diagonal
+    // over the components of the free pairs (BlockSpd): a Newton step refactors only the
+    // components whose pairs changed. `moved` null: every component is solved (result in rhs_
+    // for every free pair); otherwise only the new components and those next to a bound pair
+    // in `moved` (the bound pairs whose value changed since the last call; the right side of
+    // no other component changed). The solved blocks are listed in solved_.
+    bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt,
+                       const std::vector<int>* moved) {
         const std::size_t n = f.size();
         rhs_.resize(n);
-        for (std::size_t p = 0; p < n; ++p) rhs_[p] = kind_[p] == kFree ? -wfree_[p] : f[p];
-        for (std::size_t c = 0; c < n; ++c) {  // bound columns move the free rows' right side
-            if (kind_[c] == kFree) continue;
-            for (int q = g_.col_begin[c]; q < g_.col_begin[c + 1]; ++q) {
-                const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
-                if (kind_[r] == kFree) rhs_[r] -= g_.value[static_cast<std::size_t>(q)] * f[c];
-            }
-        }
-        // The matrix depends only on which pairs are free (G and the shift are fixed within a
-        // solve): a Newton step on the free set of the last factorization reuses that factor,
-        // which is the factor a new factorization would compute, bit for bit (measured: a
-        // quarter of the gouge's Newton steps, e.g. the outer bouncing loop's re-solves).
         free_now_.resize(n);
         for (std::size_t p = 0; p < n; ++p) free_now_[p] = kind_[p] == kFree ? 1 : 0;
-        const bool same_set = holder_ != Holder::none && factored_free_ == free_now_;
-        // Few pairs changed set: update the LDL' factor row by row (cholmod_rowdel/rowadd)
-        // instead of factoring again; past kMaxRowUpdates a fresh factor is cheaper.
-        const auto entry = [this](int s, int c) { return newton_entry(s, c); };
-        if (!same_set) {
-            if (holder_ == Holder::ldl && ldl_.update(entry, free_now_, kMaxRowUpdates)) {
-                factored_free_ = free_now_;
-                ++cnt.factor_updates;
-            } else if (!factor_on_sets(cnt)) {
-                return false;
+        const bool ok = blocks_.factor(g_.col_begin.data(), g_.row.data(), g_.value.data(),
+                                       free_now_, shift_, cnt);
+        if (!blocks_.fresh().empty()) ++cnt.factorizations;
+        if (!ok) return false;
+        solved_.clear();
+        if (!moved) {
+            blocks_.for_each_block([this](int b) { solved_.push_back(b); });
+        } else {
+            solved_ = blocks_.fresh();
+            block_mark_.resize(blocks_.block_slots(), 0);
+            if (++block_tick_ == 0) {
+                std::fill(block_mark_.begin(), block_mark_.end(), 0);
+                block_tick_ = 1;
             }
+            for (const int b : solved_) block_mark_[static_cast<std::size_t>(b)] = block_tick_;
+            for (const int c : *moved)
+                for (int q = g_.col_begin[static_cast<std::size_t>(c)];
+                     q < g_.col_begin[static_cast<std::size_t>(c) + 1]; ++q) {
+                    const int r = g_.row[static_cast<std::size_t>(q)];
+                    if (kind_[static_cast<std::size_t>(r)] != kFree) continue;
+                    const auto b = static_cast<std::size_t>(blocks_.block_of(r));
+                    if (block_mark_[b] == block_tick_) continue;
+                    block_mark_[b] = block_tick_;
+                    solved_.push_back(static_cast<int>(b));
+                }
         }
-        if (holder_ == Holder::ldl)
-            ldl_.solve(rhs_);
-        else
-            klu_.solve(rhs_);
+        // Each block reads G and f and writes its own pairs' rows: blocks may run on separate
+        // threads with the same result.
+        const auto solve_block = [&](int b) {
+            // Right side by rows, bound columns in ascending order (G is exactly symmetric).
+            for (const int p : blocks_.members(b)) {
+                const auto up = static_cast<std::size_t>(p);
+                double v = -wfree_[up];
+                for (int q = g_.col_begin[up]; q < g_.col_begin[up + 1]; ++q) {
+                    const auto c = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
+                    if (kind_[c] != kFree) v -= g_.value[static_cast<std::size_t>(q)] * f[c];
+                }
+                rhs_[up] = v;
+            }
+            blocks_.solve(b, rhs_);
+        };
+        const auto nsolved = static_cast<std::int64_t>(solved_.size());
+        if (!moved && n >= BlockSpd::kParallelMinPairs) {
+#pragma omp parallel for schedule(dynamic, 32)
+            for (std::int64_t k = 0; k < nsolved; ++k)
+                solve_block(solved_[static_cast<std::size_t>(k)]);
+        } else {
+            for (const int b : solved_) solve_block(b);
+        }
         return true;
     }
 
-    // Entry s (in column c) of the Newton matrix of the current sets: G plus the shift where
-    // row and column are free, identity elsewhere.
-    double newton_entry(int s, int c) const {
-        const auto r = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(s)]);
-        const auto cc = static_cast<std::size_t>(c);
-        if (kind_[cc] == kFree && kind_[r] == kFree)
-            return g_.value[static_cast<std::size_t>(s)] + (r == cc ? shift_ : 0.0);
-        return r == cc ? 1.0 : 0.0;
+    // w_r = w_free,r + sum_p G_rp f_p, p ascending, skipping f_p == 0: what end_slips()
+    // computes for row r (G is exactly symmetric, so column r holds row r).
+    void end_slip_row(std::size_t r, const std::vector<double>& f) {
+        double v = wfree_[r];
+        for (int q = g_.col_begin[r]; q < g_.col_begin[r + 1]; ++q) {
+            const double fp = f[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])];
+            if (fp == 0.0) continue;
+            v += g_.value[static_cast<std::size_t>(q)] * fp;
+        }
+        w_[r] = v;
     }
-
-    // Factors the Newton matrix of the current sets (free_now_) afresh. LDL' first; KLU
-    // (counted) where D is not safely positive.
-    bool factor_on_sets(FrictionCounters& cnt) {
-        factored_free_ = free_now_;
-        holder_ = Holder::none;
-        const auto entry = [this](int s, int c) { return newton_entry(s, c); };
-        if (ldl_.factor(entry, factored_free_)) {
-            ++cnt.factorizations;
-            holder_ = Holder::ldl;
-            return true;
+    // end_slips() by rows: the same bits, and rows may run on separate threads.
+    void all_end_slips(const std::vector<double>& f) {
+        const auto n = static_cast<std::int64_t>(f.size());
+        w_.resize(f.size());
+        if (static_cast<std::size_t>(n) >= BlockSpd::kParallelMinPairs) {
+#pragma omp parallel for schedule(static)
+            for (std::int64_t r = 0; r < n; ++r) end_slip_row(static_cast<std::size_t>(r), f);
+        } else {
+            for (std::int64_t r = 0; r < n; ++r) end_slip_row(static_cast<std::size_t>(r), f);
         }
-        ax_.resize(g_.value.size());
-        for (int c = 0; c < g_.n; ++c)
-            for (int q = g_.col_begin[static_cast<std::size_t>(c)];
-                 q < g_.col_begin[static_cast<std::size_t>(c) + 1]; ++q)
-                ax_[static_cast<std::size_t>(q)] = entry(q, c);
-        if (!klu_ready_) {
-            klu_.analyze(g_.n, g_.col_begin, g_.row);
-            klu_ready_ = true;
-        }
-        if (!klu_.factor(ax_, cnt)) return false;
-        holder_ = Holder::klu;
-        return true;
     }
 
     void set_bound_values(std::vector<double>& f) const {
@@ -271,26 +296,84 @@ class LsmFriction final : public FrictionSolver {
     // active set, superlinear when it works); converged when the sets repeat and free pairs
     // end with |w| <= tolerance. It can cycle on non-M-matrix G: capped, then the monotone
     // method below takes over.
-    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt) {
+    // `resume`: the sets and end slips are those of the last (converged) call for every pair
+    // but those in changed_ (set changed) and moved_ (f changed): the first step starts from
+    // them as later steps do.
+    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt, bool resume) {
         const std::size_t n = f.size();
         int it = 0;
         bool converged = false;
+        // After the first step only what changed is redone: the pairs that changed set, the
+        // components they touch, and the end slips next to a pair whose f changed. Each value
+        // is computed as the full step computes it (rows of a symmetric G in ascending order),
+        // so the result is the same, bit for bit, as redoing everything.
+        if (row_mark_.size() != n) {
+            row_mark_.assign(n, 0);
+            row_tick_ = 0;
+        }
+        if (!resume) moved_.clear();
         while (it < params_.max_newton_iterations) {
             ++it;
-            set_bound_values(f);
-            if (!solve_on_sets(f, cnt)) break;
-            for (std::size_t p = 0; p < n; ++p)
-                if (kind_[p] == kFree) f[p] = rhs_[p];
-            end_slips(g_, wfree_, f, w_);
-            bool same = true;
-            for (std::size_t p = 0; p < n; ++p) {
+            if (it == 1 && !resume) {
+                set_bound_values(f);
+                if (!solve_on_sets(f, cnt, nullptr)) break;
+                for (std::size_t p = 0; p < n; ++p)
+                    if (kind_[p] == kFree) f[p] = rhs_[p];
+                all_end_slips(f);
+                rows_.resize(n);
+                for (std::size_t p = 0; p < n; ++p) rows_[p] = static_cast<int>(p);
+            } else {
+                if (it > 1) moved_.clear();
+                for (const int p : changed_) {
+                    const auto up = static_cast<std::size_t>(p);
+                    if (kind_[up] == kFree || kind_[up] == kFixed) continue;  // fixed: f is set
+                    const double v = kind_[up] == kUpper ? ad_[up] : -ad_[up];
+                    if (same_bits(v, f[up])) continue;
+                    f[up] = v;
+                    moved_.push_back(p);
+                }
+                if (!solve_on_sets(f, cnt, &moved_)) break;
+                for (const int b : solved_)
+                    for (const int p : blocks_.members(b)) {
+                        const auto up = static_cast<std::size_t>(p);
+                        if (same_bits(rhs_[up], f[up])) continue;
+                        f[up] = rhs_[up];
+                        moved_.push_back(p);
+                    }
+                // End slips of the rows next to a pair whose f changed, as end_slips() does,
+                // and of the pairs that changed set (their y is looked at again).
+                if (++row_tick_ == 0) {  // wrapped: no stale mark may equal the tick
+                    std::fill(row_mark_.begin(), row_mark_.end(), 0);
+                    row_tick_ = 1;
+                }
+                rows_.clear();
+                for (const int p : changed_) {
+                    const auto up = static_cast<std::size_t>(p);
+                    if (row_mark_[up] == row_tick_) continue;
+                    row_mark_[up] = row_tick_;
+                    rows_.push_back(p);
+                }
+                for (const int p : moved_)
+                    for (int q = g_.col_begin[static_cast<std::size_t>(p)];
+                         q < g_.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
+                        const auto r =
+                            static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
+                        if (row_mark_[r] == row_tick_) continue;
+                        row_mark_[r] = row_tick_;
+                        rows_.push_back(static_cast<int>(r));
+                    }
+                for (const int r : rows_) end_slip_row(static_cast<std::size_t>(r), f);
+            }
+            changed_.clear();
+            for (const int r : rows_) {
+                const auto p = static_cast<std::size_t>(r);
                 if (kind_[p] == kFixed) continue;
                 const double y = f[p] - w_[p] / gpp_[p];
                 const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
-                if (k != kind_[p]) same = false;
+                if (k != kind_[p]) changed_.push_back(r);
                 kind_[p] = k;
             }
-            if (same) {
+            if (changed_.empty()) {
                 converged = free_pairs_static();
                 break;
             }
@@ -313,7 +396,7 @@ class LsmFriction final : public FrictionSolver {
         const int max_it = 4 * static_cast<int>(n) + 20;
         for (int it = 1; it <= max_it; ++it) {
             ++cnt.newton_iterations;
-            if (!solve_on_sets(f, cnt)) return false;
+            if (!solve_on_sets(f, cnt, nullptr)) return false;
             double alpha = 1.0;
             std::size_t block = n;
             for (std::size_t p = 0; p < n; ++p) {
@@ -391,17 +474,16 @@ class LsmFriction final : public FrictionSolver {
 
     LsmParams params_;
     ContactCoupling g_;
-    enum class Holder : std::uint8_t { none, ldl, klu };
-    Holder holder_ = Holder::none;             // which of the two holds the last factorization
-    std::vector<std::uint8_t> factored_free_;  // the free set it was made for
     std::vector<std::uint8_t> free_now_;
-    static constexpr std::size_t kMaxRowUpdates = 128;
-    Ldl ldl_;
-    Klu klu_;  // fallback where LDL' finds D not safely positive
-    bool klu_ready_ = false;
-    std::int64_t analyses_ = 0;
+    BlockSpd blocks_;           // the Newton matrix, factored by components of the free pairs
+    std::vector<int> solved_;   // solve_on_sets(): the blocks it solved
+    std::vector<int> changed_;  // active_set_newton(): pairs that changed set in the last step
+    std::vector<int> moved_;    // ... pairs whose f changed
+    std::vector<int> rows_;     // ... rows whose end slip was recomputed
+    std::vector<std::uint32_t> block_mark_, row_mark_;
+    std::uint32_t block_tick_ = 0, row_tick_ = 0;
     double shift_ = 0.0;
-    std::vector<double> w0_, wfree_, w_, ad_, gpp_, ax_, rhs_;
+    std::vector<double> w0_, wfree_, w_, ad_, gpp_, rhs_;
     std::vector<Kind> kind_;
     std::vector<std::uint8_t> left_bouncing_;
 };

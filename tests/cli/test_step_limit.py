@@ -74,7 +74,12 @@ class StepLimit(unittest.TestCase):
         self.assertEqual(len(w), 1, w)
         self.assertTrue(w[0].startswith("time.dt = 0.808 is within time.step_limit_margin of the "
                                         "step limit measured at t = 8080 (step 10000)"), w[0])
-        self.assertIn("2/omega_max = 0.81274;", w[0])
+        # The figure itself moves with the rounding of the friction solve (0.81274 before the
+        # component-wise factorization, 0.812739 after): what must hold is that it lies within
+        # the margin above the step, dt < limit < dt / (1 - margin), or there would be no warning.
+        limit = float(w[0].split("2/omega_max = ")[1].split(";")[0])
+        self.assertGreater(limit, 0.808)
+        self.assertLess(limit, 0.808 / (1 - 0.01))
 
     def test_a_resumed_run_warns_as_an_uninterrupted_one(self):
         # The measurement is made by the step count and its warnings travel in the

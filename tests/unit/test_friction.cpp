@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -443,10 +444,6 @@ SparseSym grid_laplacian(int m, double shift, std::uint32_t seed, std::uint32_t 
     return a;
 }
 
-std::vector<std::uint8_t> all_free(const SparseSym& a) {
-    return std::vector<std::uint8_t>(static_cast<std::size_t>(a.n), 1);
-}
-
 double relative_residual(const SparseSym& a, const std::vector<double>& x,
                          const std::vector<double>& b) {
     std::vector<double> r = b;
@@ -465,16 +462,15 @@ double relative_residual(const SparseSym& a, const std::vector<double>& x,
 
 }  // namespace
 
-// The LDL' of the lsm solve (own AMD permutation, upper triangle built once per pattern,
-// natural-order factorization) against the matrix itself and against KLU's pivoted LU. A
+// The LDL' of the lsm solve's large components (CHOLMOD, AMD ordering) against the matrix
+// itself and against KLU's pivoted LU, on one pattern with two sets of values. A
 // backward-stable direct solve leaves a residual of order n * eps * |A||x| / |b|; with
 // |A||x| ~ 10 |b| here that is ~1e-12 at n = 900 (tolerance 1e-11). The two solutions agree to
 // cond(A) * residual: the shift 0.1 bounds cond(A) by ~16 / 0.1 = 160, so 1e-9.
 TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
     for (const std::uint32_t seed : {1u, 2u}) {
         SparseSym a = grid_laplacian(30, 0.1, seed);
-        Ldl ldl;
-        ldl.analyze(a.n, a.ap, a.ai);
+        LdlOnce ldl;
         Klu klu;
         klu.analyze(a.n, a.ap, a.ai);
         std::mt19937 rng(seed + 10);
@@ -483,8 +479,7 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
             if (round == 1) a = grid_laplacian(30, 0.1, seed, 100);  // same pattern, new values
             std::vector<double> b(static_cast<std::size_t>(a.n));
             for (double& v : b) v = u(rng);
-            ASSERT_TRUE(ldl.factor([&](int s, int) { return a.ax[static_cast<std::size_t>(s)]; },
-                                   all_free(a)));
+            ASSERT_TRUE(ldl.factor(a.n, a.ap, a.ai, a.ax));
             std::vector<double> x = b;
             ldl.solve(x);
             EXPECT_LT(relative_residual(a, x, b), 1e-11);
@@ -506,56 +501,63 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
 // exact arithmetic; the factor must report it (min D <= 1e-13 max D) so that the friction solve
 // falls back to KLU instead of dividing by rounding noise.
 TEST(SparseSpd, LdlReportsASingularMatrix) {
-    const SparseSym a = grid_laplacian(12, 0.0, 3);
-    Ldl ldl;
-    ldl.analyze(a.n, a.ap, a.ai);
-    EXPECT_FALSE(
-        ldl.factor([&](int s, int) { return a.ax[static_cast<std::size_t>(s)]; }, all_free(a)));
-    const SparseSym b = grid_laplacian(12, 1e-3, 3);  // the same graph, shifted: regular
-    ldl.analyze(b.n, b.ap, b.ai);
-    EXPECT_TRUE(
-        ldl.factor([&](int s, int) { return b.ax[static_cast<std::size_t>(s)]; }, all_free(b)));
+    SparseSym a = grid_laplacian(12, 0.0, 3);
+    LdlOnce ldl;
+    EXPECT_FALSE(ldl.factor(a.n, a.ap, a.ai, a.ax));
+    SparseSym b = grid_laplacian(12, 1e-3, 3);  // the same graph, shifted: regular
+    EXPECT_TRUE(ldl.factor(b.n, b.ap, b.ai, b.ax));
 }
 
-// Row updates of the factor (a pair leaving the free set becomes an identity row, cholmod_rowdel;
-// one joining is added back, cholmod_rowadd) must leave the factor of the modified matrix: the
-// solve's residual against that matrix stays at the direct-solve level of the test above
-// (1e-11), after deleting 20 rows and after adding them back.
-TEST(SparseSpd, RowUpdatesGiveTheFactorOfTheModifiedMatrix) {
-    const SparseSym a = grid_laplacian(30, 0.1, 5);
-    std::vector<std::uint8_t> free_rows = all_free(a);
-    // The matrix with the non-free rows and columns replaced by the identity.
-    const auto entry = [&](int s, int c) {
-        const auto r = static_cast<std::size_t>(a.ai[static_cast<std::size_t>(s)]);
-        const auto cc = static_cast<std::size_t>(c);
-        if (free_rows[r] && free_rows[cc]) return a.ax[static_cast<std::size_t>(s)];
-        return r == cc ? 1.0 : 0.0;
-    };
-    const auto current = [&] {
-        SparseSym m = a;
-        for (int c = 0; c < m.n; ++c)
-            for (int q = m.ap[static_cast<std::size_t>(c)];
-                 q < m.ap[static_cast<std::size_t>(c) + 1]; ++q)
-                m.ax[static_cast<std::size_t>(q)] = entry(q, c);
-        return m;
-    };
-    Ldl ldl;
-    ldl.analyze(a.n, a.ap, a.ai);
-    ASSERT_TRUE(ldl.factor(entry, free_rows));
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    std::vector<int> rows(static_cast<std::size_t>(a.n));
-    for (std::size_t k = 0; k < rows.size(); ++k) rows[k] = static_cast<int>(k);
-    std::shuffle(rows.begin(), rows.end(), rng);
-    for (const std::uint8_t value : {std::uint8_t{0}, std::uint8_t{1}}) {  // delete, then add
-        for (int k = 0; k < 20; ++k)
-            free_rows[static_cast<std::size_t>(rows[static_cast<std::size_t>(k)])] = value;
-        EXPECT_FALSE(ldl.update(entry, free_rows, 19));  // over the limit: refused, untouched
-        ASSERT_TRUE(ldl.update(entry, free_rows, 20));
-        std::vector<double> b(static_cast<std::size_t>(a.n));
-        for (double& v : b) v = u(rng);
-        std::vector<double> x = b;
-        ldl.solve(x);
-        EXPECT_LT(relative_residual(current(), x, b), 1e-11);
+// The Newton matrix factored by the components of its free rows (BlockSpd): on a free set
+// whose components run from single rows to more than kDenseMax (dense and CHOLMOD blocks),
+// the solve leaves the residual of a direct solve against the matrix with identity rows for
+// the others (1e-11, as above). A factor brought to that free set from another one (30 rows
+// flipped: components dissolved and formed again, the others kept) solves it bit for bit as
+// the fresh one: what lets a Newton step keep the factors of unchanged components.
+TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
+    const SparseSym a = grid_laplacian(30, 0.1, 9);
+    const auto n = static_cast<std::size_t>(a.n);
+    std::mt19937 rng(11);
+    std::bernoulli_distribution coin(0.55);
+    std::vector<std::uint8_t> f0(n), f1;
+    for (auto& v : f0) v = coin(rng) ? 1 : 0;
+    f1 = f0;
+    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+    for (int k = 0; k < 30; ++k) {
+        const std::size_t r = pick(rng);
+        f1[r] = f1[r] ? 0 : 1;
     }
+    SparseSym m = a;  // the matrix of free set f1: identity rows and columns elsewhere
+    for (int c = 0; c < m.n; ++c)
+        for (int q = m.ap[static_cast<std::size_t>(c)]; q < m.ap[static_cast<std::size_t>(c) + 1];
+             ++q) {
+            const auto r = static_cast<std::size_t>(m.ai[static_cast<std::size_t>(q)]);
+            if (!(f1[r] && f1[static_cast<std::size_t>(c)]))
+                m.ax[static_cast<std::size_t>(q)] = r == static_cast<std::size_t>(c) ? 1.0 : 0.0;
+        }
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::vector<double> b(n);
+    for (double& v : b) v = u(rng);
+
+    BlockSpd fresh;
+    fresh.begin_solve(a.n);
+    FrictionCounters c1;
+    ASSERT_TRUE(fresh.factor(a.ap.data(), a.ai.data(), a.ax.data(), f1, 0.0, c1));
+    std::vector<double> x = b;
+    fresh.for_each_block([&](int blk) { fresh.solve(blk, x); });
+    EXPECT_LT(relative_residual(m, x, b), 1e-11);
+    EXPECT_GT(c1.component_sizes[0], 0);                   // single rows
+    EXPECT_GT(c1.largest_component, BlockSpd::kDenseMax);  // and a CHOLMOD block
+    EXPECT_GT(c1.component_factorizations_sparse, 0);
+
+    BlockSpd kept;
+    kept.begin_solve(a.n);
+    FrictionCounters c2;
+    ASSERT_TRUE(kept.factor(a.ap.data(), a.ai.data(), a.ax.data(), f0, 0.0, c2));
+    ASSERT_TRUE(kept.factor(a.ap.data(), a.ai.data(), a.ax.data(), f1, 0.0, c2));
+    EXPECT_GT(c2.components_reused, 0);
+    std::vector<double> y = b;
+    kept.for_each_block([&](int blk) { kept.solve(blk, y); });
+    for (std::size_t k = 0; k < n; ++k)
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(x[k]), std::bit_cast<std::uint64_t>(y[k])) << k;
 }
