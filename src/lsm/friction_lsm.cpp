@@ -35,7 +35,9 @@
 namespace lsm {
 namespace {
 
-enum Kind : std::uint8_t { kFree = 0, kUpper = 1, kLower = 2, kFixed = 3 };
+// A pair's role in the Newton system: free (f an unknown), bound at +a_d or -a_d, or held (f
+// set and not solved for: both ends immovable to friction, or a bouncing pair at its a_d).
+enum Kind : std::uint8_t { kFree = 0, kUpper = 1, kLower = 2, kHeld = 3 };
 
 double clip(double v, double lim) {
     return std::max(-lim, std::min(lim, v));
@@ -80,7 +82,7 @@ class LsmFriction final : public FrictionSolver {
             const auto st = static_cast<PairState>(memory.state[p]);
             const double fm = memory.accel[p];
             if (gpp_[p] <= 0.0) {
-                kind_[p] = kFixed;  // both ends immovable to friction: nothing to solve
+                kind_[p] = kHeld;  // both ends immovable to friction: nothing to solve
             } else if (st == PairState::static_ || st == PairState::stopping) {
                 kind_[p] = kFree;
             } else {
@@ -112,7 +114,7 @@ class LsmFriction final : public FrictionSolver {
             bool changed = false;
             for (std::size_t p = 0; p < n; ++p) {
                 if (gpp_[p] <= 0.0) continue;
-                const bool was_bouncing = kind_[p] == kFixed;
+                const bool was_bouncing = kind_[p] == kHeld;
                 const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
                 double fb = std::numeric_limits<double>::quiet_NaN();
                 // A bouncing pair is re-examined by its reversal instant alone; a pair that
@@ -137,7 +139,7 @@ class LsmFriction final : public FrictionSolver {
                     if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
                     if (!was_bouncing) changed_.push_back(static_cast<int>(p));
                     if (!same_bits(fb, out.f[p])) moved_.push_back(static_cast<int>(p));
-                    kind_[p] = kFixed;
+                    kind_[p] = kHeld;
                     out.f[p] = fb;
                 } else if (was_bouncing) {
                     left_bouncing_[p] = 1;
@@ -165,7 +167,7 @@ class LsmFriction final : public FrictionSolver {
         for (std::size_t p = 0; p < n; ++p) {
             const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
             PairState st;
-            if (kind_[p] == kFixed && std::isfinite(out.tau_reverse[p]))
+            if (kind_[p] == kHeld && std::isfinite(out.tau_reverse[p]))
                 st = PairState::bouncing;
             else if (std::abs(out.f[p]) < ad_[p])
                 st = moving ? PairState::stopping : PairState::static_;
@@ -194,14 +196,14 @@ class LsmFriction final : public FrictionSolver {
     // paper's linear system, Eq. 55), other rows keep their value. The matrix depends only on
     // which pairs are free (G and the shift are fixed within a solve) and is block diagonal
     // over the components of the free pairs (BlockSpd): a Newton step refactors only the
-    // components whose pairs changed. `moved` null: every component is solved (result in rhs_
-    // for every free pair); otherwise only the new components and those next to a bound pair
-    // in `moved` (the bound pairs whose value changed since the last call; the right side of
-    // no other component changed). The solved blocks are listed in solved_.
+    // components whose pairs changed. `moved` null: every component is solved (result in
+    // newton_rhs_f_ for every free pair); otherwise only the new components and those next to a
+    // bound pair in `moved` (the bound pairs whose value changed since the last call; the right
+    // side of no other component changed). The solved blocks are listed in solved_.
     bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt,
                        const std::vector<int>* moved) {
         const std::size_t n = f.size();
-        rhs_.resize(n);
+        newton_rhs_f_.resize(n);
         free_now_.resize(n);
         for (std::size_t p = 0; p < n; ++p) free_now_[p] = kind_[p] == kFree ? 1 : 0;
         const bool ok = blocks_.factor(g_.col_begin.data(), g_.row.data(), g_.value.data(),
@@ -241,9 +243,9 @@ class LsmFriction final : public FrictionSolver {
                     const auto c = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
                     if (kind_[c] != kFree) v -= g_.value[static_cast<std::size_t>(q)] * f[c];
                 }
-                rhs_[up] = v;
+                newton_rhs_f_[up] = v;
             }
-            blocks_.solve(b, rhs_);
+            blocks_.solve(b, newton_rhs_f_);
         };
         const auto nsolved = static_cast<std::int64_t>(solved_.size());
         if (!moved && n >= BlockSpd::kParallelMinPairs) {
@@ -318,7 +320,7 @@ class LsmFriction final : public FrictionSolver {
                 set_bound_values(f);
                 if (!solve_on_sets(f, cnt, nullptr)) break;
                 for (std::size_t p = 0; p < n; ++p)
-                    if (kind_[p] == kFree) f[p] = rhs_[p];
+                    if (kind_[p] == kFree) f[p] = newton_rhs_f_[p];
                 all_end_slips(f);
                 rows_.resize(n);
                 for (std::size_t p = 0; p < n; ++p) rows_[p] = static_cast<int>(p);
@@ -326,7 +328,7 @@ class LsmFriction final : public FrictionSolver {
                 if (it > 1) moved_.clear();
                 for (const int p : changed_) {
                     const auto up = static_cast<std::size_t>(p);
-                    if (kind_[up] == kFree || kind_[up] == kFixed) continue;  // fixed: f is set
+                    if (kind_[up] == kFree || kind_[up] == kHeld) continue;  // fixed: f is set
                     const double v = kind_[up] == kUpper ? ad_[up] : -ad_[up];
                     if (same_bits(v, f[up])) continue;
                     f[up] = v;
@@ -336,8 +338,8 @@ class LsmFriction final : public FrictionSolver {
                 for (const int b : solved_)
                     for (const int p : blocks_.members(b)) {
                         const auto up = static_cast<std::size_t>(p);
-                        if (same_bits(rhs_[up], f[up])) continue;
-                        f[up] = rhs_[up];
+                        if (same_bits(newton_rhs_f_[up], f[up])) continue;
+                        f[up] = newton_rhs_f_[up];
                         moved_.push_back(p);
                     }
                 // End slips of the rows next to a pair whose f changed, as end_slips() does,
@@ -367,7 +369,7 @@ class LsmFriction final : public FrictionSolver {
             changed_.clear();
             for (const int r : rows_) {
                 const auto p = static_cast<std::size_t>(r);
-                if (kind_[p] == kFixed) continue;
+                if (kind_[p] == kHeld) continue;
                 const double y = f[p] - w_[p] / gpp_[p];
                 const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
                 if (k != kind_[p]) changed_.push_back(r);
@@ -389,7 +391,7 @@ class LsmFriction final : public FrictionSolver {
     bool primal_active_set(std::vector<double>& f, FrictionCounters& cnt) {
         const std::size_t n = f.size();
         for (std::size_t p = 0; p < n; ++p) {
-            if (kind_[p] == kFixed) continue;
+            if (kind_[p] == kHeld) continue;
             f[p] = clip(f[p], ad_[p]);
             kind_[p] = f[p] >= ad_[p] ? kUpper : (f[p] <= -ad_[p] ? kLower : kFree);
         }
@@ -401,7 +403,7 @@ class LsmFriction final : public FrictionSolver {
             std::size_t block = n;
             for (std::size_t p = 0; p < n; ++p) {
                 if (kind_[p] != kFree) continue;
-                const double d = rhs_[p] - f[p];
+                const double d = newton_rhs_f_[p] - f[p];
                 double a = 1.0;
                 if (d > 0.0 && f[p] + d > ad_[p]) a = (ad_[p] - f[p]) / d;
                 if (d < 0.0 && f[p] + d < -ad_[p]) a = (-ad_[p] - f[p]) / d;
@@ -411,7 +413,7 @@ class LsmFriction final : public FrictionSolver {
                 }
             }
             for (std::size_t p = 0; p < n; ++p)
-                if (kind_[p] == kFree) f[p] += alpha * (rhs_[p] - f[p]);
+                if (kind_[p] == kFree) f[p] += alpha * (newton_rhs_f_[p] - f[p]);
             if (block < n) {
                 kind_[block] = f[block] > 0.0 ? kUpper : kLower;  // it reached +-a_d
                 set_bound_values(f);
@@ -438,11 +440,11 @@ class LsmFriction final : public FrictionSolver {
     bool projected_gauss_seidel(std::vector<double>& f, FrictionCounters& cnt) {
         const std::size_t n = f.size();
         for (std::size_t p = 0; p < n; ++p)
-            if (kind_[p] != kFixed) f[p] = clip(f[p], ad_[p]);
+            if (kind_[p] != kHeld) f[p] = clip(f[p], ad_[p]);
         end_slips(g_, wfree_, f, w_);
         for (int sweep = 1; sweep <= 5000; ++sweep) {
             for (std::size_t p = 0; p < n; ++p) {
-                if (kind_[p] == kFixed) continue;
+                if (kind_[p] == kHeld) continue;
                 const double fn = clip(f[p] - w_[p] / gpp_[p], ad_[p]);
                 const double df = fn - f[p];
                 if (df == 0.0) continue;
@@ -455,7 +457,7 @@ class LsmFriction final : public FrictionSolver {
             end_slips(g_, wfree_, f, w_);  // drop accumulated update round-off
             bool done = true;
             for (std::size_t p = 0; p < n && done; ++p) {
-                if (kind_[p] == kFixed) continue;
+                if (kind_[p] == kHeld) continue;
                 if (std::abs(f[p]) < ad_[p])
                     done = std::abs(w_[p]) <= params_.slip_tolerance;
                 else
@@ -464,7 +466,7 @@ class LsmFriction final : public FrictionSolver {
             if (done) {
                 ++cnt.pgs_rescues;
                 for (std::size_t p = 0; p < n; ++p)
-                    if (kind_[p] != kFixed)
+                    if (kind_[p] != kHeld)
                         kind_[p] = std::abs(f[p]) < ad_[p] ? kFree : (f[p] > 0 ? kUpper : kLower);
                 return true;
             }
@@ -483,7 +485,8 @@ class LsmFriction final : public FrictionSolver {
     std::vector<std::uint32_t> block_mark_, row_mark_;
     std::uint32_t block_tick_ = 0, row_tick_ = 0;
     double shift_ = 0.0;
-    std::vector<double> w0_, wfree_, w_, ad_, gpp_, rhs_;
+    std::vector<double> w0_, wfree_, w_, ad_, gpp_;
+    std::vector<double> newton_rhs_f_;  // a Newton step's right side, solved in place: free f
     std::vector<Kind> kind_;
     std::vector<std::uint8_t> left_bouncing_;
 };
