@@ -13,10 +13,13 @@
 #include <thread>
 
 #include "files.hpp"
+#include "lsm/lattice.hpp"
 #include "lsm/stepper.hpp"
+#include "memory.hpp"
 #include "run.hpp"
 #include "scenario.hpp"
 #include "schema.hpp"
+#include "step_limit.hpp"
 #include "sweep.hpp"
 
 namespace {
@@ -41,6 +44,8 @@ struct Command {
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     int sweep_case = -1;
     std::string emit_slurm;
+    bool check = false;
+    std::vector<std::string> slurm_options;
 };
 
 void describe_options(CLI::App& app, Command& c) {
@@ -66,10 +71,45 @@ void describe_options(CLI::App& app, Command& c) {
         app.add_option("--sweep-case", c.sweep_case,
                        "Sweeps: run only case N (what each parallel process or Slurm task does)")
             ->check(CLI::Range(0, 1000000));
-    app.add_option("--emit-slurm", c.emit_slurm,
-                   "Write a Slurm script to FILE and exit: a job array for a sweep (one case per "
-                   "task), one job otherwise")
+    auto* slurm = app.add_option("--emit-slurm", c.emit_slurm,
+                                 "Write a Slurm script to FILE and exit: a job array for a sweep "
+                                 "(one case per task), one job otherwise")
+                      ->excludes(one_case);
+    app.add_option("--slurm-option", c.slurm_options,
+                   "With --emit-slurm: an sbatch option for the script, e.g. time=04:00:00, "
+                   "partition=long, account=geo (repeatable; becomes #SBATCH --time=04:00:00)")
+        ->needs(slurm);
+    app.add_flag("--check", c.check,
+                 "Validate the scenario and exit: prints the resolved scenario (JSON) on stdout "
+                 "and the lattice, memory estimate, step limit and warnings on stderr; writes "
+                 "nothing")
+        ->excludes(slurm)
         ->excludes(one_case);
+    app.set_version_flag("--version", std::string("lsm-runner ") + LSM_VERSION);
+}
+
+// --check: everything a run checks before it writes, and what it would build.
+int check_only(const Command& c) {
+    const lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(c.scenario_path, c.overrides);
+    const auto cases = lsm::io::expand_sweep(sc, c.overrides);
+    lsm::io::check_memory(sc);
+    const lsm::io::MemoryEstimate mem = lsm::io::estimate_memory(sc);
+    const lsm::Simulation sim(lsm::build_two_blocks(sc.params));
+    const lsm::io::StepLimitCheck limit = lsm::io::check_step_limit(sc, sim.model(), sim.state());
+    std::cout << lsm::io::dump_json(sc.resolved);
+    const lsm::Model& m = sim.model();
+    std::fprintf(stderr,
+                 "lsm-runner: %s is valid: %d particles, %zu bonds (%zu breakable), %zu sweep "
+                 "case(s); memory about %.3g GB (%s allows %.3g GB); step limit 2/omega_max = "
+                 "%.6g under the normal load (%.6g unloaded)\n",
+                 lsm::io::printable(c.scenario_path).c_str(), m.n, m.bonds.size(),
+                 m.breakable_bonds.size(), std::max<std::size_t>(1, cases.size()),
+                 mem.need_bytes / 1e9, mem.limited_by.empty() ? "nothing" : mem.limited_by.c_str(),
+                 mem.available_bytes / 1e9, limit.limit_loaded, limit.limit_initial);
+    for (const auto* list : {&limit.warnings, &sc.warnings})
+        for (const std::string& w : *list)
+            std::fprintf(stderr, "lsm-runner: warning: %s\n", lsm::io::printable(w).c_str());
+    return 0;
 }
 
 // Signals stop the run at its next step boundary (checkpoint written, exit 5); system calls
@@ -135,7 +175,9 @@ int dispatch(const Command& c) {
         return run_one(c, sc, opt);
     }
     if (!c.emit_slurm.empty()) {
-        lsm::io::write_slurm_script(c.emit_slurm, sc, cases, sweep_options(c, base));
+        lsm::io::SweepOptions so = sweep_options(c, base);
+        so.slurm_options = c.slurm_options;
+        lsm::io::write_slurm_script(c.emit_slurm, sc, cases, so);
         if (!c.quiet)
             std::fprintf(stderr, "lsm-runner: wrote %s (%zu cases)\n",
                          lsm::io::printable(c.emit_slurm).c_str(),
@@ -203,12 +245,14 @@ int main(int argc, char** argv) {
         return app.exit(e);
     } catch (const CLI::CallForAllHelp& e) {
         return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
     } catch (const CLI::ParseError& e) {
         app.exit(e);
         return kExitInvalidInput;
     }
     try {
-        return dispatch(command);
+        return command.check ? check_only(command) : dispatch(command);
     } catch (...) {
         return report_failure();
     }

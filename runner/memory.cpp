@@ -6,6 +6,7 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <utility>
 
 #include "files.hpp"
@@ -67,21 +68,28 @@ std::pair<double, std::string> memory_available() {
 // 524 k particles), so this estimate refuses only runs that would not fit. The time series
 // adds 8 bytes per column and sample, held about three times at a checkpoint (the growing
 // vectors' spare capacity, and the file image).
-void check_memory(const LoadedScenario& sc) {
+MemoryEstimate estimate_memory(const LoadedScenario& sc) {
     const auto& g = sc.params.geometry;
-    const double particles = static_cast<double>(g.nx) * (2.0 * g.block_rows + g.gouge.rows);
-    const double samples = sc.params.time.duration / sc.params.output.sample_interval;
-    const double series = 24.0 * static_cast<double>(Series::columns().size()) * samples;
-    const double need = 20e6 + 630.0 * particles + series;
-    const auto [have, what] = memory_available();
-    if (need > have) {
+    MemoryEstimate e;
+    e.particles = static_cast<double>(g.nx) * (2.0 * g.block_rows + g.gouge.rows);
+    e.samples = sc.params.time.duration / sc.params.output.sample_interval;
+    e.series_bytes = 24.0 * static_cast<double>(Series::columns().size()) * e.samples;
+    e.need_bytes = 20e6 + 630.0 * e.particles + e.series_bytes;
+    std::tie(e.available_bytes, e.limited_by) = memory_available();
+    return e;
+}
+
+void check_memory(const LoadedScenario& sc) {
+    const MemoryEstimate e = estimate_memory(sc);
+    if (e.need_bytes > e.available_bytes) {
         char msg[320];
         std::snprintf(msg, sizeof msg,
                       "the run needs about %.2f GB of memory (%.0f particles, %.3g time-series "
                       "samples); %s allows %.2f GB",
-                      need / 1e9, particles, samples, what.c_str(), have / 1e9);
+                      e.need_bytes / 1e9, e.particles, e.samples, e.limited_by.c_str(),
+                      e.available_bytes / 1e9);
         throw scenario_error_at(
-            sc, series > 630.0 * particles ? "output.sample_interval" : "geometry", msg);
+            sc, e.series_bytes > 630.0 * e.particles ? "output.sample_interval" : "geometry", msg);
     }
 }
 

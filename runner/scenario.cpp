@@ -700,6 +700,14 @@ LoadedScenario load_scenario_text(const std::string& text, const std::string& di
     check_semantics(out.resolved, out.locations, src);
     out.params = params_from_resolved(out.resolved);
     check_cundall_step(out);
+    // The default friction.method is 'none' (a frictionless fault, for tests of the lattice):
+    // a scenario that never says so is told, so that mu is not silently unused.
+    if (!out.locations.count("friction.method") && out.params.material.mu > 0.0)
+        out.warnings.push_back(
+            "friction.method is not set: the fault runs without friction ('none', so "
+            "material.mu = " +
+            format_number(out.params.material.mu) +
+            " is not used); set friction.method: lsm for the paper's intrinsic friction");
     out.sha256 = sha256_hex(out.resolved.dump());
     return out;
 }

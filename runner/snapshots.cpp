@@ -43,6 +43,13 @@ void xz_triples(const std::vector<double>& x, const std::vector<double>& z,
 
 // The table: what a snapshot holds, in file and index order (table-like, one row per dataset).
 const SnapshotField kFields[] = {
+    // One vertex cell per particle, listed explicitly: readers that build cells from the
+    // topology (ParaView's Xdmf3 reader, meshio) show nothing without it.
+    {"connectivity", "Topology", 1, ValueType::i32,
+     [](const Model& m, const State&, SnapshotColumn& c) {
+         c.i32.resize(static_cast<std::size_t>(m.n));
+         for (std::int32_t p = 0; p < m.n; ++p) c.i32[static_cast<std::size_t>(p)] = p;
+     }},
     {"positions", "Geometry", 3, ValueType::f64,
      [](const Model&, const State& s, SnapshotColumn& c) { xz_triples(s.x, s.z, c.f64); }},
     {"velocity", "Vector", 3, ValueType::f64,
@@ -52,6 +59,11 @@ const SnapshotField kFields[] = {
          c.f64.resize(s.vx.size());
          for (std::size_t p = 0; p < s.vx.size(); ++p)
              c.f64[p] = std::sqrt(s.vx[p] * s.vx[p] + s.vz[p] * s.vz[p]);
+     }},
+    // Particles are discs of diameter r0 (the bond rest length): radius for glyphs.
+    {"radius", "Scalar", 1, ValueType::f64,
+     [](const Model& m, const State&, SnapshotColumn& c) {
+         c.f64.assign(static_cast<std::size_t>(m.n), 0.5 * m.r0);
      }},
     {"heat", "Scalar", 1, ValueType::f64,
      [](const Model&, const State& s, SnapshotColumn& c) { c.f64 = s.heat; }},
@@ -164,10 +176,12 @@ void write_xdmf_index(const std::string& out_dir) {
         std::snprintf(tbuf, sizeof tbuf, "%.17g", t);
         x += "   <Grid Name=\"" + f.stem().string() + "\" GridType=\"Uniform\">\n";
         x += std::string("    <Time Value=\"") + tbuf + "\"/>\n";
-        x += "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" + std::to_string(n) +
-             "\"/>\n";
         for (const SnapshotField& fld : kFields) {
-            if (std::string(fld.xdmf) == "Geometry")
+            if (std::string(fld.xdmf) == "Topology")
+                x += "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" +
+                     std::to_string(n) + "\" NodesPerElement=\"1\">" + xdmf_item(fld, rel, n) +
+                     "</Topology>\n";
+            else if (std::string(fld.xdmf) == "Geometry")
                 x += "    <Geometry GeometryType=\"XYZ\">" + xdmf_item(fld, rel, n) +
                      "</Geometry>\n";
             else

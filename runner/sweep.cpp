@@ -6,11 +6,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <string_view>
 
 #include "files.hpp"
 #include "run.hpp"
@@ -290,6 +292,28 @@ void write_slurm_script(const std::string& path, const LoadedScenario& sc,
     s += "#SBATCH --job-name=lsm-" + sc.params.name + "\n";
     if (array) s += "#SBATCH --array=0-" + std::to_string(cases.size() - 1) + "\n";
     s += "#SBATCH --cpus-per-task=" + std::to_string(o.threads) + "\n";
+    for (const std::string& opt : o.slurm_options) {
+        // One sbatch option per line, read by sbatch without a shell: a plain name and value.
+        const std::size_t eq = opt.find('=');
+        const std::string name = opt.substr(0, eq);
+        const bool name_ok =
+            !name.empty() &&
+            name.find_first_not_of("abcdefghijklmnopqrstuvwxyz-") == std::string::npos;
+        const bool value_ok =
+            eq != std::string::npos && eq + 1 < opt.size() &&
+            std::all_of(opt.begin() + static_cast<std::ptrdiff_t>(eq) + 1, opt.end(), [](char c) {
+                return std::isalnum(static_cast<unsigned char>(c)) ||
+                       std::string_view("-_.:,+@/").find(c) != std::string_view::npos;
+            });
+        if (!name_ok || !value_ok)
+            throw ScenarioError("--slurm-option " + opt, 0, 0, "",
+                                "expected name=value with a lower-case option name and a value "
+                                "of letters, digits and -_.:,+@/ (e.g. time=04:00:00)");
+        if (name == "array" || name == "output" || name == "cpus-per-task" || name == "job-name")
+            throw ScenarioError("--slurm-option " + opt, 0, 0, "",
+                                "--" + name + " is set by lsm-runner itself");
+        s += "#SBATCH --" + opt + "\n";
+    }
     s += "#SBATCH --output=" + out + (array ? "/slurm-%A_%a.out\n" : "/slurm-%j.out\n");
     s += "set -euo pipefail\n";
     std::string cmd = "srun " + shell_quoted(exe) + " " +

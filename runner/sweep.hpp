@@ -29,6 +29,7 @@ struct SweepOptions {
     int jobs = 1;
     int threads = 1;
     bool quiet = false;
+    std::vector<std::string> slurm_options;  // "name=value": #SBATCH --name=value (Slurm script)
 };
 
 // Runs every unfinished case (a case with summary.json is skipped; others resume), at most

@@ -180,6 +180,71 @@ class SeriesColumns(unittest.TestCase):
             shutil.rmtree(out, ignore_errors=True)
 
 
+class UsersLookFor(unittest.TestCase):
+    def test_version_check_and_slurm_options(self):
+        tiny = os.path.join(SRC, "tests", "data", "hostile", "tiny.yaml")
+        rc, out, _ = run("--version")
+        self.assertEqual(rc, 0)
+        self.assertRegex(out, r"^lsm-runner \d+\.\d+\.\d+")
+        # --check: the resolved scenario on stdout, what would be built on stderr, nothing written.
+        cwd = tempfile.mkdtemp(prefix="lsm-check-")
+        try:
+            rc, out, err = run("--check", tiny, cwd=cwd)
+            self.assertEqual(rc, 0, err)
+            self.assertEqual(json.loads(out)["geometry"]["nx"], 16)
+            self.assertIn("is valid: 256 particles", err)
+            self.assertIn("step limit 2/omega_max", err)
+            # A scenario that leaves friction.method out is told that it runs frictionless.
+            self.assertIn("friction.method is not set", err)
+            self.assertEqual(os.listdir(cwd), [])
+            rc, _, err = run("--check", tiny, "--set", "time.dt=0.9", cwd=cwd)
+            self.assertEqual(rc, 2, err)
+            # --slurm-option lines, and a value that could carry anything else is refused.
+            job = os.path.join(cwd, "job.sh")
+            rc, _, err = run(tiny, "--out", os.path.join(cwd, "o"), "--emit-slurm", job,
+                             "--slurm-option", "time=04:00:00", "--slurm-option", "partition=long")
+            self.assertEqual(rc, 0, err)
+            with open(job) as f:
+                text = f.read()
+            self.assertIn("#SBATCH --time=04:00:00\n", text)
+            self.assertIn("#SBATCH --partition=long\n", text)
+            rc, _, err = run(tiny, "--emit-slurm", job, "--slurm-option", "time=1\nsrun evil")
+            self.assertEqual(rc, 2, err)
+            rc, _, err = run(tiny, "--emit-slurm", job, "--slurm-option", "output=/etc/x")
+            self.assertEqual(rc, 2, err)
+        finally:
+            shutil.rmtree(cwd, ignore_errors=True)
+
+
+class Snapshots(unittest.TestCase):
+    def test_meshio_reads_every_snapshot_with_its_cells_and_fields(self):
+        # ParaView's Xdmf3 reader and meshio build cells from the topology: without explicit
+        # connectivity they showed 0 cells. meshio (Debian python3-meshio) reads the index back.
+        try:
+            import meshio
+        except ImportError:
+            self.skipTest("python3-meshio is not installed (tools/install-deps.sh installs it)")
+        out = tempfile.mkdtemp(prefix="lsm-snapshots-")
+        try:
+            rc, _, err = run(os.path.join(SRC, "tests", "data", "hostile", "tiny.yaml"), "--out",
+                             out, "--quiet", "--set", "output.snapshot_interval=100")
+            self.assertEqual(rc, 0, err)
+            with meshio.xdmf.TimeSeriesReader(os.path.join(out, "snapshots.xdmf")) as r:
+                points, cells = r.read_points_cells()
+                self.assertEqual(points.shape, (256, 3))  # 16 x 2 x 8 particles
+                self.assertEqual([c.type for c in cells], ["vertex"])
+                self.assertEqual(len(cells[0].data), 256)
+                self.assertEqual(r.num_steps, 3)  # t = 0, 100, 200
+                for k in range(r.num_steps):
+                    _, fields, _ = r.read_data(k)
+                    for name in ("velocity", "speed", "radius", "heat", "kind", "broken_bonds",
+                                 "region", "grain"):
+                        self.assertIn(name, fields)
+                    self.assertTrue((fields["radius"] == 0.5).all())  # r0 / 2
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
+
 if __name__ == "__main__":
     RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
     unittest.main(argv=[sys.argv[0], "-v"])
