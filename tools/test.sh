@@ -8,16 +8,27 @@
 # its length per target. Long validations: ctest -L validation (build/).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+start=$SECONDS
+stage() { printf '\n=== lsm tests: %s (%d s so far) ===\n' "$*" "$((SECONDS - start))"; }
+trap 'rc=$?; [ $rc -eq 0 ] || printf "\n=== lsm tests: FAILED (exit %d) after %d s ===\n" "$rc" "$((SECONDS - start))"' EXIT
+stage "build (Release, warnings as errors)"
 "$root/tools/build.sh"
+stage "unit, cli and golden tests"
 (cd "$root/build" && ctest --output-on-failure -j"$(nproc)" -L "unit|golden|cli" "$@")
+stages="unit, cli, golden"
 if [ "${LSM_SKIP_ASAN:-0}" != "1" ]; then
+  stage "unit tests under AddressSanitizer + UndefinedBehaviorSanitizer"
   cmake --preset asan -S "$root" >/dev/null
   # Only the unit-test executables: the sanitizer pass runs the unit label alone.
   cmake --build "$root/build-asan" -j"$(nproc)" --target test_scenario test_physics \
-    test_friction test_gouge test_checkpoint
+    test_friction test_gouge test_checkpoint test_stability
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
      ctest --output-on-failure -j"$(nproc)" -L unit)
+  stages="$stages, sanitizers"
 fi
 if [ "${LSM_SKIP_FUZZ:-0}" != "1" ]; then
+  stage "fuzzing (${LSM_FUZZ_SECONDS:-60} s per target)"
   SEED="${SEED:-1}" "$root/tools/fuzz.sh" "${LSM_FUZZ_SECONDS:-60}" all
+  stages="$stages, fuzzing"
 fi
+printf '\n=== lsm tests: PASSED (%s) in %d s ===\n' "$stages" "$((SECONDS - start))"
