@@ -115,6 +115,49 @@ std::string xdmf_item(const SnapshotField& f, const std::string& rel, hsize_t n)
            "</DataItem>";
 }
 
+// The bonds as line cells: each bond's two particles, whether it is broken, and its r_break
+// class. A bond across the periodic x boundary would be drawn across the whole lattice: those
+// are left out of the drawing (they are in the State, not lost).
+struct BondCells {
+    std::vector<std::int32_t> ends;  // 2 per cell
+    std::vector<std::uint8_t> broken, cls;
+};
+
+BondCells bond_cells(const Model& m, const State& s) {
+    BondCells c;
+    for (std::size_t b = 0; b < m.bonds.size(); ++b) {
+        const Bond& bond = m.bonds[b];
+        const double dx =
+            s.x[static_cast<std::size_t>(bond.i)] - s.x[static_cast<std::size_t>(bond.j)];
+        if (m.periodic_x && std::abs(dx) > 0.5 * m.length_x) continue;
+        c.ends.push_back(bond.i);
+        c.ends.push_back(bond.j);
+        c.broken.push_back(s.bond_broken[b]);
+        c.cls.push_back(bond.break_class);
+    }
+    return c;
+}
+
+std::string bonds_grid(const std::string& rel, const std::string& name, const char* time, hsize_t n,
+                       hsize_t cells) {
+    const std::string m = std::to_string(cells);
+    auto item = [&](const char* ds, const std::string& dims, const char* type, int prec) {
+        return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + type + "\" Precision=\"" +
+               std::to_string(prec) + "\" Format=\"HDF\">" + rel + ":/" + ds + "</DataItem>";
+    };
+    return "   <Grid Name=\"" + name + "\" GridType=\"Uniform\">\n    <Time Value=\"" + time +
+           "\"/>\n    <Topology TopologyType=\"Polyline\" NumberOfElements=\"" + m +
+           "\" NodesPerElement=\"2\">" + item("bond_cells", m + " 2", "Int", 4) +
+           "</Topology>\n    <Geometry GeometryType=\"XYZ\">" +
+           item("positions", std::to_string(n) + " 3", "Float", 8) +
+           "</Geometry>\n    <Attribute Name=\"broken\" AttributeType=\"Scalar\" "
+           "Center=\"Cell\">" +
+           item("bond_broken", m, "UChar", 1) +
+           "</Attribute>\n    <Attribute Name=\"r_break_class\" AttributeType=\"Scalar\" "
+           "Center=\"Cell\">" +
+           item("bond_class", m, "UChar", 1) + "</Attribute>\n   </Grid>\n";
+}
+
 }  // namespace
 
 void write_snapshot(const std::string& path, const Model& m, const State& s) {
@@ -138,6 +181,19 @@ void write_snapshot(const std::string& path, const Model& m, const State& s) {
                                               : static_cast<const void*>(c.i32.data()),
                     type);
         }
+        const BondCells b = bond_cells(m, s);
+        const hsize_t cells[2] = {b.broken.size(), 2};
+        H5::DataSet ends = file.createDataSet("bond_cells", H5::PredType::NATIVE_INT32,
+                                              H5::DataSpace(2, cells), untimed_dataset());
+        H5::DataSet broken = file.createDataSet("bond_broken", H5::PredType::NATIVE_UINT8,
+                                                H5::DataSpace(1, cells), untimed_dataset());
+        H5::DataSet cls = file.createDataSet("bond_class", H5::PredType::NATIVE_UINT8,
+                                             H5::DataSpace(1, cells), untimed_dataset());
+        if (!b.broken.empty()) {
+            ends.write(b.ends.data(), H5::PredType::NATIVE_INT32);
+            broken.write(b.broken.data(), H5::PredType::NATIVE_UINT8);
+            cls.write(b.cls.data(), H5::PredType::NATIVE_UINT8);
+        }
     });
 }
 
@@ -154,18 +210,23 @@ void write_xdmf_index(const std::string& out_dir) {
         }
     std::sort(files.begin(), files.end());
     H5::Exception::dontPrint();
-    std::string x =
+    const std::string head =
         "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
-        "  <Grid Name=\"particles\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+        "  <Grid Name=\"NAME\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    std::string x = head, xb = head;
+    x.replace(x.find("NAME"), 4, "particles");
+    xb.replace(xb.find("NAME"), 4, "bonds");
     for (const fs::path& f : files) {
         double t = 0.0;
-        hsize_t n = 0;
+        hsize_t n = 0, bonds = 0;
         try {
             H5::H5File file = open_image(read_regular_file(f.string(), kMaxH5Bytes));
             t = read_scalar_attr<double>(file.openGroup("/"), "time");
             hsize_t dims[2] = {0, 0};
             file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);
             n = dims[0];
+            file.openDataSet("bond_cells").getSpace().getSimpleExtentDims(dims);
+            bonds = dims[0];
         } catch (const std::exception&) {
             continue;  // not a complete snapshot: leave it out of the index
         } catch (const H5::Exception&) {
@@ -189,9 +250,12 @@ void write_xdmf_index(const std::string& out_dir) {
                      fld.xdmf + "\" Center=\"Node\">" + xdmf_item(fld, rel, n) + "</Attribute>\n";
         }
         x += "   </Grid>\n";
+        xb += bonds_grid(rel, f.stem().string(), tbuf, n, bonds);
     }
-    x += "  </Grid>\n </Domain>\n</Xdmf>\n";
-    write_file_atomic((fs::path(out_dir) / "snapshots.xdmf").string(), x);
+    const std::string tail = "  </Grid>\n </Domain>\n</Xdmf>\n";
+    write_file_atomic((fs::path(out_dir) / "snapshots.xdmf").string(), x + tail);
+    // The bonds of the same snapshots, as line cells over the same points.
+    write_file_atomic((fs::path(out_dir) / "snapshot_bonds.xdmf").string(), xb + tail);
 }
 
 }  // namespace lsm::io

@@ -10,10 +10,13 @@
 namespace lsm::io {
 
 // Writes the snapshot of `state` to `path` atomically (positions and velocities as x, y = z, 0
-// triples; speed, friction heat, particle kind, broken bonds, region and grain per particle).
+// triples; speed, radius, friction heat, particle kind, broken bonds, region and grain per
+// particle; the bonds as line cells).
 void write_snapshot(const std::string& path, const Model& model, const State& state);
 
-// The XDMF index of every snapshot in out_dir/snapshots, written to out_dir/snapshots.xdmf.
+// The XDMF index of every snapshot in out_dir/snapshots, written to out_dir/snapshots.xdmf
+// (particles as vertex cells) and out_dir/snapshot_bonds.xdmf (bonds as line cells: broken
+// flag and r_break class per cell; bonds across the periodic boundary are not drawn).
 // Rebuilt from the files themselves, so it survives resumes; unreadable files are left out.
 void write_xdmf_index(const std::string& out_dir);
 

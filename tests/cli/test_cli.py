@@ -241,6 +241,18 @@ class Snapshots(unittest.TestCase):
                                  "region", "grain"):
                         self.assertIn(name, fields)
                     self.assertTrue((fields["radius"] == 0.5).all())  # r0 / 2
+            # The bonds of the same snapshots, as line cells over the same points.
+            with meshio.xdmf.TimeSeriesReader(os.path.join(out, "snapshot_bonds.xdmf")) as r:
+                points, cells = r.read_points_cells()
+                self.assertEqual(points.shape, (256, 3))
+                self.assertEqual([c.type for c in cells], ["line"])
+                lines = cells[0].data
+                self.assertTrue(len(lines) > 0)
+                _, _, cell_fields = r.read_data(0)
+                self.assertEqual(len(cell_fields["broken"][0]), len(lines))
+                # Every drawn bond is short: none crosses the periodic boundary.
+                d = points[lines[:, 0]] - points[lines[:, 1]]
+                self.assertTrue(((d ** 2).sum(axis=1) < 1.2 ** 2).all())
         finally:
             shutil.rmtree(out, ignore_errors=True)
 
