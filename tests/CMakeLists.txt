@@ -74,6 +74,11 @@ add_executable(test_checkpoint unit/test_checkpoint.cpp)
 target_link_libraries(test_checkpoint PRIVATE lsm_io GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
+# Resume for every friction method and dt policy; every State field lost at write time noticed.
+add_executable(test_resume_methods unit/test_resume_methods.cpp)
+target_link_libraries(test_resume_methods PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_resume_methods DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
 # Golden summaries (issue 7): short deterministic runs compared field by field; never rewritten
 # by the tests (tools/update-goldens.sh shows the diff and asks).
 if(LSM_PYTHON)
