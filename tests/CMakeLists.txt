@@ -37,6 +37,9 @@ if(LSM_PYTHON)
   add_test(NAME resume COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(resume PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME resume_methods COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume_methods.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(resume_methods PROPERTIES LABELS cli TIMEOUT 900)
   add_test(NAME sweep COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_sweep.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(sweep PROPERTIES LABELS cli TIMEOUT 900)
