@@ -20,6 +20,11 @@ add_executable(test_gouge unit/test_gouge.cpp)
 target_link_libraries(test_gouge PRIVATE lsm_core GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_gouge DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
+# Laws pinned to theory in scenes small enough to know the answer exactly.
+add_executable(test_laws unit/test_laws.cpp)
+target_link_libraries(test_laws PRIVATE lsm_core GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_laws DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
 # Friction methods.
 add_executable(test_friction unit/test_friction.cpp)
 target_link_libraries(test_friction PRIVATE lsm_core GTest::gtest_main lsm_warnings

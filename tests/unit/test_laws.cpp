@@ -1,0 +1,388 @@
+// Laws pinned to what theory gives, in scenes small enough to know the answer exactly: the
+// adaptive rule (Eqs. 98-100) inside its range, Cundall's spring over one half step (Eqs.
+// 32-37), mu_f as plate shear over the instantaneous plate normal force (Eq. 95), Eq. 92, the
+// heat of a steadily sheared contact against mu N v (Eqs. 75-77, 96), and the unbonded
+// repulsion's cutoff (Eq. 6 with R = r0). Values are chosen as dyadic fractions wherever the
+// law is a few products and sums, so that the expected numbers are exact in binary and the
+// tests compare bits; each other tolerance says where it comes from.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <vector>
+
+#include "lsm/contacts.hpp"
+#include "lsm/forces.hpp"
+#include "lsm/friction.hpp"
+#include "lsm/stepper.hpp"
+
+using namespace lsm;
+
+namespace {
+
+constexpr double kU = std::numeric_limits<double>::epsilon() / 2;  // unit round-off 2^-53
+
+// ---- adaptive time step ----------------------------------------------------------------
+
+// One free particle, no bonds, no viscosity, no plates: it coasts at exactly the velocity it
+// is given, so |v|max (Eq. 98) is whatever the test sets. Rule parameters are dyadic, so
+// every value of Eq. 99 below is exact in binary and independent of evaluation order.
+Params coasting_params() {
+    Params p;
+    p.material.viscosity = 0.0;
+    p.material.mu = 0.0;
+    p.time.policy = DtPolicy::adaptive;
+    p.time.dt = 0.25;  // the first step
+    AdaptiveParams& a = p.time.adaptive;
+    a.dt0 = 0.25;
+    a.dt_min = 0.0625;
+    a.dt_max = 0.75;
+    a.K = std::ldexp(1.0, -12);
+    a.K_prime = std::ldexp(1.0, -8);
+    a.gamma1 = 0.25;
+    a.gamma2 = 0.75;
+    return p;
+}
+
+// Sets the particle's speed (along x) for the next step; E0 follows so the energy check holds.
+void set_speed(Simulation& sim, double v) {
+    State s = sim.state();
+    s.vx[0] = v;
+    s.vz[0] = 0.0;
+    s.ledger.E0 = 0.5 * v * v;
+    s.ledger.max_abs_imbalance = 0.0;
+    sim.set_state(s);
+}
+
+}  // namespace
+
+// Eq. 99 with memory (Eq. 100): dt_g = dt0 (1 - g) K'/|v| + g dt_g(previous), g = gamma1
+// while |v|max grows (or holds), gamma2 while it falls; the step is clamp(dt_g, dt_min,
+// dt_max) for |v| > K (Eq. 98), dt_max for |v| <= K; a step whose end asks for less than it
+// used is redone with half the step (paper, "adaptive time step"). Exact values, both
+// branches, inside (dt_min, dt_max).
+TEST(AdaptiveRule, Eqs98To100InsideTheRangeExactly) {
+    const Params p = coasting_params();
+    Simulation sim(build_custom(p, 0.0, {0.0}, {0.0}, {ParticleKind::free}, {}, {0}));
+    const double K_prime = p.time.adaptive.K_prime;
+
+    // Step 1: |v| = K'/2 grows from 0: gamma1. No memory yet, so the previous dt_g is the step
+    // used (0.25): 0.25 * 0.75 * 2 + 0.25 * 0.25 = 0.4375.
+    set_speed(sim, K_prime / 2);
+    sim.step();
+    EXPECT_EQ(sim.observables().vmax, K_prime / 2);
+    EXPECT_EQ(sim.state().dt.next, 0.4375);
+    EXPECT_EQ(sim.state().dt.gamma_memory, 0.4375);
+    EXPECT_EQ(sim.state().dt.vmax_prev, K_prime / 2);
+    EXPECT_EQ(sim.state().time, 0.25);
+
+    // Step 2: |v| = K'/4 falls: gamma2. 0.25 * 0.25 * 4 + 0.75 * 0.4375 = 0.578125 (gamma1
+    // here would give 0.859375, clamped to 0.75). Longer than the step used: not redone.
+    set_speed(sim, K_prime / 4);
+    sim.step();
+    EXPECT_EQ(sim.state().dt.next, 0.578125);
+    EXPECT_EQ(sim.state().dt.gamma_memory, 0.578125);
+    EXPECT_EQ(sim.state().time, 0.25 + 0.4375);
+    EXPECT_EQ(sim.state().dt.redone, 0);
+
+    // Step 3: |v| = K'/2 grows again: gamma1, 0.375 + 0.25 * 0.578125 = 0.51953125, shorter
+    // than the 0.578125 used: the step is redone from its start with 0.2890625 (>= dt_min);
+    // the redo sees the same |v| and the memory of before the step, so it asks 0.51953125
+    // again, which is longer than 0.2890625: accepted.
+    set_speed(sim, K_prime / 2);
+    sim.step();
+    EXPECT_EQ(sim.state().dt.redone, 1);
+    EXPECT_EQ(sim.state().time, 0.25 + 0.4375 + 0.2890625);
+    EXPECT_EQ(sim.state().dt.next, 0.51953125);
+    EXPECT_EQ(sim.state().dt.gamma_memory, 0.51953125);
+    // Only the halved step moved the particle in step 3 (the undone one left no trace).
+    EXPECT_EQ(sim.state().x[0],
+              0.25 * K_prime / 2 + 0.4375 * K_prime / 4 + 0.2890625 * K_prime / 2);
+
+    // Step 4: |v| = K/2 <= K falls: dt_max (Eq. 98), whatever dt_g; the memory keeps dt_g
+    // capped at dt_max: 0.25 * 0.25 * 32 + 0.75 * 0.51953125 = 2.3896484375 -> 0.75.
+    set_speed(sim, p.time.adaptive.K / 2);
+    sim.step();
+    EXPECT_EQ(sim.state().dt.next, p.time.adaptive.dt_max);
+    EXPECT_EQ(sim.state().dt.gamma_memory, p.time.adaptive.dt_max);
+    EXPECT_EQ(sim.state().dt.vmax_prev, p.time.adaptive.K / 2);
+}
+
+// ---- Cundall's spring over one half step ---------------------------------------------------
+
+namespace {
+
+// A free particle 1 pressed on an immovable particle 0 (a plate particle: infinite mass to
+// friction), 2^-7 r0 apart from touching: e_r = (0, -1), t = (1, 0), so the slip is
+// w = (v_0 - v_1) . t = -v_1x. mu = 0.5: a_d = mu k/M (r0 - r)/r0 = 2^-8 exactly (Eq. 10).
+struct PressedPair {
+    Model m;
+    State s;
+    Workspace ws;
+    std::unique_ptr<FrictionSolver> solver;
+    PressedPair(FrictionMethod method, double ks) {
+        Params p;
+        p.material.mu = 0.5;
+        p.material.viscosity = 0.0;
+        p.friction.method = method;
+        p.friction.cundall.ks = ks;
+        Scene sc = build_custom(p, 0.0, {0.0, 0.0}, {0.0, 1.0 - std::ldexp(1.0, -7)},
+                                {ParticleKind::bottom_plate, ParticleKind::free}, {}, {1, 1});
+        m = std::move(sc.model);
+        s = std::move(sc.state);
+        solver = make_friction_solver(m);
+        update_contacts(m, s, ws);
+        FrictionPairs scratch;
+        align_pair_memory(ws.contacts, s.pairs, scratch);
+    }
+    // One half step of length h from slip w0 (the particle's free velocity equals its start
+    // velocity: no other force). Returns f.
+    double half_step(double h, double w0) {
+        const std::vector<double> vx = {0.0, -w0}, vz = {0.0, 0.0}, resp = {0.0, 1.0};
+        HalfStep hs;
+        hs.h = h;
+        hs.vx_start = vx.data();
+        hs.vz_start = vz.data();
+        hs.vx_free = vx.data();
+        hs.vz_free = vz.data();
+        hs.response = resp.data();
+        FrictionOutput out;
+        solver->solve(m, ws.contacts, hs, s.pairs, s.friction, out);
+        return out.f.at(0);
+    }
+};
+
+}  // namespace
+
+// Eqs. 32-37: the shear force F_s = F_s(previous) - K_s h w(start) (incremental spring over
+// the half step h), applied as a = F_s / M while |a| <= a_d; beyond, a = sign(F_s) a_d and
+// the stored force is capped at M a_d. K_s = 2, h = 2^-3, w0 = 2^-6: K_s h w0 = 2^-8.
+TEST(CundallSpring, OneHalfStepExactly) {
+    PressedPair P(FrictionMethod::cundall, 2.0);
+    ASSERT_EQ(P.ws.contacts.size(), 1u);
+    const Contact& c = P.ws.contacts[0];
+    ASSERT_EQ(c.a_dyn, std::ldexp(1.0, -8));
+    ASSERT_EQ(c.tx, 1.0);
+    ASSERT_EQ(c.tz, 0.0);
+    const double h = 0.125, w0 = std::ldexp(1.0, -6);
+    // A new contact: no stored force: f = -K_s h w0 = -2^-8 = -a_d, on the cap, not beyond.
+    EXPECT_EQ(P.half_step(h, w0), -std::ldexp(1.0, -8));
+    EXPECT_EQ(P.s.pairs.shear[0], -std::ldexp(1.0, -8));
+    EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::static_);
+    // Stored 2^-9 (set by hand): f = 2^-9 - 2^-8 = -2^-9, inside the cap: static.
+    P.s.pairs.shear[0] = std::ldexp(1.0, -9);
+    EXPECT_EQ(P.half_step(h, w0), -std::ldexp(1.0, -9));
+    EXPECT_EQ(P.s.pairs.shear[0], -std::ldexp(1.0, -9));
+    EXPECT_EQ(P.s.pairs.accel[0], -std::ldexp(1.0, -9));
+    // The slip reversed: the spring unloads, f = -2^-9 + 2^-8 = +2^-9.
+    EXPECT_EQ(P.half_step(h, -w0), std::ldexp(1.0, -9));
+    // Stored -2^-8 and loaded further: -2^-7 exceeds a_d: sliding at -a_d, stored -M a_d.
+    P.s.pairs.shear[0] = -std::ldexp(1.0, -8);
+    EXPECT_EQ(P.half_step(h, w0), -std::ldexp(1.0, -8));
+    EXPECT_EQ(P.s.pairs.shear[0], -std::ldexp(1.0, -8));
+    EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::dynamic);
+    EXPECT_EQ(P.s.friction.sliding_pairs, 1);
+    EXPECT_EQ(P.s.friction.static_pairs, 3);
+    // The half-step length enters linearly: h/2 loads half as much.
+    P.s.pairs.shear[0] = 0.0;
+    EXPECT_EQ(P.half_step(h / 2, w0), -std::ldexp(1.0, -9));
+}
+
+// ---- mu_f from the plate forces --------------------------------------------------------
+
+// Eq. 95 with Eq. 83: mu_f = plate shear / plate normal, both the mean force of the block on
+// one plate particle, taken from the forces of the same instant (not from the applied load).
+// Halving both is exact in binary, so the ratio is the same bits as -(F1 - F2).x/(F1 - F2).z.
+// The time-weighted statistics follow bit for bit from the values of each step.
+TEST(FrictionCoefficient, PlateShearOverInstantaneousPlateNormalBitForBit) {
+    Params p;
+    p.geometry.nx = 16;
+    p.geometry.block_rows = 6;
+    p.material.r_break.block = kUnbreakable;
+    p.loading.plate_speed_vp = 0.003;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.dt = 0.1;
+    Simulation sim(build_two_blocks(p));
+    const Model& m = sim.model();
+    double weight = 0.0, sum = 0.0, sq = 0.0;
+    int loaded = 0, off_load = 0;
+    for (int k = 0; k < 4000; ++k) {
+        sim.step();
+        const Observables& o = sim.observables();
+        const Workspace& ws = sim.workspace();
+        double x1 = 0.0, z1 = 0.0, x2 = 0.0, z2 = 0.0;
+        for (std::int32_t q : m.top_plate) {
+            x1 += ws.fx[static_cast<std::size_t>(q)];
+            z1 += ws.fz[static_cast<std::size_t>(q)];
+        }
+        for (std::int32_t q : m.bottom_plate) {
+            x2 += ws.fx[static_cast<std::size_t>(q)];
+            z2 += ws.fz[static_cast<std::size_t>(q)];
+        }
+        const double n1 = static_cast<double>(m.top_plate.size());
+        const double n2 = static_cast<double>(m.bottom_plate.size());
+        x1 /= n1;
+        z1 /= n1;
+        x2 /= n2;
+        z2 /= n2;
+        ASSERT_EQ(o.plate_normal, 0.5 * (z1 - z2)) << "step " << k;
+        ASSERT_EQ(o.plate_shear, -0.5 * (x1 - x2)) << "step " << k;
+        if (o.plate_normal == 0.0) continue;
+        ASSERT_EQ(o.mu_f, o.plate_shear / o.plate_normal) << "step " << k;
+        off_load += std::abs(o.plate_normal / m.normal_force - 1.0) > 1e-3;
+        if (o.loaded) {
+            ++loaded;
+            weight += o.dt * 1.0;
+            sum += o.dt * o.mu_f;
+            sq += o.dt * o.mu_f * o.mu_f;
+        }
+    }
+    const Ledger& L = sim.state().ledger;
+    EXPECT_GT(loaded, 1000);
+    // The instantaneous normal force differs from the applied load (ringing, slips) in many
+    // steps: a mu_f from the applied load would not be these bits.
+    EXPECT_GT(off_load, 100);
+    EXPECT_EQ(L.mu_f_weight, weight);
+    EXPECT_EQ(L.mu_f_sum, sum);
+    EXPECT_EQ(L.mu_f_sq_sum, sq);
+}
+
+// ---- Eq. 92 ------------------------------------------------------------------------------
+
+// F_n = 9 / (4 sqrt 3) sigma_n / (rho Vp^2) r0 (sigma in Pa, Vp in m/s, r0 = 1), against the
+// same formula in long double (64-bit significand: its own error is ~2^-64 per operation,
+// negligible) and against the closed forms that hold for the paper's rho = 3000 kg/m^3,
+// Vp = 3 sqrt 3 km/s (F_n = sigma[MPa] sqrt 3 / 108000) and rho = 2700, Vp = 6 (F_n =
+// sigma sqrt 3 / 129600). The double evaluation takes about 10 correctly rounded operations,
+// each within the unit round-off u = 2^-53 of exact: relative error below 10 u; the closed
+// forms see Vp = 3 sqrt 3 itself rounded (2 u in Vp^2) and their own 3 roundings. Bound 16 u.
+TEST(Units, Eq92ToRoundOffAtSeveralLoads) {
+    struct Case {
+        double sigma, rho, vp;
+    };
+    const Case cases[] = {{25, 3000, 3 * std::sqrt(3.0)},
+                          {150, 3000, 3 * std::sqrt(3.0)},
+                          {300, 3000, 3 * std::sqrt(3.0)},
+                          {1470, 3000, 3 * std::sqrt(3.0)},
+                          {300, 2700, 6.0},
+                          {40, 2650, 5.5},
+                          {1000, 3300, 8.1},
+                          {0.5, 1000, 1.5}};
+    for (const Case& c : cases) {
+        const double got = normal_force_from_mpa(c.sigma, c.rho, c.vp);
+        const long double s = static_cast<long double>(c.sigma) * 1.0e6L;
+        const long double v = static_cast<long double>(c.vp) * 1.0e3L;
+        const long double ref =
+            9.0L / (4.0L * std::sqrt(3.0L)) * s / (static_cast<long double>(c.rho) * v * v);
+        EXPECT_LT(std::abs(static_cast<long double>(got) / ref - 1.0L), 16 * kU)
+            << "sigma " << c.sigma << " rho " << c.rho << " vp " << c.vp;
+        if (c.rho == 3000 && c.vp == 3 * std::sqrt(3.0)) {
+            EXPECT_LT(std::abs(got / (c.sigma * std::sqrt(3.0) / 108000.0) - 1.0), 16 * kU);
+        }
+        if (c.rho == 2700 && c.vp == 6.0) {
+            EXPECT_LT(std::abs(got / (c.sigma * std::sqrt(3.0) / 129600.0) - 1.0), 16 * kU);
+        }
+    }
+    // Linear in sigma, inverse in rho and Vp^2 (exact scalings by 2 and 4 in binary).
+    const double f = normal_force_from_mpa(300, 3000, 5.0);
+    EXPECT_EQ(normal_force_from_mpa(600, 3000, 5.0), 2 * f);
+    EXPECT_EQ(normal_force_from_mpa(300, 6000, 5.0), f / 2);
+    EXPECT_NEAR(normal_force_from_mpa(300, 3000, 10.0) / (f / 4), 1.0, 16 * kU);
+}
+
+// ---- heat of a steadily sheared contact ---------------------------------------------------
+
+// A free particle squeezed between one particle of each plate (independent load, Eq. 82,
+// F_n = 2^-7 per plate particle, so the overlap is 2^-7 r0 and the stack starts in exact
+// equilibrium); the plates slide at +-V and the free particle, pulled equally both ways by
+// point symmetry, stays at rest. Each contact then slides at V against the dynamic friction
+// mu N (Eq. 10, N = k (r0 - r)): the work of friction, the heat (Eqs. 75-77), is
+// 2 contacts x mu F_n V per unit time (Eq. 96: E_th = mu N 2V t, with N the plate's normal
+// force), E_h = 2 mu F_n V t. As the plates move the contact normals tilt by
+// theta = V t / r (r ~ r0); the plates, rigid to friction, keep N cos(theta) = F_n and the
+// slip rate is V cos(theta), so the heat rate stays mu F_n V up to terms of order theta^2
+// (the plates' vertical motion as the stack thins); the mid-point booking is exact for
+// constant f. Integrated, the relative deviation stays below theta(t)^2: the bound (V t)^2,
+// 9e-9 at t = 100 (measured 3e-9; the stack's symmetric state is unstable and the free particle
+// leaves it near t = 170, so the run stops well before). lsm only: the per-pair iterative
+// method does not solve this coupled pair (each contact alone can stick, so the Jacobi sweeps
+// hold both: the paper's Appendix), and cundall's springs store energy while loading.
+TEST(FrictionHeat, ShearedContactHeatsAtMuNTimesSlipRate) {
+    Params p;
+    p.material.mu = 0.5;
+    p.material.viscosity = 0.0;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.dt = 0.1;
+    const double overlap = std::ldexp(1.0, -7);
+    Scene sc = build_custom(
+        p, 0.0, {0.0, 0.0, 0.0}, {0.0, 1.0 - overlap, 2 * (1.0 - overlap)},
+        {ParticleKind::bottom_plate, ParticleKind::free, ParticleKind::top_plate}, {}, {1, 1, 1});
+    const double V = std::ldexp(1.0, -20);
+    sc.model.normal_force = overlap;  // k (r0 - r) with k = 1: equilibrium
+    sc.model.plate_speed = V;
+    sc.state.vx = {-V, 0.0, V};
+    Simulation sim(std::move(sc));
+    for (int k = 0; k < 1000; ++k) sim.step();
+    const State& s = sim.state();
+    const double t = s.time;
+    const double expect = 2.0 * 0.5 * overlap * V * t;
+    const double bound = (V * t) * (V * t);
+    std::printf(
+        "[measured] E_h / (2 mu F_n V t) - 1 = %.3g, E_th / (2 mu F_n V t) - 1 = %.3g "
+        "(bound %.3g)\n",
+        s.ledger.E_h / expect - 1.0, s.ledger.E_th / expect - 1.0, bound);
+    EXPECT_NEAR(s.ledger.E_h / expect, 1.0, bound);
+    EXPECT_NEAR(s.ledger.E_th / expect, 1.0, bound);
+    EXPECT_EQ(s.friction.static_pairs, 0) << "both contacts slide throughout";
+    EXPECT_EQ(s.friction.sliding_pairs, 2 * s.friction.solves);
+    EXPECT_EQ(s.ledger.E_h_neg, 0.0);
+    // Half of each pair's heat goes to each particle: the free particle takes half of all
+    // (the sums differ only by round-off, 1e-16 per addition over 4000 additions).
+    EXPECT_NEAR(s.heat[1] / s.ledger.E_h, 0.5, 1e-12);
+}
+
+// ---- repulsion cutoff ----------------------------------------------------------------------
+
+// Unbonded pairs (Eq. 6 with R = r0): force -k (r - r0) along e_r while r < r0, nothing at
+// or beyond r0 (the contact cutoff), however close; checked on the law and through the force
+// pass with the contact search (which must not report the pair as touching).
+TEST(Repulsion, ZeroFromTheCutoffOnAndRepulsiveJustInside) {
+    const RepulsionLaw law{1.0, 1.0};
+    const double outside[] = {1.0, std::nextafter(1.0, 2.0), 1.0 + 1e-9, 1.001, 1.05, 1.2, 1.29,
+                              1.5};
+    const double inside[] = {std::nextafter(1.0, 0.0), 1.0 - 1e-9, 0.999, 0.95, 0.8};
+    for (double r : outside) {
+        EXPECT_EQ(law.force_along_er(r), 0.0) << r;
+        EXPECT_EQ(law.energy(r), 0.0) << r;
+    }
+    for (double r : inside) {
+        EXPECT_EQ(law.force_along_er(r), 1.0 - r) << r;  // exact: r in [1/2, 1] (Sterbenz)
+        EXPECT_GT(law.force_along_er(r), 0.0) << r;
+        EXPECT_EQ(law.energy(r), 0.5 * (1.0 - r) * (1.0 - r)) << r;
+    }
+    Params p;
+    p.material.viscosity = 0.0;
+    for (const bool touching : {false, true}) {
+        for (double r : touching ? std::vector<double>(std::begin(inside), std::end(inside))
+                                 : std::vector<double>(std::begin(outside), std::end(outside))) {
+            Scene sc = build_custom(p, 0.0, {0.0, r}, {0.0, 0.0},
+                                    {ParticleKind::free, ParticleKind::free}, {}, {1, 1});
+            Workspace ws;
+            for (auto* v : {&ws.fx, &ws.fz}) v->assign(2, 0.0);
+            update_contacts(sc.model, sc.state, ws);
+            const double ep = compute_elastic_forces(sc.model, sc.state, ws);
+            EXPECT_EQ(ws.contacts.size(), touching ? 1u : 0u) << r;
+            if (touching) {
+                EXPECT_LT(ws.fx[0], 0.0) << "particle 0 pushed away from 1, r " << r;
+                EXPECT_EQ(ws.fx[1], -ws.fx[0]);
+                EXPECT_EQ(ws.fx[1], 1.0 - r) << r;
+                EXPECT_GT(ep, 0.0);
+            } else {
+                EXPECT_EQ(ws.fx[0], 0.0) << r;
+                EXPECT_EQ(ws.fx[1], 0.0) << r;
+                EXPECT_EQ(ep, 0.0) << r;
+            }
+        }
+    }
+}
