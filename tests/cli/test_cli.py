@@ -59,6 +59,11 @@ class Cli(unittest.TestCase):
         self.assertEqual(s["run"]["steps"], 3000)  # 300 / 0.1, not one more from round-off
         # Eq. 92 echoed: 300 MPa -> 0.004811 (SPEC §1 check value).
         self.assertAlmostEqual(s["model"]["normal_force"], 0.004811, places=6)
+        # ... and to round-off: with rho = 3000 kg/m^3 and Vp = 3 sqrt 3 km/s, Eq. 92 is
+        # F_n = sigma[MPa] sqrt 3 / 108000 exactly; ~10 roundings of 2^-53 each in the code,
+        # 3 here, and Vp's own: within 16 u = 1.8e-15 (the summary keeps every digit).
+        import math
+        self.assertLess(abs(s["model"]["normal_force"] / (300 * math.sqrt(3) / 108000) - 1), 1.8e-15)
         self.assertTrue(os.path.getsize(os.path.join(out, "timeseries.csv")) > 0)
 
     def test_snapshots_open_as_xdmf_with_h5_data(self):

@@ -376,9 +376,13 @@ TEST(FrictionLedger, FlatFaultWithLsmBalancesEnergyThroughSlips) {
         L.max_energy_error(), L.E_h, L.E_th, eps_h, mu_max, mu_min_after_peak,
         static_cast<long long>(c.solves), static_cast<long long>(c.newton_max),
         static_cast<long long>(c.unconverged));
-    EXPECT_LT(L.max_energy_error(), 1e-3);
+    EXPECT_LT(L.max_energy_error(), 1e-3);  // E1's criterion
+    // ... and twice what the code achieves (measured 1.43e-5: the Verlet potential-energy
+    // quadrature), so that a heat booked 0.1 % wrong (imbalance 5.9e-4) fails.
+    EXPECT_LT(L.max_energy_error(), 3e-5);
     EXPECT_GT(L.E_h, 0.0);
-    EXPECT_LT(eps_h, 1e-4);
+    EXPECT_LT(eps_h, 1e-4);  // E1's criterion; measured 3.1e-8, bound 3x that:
+    EXPECT_LT(eps_h, 1e-7);
     EXPECT_EQ(c.unconverged, 0);
     EXPECT_LT(c.max_slip_residual, 1e-12);
     EXPECT_LT(mu_min_after_peak, 0.8 * mu_max);  // at least one stress drop: it slipped

@@ -315,6 +315,7 @@ TEST(Ledger, PlatesDoTheWorkTheLedgerBooks) {
     EXPECT_GT(L.W_ext(), 0.0);
     EXPECT_GT(L.E_v, 0.0);
     EXPECT_LT(L.max_energy_error(), 1e-3);
+    EXPECT_LT(L.max_energy_error(), 3e-4);  // measured 1.29e-4: about twice that
     // Independent mode (Eq. 82): the drive's net vertical force on the top plate is -n F_n,
     // so W_top = n F_n times the plate's descent, up to the mid-point vs drift quadrature
     // (relative O(dt^2 * plate acceleration / velocity) ~ 1e-3 at most here).
@@ -322,10 +323,13 @@ TEST(Ledger, PlatesDoTheWorkTheLedgerBooks) {
     const double z_top0 = (m.nrows - 1) * m.row_spacing;
     const double descent = z_top0 - sim.state().z[static_cast<std::size_t>(m.top_plate[0])];
     EXPECT_GT(descent, 0.0);
-    EXPECT_NEAR(L.W_top / (static_cast<double>(m.nx) * m.normal_force * descent), 1.0, 1e-2);
+    // Measured 2.1e-3; bound 5e-3.
+    EXPECT_NEAR(L.W_top / (static_cast<double>(m.nx) * m.normal_force * descent), 1.0, 5e-3);
     // The load is carried across the fault: the mean normal force per plate particle
     // approaches F_n (damped by viscosity; 5% after 300 time units of ringing).
     EXPECT_NEAR(sim.observables().plate_normal / m.normal_force, 1.0, 0.05);
+    // Measured 5.9e-5 at this instant (deterministic): 3x that.
+    EXPECT_NEAR(sim.observables().plate_normal / m.normal_force, 1.0, 2e-4);
 }
 
 TEST(Plates, SymmetricModeMovesPlatesOppositely) {
@@ -505,7 +509,9 @@ TEST(AdaptiveDt, FlatFaultBalancesEnergyWithFewerSteps) {
         "%.5g\n",
         static_cast<long long>(a.state().step), static_cast<long long>(f.state().step),
         a.state().ledger.max_energy_error(), a.state().ledger.E_h, f.state().ledger.E_h);
-    EXPECT_LT(a.state().ledger.max_energy_error(), 1e-3);
+    EXPECT_LT(a.state().ledger.max_energy_error(), 1e-3);  // E1's criterion
+    // ... and twice what the code achieves (measured 2.0e-4).
+    EXPECT_LT(a.state().ledger.max_energy_error(), 4e-4);
     EXPECT_LT(a.state().step, f.state().step);
     EXPECT_EQ(a.state().friction.unconverged, 0);
     // Heat through the same slips: within 2% (different discretisations of the same events).
