@@ -45,6 +45,9 @@ if(LSM_PYTHON)
   add_test(NAME resume_methods COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume_methods.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(resume_methods PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME summary_consistency COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_summary_consistency.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(summary_consistency PROPERTIES LABELS cli TIMEOUT 900)
   add_test(NAME sweep COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_sweep.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(sweep PROPERTIES LABELS cli TIMEOUT 900)
