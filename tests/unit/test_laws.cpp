@@ -184,9 +184,131 @@ TEST(CundallSpring, OneHalfStepExactly) {
     EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::dynamic);
     EXPECT_EQ(P.s.friction.sliding_pairs, 1);
     EXPECT_EQ(P.s.friction.static_pairs, 3);
+    // Just beyond the cap (by 2^-8 of it): sliding, held at a_d exactly; a test of |a| > a_d
+    // with any slack would let this pair hold more than mu N.
+    P.s.pairs.shear[0] = -std::ldexp(1.0, -16);
+    EXPECT_EQ(P.half_step(h, w0), -std::ldexp(1.0, -8));
+    EXPECT_EQ(P.s.pairs.shear[0], -std::ldexp(1.0, -8));
+    EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::dynamic);
     // The half-step length enters linearly: h/2 loads half as much.
     P.s.pairs.shear[0] = 0.0;
     EXPECT_EQ(P.half_step(h / 2, w0), -std::ldexp(1.0, -9));
+}
+
+// The spring is carried from half step to half step by the stepper (friction memory follows
+// its pair, Sec. "lsm" and Eq. 32): in the sheared stack below (see FrictionHeat), each
+// contact slips at V while the free particle stays at rest, so after n half steps of length
+// h each spring holds n K_s h V (opposing its slip), far below the cap mu N. The tilt of the
+// contacts (theta = V t) changes the slips by O(theta^2): bound theta^2 (1.4e-10 here).
+TEST(CundallSpring, TheStepperCarriesTheSpringAcrossSteps) {
+    Params p;
+    p.material.mu = 0.5;
+    p.material.viscosity = 0.0;
+    p.friction.method = FrictionMethod::cundall;
+    p.friction.cundall.ks = 1.0;
+    p.time.dt = 0.125;
+    const double overlap = std::ldexp(1.0, -7);
+    Scene sc = build_custom(
+        p, 0.0, {0.0, 0.0, 0.0}, {0.0, 1.0 - overlap, 2 * (1.0 - overlap)},
+        {ParticleKind::bottom_plate, ParticleKind::free, ParticleKind::top_plate}, {}, {1, 1, 1});
+    const double V = std::ldexp(1.0, -20);
+    sc.model.normal_force = overlap;
+    sc.model.plate_speed = V;
+    sc.state.vx = {-V, 0.0, V};
+    Simulation sim(std::move(sc));
+    const int steps = 100;
+    for (int k = 0; k < steps; ++k) sim.step();
+    const State& s = sim.state();
+    ASSERT_EQ(s.pairs.shear.size(), 2u);
+    const double expect = 2.0 * steps * p.friction.cundall.ks * (p.time.dt / 2) * V;
+    ASSERT_LT(expect, 0.1 * p.material.mu * overlap);  // below the cap: a pure spring
+    const double theta = V * s.time;
+    std::printf("[measured] cundall springs after %d steps: %.3g, %.3g relative to n K_s h V\n",
+                steps, s.pairs.shear[0] / expect - 1.0, s.pairs.shear[1] / expect - 1.0);
+    for (double f : s.pairs.shear) EXPECT_NEAR(f / expect, 1.0, theta * theta);
+    // Both contacts' frames point down (e_r from the upper particle to the lower), both slip
+    // at -V: the same spring, and their pulls on the free particle cancel.
+    EXPECT_EQ(s.pairs.shear[0], s.pairs.shear[1]);
+    EXPECT_EQ(s.friction.sliding_pairs, 0);
+}
+
+// ---- the iterative method on one pair (Eqs. 27-31) ----------------------------------------
+
+// One pair alone: the acceleration that stops the slip by the end of the half step,
+// f_s = -w_free / G_pp with G_pp = h (one movable particle), if |f_s| <= a_d (static); else the
+// dynamic value opposing the start slip, -sign(w0) a_d (Eq. 31). h = 2^-3, a_d = 2^-8.
+TEST(IterativeFriction, OnePairStaticOrDynamicExactly) {
+    PressedPair P(FrictionMethod::iterative, 1.0);
+    const double h = 0.125;
+    // w0 = 2^-12: f_s = -2^-9, inside the cap.
+    EXPECT_EQ(P.half_step(h, std::ldexp(1.0, -12)), -std::ldexp(1.0, -9));
+    EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::static_);
+    // w0 = 2^-10: f_s = -2^-7, twice the cap: dynamic at -a_d.
+    EXPECT_EQ(P.half_step(h, std::ldexp(1.0, -10)), -std::ldexp(1.0, -8));
+    EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::dynamic);
+    // Just beyond the cap (f_s = -(1 + 2^-8) a_d): dynamic, at a_d exactly.
+    EXPECT_EQ(P.half_step(h, std::ldexp(1.0, -11) + std::ldexp(1.0, -19)), -std::ldexp(1.0, -8));
+    // Negative slip: the signs follow.
+    EXPECT_EQ(P.half_step(h, -std::ldexp(1.0, -10)), std::ldexp(1.0, -8));
+    EXPECT_EQ(P.s.friction.unconverged, 0);
+}
+
+// ---- lsm pair states (Eq. 64) -------------------------------------------------------------
+
+// lsm on one pair at rest under a tangential load a (the frictionless end slip h a): static
+// with f = -a while |a| < a_d, however close to the cap ("static" is |f| < a_d); beyond the
+// cap, f = -a_d and the pair, at rest at the start, is "starting" (Eq. 64's states).
+TEST(LsmFriction, OnePairStatesAtTheCap) {
+    PressedPair P(FrictionMethod::lsm, 1.0);
+    const double h = 0.125, ad = std::ldexp(1.0, -8);
+    auto loaded = [&](double a) {  // one half step from rest with load a along the tangent
+        const std::vector<double> vs = {0.0, 0.0}, vf = {0.0, -h * a}, vz = {0.0, 0.0},
+                                  resp = {0.0, 1.0};
+        HalfStep hs;
+        hs.h = h;
+        hs.vx_start = vs.data();
+        hs.vz_start = vz.data();
+        hs.vx_free = vf.data();
+        hs.vz_free = vz.data();
+        hs.response = resp.data();
+        FrictionOutput out;
+        P.solver->solve(P.m, P.ws.contacts, hs, P.s.pairs, P.s.friction, out);
+        return out.f.at(0);
+    };
+    for (double frac : {0.5, 0.995, 1.0 - std::ldexp(1.0, -10)}) {
+        // w_free = h a: f = -a holds it, up to the solve's regularisation (the Newton matrix
+        // is shifted by 1e-12 of its largest entry: f is -a (1 - 1e-12)): 2e-12 relative.
+        EXPECT_NEAR(loaded(frac * ad) / (-frac * ad), 1.0, 2e-12) << frac;
+        EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::static_) << frac;
+    }
+    for (double frac : {1.0 + std::ldexp(1.0, -10), 1.005, 2.0}) {
+        EXPECT_EQ(loaded(frac * ad), -ad) << frac;
+        EXPECT_EQ(static_cast<PairState>(P.s.pairs.state[0]), PairState::starting) << frac;
+    }
+    EXPECT_EQ(P.s.friction.static_pairs, 3);
+    EXPECT_EQ(P.s.friction.sliding_pairs, 3);
+    EXPECT_EQ(P.s.friction.unconverged, 0);
+}
+
+// ---- plate speed -------------------------------------------------------------------------
+
+// The plates move at +-V with V = plate_speed_vp x the model P-wave speed sqrt(9/8) (SPEC §1,
+// Fig. 6): one rounding of the product and sqrt(9/8)'s own, within 2 u.
+TEST(Plates, SpeedIsAFractionOfTheModelPWaveSpeed) {
+    Params p;
+    p.geometry.nx = 8;
+    p.geometry.block_rows = 4;
+    p.loading.plate_speed_vp = 0.00024;
+    Simulation sim(build_two_blocks(p));
+    const Model& m = sim.model();
+    const long double V =
+        static_cast<long double>(p.loading.plate_speed_vp) * std::sqrt(9.0L / 8.0L);
+    EXPECT_LT(std::abs(static_cast<long double>(m.plate_speed) / V - 1.0L), 2 * kU);
+    for (int k = 0; k < 10; ++k) sim.step();
+    for (std::int32_t q : m.top_plate)
+        EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(q)], m.plate_speed);
+    for (std::int32_t q : m.bottom_plate)
+        EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(q)], -m.plate_speed);
 }
 
 // ---- mu_f from the plate forces --------------------------------------------------------
