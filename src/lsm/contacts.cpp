@@ -45,13 +45,17 @@ void build_candidates(const Model& m, const State& s, Workspace& ws) {
     const std::size_t ns = ws.surface.size();
     ws.ref_x.resize(ns);
     ws.ref_z.resize(ns);
+    bool finite = true;
     for (std::size_t k = 0; k < ns; ++k) {
         ws.ref_x[k] = s.x[static_cast<std::size_t>(ws.surface[k])];
         ws.ref_z[k] = s.z[static_cast<std::size_t>(ws.surface[k])];
+        finite = finite && std::isfinite(ws.ref_x[k]) && std::isfinite(ws.ref_z[k]);
     }
     ws.candidates_valid = true;
     ++ws.candidate_builds;
-    if (ns < 2) return;
+    // Non-finite positions (a step about to fail its finiteness check) have no contacts, and
+    // must not reach the cell grid (a NaN cell index is undefined behaviour).
+    if (ns < 2 || !finite) return;
 
     const double cutoff = m.r0 + ws.skin;
     double xmin = ws.ref_x[0], xmax = xmin, zmin = ws.ref_z[0], zmax = zmin;
