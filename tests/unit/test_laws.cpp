@@ -370,6 +370,49 @@ TEST(FrictionCoefficient, PlateShearOverInstantaneousPlateNormalBitForBit) {
     EXPECT_EQ(L.mu_f_sq_sum, sq);
 }
 
+// ---- fault slip ----------------------------------------------------------------------------
+
+// The event catalogue's fault slip: the mean x-displacement of the upper block's fault face
+// minus the lower one's (Model::upper_face, lower_face), here recomputed from the positions
+// step by step (minimum image across the periodic wrap). The drift moves each x by dt v_x
+// exactly up to the rounding of x + dt v_x (half an ulp of length_x at most), and the wrap
+// is exact: per step and face the two differ by at most ulp(length_x), so the sum over N steps
+// by 2 N ulp(length_x) (2.8e-11 here, against a slip of 2.5; measured 9e-15).
+TEST(FaultSlip, MeanDisplacementOfTheUpperFaceMinusTheLower) {
+    Params p;
+    p.geometry.nx = 16;
+    p.geometry.block_rows = 6;
+    p.material.r_break.block = kUnbreakable;
+    p.loading.plate_speed_vp = 0.003;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.dt = 0.1;
+    Simulation sim(build_two_blocks(p));
+    const Model& m = sim.model();
+    ASSERT_FALSE(m.upper_face.empty());
+    ASSERT_FALSE(m.lower_face.empty());
+    auto mean_dx = [&](const std::vector<std::int32_t>& face, const std::vector<double>& before) {
+        double sum = 0.0;
+        for (std::int32_t q : face) {
+            const auto i = static_cast<std::size_t>(q);
+            sum += min_image(m, sim.state().x[i] - before[i]);
+        }
+        return sum / static_cast<double>(face.size());
+    };
+    const int steps = 4000;
+    double slip = 0.0;
+    for (int k = 0; k < steps; ++k) {
+        const std::vector<double> before = sim.state().x;
+        sim.step();
+        slip += mean_dx(m.upper_face, before) - mean_dx(m.lower_face, before);
+    }
+    const double bound = 2.0 * steps * (std::nextafter(m.length_x, 2 * m.length_x) - m.length_x);
+    std::printf(
+        "[measured] fault slip %.6f, recomputed from positions: difference %.3g (bound %.3g)\n",
+        sim.state().ledger.fault_slip, sim.state().ledger.fault_slip - slip, bound);
+    EXPECT_GT(slip, 0.1);
+    EXPECT_NEAR(sim.state().ledger.fault_slip, slip, bound);
+}
+
 // ---- Eq. 92 ------------------------------------------------------------------------------
 
 // F_n = 9 / (4 sqrt 3) sigma_n / (rho Vp^2) r0 (sigma in Pa, Vp in m/s, r0 = 1), against the
