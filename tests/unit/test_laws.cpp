@@ -7,6 +7,7 @@
 // tests compare bits; each other tolerance says where it comes from.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -309,6 +310,114 @@ TEST(Plates, SpeedIsAFractionOfTheModelPWaveSpeed) {
         EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(q)], m.plate_speed);
     for (std::int32_t q : m.bottom_plate)
         EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(q)], -m.plate_speed);
+}
+
+// ---- heat of each half step, bouncing pairs included ---------------------------------------
+
+namespace {
+// What acts on the free particle P over one half step: the contact frame with the immovable
+// particle, its a_d, and P's acceleration from the elastic forces (constant over the half
+// step: Table V), all at the positions the half step starts from.
+struct HalfStepFrame {
+    double tx = 0.0, tz = 0.0, a_d = 0.0, ax = 0.0, az = 0.0;
+};
+HalfStepFrame frame_at(const Simulation& sim, const State& s, std::int32_t P) {
+    Workspace ws = sim.workspace();
+    ws.surface_dirty = true;
+    ws.candidates_valid = false;
+    for (auto* v : {&ws.fx, &ws.fz}) v->assign(s.x.size(), 0.0);
+    update_contacts(sim.model(), s, ws);
+    compute_elastic_forces(sim.model(), s, ws);
+    HalfStepFrame f;
+    for (const Contact& c : ws.contacts)
+        if (c.j == P || c.i == P) {
+            const double sgn = c.j == P ? -1.0 : 1.0;  // slip w = (v_i - v_j).t: P's sign
+            f.tx = sgn * c.tx;
+            f.tz = sgn * c.tz;
+            f.a_d = c.a_dyn;
+        }
+    f.ax = ws.fx[static_cast<std::size_t>(P)] / sim.model().mass;
+    f.az = ws.fz[static_cast<std::size_t>(P)] / sim.model().mass;
+    return f;
+}
+}  // namespace
+
+// A free particle P held down on an immovable particle A by two stretched bonds to immovable
+// anchors beside A: a contact with a tangential spring. Displaced along the contact it
+// oscillates, sliding against mu N, and at each turning point its slip reverses inside a half
+// step (a bouncing pair). The heat of every half step is recomputed from outside the stepper:
+// the slips at the half-step ends from the velocities (the middle one from the drift,
+// (x(t + dt) - x(t)) / dt), f from the velocity change beyond the elastic kick, and the
+// booking of SPEC §6: M f h (w0 + w1)/2 against the slip for a pair that does not reverse
+// (Eq. 76, mid-point form), and for a pair whose slip reversed and still slides at the end
+// the true Coulomb work M a_d (|w0| tau + |w1| (h - tau)) / 2, with tau where the slip,
+// falling at the constant rate g - sign(w0) a_d, passes zero. The sum equals E_h up to the
+// rounding of the reconstructed slips, ulp(x) / (dt |v|) < 1e-12 relative here: bound 1e-10
+// (measured 3e-15). (A slip that reverses late in a half step, where the end-of-half-step
+// problem admits a static solution, is stopped by lsm rather than left sliding by the small
+// (g - a_d)(h - tau) of true Coulomb: the method's end-of-step law, seen here once.)
+TEST(FrictionHeat, EveryHalfStepBookedAsCoulombWorkBouncingIncluded) {
+    Params p;
+    p.material.mu = 0.05;
+    p.material.viscosity = 0.0;
+    p.friction.method = FrictionMethod::lsm;
+    p.loading.plate_speed_vp = 0.0;  // A and the anchors at rest
+    p.time.dt = 0.1;
+    // Overlap 0.01 with A; bonds of length 1.00508 to anchors at +-0.1735 pull P down by about
+    // the contact's repulsion.
+    const double z1 = 0.99, d = 0.1735;
+    Scene sc = build_custom(p, 0.0, {-d, 0.0, d, 0.1}, {0.0, 0.0, 0.0, z1},
+                            {ParticleKind::bottom_plate, ParticleKind::bottom_plate,
+                             ParticleKind::bottom_plate, ParticleKind::free},
+                            {Bond{0, 3, 0}, Bond{2, 3, 0}}, {1, 1, 1, 1});
+    const std::int32_t P = 3;
+    Simulation sim(std::move(sc));
+    const double M = sim.model().mass;
+    double booked = 0.0;
+    int bounces = 0;
+    auto half = [&](const HalfStepFrame& f, double h, double vx0, double vz0, double vx1,
+                    double vz1) {
+        const double w0 = vx0 * f.tx + vz0 * f.tz;
+        const double w1 = vx1 * f.tx + vz1 * f.tz;
+        const double g = f.ax * f.tx + f.az * f.tz;  // slip rate from the elastic forces
+        // P's velocity changed by h (a + f' t'), t' = -t along the slip: f from the rest.
+        const double fr = ((vx1 - vx0) * f.tx + (vz1 - vz0) * f.tz) / h - g;
+        // Reversed and still sliding at the end (a stopped pair is held to the solver's slip
+        // tolerance, 1e-13): bouncing.
+        if (f.a_d > 0.0 && w0 * w1 < 0.0 && std::abs(w1) > 1e-12) {
+            const double slope = g - (w0 > 0 ? 1.0 : -1.0) * f.a_d;
+            const double tau = -w0 / slope;
+            ++bounces;
+            booked += M * f.a_d * 0.5 * (std::abs(w0) * tau + std::abs(w1) * (h - tau));
+        } else {
+            booked += -M * fr * h * 0.5 * (w0 + w1);
+        }
+    };
+    for (int k = 0; k < 600; ++k) {
+        const State before = sim.state();
+        const HalfStepFrame f0 = frame_at(sim, before, P);
+        sim.step();
+        const State& after = sim.state();
+        const HalfStepFrame f1 = frame_at(sim, after, P);
+        const auto q = static_cast<std::size_t>(P);
+        const double vxm = (after.x[q] - before.x[q]) / p.time.dt;
+        const double vzm = (after.z[q] - before.z[q]) / p.time.dt;
+        half(f0, 0.5 * p.time.dt, before.vx[q], before.vz[q], vxm, vzm);
+        half(f1, 0.5 * p.time.dt, vxm, vzm, after.vx[q], after.vz[q]);
+        // P keeps touching A (the overlapping anchors' pairs are immovable: no friction, no heat).
+        ASSERT_NE(std::find(after.pairs.key.begin(), after.pairs.key.end(), pair_key(1, P)),
+                  after.pairs.key.end())
+            << "step " << k;
+    }
+    const State& s = sim.state();
+    std::printf(
+        "[measured] half-step heat recomputed: %.6g vs E_h %.6g (%.3g relative), %d "
+        "reversals, %lld bouncing pair-solves\n",
+        booked, s.ledger.E_h, booked / s.ledger.E_h - 1.0, bounces,
+        static_cast<long long>(s.friction.bouncing_pairs));
+    EXPECT_GE(s.friction.bouncing_pairs, 2) << "the scene should bounce at its turning points";
+    EXPECT_EQ(bounces, s.friction.bouncing_pairs);
+    EXPECT_NEAR(booked / s.ledger.E_h, 1.0, 1e-10);
 }
 
 // ---- mu_f from the plate forces --------------------------------------------------------
