@@ -134,7 +134,8 @@ def main():
         tier, names = tiers(build, a.jobs, a.unit_only, os.path.join(logs, "baseline"))
         if tier:
             sys.exit(f"the unmutated sources fail the {tier} tier ({', '.join(names)}): fix that first")
-    print(f"baseline built and passing ({time.time() - t0:.0f} s); {len(mutants)} mutants", flush=True)
+    state = "built" if a.skip_baseline else "built and passing"
+    print(f"baseline {state} ({time.time() - t0:.0f} s); {len(mutants)} mutants", flush=True)
 
     results = []
     for m in mutants:
