@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <limits>
 #include <sstream>
@@ -72,7 +73,10 @@ MemoryEstimate estimate_memory(const LoadedScenario& sc) {
     const auto& g = sc.params.geometry;
     MemoryEstimate e;
     e.particles = static_cast<double>(g.nx) * (2.0 * g.block_rows + g.gouge.rows);
-    e.samples = sc.params.time.duration / sc.params.output.sample_interval;
+    // At most one sample per step: a sample interval below the smallest step samples every step.
+    const TimeParams& t = sc.params.time;
+    const double smallest_step = t.policy == DtPolicy::adaptive ? t.adaptive.dt_min : t.dt;
+    e.samples = t.duration / std::max(sc.params.output.sample_interval, smallest_step);
     e.series_bytes = 24.0 * static_cast<double>(Series::columns().size()) * e.samples;
     e.need_bytes = 20e6 + 630.0 * e.particles + e.series_bytes;
     std::tie(e.available_bytes, e.limited_by) = memory_available();

@@ -271,10 +271,10 @@ Location nearest_location(const std::map<std::string, Location>& locations,
     }
 }
 
-// Outputs happen at step boundaries, so a model-time cadence shorter than the smallest step
-// cannot be honoured: its next due time would be advanced by an amount lost in rounding (the
-// runner spun on 1e-300) and its output numbers overflow. The same holds for the duration: a
-// step must change the model time by more than rounding.
+// Snapshots and checkpoints happen at step boundaries, so a cadence shorter than the smallest
+// step cannot be honoured: its next due time would be advanced by an amount lost in rounding
+// (the runner spun on 1e-300) and its file numbers overflow. The same holds for the duration:
+// a step must change the model time by more than rounding.
 void check_cadences(const json& r, const std::map<std::string, Location>& locations,
                     const std::string& source, double smallest_step) {
     const std::string step_key =
@@ -287,8 +287,9 @@ void check_cadences(const json& r, const std::map<std::string, Location>& locati
                             "duration " + format_number(duration) +
                                 " needs more than 1e12 steps of " + step_key + " = " +
                                 format_number(smallest_step));
-    for (const char* key :
-         {"output.sample_interval", "output.snapshot_interval", "checkpoint.every_model_time"}) {
+    // (The sampling cadence is not among them: a sample interval below the step means a
+    // sample after every step, and its cursor advances by one addition per step.)
+    for (const char* key : {"output.snapshot_interval", "checkpoint.every_model_time"}) {
         const std::string k(key);
         const std::size_t dot = k.find('.');
         const double every = r[k.substr(0, dot)][k.substr(dot + 1)].get<double>();
@@ -297,8 +298,7 @@ void check_cadences(const json& r, const std::map<std::string, Location>& locati
                                 format_number(every) + " is shorter than the smallest step (" +
                                     step_key + " = " + format_number(smallest_step) +
                                     "): outputs happen at step boundaries; use a value >= " +
-                                    format_number(smallest_step) +
-                                    (k == "output.sample_interval" ? "" : ", or 0 to turn it off"));
+                                    format_number(smallest_step) + ", or 0 to turn it off");
     }
 }
 

@@ -20,6 +20,11 @@ add_executable(test_gouge unit/test_gouge.cpp)
 target_link_libraries(test_gouge PRIVATE lsm_core GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_gouge DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
+# Laws pinned to theory in scenes small enough to know the answer exactly.
+add_executable(test_laws unit/test_laws.cpp)
+target_link_libraries(test_laws PRIVATE lsm_core GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_laws DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
 # Friction methods.
 add_executable(test_friction unit/test_friction.cpp)
 target_link_libraries(test_friction PRIVATE lsm_core GTest::gtest_main lsm_warnings
@@ -37,6 +42,12 @@ if(LSM_PYTHON)
   add_test(NAME resume COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(resume PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME resume_methods COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume_methods.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(resume_methods PROPERTIES LABELS cli TIMEOUT 900)
+  add_test(NAME summary_consistency COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_summary_consistency.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(summary_consistency PROPERTIES LABELS cli TIMEOUT 900)
   add_test(NAME sweep COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_sweep.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(sweep PROPERTIES LABELS cli TIMEOUT 900)
@@ -85,6 +96,11 @@ endif()
 add_executable(test_checkpoint unit/test_checkpoint.cpp)
 target_link_libraries(test_checkpoint PRIVATE lsm_io GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# Resume for every friction method and dt policy; every State field lost at write time noticed.
+add_executable(test_resume_methods unit/test_resume_methods.cpp)
+target_link_libraries(test_resume_methods PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_resume_methods DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
 # Golden summaries (issue 7): short deterministic runs compared field by field; never rewritten
 # by the tests (tools/update-goldens.sh shows the diff and asks).

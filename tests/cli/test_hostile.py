@@ -63,13 +63,19 @@ class Hostile(unittest.TestCase):
     # --- spinning -------------------------------------------------------------------------
     def test_cadences_below_a_step_are_refused_at_once(self):
         # Each spun for ever (checkpoint after step 1, snapshots before it), ignoring SIGTERM.
-        for key in ("checkpoint.every_model_time", "output.snapshot_interval",
-                    "output.sample_interval"):
+        for key in ("checkpoint.every_model_time", "output.snapshot_interval"):
             out = os.path.join(self.tmp, key)
             p = run(data("tiny.yaml"), "--out", out, "--set", key + "=1e-300", timeout=30)
             self.assertEqual(p.returncode, 2, p.stderr)
             self.assertIn(key + ": 1e-300 is shorter than the smallest step", p.stderr)
             self.assertFalse(os.path.exists(out), key)
+        # A sample interval below the step means a sample after every step: it runs.
+        out = os.path.join(self.tmp, "every_step")
+        p = run(data("tiny.yaml"), "--out", out, "--quiet", "--set", "output.sample_interval=1e-300",
+                "--set", "time.duration=20", timeout=60)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        with open(os.path.join(out, "timeseries.csv")) as f:
+            self.assertEqual(len(f.readlines()), 1 + 200)  # header, then each of the 200 steps
 
     def test_fifo_at_a_checksum_name_does_not_block_resume(self):
         out = self.finished_run()
@@ -302,9 +308,9 @@ class Hostile(unittest.TestCase):
         self.assertRegex(p.stderr, r"needs about 10\.\d+ GB of memory \(16777216 particles")
         self.assertIn("ulimit -v", p.stderr)
         self.assertFalse(os.path.exists(out))
-        # The time series too: 1e9 samples of a tiny lattice (about 500 GB).
+        # The time series too: 1e9 samples of a tiny lattice (about 500 GB), one per step.
         p = run(data("tiny.yaml"), "--out", out, "--set", "time.duration=1e8",
-                "--set", "output.sample_interval=0.1", preexec_fn=cap, timeout=60)
+                "--set", "output.sample_interval=1e-300", preexec_fn=cap, timeout=60)
         self.assertEqual(p.returncode, 2, p.stderr)
         self.assertIn("output.sample_interval: the run needs about", p.stderr)
         self.assertFalse(os.path.exists(out))
