@@ -30,22 +30,29 @@ SnapshotWriter::SnapshotWriter(const fs::path& out_dir, const Params& p, const S
 }
 
 void SnapshotWriter::at_start(const Simulation& sim) {
-    if (p_.output.snapshot_interval > 0 && sim.state().step == 0) write(sim);
+    if (p_.output.snapshot_interval > 0 && sim.state().step == 0) after_step(sim);
 }
 
 void SnapshotWriter::after_step(const Simulation& sim) {
-    if (sim.state().time + 1e-6 * p_.time.dt >= next_) write(sim);
-}
-
-void SnapshotWriter::write(const Simulation& sim) {
+    if (!(sim.state().time + 1e-6 * p_.time.dt >= next_)) return;
     const double every = p_.output.snapshot_interval;
     char name[64];
     std::snprintf(name, sizeof name, "snap_%09lld.h5",
                   static_cast<long long>(std::llround(next_ / every)));
+    write(sim, name);
+    while (next_ <= sim.state().time + 1e-6 * p_.time.dt) next_ += every;
+}
+
+void SnapshotWriter::at_end(const Simulation& sim) {
+    if (p_.output.snapshot_interval > 0 && last_written_step_ != sim.state().step)
+        write(sim, "snap_final.h5");
+}
+
+void SnapshotWriter::write(const Simulation& sim, const std::string& name) {
     make_real_directory(out_ / "snapshots");
     write_snapshot((out_ / "snapshots" / name).string(), sim.model(), sim.state());
     write_xdmf_index(out_.string());
-    while (next_ <= sim.state().time + 1e-6 * p_.time.dt) next_ += every;
+    last_written_step_ = sim.state().step;
 }
 
 CheckpointWriter::CheckpointWriter(const fs::path& ckdir, const LoadedScenario& sc, const State& s,

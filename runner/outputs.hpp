@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdint>
 #include <filesystem>
+#include <string>
 
 #include "checkpoint.hpp"
 #include "lsm/stepper.hpp"
@@ -36,12 +37,15 @@ class SnapshotWriter {
     SnapshotWriter(const std::filesystem::path& out_dir, const Params& p, const State& s);
     void at_start(const Simulation& sim);  // a fresh run's snapshot of t = 0
     void after_step(const Simulation& sim);
+    // The final state, as snap_final.h5, unless the last snapshot already is of it.
+    void at_end(const Simulation& sim);
 
   private:
-    void write(const Simulation& sim);
+    void write(const Simulation& sim, const std::string& name);
     std::filesystem::path out_;
     const Params& p_;
     double next_ = 0.0;
+    std::int64_t last_written_step_ = -1;
 };
 
 // Checkpoints every checkpoint.every_model_time (0: none), every every_wall_seconds of wall

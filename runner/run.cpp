@@ -135,6 +135,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     }
     const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
     progress.finish();
+    snapshots.at_end(sim);
     checkpoints.write(sim, prog, Clock::now());  // the end: a finished run can be extended
     return write_final_outputs(sc, opt, dir, sim, prog,
                                Invocation{wall, sim.state().step - step0, opt.threads});

@@ -208,7 +208,7 @@ void write_xdmf_index(const std::string& out_dir) {
                 name.substr(name.size() - 3) == ".h5")
                 files.push_back(e.path());
         }
-    std::sort(files.begin(), files.end());
+    std::sort(files.begin(), files.end());  // then by time, below (snap_final.h5 among them)
     H5::Exception::dontPrint();
     const std::string head =
         "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
@@ -216,22 +216,34 @@ void write_xdmf_index(const std::string& out_dir) {
     std::string x = head, xb = head;
     x.replace(x.find("NAME"), 4, "particles");
     xb.replace(xb.find("NAME"), 4, "bonds");
+    struct Entry {
+        double t;
+        hsize_t n, bonds;
+        fs::path file;
+    };
+    std::vector<Entry> entries;
     for (const fs::path& f : files) {
-        double t = 0.0;
-        hsize_t n = 0, bonds = 0;
         try {
             H5::H5File file = open_image(read_regular_file(f.string(), kMaxH5Bytes));
-            t = read_scalar_attr<double>(file.openGroup("/"), "time");
+            Entry e{read_scalar_attr<double>(file.openGroup("/"), "time"), 0, 0, f};
             hsize_t dims[2] = {0, 0};
             file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);
-            n = dims[0];
+            e.n = dims[0];
             file.openDataSet("bond_cells").getSpace().getSimpleExtentDims(dims);
-            bonds = dims[0];
+            e.bonds = dims[0];
+            entries.push_back(e);
         } catch (const std::exception&) {
             continue;  // not a complete snapshot: leave it out of the index
         } catch (const H5::Exception&) {
             continue;
         }
+    }
+    std::stable_sort(entries.begin(), entries.end(),
+                     [](const Entry& a, const Entry& b) { return a.t < b.t; });
+    for (const Entry& e : entries) {
+        const fs::path& f = e.file;
+        const double t = e.t;
+        const hsize_t n = e.n, bonds = e.bonds;
         const std::string rel = "snapshots/" + f.filename().string();
         char tbuf[64];
         std::snprintf(tbuf, sizeof tbuf, "%.17g", t);

@@ -258,6 +258,17 @@ class Snapshots(unittest.TestCase):
                 # Every drawn bond is short: none crosses the periodic boundary.
                 d = points[lines[:, 0]] - points[lines[:, 1]]
                 self.assertTrue(((d ** 2).sum(axis=1) < 1.2 ** 2).all())
+            # The final state is always a snapshot, also between multiples of the interval.
+            rc, _, err = run(os.path.join(SRC, "tests", "data", "hostile", "tiny.yaml"), "--out",
+                             out, "--quiet", "--resume", "--set", "output.snapshot_interval=100",
+                             "--set", "time.duration=250")
+            self.assertEqual(rc, 0, err)
+            with meshio.xdmf.TimeSeriesReader(os.path.join(out, "snapshots.xdmf")) as r:
+                r.read_points_cells()
+                times = [r.read_data(k)[0] for k in range(r.num_steps)]
+            self.assertEqual(len(times), 4)
+            self.assertEqual(times, sorted(times))
+            self.assertAlmostEqual(times[-1], 250, delta=0.05)
         finally:
             shutil.rmtree(out, ignore_errors=True)
 
