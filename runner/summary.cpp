@@ -104,8 +104,8 @@ nlohmann::json model_section(const Model& m) {
         {"sigma_n_mpa", p.loading.sigma_n_mpa},
         {"plate_speed", m.plate_speed},
         {"normal_load_mode", to_string(p.loading.mode)},
-        {"mu", m.mu},
-        {"viscosity", m.viscosity},
+        {"mu", m.mu()},
+        {"viscosity", m.viscosity()},
         {"friction_method", to_string(p.friction.method)},
         {"gouge", gouge_summary(m)},
         {"fault_amplitude", p.geometry.fault.amplitude},
@@ -302,7 +302,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                     {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0}};
     const std::vector<SeriesPoint> samples = event_samples(m, prog.series);
     const auto events = detect_slip_events(samples, p.output.event_min_drop);
-    const HeatFriction hf = heat_friction(samples, events, m.mu);
+    const HeatFriction hf = heat_friction(samples, events, m.mu());
     j["heat"]["mu_h"] = hf.mu_h;
     j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
     j["heat"]["mu_h_cycles"] = hf.cycles;

@@ -160,7 +160,7 @@ void update_contacts(const Model& m, const State& s, Workspace& ws) {
         c.ez = dz / c.r;
         c.tx = -c.ez;
         c.tz = c.ex;
-        c.a_dyn = m.mu * (m.k / m.mass) * (m.r0 - c.r) / m.r0;  // Eq. 10
+        c.a_dyn = m.mu() * (m.k / m.mass) * (m.r0 - c.r) / m.r0;  // Eq. 10
         ws.contacts.push_back(c);
     }
 }

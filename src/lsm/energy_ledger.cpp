@@ -61,7 +61,7 @@ void Simulation::book_friction_heat(double h) {
 // and E_v + 0 == E_v.
 void Simulation::book_viscous_work(double h, Viscosity viscosity) {
     const Model& m = model_;
-    const double nu = m.viscosity;
+    const double nu = m.viscosity();
     if (nu == 0.0) return;
     const double* vx = state_.vx.data();
     const double* vz = state_.vz.data();
@@ -113,7 +113,7 @@ void Simulation::book_theoretical_heat(double h) {
     const PlateForces pf = plate_forces();
     const double normal = 0.5 * (pf.z1 - pf.z2);
     state_.ledger.E_th +=
-        m.mu * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
+        m.mu() * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
 }
 
 // Fault slip for the event catalogue: the drift's mean x-displacement of the upper face minus

@@ -56,8 +56,6 @@ void finish_topology(Model& m) {
 
 void set_material(Model& m, const Params& p) {
     m.params = p;
-    m.mu = p.material.mu;
-    m.viscosity = p.material.viscosity;
     m.normal_force =
         normal_force_from_mpa(p.loading.sigma_n_mpa, p.loading.rho_kg_m3, p.loading.vp_km_s);
     m.plate_speed = p.loading.plate_speed_vp * model_vp();

@@ -78,8 +78,9 @@ struct Model {
     double k = 1.0;
     double mass = 1.0;
     double r0 = 1.0;
-    double mu = 0.0;
-    double viscosity = 0.0;
+    // mu (Eq. 10) and nu (Eq. 9) have one home, the parameters; these read them.
+    double mu() const { return params.material.mu; }
+    double viscosity() const { return params.material.viscosity; }
 
     std::vector<ParticleKind> kind;           // per particle
     std::vector<Region> region;               // per particle

@@ -86,7 +86,7 @@ class Operator {
                 min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
             const double dz = s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
             if (!(dx * dx + dz * dz < touching * touching)) continue;
-            pairs_.push_back(pair_stiffness(i, j, dx, dz, m.k, m.r0, m.mu > 0 ? ks : 0.0));
+            pairs_.push_back(pair_stiffness(i, j, dx, dz, m.k, m.r0, m.mu() > 0 ? ks : 0.0));
             ++contacts_;
         }
         // Rigid plates (stepper.cpp, plate_accelerations): with both plates present each

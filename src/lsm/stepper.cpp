@@ -151,7 +151,7 @@ void Simulation::kick(double h, Viscosity viscosity) {
     free_kick(h, viscosity);         // v_end without friction, v_start kept
     plate_kick(h, a_top, a_bottom);  // plates: x prescribed, z load-controlled
     // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
-    if (friction_->method() != FrictionMethod::none && model_.mu > 0.0 && !ws_.contacts.empty()) {
+    if (friction_->method() != FrictionMethod::none && model_.mu() > 0.0 && !ws_.contacts.empty()) {
         solve_friction(h);      // f of every touching pair (Tables II-IV)
         apply_friction(h);      // v_end += h f / M along each pair's tangent
         book_friction_heat(h);  // Eq. 76 (and what plates absorb, into W_ext)
@@ -172,8 +172,8 @@ void Simulation::free_kick(double h, Viscosity viscosity) {
     double* vzs_w = ws_.vz_start.data();
     const bool implicit = viscosity == Viscosity::implicit;
     const double inv_m = 1.0 / m.mass;
-    const double damp = implicit ? 1.0 / (1.0 + h * m.viscosity * inv_m) : 1.0;
-    const double nu = m.viscosity;
+    const double damp = implicit ? 1.0 / (1.0 + h * m.viscosity() * inv_m) : 1.0;
+    const double nu = m.viscosity();
     const double* fx = ws_.fx.data();
     const double* fz = ws_.fz.data();
     double* response = ws_.response.data();  // dv per unit impulse: damp, 0 on plates
