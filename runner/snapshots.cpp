@@ -218,6 +218,7 @@ void write_xdmf_index(const std::string& out_dir) {
     xb.replace(xb.find("NAME"), 4, "bonds");
     struct Entry {
         double t;
+        std::int64_t step;
         hsize_t n, bonds;
         fs::path file;
     };
@@ -225,7 +226,9 @@ void write_xdmf_index(const std::string& out_dir) {
     for (const fs::path& f : files) {
         try {
             H5::H5File file = open_image(read_regular_file(f.string(), kMaxH5Bytes));
-            Entry e{read_scalar_attr<double>(file.openGroup("/"), "time"), 0, 0, f};
+            const H5::Group root = file.openGroup("/");
+            Entry e{read_scalar_attr<double>(root, "time"),
+                    read_scalar_attr<std::int64_t>(root, "step"), 0, 0, f};
             hsize_t dims[2] = {0, 0};
             file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);
             e.n = dims[0];
@@ -238,8 +241,13 @@ void write_xdmf_index(const std::string& out_dir) {
             continue;
         }
     }
+    // By time; one entry per step (snap_final.h5 of a resumed run may repeat the last
+    // regular snapshot: the regular one, first by name, is kept).
     std::stable_sort(entries.begin(), entries.end(),
                      [](const Entry& a, const Entry& b) { return a.t < b.t; });
+    entries.erase(std::unique(entries.begin(), entries.end(),
+                              [](const Entry& a, const Entry& b) { return a.step == b.step; }),
+                  entries.end());
     for (const Entry& e : entries) {
         const fs::path& f = e.file;
         const double t = e.t;
