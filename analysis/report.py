@@ -164,17 +164,33 @@ def fig_energy(ts, s):
     ax.set_title(TITLES["energy"])
     ax.grid(alpha=0.3)
     if "energy_error" in ts:
-        _log_plot(ax2, ts["t"], np.abs(ts["energy_error"]), color="C7", lw=0.8)
+        # Each sample's energy_error divides the imbalance by max(|E0|, largest |W_ext| so far);
+        # energy.max_error divides the run's largest imbalance by max(|E0|, the run's largest
+        # |W_ext|). Plotted on the summary's scale, so that the curve stays under its maximum.
+        _log_plot(ax2, ts["t"], energy_error_on_summary_scale(ts, s), color="C7", lw=0.8)
         me = _get(s, "energy.max_error")
         if _num(me) and me > 0 and ax2.get_yscale() == "log":
             ax2.axhline(me, color="C3", ls=":", lw=1.0, label=f"max error = {me:.3g}")
             ax2.legend(loc="lower right", fontsize="small")
     else:
         _note_missing(ax2, ["energy_error"])
-    ax2.set_ylabel("relative energy error")
+    ax2.set_ylabel("|imbalance| / max(|E0|, max |W_ext|)")
     ax2.set_xlabel("t (model units)")
     ax2.grid(alpha=0.3, which="both")
     return fig
+
+
+def energy_error_on_summary_scale(ts, s):
+    """|energy_error| of each sample rescaled from max(|E0|, largest |W_ext| so far) to the
+    summary's max(|E0|, largest |W_ext| of the run)."""
+    err = np.abs(np.asarray(ts["energy_error"], dtype=float))
+    e0 = _get(s, "energy.E0")
+    if "W_ext" in ts and _num(e0) and len(err):
+        w = np.abs(np.asarray(ts["W_ext"], dtype=float))
+        scale_end = max(abs(e0), float(np.max(w)))
+        if scale_end > 0:
+            err = err * np.maximum(abs(e0), np.maximum.accumulate(w)) / scale_end
+    return err
 
 
 def fig_vmax(ts, s):
@@ -233,7 +249,7 @@ def fig_events(ts, s):
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.2))
     bins = min(30, max(5, int(np.ceil(np.sqrt(drops.size)) * 2)))
     ax.hist(drops, bins=bins, color="C0", edgecolor="white")
-    ax.set_xlabel("stress drop Δμ_f")
+    ax.set_xlabel("friction drop Δμ_f (dimensionless)")
     ax.set_ylabel("events")
     ax.set_title(f"Histogram ({drops.size} events)")
     ax.grid(alpha=0.3)
@@ -252,10 +268,15 @@ def fig_events(ts, s):
         for a in (ax, ax2):
             a.axvline(min_drop, color="gray", ls=":", lw=1.0, label=f"min_drop = {min_drop:g}")
         ax.legend(loc="best", fontsize="small")
-    ax2.set_xlabel("stress drop Δμ_f")
+    ax2.set_xlabel("friction drop Δμ_f (dimensionless)")
     ax2.set_ylabel("N(> drop)")
     ax2.set_title("Cumulative count")
     ax2.grid(alpha=0.3, which="both")
+    sigma = _get(s, "model.sigma_n_mpa")
+    if _num(sigma) and sigma > 0:  # the stress drop itself: Δμ_f σ_n
+        for a in (ax, ax2):
+            top = a.secondary_xaxis("top", functions=(lambda x: x * sigma, lambda y: y / sigma))
+            top.set_xlabel("stress drop Δμ_f σ_n (MPa)")
     fig.suptitle(TITLES["events"])
     fig.tight_layout()
     return fig
@@ -378,13 +399,18 @@ def make_report(outdir, reportdir=None):
     if missing:
         notes.append(f"{os.path.basename(ts.source)} lacks column(s): {', '.join(missing)}")
     written, images = [], {}
-    plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 100, "font.size": 10})
+    # 300 dpi PNG (embedded in index.html) and SVG beside it for papers.
+    plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 300, "font.size": 10,
+                         "svg.hashsalt": "lsm", "svg.fonttype": "none"})
     for name in FIGURES:
         fig = MAKERS[name](ts, s)
         if not fig.get_tight_layout():
             fig.tight_layout()
         p = os.path.join(reportdir, name + ".png")
         fig.savefig(p, format="png")
+        svg = os.path.join(reportdir, name + ".svg")
+        fig.savefig(svg, format="svg", metadata={"Date": None})
+        written.append(svg)
         plt.close(fig)
         with open(p, "rb") as f:
             images[name] = f.read()

@@ -14,6 +14,20 @@ import os
 import sys
 
 
+# Readable names of the usual swept keys and plotted fields (others are shown as they are).
+LABELS = {
+    "material.mu": "intrinsic friction μ",
+    "material.viscosity": "viscosity ν",
+    "loading.sigma_n_mpa": "normal stress σ_n (MPa)",
+    "loading.plate_speed_vp": "plate speed (Vp)",
+    "mu_f.mean": "mean μ_f (Eq. 95)",
+    "heat.mu_h": "μ_h from heat (Eq. 97)",
+    "events.count": "slip events",
+    "events.stress_drop_mean": "mean friction drop Δμ_f",
+    "energy.max_error": "max energy error",
+}
+
+
 def get(d, path):
     for k in path.split("."):
         if not isinstance(d, dict) or k not in d:
@@ -68,15 +82,18 @@ def main():
         fig, ax = plt.subplots(figsize=(5, 4))
         for f in fields:
             pts = sorted((x, r[f]) for x, r in zip(xs, rows) if isinstance(r[f], (int, float)))
-            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=f)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=LABELS.get(f, f))
         if k == "material.mu":
-            ax.plot([min(xs), max(xs)], [min(xs), max(xs)], "k--", lw=0.8, label="mu")
-        ax.set_xlabel(k)
+            ax.plot([min(xs), max(xs)], [min(xs), max(xs)], "k--", lw=0.8,
+                    label="μ (intrinsic, Eq. 10)")
+        ax.set_xlabel(LABELS.get(k, k))
+        ax.set_ylabel(LABELS.get(fields[0], fields[0]) if len(fields) == 1 else "value")
         ax.legend()
         ax.set_title(f"{idx['scenario']}: {len(rows)} cases")
         fig.tight_layout()
         path = os.path.join(out, f"{k}.png")
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=300)
+        fig.savefig(os.path.join(out, f"{k}.svg"), metadata={"Date": None})
         print("wrote", path)
     print("wrote", os.path.join(out, "sweep_table.csv"))
     return 0

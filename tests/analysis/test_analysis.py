@@ -386,11 +386,15 @@ class Report(unittest.TestCase):
 
     def check_report(self, p, rdir, scenario="synthetic_fault"):
         self.assertEqual(p.returncode, 0, p.stderr)
-        expected = [os.path.join(rdir, n) for n in PNGS + ("index.html",)]
+        svgs = tuple(n[:-4] + ".svg" for n in PNGS)
+        expected = [os.path.join(rdir, n) for n in PNGS + svgs + ("index.html",)]
         self.assertEqual(sorted(p.stdout.split()), sorted(expected))
-        for f in expected[:-1]:
+        for f in expected[:len(PNGS)]:
             with open(f, "rb") as fh:
                 self.assertEqual(fh.read(8), PNG_MAGIC, f)
+        for f in expected[len(PNGS):-1]:  # vector copies for papers
+            with open(f, encoding="utf-8") as fh:
+                self.assertIn("<svg", fh.read(4096), f)
         with open(expected[-1], encoding="utf-8") as f:
             page = f.read()
         self.assertIn("data:image/png;base64", page)
@@ -400,6 +404,20 @@ class Report(unittest.TestCase):
         self.assertEqual(re.findall(r"""(?:src|href)=['"](?!data:)""", page), [])
         self.assertNotIn("http://", page.replace("http://www.w3.org", ""))
         return page
+
+    def test_energy_error_curve_stays_under_the_summary_maximum(self):
+        # The plot and energy.max_error normalised differently (each sample by the scale so far,
+        # the summary by the run's): the curve rose above its "max error" line.
+        sys.path.insert(0, os.path.join(ROOT, "analysis"))
+        import report as report_module
+        w = np.linspace(0.0, 10.0, 101)          # |W_ext| grows: the scale so far grows
+        imbalance = np.full_like(w, 1e-3)       # a constant imbalance
+        e0 = 1.0
+        ts = {"energy_error": imbalance / np.maximum(e0, w), "W_ext": w}
+        s = {"energy": {"E0": e0, "max_error": 1e-3 / 10.0}}
+        err = report_module.energy_error_on_summary_scale(ts, s)
+        self.assertTrue(np.all(err <= s["energy"]["max_error"] * (1 + 1e-12)))
+        self.assertAlmostEqual(float(err.max()), s["energy"]["max_error"], delta=1e-16)
 
     def test_report_from_csv(self):
         s = summary()
