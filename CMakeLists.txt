@@ -129,6 +129,16 @@ target_link_libraries(lsm_io
 add_executable(lsm-runner runner/main.cpp)
 target_link_libraries(lsm-runner PRIVATE lsm_io CLI11::CLI11 lsm_warnings)
 
+# cmake --install build [--prefix DIR]: the runner, the schemas, the scenarios, the analysis
+# scripts and the docs (share/lsm/...).
+include(GNUInstallDirs)
+install(TARGETS lsm-runner RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY schemas scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/lsm)
+install(DIRECTORY analysis/ DESTINATION ${CMAKE_INSTALL_DATADIR}/lsm/analysis
+        FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES README.md CHANGELOG.md CITATION.cff DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
 if(LSM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

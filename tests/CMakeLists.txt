@@ -80,6 +80,12 @@ if(LSM_PYTHON)
                        DEPENDS validation_flat_fault)
 endif()
 
+# cmake --install into a scratch prefix: the installed runner checks an installed scenario.
+add_test(NAME install_tree
+         COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/install-test
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_install.cmake)
+set_tests_properties(install_tree PROPERTIES LABELS cli)
+
 # The core stays format-free (no YAML, JSON or HDF5 header under src/).
 add_test(NAME core_is_format_free
          COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR}/src
