@@ -153,7 +153,7 @@ void Simulation::kick(double h, Viscosity viscosity) {
     // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
     if (friction_->method() != FrictionMethod::none && model_.mu() > 0.0 && !ws_.contacts.empty()) {
         solve_friction(h);      // f of every touching pair (Tables II-IV)
-        apply_friction(h);      // v_end += h f / M along each pair's tangent
+        apply_friction(h);      // v_end += h C f t: each pair along its tangent
         book_friction_heat(h);  // Eq. 76 (and what plates absorb, into W_ext)
     }
     book_viscous_work(h, viscosity);      // Eqs. 72-73
