@@ -54,11 +54,16 @@ struct StateReader {
     }
 };
 
-// Digest of the runner progress: series columns, cursor, counters, warnings.
+// Digest of the runner progress: series columns, cursor, event detector, counters, warnings.
 std::string progress_digest(const RunProgress& p, const Observables& obs) {
     std::string buf;
     auto put = [&](const void* d, std::size_t n) { buf.append(static_cast<const char*>(d), n); };
     put(&obs, sizeof obs);
+    const EventTracker& tracker = p.events.tracker();
+    put(&tracker, sizeof tracker);
+    const std::uint64_t n_events = p.events.events().size();
+    put(&n_events, sizeof n_events);
+    put(p.events.events().data(), n_events * sizeof(SlipEvent));
     for (const auto& col : p.series.data) {
         const std::uint64_t n = col.size();
         put(&n, sizeof n);
@@ -101,6 +106,13 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
             scalar_attr<double>(r, "next_sample", progress.next_sample);
             scalar_attr<std::int64_t>(r, "resumes", progress.resumes);
             scalar_attr<std::int64_t>(r, "resumed_from_step", progress.resumed_from_step);
+            H5::Group eg = create_group(r, "events");
+            EventTracker tracker = progress.events.tracker();
+            StateWriter{eg}.scalar("tracker", tracker);
+            const auto& ev = progress.events.events();
+            std::vector<std::uint8_t> ev_bytes(ev.size() * sizeof(SlipEvent));
+            if (!ev.empty()) std::memcpy(ev_bytes.data(), ev.data(), ev_bytes.size());
+            write_array(eg, "catalogue", ev_bytes);
             nlohmann::json w = progress.warnings;
             string_attr(r, "warnings", w.dump());
             H5::Group sg = create_group(r, "series");
@@ -154,6 +166,15 @@ CheckpointData read_checkpoint(const std::string& path) {
         c.progress.next_sample = read_scalar_attr<double>(r, "next_sample");
         c.progress.resumes = read_scalar_attr<std::int64_t>(r, "resumes");
         c.progress.resumed_from_step = read_scalar_attr<std::int64_t>(r, "resumed_from_step");
+        H5::Group eg = r.openGroup("events");
+        StateReader{eg}.scalar("tracker", c.progress.events.tracker());
+        std::vector<std::uint8_t> ev_bytes;
+        read_array(eg, "catalogue", ev_bytes);
+        if (ev_bytes.size() % sizeof(SlipEvent) != 0)
+            throw CheckpointError("event catalogue has a partial event");
+        auto& ev = c.progress.events.mutable_events();
+        ev.resize(ev_bytes.size() / sizeof(SlipEvent));
+        if (!ev.empty()) std::memcpy(ev.data(), ev_bytes.data(), ev_bytes.size());
         c.progress.warnings =
             nlohmann::json::parse(read_string_attr(r, "warnings")).get<std::vector<std::string>>();
         H5::Group sg = r.openGroup("series");

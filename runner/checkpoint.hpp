@@ -1,8 +1,8 @@
 // HDF5 checkpoints (SPEC §9): one self-describing file per checkpoint, written atomically
 // (temporary name in the same directory, fsync, rename, fsync of the directory) with its
 // SHA-256 beside it (checksum_path, files.hpp), holding the whole State (for_each_state_field),
-// the runner's progress (time series so far, sampling cursor, resume count), the scenario
-// (text, resolved document, hash), versions and digests that the reader verifies.
+// the runner's progress (time series so far, sampling cursor, event detector, resume count), the
+// scenario (text, resolved document, hash), versions and digests that the reader verifies.
 #pragma once
 
 #include <cstdint>
@@ -11,13 +11,15 @@
 #include <string>
 #include <vector>
 
+#include "events.hpp"
 #include "lsm/state.hpp"
 #include "lsm/stepper.hpp"
 #include "series.hpp"
 
 namespace lsm::io {
 
-inline constexpr int kCheckpointFormatVersion = 1;
+// 2: the progress holds the event detector (/progress/events).
+inline constexpr int kCheckpointFormatVersion = 2;
 
 // A checkpoint that cannot be used: missing, truncated, damaged, or from another format.
 struct CheckpointError : std::runtime_error {
@@ -28,6 +30,7 @@ struct CheckpointError : std::runtime_error {
 struct RunProgress {
     Series series;
     double next_sample = 0.0;
+    EventDetector events;  // the step-level event catalogue and its running state
     std::int64_t resumes = 0;
     std::int64_t resumed_from_step = 0;
     std::vector<std::string> warnings;

@@ -4,75 +4,111 @@
 
 namespace lsm::io {
 
-std::vector<SlipEvent> detect_slip_events(const std::vector<SeriesPoint>& s, double min_drop) {
-    std::vector<SlipEvent> out;
-    bool have_peak = false, in_event = false;
-    std::size_t peak = 0, trough = 0;
-    for (std::size_t k = 0; k < s.size(); ++k) {
-        if (!s[k].loaded) continue;
-        if (!have_peak) {
-            peak = k;
-            have_peak = true;
-            continue;
-        }
-        if (!in_event) {
-            if (s[k].mu_f >= s[peak].mu_f) {
-                peak = k;
-            } else if (s[peak].mu_f - s[k].mu_f >= min_drop) {
-                in_event = true;
-                trough = k;
-            }
-            continue;
-        }
-        if (s[k].mu_f <= s[trough].mu_f) {
-            trough = k;
-            continue;
-        }
-        // mu_f rose again: the event ended at the trough.
-        SlipEvent e;
-        e.t_start = s[peak].t;
-        e.t_end = s[trough].t;
-        e.mu_peak = s[peak].mu_f;
-        e.mu_trough = s[trough].mu_f;
-        e.heat = s[trough].E_h - s[peak].E_h;
-        for (std::size_t q = peak; q <= trough; ++q) {
-            e.kinetic_max = std::max(e.kinetic_max, s[q].E_ke);
-            e.vmax = std::max(e.vmax, s[q].vmax);
-        }
-        e.radiated = e.kinetic_max - s[peak].E_ke;
-        e.slip = s[trough].slip - s[peak].slip;
-        out.push_back(e);
-        in_event = false;
-        peak = k;
+EventRule EventRule::of(const Model& m) {
+    const double v_load = 2.0 * m.plate_speed;  // the plates' relative speed (top +V, bottom -V)
+    EventRule r;
+    r.onset_rate = v_load;
+    r.end_rate = 0.5 * v_load;
+    r.quiet_speed = v_load;
+    r.min_slip = kMinSlipFraction;  // r0 = 1 in model units
+    r.heat_required = m.params.friction.method != FrictionMethod::none && m.mu > 0.0;
+    return r;
+}
+
+StepRecord step_record(const Simulation& sim) {
+    const Observables& o = sim.observables();
+    const Ledger& L = sim.state().ledger;
+    return {o.time, o.mu_f, L.E_h, L.E_th, o.E_ke, o.vmax, L.fault_slip, o.loaded ? 1 : 0};
+}
+
+void EventDetector::observe(const EventRule& rule, const StepRecord& r) {
+    EventTracker& k = tracker_;
+    if (!r.loaded) {  // mu_f means nothing yet (or any more): no event, no peak
+        k.in_event = 0;
+        k.have_peak = 0;
+        k.prev = r;
+        k.primed = 1;
+        return;
     }
-    return out;
+    const double h = r.t - k.prev.t;
+    const double rate = k.primed && k.prev.loaded && h > 0.0 ? (r.slip - k.prev.slip) / h : 0.0;
+    if (!k.have_peak || r.mu_f > k.mu_peak) {  // the peak before the slip (and its rise in it)
+        k.mu_peak = r.mu_f;
+        k.t_peak = r.t;
+        k.mu_trough = r.mu_f;
+        k.t_trough = r.t;
+        k.have_peak = 1;
+    }
+    if (!k.in_event) {
+        if (rate > rule.onset_rate) {
+            k.in_event = 1;
+            k.start = k.prev;  // the step in which the fault outran the plates is the event's
+            k.mu_trough = r.mu_f;
+            k.t_trough = r.t;
+            k.kinetic_max = std::max(k.prev.E_ke, r.E_ke);
+            k.vmax = std::max(k.prev.vmax, r.vmax);
+        }
+    } else {
+        if (r.mu_f < k.mu_trough) {
+            k.mu_trough = r.mu_f;
+            k.t_trough = r.t;
+        }
+        k.kinetic_max = std::max(k.kinetic_max, r.E_ke);
+        k.vmax = std::max(k.vmax, r.vmax);
+        if (rate < rule.end_rate && r.vmax <= rule.quiet_speed) finish(rule, r);
+    }
+    k.prev = r;
+    k.primed = 1;
+}
+
+void EventDetector::finish(const EventRule& rule, const StepRecord& r) {
+    EventTracker& k = tracker_;
+    SlipEvent e;
+    e.t_start = k.start.t;
+    e.t_end = r.t;
+    e.mu_peak = k.mu_peak;
+    e.t_peak = k.t_peak;
+    // The peak may be set in the event's own rise; the trough is the lowest mu_f after it.
+    e.mu_trough = k.mu_trough;
+    e.t_trough = k.t_trough;
+    e.heat = r.E_h - k.start.E_h;
+    e.heat_theoretical = r.E_th - k.start.E_th;
+    e.kinetic_max = k.kinetic_max;
+    e.radiated = k.kinetic_max - k.start.E_ke;
+    e.slip = r.slip - k.start.slip;
+    e.vmax = k.vmax;
+    e.E_h_end = r.E_h;
+    e.E_th_end = r.E_th;
+    if (e.slip >= rule.min_slip && (!rule.heat_required || e.heat > 0.0)) events_.push_back(e);
+    k.in_event = 0;
+    // The next peak is looked for from here on.
+    k.mu_peak = r.mu_f;
+    k.t_peak = r.t;
+    k.mu_trough = r.mu_f;
+    k.t_trough = r.t;
+    k.have_peak = 1;
 }
 
 HeatFriction heat_friction(const std::vector<SeriesPoint>& s, const std::vector<SlipEvent>& ev,
                            double mu) {
     HeatFriction h;
-    auto at = [&](double t) {
-        const auto it = std::lower_bound(s.begin(), s.end(), t,
-                                         [](const SeriesPoint& p, double v) { return p.t < v; });
-        return it == s.end() ? s.back() : *it;
-    };
-    if (s.empty()) return h;
-    SeriesPoint a, b;
+    double dh = 0.0, dth = 0.0;
     if (ev.size() >= 2) {
-        a = at(ev.front().t_end);
-        b = at(ev.back().t_end);
+        h.t0 = ev.front().t_end;
+        h.t1 = ev.back().t_end;
         h.cycles = static_cast<int>(ev.size()) - 1;
+        dh = ev.back().E_h_end - ev.front().E_h_end;
+        dth = ev.back().E_th_end - ev.front().E_th_end;
     } else {
         const auto first =
             std::find_if(s.begin(), s.end(), [](const SeriesPoint& p) { return p.loaded; });
         if (first == s.end()) return h;
-        a = *first;
-        b = s.back();
+        h.t0 = first->t;
+        h.t1 = s.back().t;
+        dh = s.back().E_h - first->E_h;
+        dth = s.back().E_th - first->E_th;
     }
-    h.t0 = a.t;
-    h.t1 = b.t;
-    const double dth = b.E_th - a.E_th;
-    h.mu_h = dth != 0.0 ? mu * (b.E_h - a.E_h) / dth : 0.0;
+    h.mu_h = dth != 0.0 ? mu * dh / dth : 0.0;
     return h;
 }
 

@@ -28,6 +28,19 @@ class SeriesSampler {
     const Params& p_;
 };
 
+// The event catalogue (events.hpp): every step's record goes to the detector in RunProgress
+// (checkpointed with it, so resumed runs catalogue alike), whatever the sampling interval.
+class EventRecorder {
+  public:
+    explicit EventRecorder(const Model& m) : rule_(EventRule::of(m)) {}
+    void after_step(const Simulation& sim, RunProgress& progress) const {
+        progress.events.observe(rule_, step_record(sim));
+    }
+
+  private:
+    EventRule rule_;
+};
+
 // Particle snapshots every output.snapshot_interval (0: none), numbered by the multiple of the
 // interval they stand for, so that a resumed run continues the numbering; the XDMF index is
 // rewritten with each.

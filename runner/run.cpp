@@ -111,6 +111,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const auto t0 = Clock::now();
     const std::int64_t step0 = sim.state().step;
     const SeriesSampler sampler(p);
+    const EventRecorder events(sim.model());
     SnapshotWriter snapshots(dir.path(), p, sim.state());
     CheckpointWriter checkpoints(dir.checkpoints(), sc, sim.state(), t0);
     const StepLimitMonitor step_limit_monitor(p, opt.quiet);
@@ -120,6 +121,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     while (sim.state().time + 0.5 * sim.state().dt.next < p.time.duration) {
         step_or_diagnose(sim, prog);
         sampler.after_step(sim, prog);
+        events.after_step(sim, prog);
         snapshots.after_step(sim);
         const auto now = Clock::now();
         step_limit_monitor.after_step(sim, prog);

@@ -169,31 +169,30 @@ nlohmann::json mu_f_section(const Ledger& L) {
             {"loaded_time", L.mu_f_weight}};
 }
 
-// The samples the event detection reads, from the series' columns.
-std::vector<SeriesPoint> event_samples(const Model& m, const Series& S) {
+// The samples the mu_h fallback window reads (fewer than two events), from the series' columns.
+std::vector<SeriesPoint> heat_samples(const Model& m, const Series& S) {
     std::vector<SeriesPoint> series;
     series.reserve(S.size());
-    const auto &t = S.column("t"), &mu = S.column("mu_f"), &eh = S.column("E_h"),
-               &eth = S.column("E_th"), &eke = S.column("E_ke"), &vm = S.column("vmax"),
-               &pn = S.column("plate_normal"), &slip = S.column("fault_slip");
+    const auto &t = S.column("t"), &eh = S.column("E_h"), &eth = S.column("E_th"),
+               &pn = S.column("plate_normal");
     for (std::size_t q = 0; q < S.size(); ++q)
-        series.push_back(
-            {t[q], mu[q], eh[q], eth[q], eke[q], vm[q], slip[q], normal_load_reached(m, pn[q])});
+        series.push_back({t[q], eh[q], eth[q], normal_load_reached(m, pn[q])});
     return series;
 }
 
 // Size distribution of the events: counts of stress drops in bins of a quarter decade from
-// min_drop up (the paper's "broad distribution of event sizes", Fig. 14).
+// min_drop up (the paper's "broad distribution of event sizes", Fig. 14); events with smaller
+// drops are counted apart (below_min_drop).
 nlohmann::json size_distribution(const std::vector<SlipEvent>& events, double min_drop,
                                  double drop_max) {
     nlohmann::json size_bins = nlohmann::json::array();
-    if (events.empty() || !(min_drop > 0.0)) return size_bins;
+    if (events.empty() || !(min_drop > 0.0) || drop_max < min_drop) return size_bins;
     auto bin_of = [&](double drop) {  // drops >= min_drop: bins 0, 1, ...
         return std::max(0, static_cast<int>(std::floor(4.0 * std::log10(drop / min_drop))));
     };
     std::vector<std::int64_t> counts(static_cast<std::size_t>(bin_of(drop_max)) + 1, 0);
     for (const SlipEvent& e : events)
-        ++counts[static_cast<std::size_t>(bin_of(e.drop()))];  // drop <= drop_max
+        if (e.drop() >= min_drop) ++counts[static_cast<std::size_t>(bin_of(e.drop()))];
     for (std::size_t b = 0; b < counts.size(); ++b) {
         const double from = min_drop * std::pow(10.0, 0.25 * static_cast<double>(b));
         size_bins.push_back(
@@ -202,15 +201,21 @@ nlohmann::json size_distribution(const std::vector<SlipEvent>& events, double mi
     return size_bins;
 }
 
-nlohmann::json events_section(const Params& p, const std::vector<SlipEvent>& events) {
+nlohmann::json events_section(const Model& m, const std::vector<SlipEvent>& events) {
+    const Params& p = m.params;
+    const EventRule rule = EventRule::of(m);
     nlohmann::json ev = nlohmann::json::array();
     double drop_sum = 0.0, drop_max = 0.0;
+    std::int64_t below = 0;
     for (const SlipEvent& e : events) {
         drop_sum += e.drop();
         drop_max = std::max(drop_max, e.drop());
+        if (e.drop() < p.output.event_min_drop) ++below;
         if (ev.size() < 1000)
             ev.push_back({{"t_start", e.t_start},
                           {"t_end", e.t_end},
+                          {"t_peak", e.t_peak},
+                          {"t_trough", e.t_trough},
                           {"mu_peak", e.mu_peak},
                           {"mu_trough", e.mu_trough},
                           {"stress_drop", e.drop()},
@@ -218,19 +223,39 @@ nlohmann::json events_section(const Params& p, const std::vector<SlipEvent>& eve
                           {"duration", e.duration()},
                           {"slip", e.slip},
                           {"heat", e.heat},
+                          {"heat_theoretical", e.heat_theoretical},
                           {"radiated", e.radiated},
                           {"kinetic_max", e.kinetic_max},
                           {"vmax", e.vmax}});
     }
+    // Recurrence: the intervals between successive onsets, their mean and spread.
+    double rec_mean = 0.0, rec_std = 0.0;
+    if (events.size() >= 2) {
+        const double n_int = static_cast<double>(events.size() - 1);
+        rec_mean = (events.back().t_start - events.front().t_start) / n_int;
+        double sq = 0.0;
+        for (std::size_t k = 1; k < events.size(); ++k) {
+            const double d = events[k].t_start - events[k - 1].t_start - rec_mean;
+            sq += d * d;
+        }
+        rec_std = std::sqrt(sq / n_int);
+    }
     const double n_ev = static_cast<double>(events.size());
     return {
         {"count", events.size()},
+        {"rule",
+         {{"onset_slip_rate", rule.onset_rate},
+          {"end_slip_rate", rule.end_rate},
+          {"quiet_speed", rule.quiet_speed},
+          {"min_slip", rule.min_slip},
+          {"heat_required", rule.heat_required}}},
         {"min_drop", p.output.event_min_drop},
+        {"below_min_drop", below},
         {"stress_drop_mean", events.empty() ? 0.0 : drop_sum / n_ev},
         {"stress_drop_max", drop_max},
         {"size_distribution", size_distribution(events, p.output.event_min_drop, drop_max)},
-        {"recurrence_mean",
-         events.size() >= 2 ? (events.back().t_start - events.front().t_start) / (n_ev - 1) : 0.0},
+        {"recurrence_mean", rec_mean},
+        {"recurrence_std", rec_std},
         {"list", ev},
     };
 }
@@ -300,13 +325,12 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                     // up to 40 % in gouge runs).
                     {"friction_seconds", sim.workspace().friction_seconds},
                     {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0}};
-    const std::vector<SeriesPoint> samples = event_samples(m, prog.series);
-    const auto events = detect_slip_events(samples, p.output.event_min_drop);
-    const HeatFriction hf = heat_friction(samples, events, m.mu);
+    const std::vector<SlipEvent>& events = prog.events.events();
+    const HeatFriction hf = heat_friction(heat_samples(m, prog.series), events, m.mu);
     j["heat"]["mu_h"] = hf.mu_h;
     j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
     j["heat"]["mu_h_cycles"] = hf.cycles;
-    j["events"] = events_section(p, events);
+    j["events"] = events_section(m, events);
     j["bonds"] = bonds_section(m, s);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);

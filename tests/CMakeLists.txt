@@ -98,3 +98,8 @@ endif()
 add_executable(test_stability unit/test_stability.cpp)
 target_link_libraries(test_stability PRIVATE lsm_core GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_stability DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# The step-level event detector (runner/events.hpp) on synthetic records, and across a checkpoint.
+add_executable(test_events unit/test_events.cpp)
+target_link_libraries(test_events PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_events DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
