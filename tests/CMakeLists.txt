@@ -49,6 +49,9 @@ if(LSM_PYTHON)
   add_test(NAME step_limit COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_step_limit.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(step_limit PROPERTIES LABELS cli TIMEOUT 300)
+  add_test(NAME events COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_events.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(events PROPERTIES LABELS cli TIMEOUT 300)
   add_test(NAME scenario_docs_current COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/analysis/schema_to_md.py --check)
   set_tests_properties(scenario_docs_current PROPERTIES LABELS unit)
 else()
