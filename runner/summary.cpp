@@ -201,7 +201,8 @@ nlohmann::json size_distribution(const std::vector<SlipEvent>& events, double mi
     return size_bins;
 }
 
-nlohmann::json events_section(const Model& m, const std::vector<SlipEvent>& events) {
+nlohmann::json events_section(const Model& m, const EventDetector& detector) {
+    const std::vector<SlipEvent>& events = detector.events();
     const Params& p = m.params;
     const EventRule rule = EventRule::of(m);
     nlohmann::json ev = nlohmann::json::array();
@@ -243,6 +244,8 @@ nlohmann::json events_section(const Model& m, const std::vector<SlipEvent>& even
     const double n_ev = static_cast<double>(events.size());
     return {
         {"count", events.size()},
+        // A slip that began and had not ended when the run did (not in the catalogue).
+        {"open_at_end", detector.tracker().in_event != 0},
         {"rule",
          {{"onset_slip_rate", rule.onset_rate},
           {"end_slip_rate", rule.end_rate},
@@ -330,7 +333,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     j["heat"]["mu_h"] = hf.mu_h;
     j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
     j["heat"]["mu_h_cycles"] = hf.cycles;
-    j["events"] = events_section(m, events);
+    j["events"] = events_section(m, prog.events);
     j["bonds"] = bonds_section(m, s);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);
