@@ -60,6 +60,9 @@ if(LSM_PYTHON)
   add_test(NAME step_limit COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_step_limit.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(step_limit PROPERTIES LABELS cli TIMEOUT 300)
+  add_test(NAME events COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_events.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(events PROPERTIES LABELS cli TIMEOUT 300)
   add_test(NAME scenario_docs_current COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/analysis/schema_to_md.py --check)
   set_tests_properties(scenario_docs_current PROPERTIES LABELS unit)
 else()
@@ -120,3 +123,8 @@ endif()
 add_executable(test_stability unit/test_stability.cpp)
 target_link_libraries(test_stability PRIVATE lsm_core GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_stability DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# The step-level event detector (runner/events.hpp) on synthetic records, and across a checkpoint.
+add_executable(test_events unit/test_events.cpp)
+target_link_libraries(test_events PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_events DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
