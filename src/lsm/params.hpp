@@ -129,7 +129,7 @@ struct TimeParams {
 
 struct OutputParams {
     double sample_interval = 10.0;   // model time between samples of mu_f and the ledger
-    double event_min_drop = 0.05;    // mu_f drop that makes a slip event (SPEC §4)
+    double event_min_drop = 0.05;    // lowest edge of the event-size histogram (not detection)
     double snapshot_interval = 0.0;  // model time between particle snapshots (0: none)
 };
 
