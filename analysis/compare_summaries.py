@@ -1,7 +1,10 @@
 #!/usr/bin/python3
 """Compares two lsm-runner summary.json files field by field, within tolerances.
 
-    /usr/bin/python3 analysis/compare_summaries.py EXPECTED ACTUAL TOLERANCES [--quiet]
+    /usr/bin/python3 analysis/compare_summaries.py EXPECTED ACTUAL [TOLERANCES] [--quiet]
+
+Without TOLERANCES the built-in "same scenario" rules apply (SAME_SCENARIO below): every field
+exact except those describing the invocation.
 
 Prints one line per differing field,
 
@@ -280,6 +283,24 @@ def compare(expected, actual, tolerances):
     return c
 
 
+# Two runs of the same scenario (any thread count, resumed or not) give the same bits: only
+# what describes the invocation may differ.
+SAME_SCENARIO = {
+    "description": "built in: two runs of one scenario",
+    "default": "exact",
+    "fields": {
+        "run.wall_seconds": "ignore",
+        "run.particle_steps_per_second": "ignore",
+        "run.threads": "ignore",
+        "run.resumes": "ignore",
+        "run.resumed_from_step": "ignore",
+        "process.*": "ignore",
+        "scenario.source": "ignore",
+        "warnings": "ignore",
+    },
+}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(
         description="Compare two summary.json files field by field within tolerances "
@@ -287,11 +308,15 @@ def main(argv=None):
         epilog="The tolerance-file format is described in this script's docstring.")
     ap.add_argument("expected", help="reference summary.json")
     ap.add_argument("actual", help="summary.json to check")
-    ap.add_argument("tolerances", help="tolerance file (JSON)")
+    ap.add_argument("tolerances", nargs="?",
+                    help="tolerance file (JSON); without it, the built-in 'same scenario' rules: "
+                         "everything exact except what describes the invocation (wall time, "
+                         "rate, threads, resumes, the process section, the scenario's path)")
     ap.add_argument("--quiet", action="store_true", help="print only the verdict line")
     a = ap.parse_args(argv)
     try:
-        tol = Tolerances(load(a.tolerances, "TOLERANCES"), "TOLERANCES " + a.tolerances)
+        tol = (Tolerances(load(a.tolerances, "TOLERANCES"), "TOLERANCES " + a.tolerances)
+               if a.tolerances else Tolerances(SAME_SCENARIO, "the same-scenario rules"))
         exp = load(a.expected, "EXPECTED")
         act = load(a.actual, "ACTUAL")
         for v, what, p in ((exp, "EXPECTED", a.expected), (act, "ACTUAL", a.actual)):

@@ -322,7 +322,9 @@ class CompareSummaries(unittest.TestCase):
         self.assertEqual(p.returncode, 2)
         self.assertIn("not valid JSON", p.stderr)
         self.assertEqual(cli(pe, pa, badjson).returncode, 2)
-        self.assertEqual(cli(pe, pa).returncode, 2)                      # usage
+        self.assertEqual(cli(pe).returncode, 2)                          # usage
+        # Without a tolerance file the built-in same-scenario rules compare (exactly).
+        self.assertIn(cli(pe, pa).returncode, (0, 1))
         arr = os.path.join(self.tmp, "arr.json")
         write_json(arr, [1, 2])
         self.assertEqual(cli(arr, pa, pt).returncode, 2)                 # not a summary object
@@ -404,6 +406,27 @@ class Report(unittest.TestCase):
         self.assertEqual(re.findall(r"""(?:src|href)=['"](?!data:)""", page), [])
         self.assertNotIn("http://", page.replace("http://www.w3.org", ""))
         return page
+
+    def test_same_scenario_rules_built_in(self):
+        a = summary()
+        b = copy.deepcopy(a)
+        b["run"]["wall_seconds"] = a["run"]["wall_seconds"] * 3 + 1  # the invocation: ignored
+        b["run"]["threads"] = 2
+        with tempfile.TemporaryDirectory() as d:
+            pa, pb = os.path.join(d, "a.json"), os.path.join(d, "b.json")
+            for p, v in ((pa, a), (pb, b)):
+                with open(p, "w") as f:
+                    json.dump(v, f)
+            r = subprocess.run([PYTHON, os.path.join(ROOT, "analysis", "compare_summaries.py"),
+                                pa, pb], capture_output=True, text=True, env=ENV)
+            self.assertEqual(r.returncode, 0, r.stdout + r.stderr)
+            b["energy"]["max_error"] = a["energy"]["max_error"] * (1 + 1e-15)  # physics: exact
+            with open(pb, "w") as f:
+                json.dump(b, f)
+            r = subprocess.run([PYTHON, os.path.join(ROOT, "analysis", "compare_summaries.py"),
+                                pa, pb], capture_output=True, text=True, env=ENV)
+            self.assertEqual(r.returncode, 1, r.stdout + r.stderr)
+            self.assertIn("energy.max_error", r.stdout)
 
     def test_energy_error_curve_stays_under_the_summary_maximum(self):
         # The plot and energy.max_error normalised differently (each sample by the scale so far,
