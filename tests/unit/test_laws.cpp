@@ -422,11 +422,11 @@ TEST(FrictionHeat, EveryHalfStepBookedAsCoulombWorkBouncingIncluded) {
 
 // ---- mu_f from the plate forces --------------------------------------------------------
 
-// Eq. 95 with Eq. 83: mu_f = plate shear / plate normal, both the mean force of the block on
-// one plate particle, taken from the forces of the same instant (not from the applied load).
-// Halving both is exact in binary, so the ratio is the same bits as -(F1 - F2).x/(F1 - F2).z.
-// The time-weighted statistics follow bit for bit from the values of each step.
-TEST(FrictionCoefficient, PlateShearOverInstantaneousPlateNormalBitForBit) {
+namespace {
+
+// Two 16 x 6 unbreakable blocks with lsm friction, dragged fast (0.003 Vp) at dt 0.1: the
+// scene of the plate-force and fault-slip tests.
+Params small_sheared_fault() {
     Params p;
     p.geometry.nx = 16;
     p.geometry.block_rows = 6;
@@ -434,7 +434,17 @@ TEST(FrictionCoefficient, PlateShearOverInstantaneousPlateNormalBitForBit) {
     p.loading.plate_speed_vp = 0.003;
     p.friction.method = FrictionMethod::lsm;
     p.time.dt = 0.1;
-    Simulation sim(build_two_blocks(p));
+    return p;
+}
+
+}  // namespace
+
+// Eq. 95 with Eq. 83: mu_f = plate shear / plate normal, both the mean force of the block on
+// one plate particle, taken from the forces of the same instant (not from the applied load).
+// Halving both is exact in binary, so the ratio is the same bits as -(F1 - F2).x/(F1 - F2).z.
+// The time-weighted statistics follow bit for bit from the values of each step.
+TEST(FrictionCoefficient, PlateShearOverInstantaneousPlateNormalBitForBit) {
+    Simulation sim(build_two_blocks(small_sheared_fault()));
     const Model& m = sim.model();
     double weight = 0.0, sum = 0.0, sq = 0.0;
     int loaded = 0, off_load = 0;
@@ -488,14 +498,7 @@ TEST(FrictionCoefficient, PlateShearOverInstantaneousPlateNormalBitForBit) {
 // is exact: per step and face the two differ by at most ulp(length_x), so the sum over N steps
 // by 2 N ulp(length_x) (2.8e-11 here, against a slip of 2.5; measured 9e-15).
 TEST(FaultSlip, MeanDisplacementOfTheUpperFaceMinusTheLower) {
-    Params p;
-    p.geometry.nx = 16;
-    p.geometry.block_rows = 6;
-    p.material.r_break.block = kUnbreakable;
-    p.loading.plate_speed_vp = 0.003;
-    p.friction.method = FrictionMethod::lsm;
-    p.time.dt = 0.1;
-    Simulation sim(build_two_blocks(p));
+    Simulation sim(build_two_blocks(small_sheared_fault()));
     const Model& m = sim.model();
     ASSERT_FALSE(m.upper_face.empty());
     ASSERT_FALSE(m.lower_face.empty());
