@@ -267,6 +267,14 @@ void BM_GougeFrictionSolve(benchmark::State& st) {
     st.counters["newton"] =
         static_cast<double>(counters.newton_iterations) / static_cast<double>(st.iterations());
     st.counters["unconverged"] = static_cast<double>(counters.unconverged);
+    // Per solve: pairs ending static or stopping (the free set) and components factored.
+    const auto per_solve = [&](std::int64_t v) {
+        return static_cast<double>(v) / static_cast<double>(st.iterations());
+    };
+    st.counters["free"] = per_solve(counters.static_pairs);
+    st.counters["largest"] = static_cast<double>(counters.largest_component);
+    st.counters["components"] = per_solve(counters.component_factorizations_dense +
+                                          counters.component_factorizations_sparse);
 }
 BENCHMARK(BM_GougeFrictionSolve)
     ->ArgsProduct({{32, 64, 128}, {1}})

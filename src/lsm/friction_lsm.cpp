@@ -9,7 +9,9 @@
 // this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
 // the SPD system factored by the connected components of the free pairs (BlockSpd: dense
 // Cholesky for small ones, CHOLMOD's LDL' for large ones; LU with pivoting, KLU, only if D is
-// not safely positive); after a solve's first Newton step only what changed is redone.
+// not safely positive); after a solve's first Newton step only what changed is redone. G is
+// never assembled: end slips go through the particles (PairGraph, sparse_spd.hpp), and G's
+// entries are computed only inside the free pairs' components, where a factor needs them.
 // G is singular where loops of contacts make tangential constraints redundant (the paper's
 // "numerically irregular" Jacobian); end velocities are still unique, so a tiny diagonal
 // shift (1e-12 of the largest diagonal) makes the factorization safe without moving w_end by
@@ -29,6 +31,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "lsm/contacts.hpp"
 #include "lsm/friction.hpp"
 #include "lsm/sparse_spd.hpp"
 
@@ -58,16 +61,15 @@ class LsmFriction final : public FrictionSolver {
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
-        update_coupling_pattern(contacts, g_);
-        compute_coupling_values(contacts, hs, g_);
+        update_graph(contacts, hs);
         pair_slips(contacts, hs, w0_, wfree_);
-        blocks_.begin_solve(g_.n);  // G changed: no factor of this solve is kept
+        blocks_.begin_solve(g_);  // G changed: no factor of this solve is kept
         ad_.resize(n);
         gpp_.resize(n);
         double gmax = 0.0;
         for (std::size_t p = 0; p < n; ++p) {
             ad_[p] = contacts[p].a_dyn;
-            gpp_[p] = g_.value[static_cast<std::size_t>(g_.diag[p])];
+            gpp_[p] = g_.diagonal(static_cast<int>(p));
             gmax = std::max(gmax, gpp_[p]);
         }
         shift_ = 1e-12 * gmax;
@@ -106,7 +108,7 @@ class LsmFriction final : public FrictionSolver {
                 if (ok) ++cnt.primal_rescues;
             }
             if (!ok) ok = projected_gauss_seidel(out.f, cnt);
-            if (!newton_converged) end_slips(g_, wfree_, out.f, w_);  // else w_ is up to date
+            if (!newton_converged) all_end_slips(out.f);  // else w_ is up to date
             if (!ok) break;
             changed_.clear();
             moved_.clear();
@@ -160,7 +162,7 @@ class LsmFriction final : public FrictionSolver {
                 out.f[p] = clip(out.f[p], ad_[p]);
                 if (out.f[p] * w_[p] > 0.0) out.f[p] = 0.0;
             }
-            end_slips(g_, wfree_, out.f, w_);
+            all_end_slips(out.f);
         }
 
         // States (Eq. 64) and diagnostics.
@@ -192,92 +194,202 @@ class LsmFriction final : public FrictionSolver {
     }
 
   private:
-    // Newton solution on the current sets: free rows G_FF f_F = -(w_free_F + G_FB f_B) (the
-    // paper's linear system, Eq. 55), other rows keep their value. The matrix depends only on
-    // which pairs are free (G and the shift are fixed within a solve) and is block diagonal
-    // over the components of the free pairs (BlockSpd): a Newton step refactors only the
-    // components whose pairs changed. `moved` null: every component is solved (result in
-    // newton_rhs_f_ for every free pair); otherwise only the new components and those next to a
-    // bound pair in `moved` (the bound pairs whose value changed since the last call; the right
-    // side of no other component changed). The solved blocks are listed in solved_.
-    bool solve_on_sets(const std::vector<double>& f, FrictionCounters& cnt,
-                       const std::vector<int>* moved) {
-        const std::size_t n = f.size();
-        newton_rhs_f_.resize(n);
-        free_now_.resize(n);
-        for (std::size_t p = 0; p < n; ++p) free_now_[p] = kind_[p] == kFree ? 1 : 0;
-        const bool ok = blocks_.factor(g_.col_begin.data(), g_.row.data(), g_.value.data(),
-                                       free_now_, shift_, cnt);
-        if (!blocks_.fresh().empty()) ++cnt.factorizations;
-        if (!ok) return false;
-        solved_.clear();
-        if (!moved) {
-            blocks_.for_each_block([this](int b) { solved_.push_back(b); });
-        } else {
-            solved_ = blocks_.fresh();
-            block_mark_.resize(blocks_.block_slots(), 0);
-            if (++block_tick_ == 0) {
-                std::fill(block_mark_.begin(), block_mark_.end(), 0);
-                block_tick_ = 1;
-            }
-            for (const int b : solved_) block_mark_[static_cast<std::size_t>(b)] = block_tick_;
-            for (const int c : *moved)
-                for (int q = g_.col_begin[static_cast<std::size_t>(c)];
-                     q < g_.col_begin[static_cast<std::size_t>(c) + 1]; ++q) {
-                    const int r = g_.row[static_cast<std::size_t>(q)];
-                    if (kind_[static_cast<std::size_t>(r)] != kFree) continue;
-                    const auto b = static_cast<std::size_t>(blocks_.block_of(r));
-                    if (block_mark_[b] == block_tick_) continue;
-                    block_mark_[b] = block_tick_;
-                    solved_.push_back(static_cast<int>(b));
-                }
+    // The pairs as a graph over their particles (rebuilt when the contact set changed), with
+    // this half step's tangents and responses.
+    void update_graph(const std::vector<Contact>& contacts, const HalfStep& hs) {
+        const std::size_t n = contacts.size();
+        bool same = graph_keys_.size() == n;
+        for (std::size_t k = 0; same && k < n; ++k)
+            same = graph_keys_[k] == pair_key(contacts[k].i, contacts[k].j);
+        if (!same) build_graph(contacts);
+        g_.h = hs.h;
+        g_.tx.resize(n);
+        g_.tz.resize(n);
+        for (std::size_t p = 0; p < n; ++p) {
+            g_.tx[p] = contacts[p].tx;
+            g_.tz[p] = contacts[p].tz;
         }
-        // Each block reads G and f and writes its own pairs' rows: blocks may run on separate
-        // threads with the same result.
-        const auto solve_block = [&](int b) {
-            // Right side by rows, bound columns in ascending order (G is exactly symmetric).
-            for (const int p : blocks_.members(b)) {
-                const auto up = static_cast<std::size_t>(p);
-                double v = -wfree_[up];
-                for (int q = g_.col_begin[up]; q < g_.col_begin[up + 1]; ++q) {
-                    const auto c = static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
-                    if (kind_[c] != kFree) v -= g_.value[static_cast<std::size_t>(q)] * f[c];
-                }
-                newton_rhs_f_[up] = v;
-            }
-            blocks_.solve(b, newton_rhs_f_);
-        };
-        const auto nsolved = static_cast<std::int64_t>(solved_.size());
-        if (!moved && n >= BlockSpd::kParallelMinPairs) {
-#pragma omp parallel for schedule(dynamic, 32)
-            for (std::int64_t k = 0; k < nsolved; ++k)
-                solve_block(solved_[static_cast<std::size_t>(k)]);
-        } else {
-            for (const int b : solved_) solve_block(b);
-        }
-        return true;
+        g_.c.resize(static_cast<std::size_t>(g_.particles));
+        for (std::size_t k = 0; k < g_.c.size(); ++k)
+            g_.c[k] = hs.response[static_cast<std::size_t>(g_.glob[k])];
+        dvx_.resize(g_.c.size());
+        dvz_.resize(g_.c.size());
     }
 
-    // w_r = w_free,r + sum_p G_rp f_p, p ascending, skipping f_p == 0: what end_slips()
-    // computes for row r (G is exactly symmetric, so column r holds row r).
-    void end_slip_row(std::size_t r, const std::vector<double>& f) {
-        double v = wfree_[r];
-        for (int q = g_.col_begin[r]; q < g_.col_begin[r + 1]; ++q) {
-            const double fp = f[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])];
-            if (fp == 0.0) continue;
-            v += g_.value[static_cast<std::size_t>(q)] * fp;
+    // Compact particle numbers in the order the pairs first name them, and each particle's
+    // pairs (ascending) by counting.
+    void build_graph(const std::vector<Contact>& contacts) {
+        const std::size_t n = contacts.size();
+        graph_keys_.resize(n);
+        g_.pairs = static_cast<int>(n);
+        g_.pi.resize(n);
+        g_.pj.resize(n);
+        g_.glob.clear();
+        const auto number = [&](std::int32_t i) {
+            const auto ui = static_cast<std::size_t>(i);
+            if (ui >= compact_.size()) compact_.resize(ui + 1, -1);
+            if (compact_[ui] < 0) {
+                compact_[ui] = static_cast<int>(g_.glob.size());
+                g_.glob.push_back(i);
+            }
+            return compact_[ui];
+        };
+        for (std::size_t p = 0; p < n; ++p) {
+            graph_keys_[p] = pair_key(contacts[p].i, contacts[p].j);
+            g_.pi[p] = number(contacts[p].i);
+            g_.pj[p] = number(contacts[p].j);
         }
-        w_[r] = v;
+        for (const std::int32_t i : g_.glob) compact_[static_cast<std::size_t>(i)] = -1;
+        g_.particles = static_cast<int>(g_.glob.size());
+        const auto np = static_cast<std::size_t>(g_.particles);
+        g_.first.assign(np + 1, 0);
+        for (std::size_t p = 0; p < n; ++p) {
+            ++g_.first[static_cast<std::size_t>(g_.pi[p]) + 1];
+            ++g_.first[static_cast<std::size_t>(g_.pj[p]) + 1];
+        }
+        for (std::size_t k = 0; k < np; ++k) g_.first[k + 1] += g_.first[k];
+        fill_.assign(g_.first.begin(), g_.first.end() - 1);
+        g_.adj.resize(2 * n);
+        g_.adj_sign.resize(2 * n);
+        for (std::size_t p = 0; p < n; ++p) {
+            for (const auto& [k, s] : {std::pair{g_.pi[p], 1.0}, std::pair{g_.pj[p], -1.0}}) {
+                const auto q = static_cast<std::size_t>(fill_[static_cast<std::size_t>(k)]++);
+                g_.adj[q] = static_cast<int>(p);
+                g_.adj_sign[q] = s;
+            }
+        }
+        part_mark_.assign(np, 0);
+        part_tick_ = 0;
+        row_mark_.assign(n, 0);
+        row_tick_ = 0;
+        seen_mark_.assign(n, 0);
+        seen_tick_ = 0;
     }
-    // end_slips() by rows: the same bits, and rows may run on separate threads.
+
+    // dv_k = h c_k sum_p s_p,k f_p t_p over particle k's pairs, ascending: the particle's
+    // velocity change from friction (friction.hpp). The same bits whichever pass computes it.
+    void particle_change(std::size_t k, const std::vector<double>& f) {
+        if (g_.c[k] == 0.0) {
+            dvx_[k] = 0.0;
+            dvz_[k] = 0.0;
+            return;
+        }
+        double sx = 0.0, sz = 0.0;
+        for (int q = g_.first[k]; q < g_.first[k + 1]; ++q) {
+            const auto uq = static_cast<std::size_t>(q);
+            const auto r = static_cast<std::size_t>(g_.adj[uq]);
+            const double a = g_.adj_sign[uq] * f[r];
+            sx += a * g_.tx[r];
+            sz += a * g_.tz[r];
+        }
+        const double hc = g_.h * g_.c[k];
+        dvx_[k] = hc * sx;
+        dvz_[k] = hc * sz;
+    }
+    // w_p = w_free,p + (dv_i - dv_j) . t_p = (w_free + G f)_p.
+    void end_slip(std::size_t p) {
+        const auto i = static_cast<std::size_t>(g_.pi[p]);
+        const auto j = static_cast<std::size_t>(g_.pj[p]);
+        w_[p] = wfree_[p] + ((dvx_[i] - dvx_[j]) * g_.tx[p] + (dvz_[i] - dvz_[j]) * g_.tz[p]);
+    }
+    // Every end slip from f: by particles, then by pairs (each loop's items independent, so
+    // on the threads for large systems with the same result).
     void all_end_slips(const std::vector<double>& f) {
+        const auto np = static_cast<std::int64_t>(g_.particles);
         const auto n = static_cast<std::int64_t>(f.size());
         w_.resize(f.size());
         if (static_cast<std::size_t>(n) >= BlockSpd::kParallelMinPairs) {
 #pragma omp parallel for schedule(static)
-            for (std::int64_t r = 0; r < n; ++r) end_slip_row(static_cast<std::size_t>(r), f);
+            for (std::int64_t k = 0; k < np; ++k) particle_change(static_cast<std::size_t>(k), f);
+#pragma omp parallel for schedule(static)
+            for (std::int64_t p = 0; p < n; ++p) end_slip(static_cast<std::size_t>(p));
         } else {
-            for (std::int64_t r = 0; r < n; ++r) end_slip_row(static_cast<std::size_t>(r), f);
+            for (std::int64_t k = 0; k < np; ++k) particle_change(static_cast<std::size_t>(k), f);
+            for (std::int64_t p = 0; p < n; ++p) end_slip(static_cast<std::size_t>(p));
+        }
+    }
+    // After the pairs in `moved` changed f: the velocity changes of their particles and the
+    // end slips of every pair at those particles, computed as all_end_slips() computes them
+    // (the same bits). The pairs whose end slip was recomputed are appended to rows_.
+    void end_slips_around(const std::vector<int>& moved, const std::vector<double>& f) {
+        if (++part_tick_ == 0) {  // wrapped: no stale mark may equal the tick
+            std::fill(part_mark_.begin(), part_mark_.end(), 0);
+            part_tick_ = 1;
+        }
+        if (++row_tick_ == 0) {
+            std::fill(row_mark_.begin(), row_mark_.end(), 0);
+            row_tick_ = 1;
+        }
+        parts_.clear();
+        for (const int p : moved)
+            for (const int k : {g_.pi[static_cast<std::size_t>(p)],
+                                g_.pj[static_cast<std::size_t>(p)]}) {
+                const auto uk = static_cast<std::size_t>(k);
+                if (g_.c[uk] == 0.0 || part_mark_[uk] == part_tick_) continue;  // dv stays 0
+                part_mark_[uk] = part_tick_;
+                parts_.push_back(k);
+            }
+        for (const int k : parts_) particle_change(static_cast<std::size_t>(k), f);
+        for (const int k : parts_)
+            for (int q = g_.first[static_cast<std::size_t>(k)];
+                 q < g_.first[static_cast<std::size_t>(k) + 1]; ++q) {
+                const auto r = static_cast<std::size_t>(g_.adj[static_cast<std::size_t>(q)]);
+                if (row_mark_[r] == row_tick_) continue;
+                row_mark_[r] = row_tick_;
+                end_slip(r);
+                see(static_cast<int>(r));
+            }
+    }
+    // rows_: the pairs to classify after this Newton step, each once.
+    void see(int p) {
+        const auto up = static_cast<std::size_t>(p);
+        if (seen_mark_[up] == seen_tick_) return;
+        seen_mark_[up] = seen_tick_;
+        rows_.push_back(p);
+    }
+    void start_rows() {
+        if (++seen_tick_ == 0) {
+            std::fill(seen_mark_.begin(), seen_mark_.end(), 0);
+            seen_tick_ = 1;
+        }
+        rows_.clear();
+    }
+
+    // The Newton matrix brought to the current free set (only the components whose pairs
+    // changed are factored anew). `changed`: the pairs whose set may have changed since the
+    // last call (nullptr: any).
+    bool factor_on_sets(FrictionCounters& cnt, const std::vector<int>* changed) {
+        const bool ok = blocks_.factor(
+            g_, [this](int p) { return kind_[static_cast<std::size_t>(p)] == kFree; },
+            changed ? changed->data() : nullptr, changed ? changed->size() : 0, shift_, cnt);
+        if (!blocks_.fresh().empty()) ++cnt.factorizations;
+        return ok;
+    }
+    // The Newton step on the blocks in solved_: G_CC df_C = -w_C (every other f held), in
+    // newton_step_[p] for their pairs.
+    void solve_blocks() {
+        newton_step_.resize(kind_.size());
+        for (const int b : solved_)
+            for (const int* m = blocks_.members_begin(b); m != blocks_.members_end(b); ++m)
+                newton_step_[static_cast<std::size_t>(*m)] = -w_[static_cast<std::size_t>(*m)];
+        blocks_.solve_all(solved_, newton_step_);
+    }
+    // solved_: the blocks formed anew and those of the free pairs in `rows` (their end slip
+    // changed), each once.
+    void collect_blocks(const std::vector<int>& rows) {
+        solved_ = blocks_.fresh();
+        block_mark_.resize(blocks_.block_slots(), 0);
+        if (++block_tick_ == 0) {
+            std::fill(block_mark_.begin(), block_mark_.end(), 0);
+            block_tick_ = 1;
+        }
+        for (const int b : solved_) block_mark_[static_cast<std::size_t>(b)] = block_tick_;
+        for (const int r : rows) {
+            if (kind_[static_cast<std::size_t>(r)] != kFree) continue;
+            const auto b = static_cast<std::size_t>(blocks_.block_of(r));
+            if (block_mark_[b] == block_tick_) continue;
+            block_mark_[b] = block_tick_;
+            solved_.push_back(static_cast<int>(b));
         }
     }
 
@@ -301,70 +413,57 @@ class LsmFriction final : public FrictionSolver {
     // `resume`: the sets and end slips are those of the last (converged) call for every pair
     // but those in changed_ (set changed) and moved_ (f changed): the first step starts from
     // them as later steps do.
+    // After the first step only what changed is redone: the pairs that changed set, the
+    // components they touch or whose end slips moved, and the end slips next to a pair whose f
+    // changed.
     bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt, bool resume) {
         const std::size_t n = f.size();
         int it = 0;
         bool converged = false;
-        // After the first step only what changed is redone: the pairs that changed set, the
-        // components they touch, and the end slips next to a pair whose f changed. Each value
-        // is computed as the full step computes it (rows of a symmetric G in ascending order),
-        // so the result is the same, bit for bit, as redoing everything.
-        if (row_mark_.size() != n) {
-            row_mark_.assign(n, 0);
-            row_tick_ = 0;
-        }
         if (!resume) moved_.clear();
         while (it < params_.max_newton_iterations) {
             ++it;
+            start_rows();
             if (it == 1 && !resume) {
                 set_bound_values(f);
-                if (!solve_on_sets(f, cnt, nullptr)) break;
-                for (std::size_t p = 0; p < n; ++p)
-                    if (kind_[p] == kFree) f[p] = newton_rhs_f_[p];
                 all_end_slips(f);
-                rows_.resize(n);
-                for (std::size_t p = 0; p < n; ++p) rows_[p] = static_cast<int>(p);
+                if (!factor_on_sets(cnt, nullptr)) break;
+                solved_.clear();
+                blocks_.for_each_block([this](int b) { solved_.push_back(b); });
+                solve_blocks();
+                for (std::size_t p = 0; p < n; ++p)
+                    if (kind_[p] == kFree) f[p] += newton_step_[p];
+                all_end_slips(f);
+                for (std::size_t p = 0; p < n; ++p) rows_.push_back(static_cast<int>(p));
             } else {
+                // The pairs that changed set take their bound value; the end slips around them
+                // follow; the blocks that changed or whose end slips moved take a Newton step.
                 if (it > 1) moved_.clear();
                 for (const int p : changed_) {
                     const auto up = static_cast<std::size_t>(p);
+                    see(p);
                     if (kind_[up] == kFree || kind_[up] == kHeld) continue;  // fixed: f is set
                     const double v = kind_[up] == kUpper ? ad_[up] : -ad_[up];
                     if (same_bits(v, f[up])) continue;
                     f[up] = v;
                     moved_.push_back(p);
                 }
-                if (!solve_on_sets(f, cnt, &moved_)) break;
+                end_slips_around(moved_, f);
+                if (!factor_on_sets(cnt, &changed_)) break;
+                collect_blocks(rows_);
+                solve_blocks();
+                moved_.clear();
                 for (const int b : solved_)
-                    for (const int p : blocks_.members(b)) {
+                    for (const int* m = blocks_.members_begin(b); m != blocks_.members_end(b);
+                         ++m) {
+                        const int p = *m;
                         const auto up = static_cast<std::size_t>(p);
-                        if (same_bits(newton_rhs_f_[up], f[up])) continue;
-                        f[up] = newton_rhs_f_[up];
+                        const double v = f[up] + newton_step_[up];
+                        if (same_bits(v, f[up])) continue;
+                        f[up] = v;
                         moved_.push_back(p);
                     }
-                // End slips of the rows next to a pair whose f changed, as end_slips() does,
-                // and of the pairs that changed set (their y is looked at again).
-                if (++row_tick_ == 0) {  // wrapped: no stale mark may equal the tick
-                    std::fill(row_mark_.begin(), row_mark_.end(), 0);
-                    row_tick_ = 1;
-                }
-                rows_.clear();
-                for (const int p : changed_) {
-                    const auto up = static_cast<std::size_t>(p);
-                    if (row_mark_[up] == row_tick_) continue;
-                    row_mark_[up] = row_tick_;
-                    rows_.push_back(p);
-                }
-                for (const int p : moved_)
-                    for (int q = g_.col_begin[static_cast<std::size_t>(p)];
-                         q < g_.col_begin[static_cast<std::size_t>(p) + 1]; ++q) {
-                        const auto r =
-                            static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)]);
-                        if (row_mark_[r] == row_tick_) continue;
-                        row_mark_[r] = row_tick_;
-                        rows_.push_back(static_cast<int>(r));
-                    }
-                for (const int r : rows_) end_slip_row(static_cast<std::size_t>(r), f);
+                end_slips_around(moved_, f);
             }
             changed_.clear();
             for (const int r : rows_) {
@@ -385,6 +484,19 @@ class LsmFriction final : public FrictionSolver {
         return converged;
     }
 
+    // The full Newton step on the current sets from f: target f + df for every free pair (in
+    // newton_step_), every block solved.
+    bool newton_targets(const std::vector<double>& f, FrictionCounters& cnt) {
+        all_end_slips(f);
+        if (!factor_on_sets(cnt, nullptr)) return false;
+        solved_.clear();
+        blocks_.for_each_block([this](int b) { solved_.push_back(b); });
+        solve_blocks();
+        for (std::size_t p = 0; p < f.size(); ++p)
+            if (kind_[p] == kFree) newton_step_[p] += f[p];
+        return true;
+    }
+
     // Primal active-set method (monotone in the QP objective, finite): from a feasible f, step
     // toward the Newton solution of the current working set, stop at the first bound hit and
     // add it; at a full step release the bound pair whose end slip has the wrong sign.
@@ -398,12 +510,12 @@ class LsmFriction final : public FrictionSolver {
         const int max_it = 4 * static_cast<int>(n) + 20;
         for (int it = 1; it <= max_it; ++it) {
             ++cnt.newton_iterations;
-            if (!solve_on_sets(f, cnt, nullptr)) return false;
+            if (!newton_targets(f, cnt)) return false;
             double alpha = 1.0;
             std::size_t block = n;
             for (std::size_t p = 0; p < n; ++p) {
                 if (kind_[p] != kFree) continue;
-                const double d = newton_rhs_f_[p] - f[p];
+                const double d = newton_step_[p] - f[p];
                 double a = 1.0;
                 if (d > 0.0 && f[p] + d > ad_[p]) a = (ad_[p] - f[p]) / d;
                 if (d < 0.0 && f[p] + d < -ad_[p]) a = (-ad_[p] - f[p]) / d;
@@ -413,13 +525,13 @@ class LsmFriction final : public FrictionSolver {
                 }
             }
             for (std::size_t p = 0; p < n; ++p)
-                if (kind_[p] == kFree) f[p] += alpha * (newton_rhs_f_[p] - f[p]);
+                if (kind_[p] == kFree) f[p] += alpha * (newton_step_[p] - f[p]);
             if (block < n) {
                 kind_[block] = f[block] > 0.0 ? kUpper : kLower;  // it reached +-a_d
                 set_bound_values(f);
                 continue;
             }
-            end_slips(g_, wfree_, f, w_);
+            all_end_slips(f);
             double worst = params_.slip_tolerance;
             std::size_t release = n;
             for (std::size_t p = 0; p < n; ++p) {
@@ -441,7 +553,7 @@ class LsmFriction final : public FrictionSolver {
         const std::size_t n = f.size();
         for (std::size_t p = 0; p < n; ++p)
             if (kind_[p] != kHeld) f[p] = clip(f[p], ad_[p]);
-        end_slips(g_, wfree_, f, w_);
+        all_end_slips(f);
         for (int sweep = 1; sweep <= 5000; ++sweep) {
             for (std::size_t p = 0; p < n; ++p) {
                 if (kind_[p] == kHeld) continue;
@@ -449,12 +561,13 @@ class LsmFriction final : public FrictionSolver {
                 const double df = fn - f[p];
                 if (df == 0.0) continue;
                 f[p] = fn;
-                for (int q = g_.col_begin[p]; q < g_.col_begin[p + 1]; ++q)
-                    w_[static_cast<std::size_t>(g_.row[static_cast<std::size_t>(q)])] +=
-                        g_.value[static_cast<std::size_t>(q)] * df;
+                w_[p] += gpp_[p] * df;
+                g_.for_each_coupled(static_cast<int>(p), [&](int r, double v) {
+                    w_[static_cast<std::size_t>(r)] += v * df;
+                });
             }
             if (sweep % 10) continue;
-            end_slips(g_, wfree_, f, w_);  // drop accumulated update round-off
+            all_end_slips(f);  // drop accumulated update round-off
             bool done = true;
             for (std::size_t p = 0; p < n && done; ++p) {
                 if (kind_[p] == kHeld) continue;
@@ -475,18 +588,21 @@ class LsmFriction final : public FrictionSolver {
     }
 
     LsmParams params_;
-    ContactCoupling g_;
-    std::vector<std::uint8_t> free_now_;
+    PairGraph g_;
+    std::vector<std::uint64_t> graph_keys_;  // contact keys the graph was built for
+    std::vector<int> compact_, fill_;        // build_graph() scratch
+    std::vector<double> dvx_, dvz_;          // per particle: velocity change from friction
     BlockSpd blocks_;           // the Newton matrix, factored by components of the free pairs
-    std::vector<int> solved_;   // solve_on_sets(): the blocks it solved
+    std::vector<int> solved_;   // the blocks the last Newton step solved
     std::vector<int> changed_;  // active_set_newton(): pairs that changed set in the last step
     std::vector<int> moved_;    // ... pairs whose f changed
-    std::vector<int> rows_;     // ... rows whose end slip was recomputed
-    std::vector<std::uint32_t> block_mark_, row_mark_;
-    std::uint32_t block_tick_ = 0, row_tick_ = 0;
+    std::vector<int> rows_;     // ... pairs to classify (end slip recomputed or set changed)
+    std::vector<int> parts_;    // end_slips_around(): particles whose dv was recomputed
+    std::vector<std::uint32_t> block_mark_, row_mark_, part_mark_, seen_mark_;
+    std::uint32_t block_tick_ = 0, row_tick_ = 0, part_tick_ = 0, seen_tick_ = 0;
     double shift_ = 0.0;
     std::vector<double> w0_, wfree_, w_, ad_, gpp_;
-    std::vector<double> newton_rhs_f_;  // a Newton step's right side, solved in place: free f
+    std::vector<double> newton_step_;  // a Newton step on the solved blocks' pairs
     std::vector<Kind> kind_;
     std::vector<std::uint8_t> left_bouncing_;
 };

@@ -1,15 +1,14 @@
-// The factorizations of the lsm friction solve (friction_lsm.cpp): its Newton system by the
-// components of its free pairs (BlockSpd: dense Cholesky or CHOLMOD's LDL' per component), and
-// KLU's pivoted LU as the fallback. Header-only
+// The factorizations of the lsm friction solve (friction_lsm.cpp): the pairs as a graph over
+// their particles (PairGraph), its Newton system by the components of its free pairs (BlockSpd:
+// dense Cholesky or CHOLMOD's LDL' per component), and KLU's pivoted LU as the fallback. Header-only
 // so that the unit tests can check them directly (tests/unit/test_friction.cpp).
 #pragma once
 
 #include <cholmod.h>
 #include <klu.h>
 
-#include <Eigen/Cholesky>
-#include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <cstdint>
 #include <limits>
@@ -161,19 +160,100 @@ class LdlOnce {
     int n_ = 0;
 };
 
-// The Newton matrix of one lsm solve, A = G_FF + shift I on the free rows and the identity on
-// the others, factored block by block. Pairs couple only through a shared particle, so A is
-// block diagonal over the connected components of the free pairs (two free pairs joined when
-// their entry of G is not zero): each component is factored and solved on its own, and its
-// result depends on its own entries alone. A component of one pair is a division; up to
-// kDenseMax pairs a dense Cholesky factor (Eigen's LLT, scalar code: the same bits with or
-// without -march=native); larger ones CHOLMOD's LDL' with their own AMD ordering; KLU's pivoted
-// LU where the factor is not safely positive.
+// The pairs of one lsm solve as a graph over their particles (friction.hpp: w_end = w_free +
+// G f with G = h J C J'). Pairs couple only through a shared particle k:
+//     G_rp = h c_k s_r,k s_p,k (t_r . t_p)  (r != p),      G_pp = h (c_i + c_j),
+// with s = +1 for a pair's first particle and -1 for its second. So G f is never formed as a
+// matrix: dv_k = h c_k sum_p s_p,k f_p t_p per particle, then w_p = w_free,p + (dv_i - dv_j) . t_p,
+// two passes over the pairs instead of one over the ~6 entries per pair of G; the entries are
+// computed where a factor needs them (free pairs only). Particles are numbered compactly in the
+// order the pairs first name them.
+struct PairGraph {
+    int pairs = 0;
+    int particles = 0;
+    double h = 0.0;                  // half-step length
+    std::vector<int> pi, pj;         // per pair: its first and second particle (compact)
+    std::vector<double> tx, tz;      // per pair: the tangent t
+    std::vector<int> first;          // per particle: its pairs start at adj[first[k]]
+    std::vector<int> adj;            // the pairs of each particle, ascending
+    std::vector<double> adj_sign;    // s_p,k of each entry of adj
+    std::vector<double> c;           // per particle: response c (0: immovable to friction)
+    std::vector<std::int32_t> glob;  // per particle: its index in the model
+
+    double diagonal(int p) const {
+        const auto up = static_cast<std::size_t>(p);
+        return h * (c[static_cast<std::size_t>(pi[up])] + c[static_cast<std::size_t>(pj[up])]);
+    }
+    // fn(r, G_rp) for every pair r != p that shares a particle of p with c != 0: first those
+    // of p's first particle, then those of its second, each ascending.
+    template <class F>
+    void for_each_coupled(int p, F&& fn) const {
+        const auto up = static_cast<std::size_t>(p);
+        for (const int k : {pi[up], pj[up]}) {
+            const auto uk = static_cast<std::size_t>(k);
+            if (c[uk] == 0.0) continue;
+            const double sp = k == pi[up] ? 1.0 : -1.0;
+            const double hc = h * c[uk];
+            for (int q = first[uk]; q < first[uk + 1]; ++q) {
+                const int r = adj[static_cast<std::size_t>(q)];
+                if (r == p) continue;
+                const auto ur = static_cast<std::size_t>(r);
+                fn(r, hc * sp * adj_sign[static_cast<std::size_t>(q)] *
+                          (tx[up] * tx[ur] + tz[up] * tz[ur]));
+            }
+        }
+    }
+};
+
+// The Newton matrix of one lsm solve, A = G_FF + shift I on the free pairs, factored block by
+// block. Pairs couple only through a shared particle, so A is block diagonal over the
+// connected components of the free pairs (two free pairs joined when they share a particle
+// that friction can move): each component is factored and solved on its own, and its result
+// depends on its own entries alone. A component of one pair is a division; up to kDenseMax
+// pairs a dense Cholesky factor (small_cholesky: the same bits with or without
+// -march=native); larger ones CHOLMOD's LDL' with their own AMD ordering; KLU's pivoted LU where
+// the factor is not safely positive.
 // Within a solve (the same G) the free set changes by a few pairs per Newton step: factor()
 // dissolves only the components that lost a pair or touch a pair that joined, and forms and
 // factors the new components there. A component is defined by the free set alone and its
 // pairs are kept in ascending order, so a kept factor is the one a fresh factorization of
 // the whole matrix would compute, bit for bit.
+// Cholesky factor L (A = L L') of a small dense SPD matrix in place: column-major k x k, the
+// lower triangle read and overwritten. Plain loops in a fixed order (no FMA: the build has
+// -ffp-contract=off), so the bits do not depend on the CPU. Eigen's LLT and triangular solves
+// cost several times more on the 2-3 pair components that are most of a gouge's (their
+// per-call set-up; measured with BM_GougeFrictionSolve). Returns false at a pivot not > 0.
+inline bool small_cholesky(double* a, int k) {
+    const auto uk = static_cast<std::size_t>(k);
+    for (std::size_t j = 0; j < uk; ++j) {
+        double d = a[j * uk + j];
+        for (std::size_t p = 0; p < j; ++p) d -= a[p * uk + j] * a[p * uk + j];
+        if (!(d > 0.0)) return false;
+        const double ljj = std::sqrt(d);
+        a[j * uk + j] = ljj;
+        for (std::size_t i = j + 1; i < uk; ++i) {
+            double v = a[j * uk + i];
+            for (std::size_t p = 0; p < j; ++p) v -= a[p * uk + i] * a[p * uk + j];
+            a[j * uk + i] = v / ljj;
+        }
+    }
+    return true;
+}
+// x <- (L L')^-1 x for the factor of small_cholesky().
+inline void small_cholesky_solve(const double* l, int k, double* x) {
+    const auto uk = static_cast<std::size_t>(k);
+    for (std::size_t i = 0; i < uk; ++i) {
+        double v = x[i];
+        for (std::size_t p = 0; p < i; ++p) v -= l[p * uk + i] * x[p];
+        x[i] = v / l[i * uk + i];
+    }
+    for (std::size_t i = uk; i-- > 0;) {
+        double v = x[i];
+        for (std::size_t p = i + 1; p < uk; ++p) v -= l[i * uk + p] * x[p];
+        x[i] = v / l[i * uk + i];
+    }
+}
+
 class BlockSpd {
   public:
     static constexpr int kDenseMax = 48;
@@ -181,84 +261,108 @@ class BlockSpd {
     // Measured with 2,048 on a shared 2-core box (load average 8): BM_GougeFrictionSolve at
     // 5,708 pairs took 2.8 ms on 1 thread and 49 ms on 2 (each of the ~5 fork-joins per solve
     // waits for a core), a 300-unit gouge run 11 s against 99 s. So friction stays on one
-    // thread below the step's own threshold (kParallelMinItems, forces.hpp).
+    // thread below the step's own threshold (kParallelMinItems, parallel.hpp).
     static constexpr std::size_t kParallelMinPairs = 32768;
     static constexpr int kSizeBins = FrictionCounters::kComponentBins;
 
-    // A new G with n pairs: every component is dissolved.
-    void begin_solve(int n) {
-        for (std::size_t b = 0; b < blocks_.size(); ++b)
-            if (live_[b]) dissolve(static_cast<int>(b));
+    // A new G (graph and values): every component of the last solve is dropped. Blocks, their
+    // pairs and their dense factors live in arenas that only grow within a solve (a dissolved
+    // block's slots are left behind), so forming a component allocates nothing.
+    void begin_solve(const PairGraph& g) {
+        blocks_.clear();
+        members_.clear();
+        values_.clear();
+        live_count_ = 0;
+        sparse_used_ = 0;
         seeds_.clear();
-        comp_.assign(static_cast<std::size_t>(n), -1);
-        in_.assign(static_cast<std::size_t>(n), 0);
-        local_.resize(static_cast<std::size_t>(n));
+        const auto n = static_cast<std::size_t>(g.pairs);
+        comp_.assign(n, -1);
+        in_.assign(n, 0);
+        local_.resize(n);
     }
 
-    // Brings the factor to the free set `free_rows` (per pair, 1 = free) of the symmetric CSC
-    // matrix G (ap, ai, ax; both triangles, rows sorted). Components factored anew are listed
-    // in fresh(). Returns false if some component could not be factored at all.
-    bool factor(const int* ap, const int* ai, const double* ax,
-                const std::vector<std::uint8_t>& free_rows, double shift, FrictionCounters& cnt) {
+    // Brings the factor to the free set given by is_free(p) of G. `candidates` (n of them)
+    // lists the pairs whose membership may have changed since the last call (nullptr: any
+    // pair). Components factored anew are listed in fresh(). Returns false if some component
+    // could not be factored at all.
+    template <class IsFree>
+    bool factor(const PairGraph& g, IsFree&& is_free, const int* candidates, std::size_t n,
+                double shift, FrictionCounters& cnt) {
         fresh_.clear();
         seeds_.clear();
-        const auto n = static_cast<int>(in_.size());
-        for (int p = 0; p < n; ++p) {
+        if (!candidates) n = in_.size();
+        for (std::size_t k = 0; k < n; ++k) {
+            const int p = candidates ? candidates[k] : static_cast<int>(k);
             const auto up = static_cast<std::size_t>(p);
-            if (free_rows[up] == in_[up]) continue;
+            const std::uint8_t now = is_free(p) ? 1 : 0;
+            if (now == in_[up]) continue;
             if (in_[up]) {
                 if (comp_[up] >= 0) dissolve(comp_[up]);
             } else {
                 seeds_.push_back(p);
                 if (live_count_ > 0)  // else nothing to dissolve (a solve's first factor)
-                    for (int q = ap[p]; q < ap[p + 1]; ++q) {
-                        const auto r = static_cast<std::size_t>(ai[q]);
-                        if (ax[q] != 0.0 && comp_[r] >= 0) dissolve(comp_[r]);
-                    }
+                    g.for_each_coupled(p, [&](int r, double) {
+                        const auto ur = static_cast<std::size_t>(r);
+                        if (comp_[ur] >= 0) dissolve(comp_[ur]);
+                    });
             }
-            in_[up] = free_rows[up];
+            in_[up] = now;
         }
-        // New components by breadth-first search from the pairs set loose.
+        // New components by breadth-first search from the pairs set loose; each one's pairs
+        // take the next stretch of the arena, its dense factor the next k x k values.
         for (const int s : seeds_) {
             const auto us = static_cast<std::size_t>(s);
             if (!in_[us] || comp_[us] >= 0) continue;
-            const int b = acquire();
-            Block& blk = blocks_[static_cast<std::size_t>(b)];
-            blk.members.assign(1, s);
+            const int b = static_cast<int>(blocks_.size());
+            Block blk;
+            blk.begin = static_cast<int>(members_.size());
+            members_.push_back(s);
             comp_[us] = b;
-            for (std::size_t k = 0; k < blk.members.size(); ++k) {
-                const int c = blk.members[k];
-                for (int q = ap[c]; q < ap[c + 1]; ++q) {
-                    const auto r = static_cast<std::size_t>(ai[q]);
-                    if (ax[q] == 0.0 || !in_[r] || comp_[r] >= 0) continue;
-                    comp_[r] = b;
-                    blk.members.push_back(ai[q]);
-                }
+            for (std::size_t k = static_cast<std::size_t>(blk.begin); k < members_.size(); ++k)
+                g.for_each_coupled(members_[k], [&](int r, double) {
+                    const auto ur = static_cast<std::size_t>(r);
+                    if (!in_[ur] || comp_[ur] >= 0) return;
+                    comp_[ur] = b;
+                    members_.push_back(r);
+                });
+            blk.size = static_cast<int>(members_.size()) - blk.begin;
+            if (blk.size > 1) std::sort(members_.begin() + blk.begin, members_.end());
+            blk.values = static_cast<int>(values_.size());
+            if (blk.size <= kDenseMax) {
+                values_.resize(values_.size() + static_cast<std::size_t>(blk.size) *
+                                                    static_cast<std::size_t>(blk.size));
+            } else {
+                blk.solver = sparse_slot();
             }
-            std::sort(blk.members.begin(), blk.members.end());
+            blocks_.push_back(blk);
+            ++live_count_;
             fresh_.push_back(b);
         }
-        // Each new component is factored on its own (its entries, its block's storage, its
-        // pairs' slots of local_), so they may be factored on separate threads; the counts are
-        // added up afterwards in component order.
+        // Each new component is factored on its own (its entries, its own stretches of the
+        // arenas, its pairs' slots of local_), so they may be factored on separate threads.
         const auto nfresh = static_cast<std::int64_t>(fresh_.size());
         std::size_t work = 0;
-        for (const int b : fresh_) work += blocks_[static_cast<std::size_t>(b)].members.size();
+        for (const int b : fresh_) work += static_cast<std::size_t>(block(b).size);
         if (work >= kParallelMinPairs && nfresh > 1) {
 #pragma omp parallel for schedule(dynamic, 16)
-            for (std::int64_t f = 0; f < nfresh; ++f) {
-                const int b = fresh_[static_cast<std::size_t>(f)];
-                factor_block(blocks_[static_cast<std::size_t>(b)], b, ap, ai, ax, shift);
-            }
+            for (std::int64_t f = 0; f < nfresh; ++f)
+                factor_block(fresh_[static_cast<std::size_t>(f)], g, shift);
         } else {
-            for (const int b : fresh_)
-                factor_block(blocks_[static_cast<std::size_t>(b)], b, ap, ai, ax, shift);
+            for (const int b : fresh_) factor_block(b, g, shift);
         }
+        // Components whose Cholesky factor is not safely positive: KLU (one thread; none in
+        // any run so far). Counts are added up in component order.
         bool ok = true;
         for (const int b : fresh_) {
-            const Block& blk = blocks_[static_cast<std::size_t>(b)];
-            const auto k = static_cast<std::int64_t>(blk.members.size());
-            ++cnt.component_sizes[size_bin(static_cast<int>(k))];
+            Block& blk = block(b);
+            if (blk.how == How::lu) {
+                blk.solver = sparse_slot();
+                FrictionCounters lu;
+                ok = factor_lu(blk, g, shift, lu) && ok;
+                cnt.klu_factorizations += lu.klu_factorizations;
+            }
+            const auto k = static_cast<std::int64_t>(blk.size);
+            ++cnt.component_sizes[size_bin(blk.size)];
             cnt.largest_component = std::max(cnt.largest_component, k);
             if (k > kDenseMax) {
                 ++cnt.component_factorizations_sparse;
@@ -266,8 +370,6 @@ class BlockSpd {
             } else {
                 ++cnt.component_factorizations_dense;
             }
-            cnt.klu_factorizations += blk.lu_factorizations;
-            ok = ok && blk.ok;
         }
         cnt.components_reused += live_count_ - nfresh;
         return ok;
@@ -275,30 +377,43 @@ class BlockSpd {
 
     // x <- A_b^-1 x on the pairs of block b (x indexed by pair).
     void solve(int b, std::vector<double>& x) {
-        Block& blk = blocks_[static_cast<std::size_t>(b)];
-        const auto k = static_cast<int>(blk.members.size());
+        Block& blk = block(b);
+        const int* m = members_.data() + blk.begin;
+        const int k = blk.size;
         if (blk.how == How::scalar) {
-            const auto p = static_cast<std::size_t>(blk.members[0]);
-            x[p] = x[p] / blk.l[0];
+            const auto p = static_cast<std::size_t>(m[0]);
+            x[p] = x[p] / values_[static_cast<std::size_t>(blk.values)];
             return;
         }
-        blk.x.resize(static_cast<std::size_t>(k));
-        for (int a = 0; a < k; ++a)
-            blk.x[static_cast<std::size_t>(a)] =
-                x[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])];
+        std::vector<double>& v = blk.how == How::dense ? dense_x_ : sparse(blk).x;
+        v.resize(static_cast<std::size_t>(k));
+        for (int a = 0; a < k; ++a) v[static_cast<std::size_t>(a)] = x[static_cast<std::size_t>(m[a])];
         if (blk.how == How::dense) {
-            const Eigen::Map<const Eigen::MatrixXd> l(blk.l.data(), k, k);
-            Eigen::Map<Eigen::VectorXd> v(blk.x.data(), k);
-            l.triangularView<Eigen::Lower>().solveInPlace(v);
-            l.triangularView<Eigen::Lower>().transpose().solveInPlace(v);
+            small_cholesky_solve(values_.data() + blk.values, k, v.data());
         } else if (blk.how == How::sparse) {
-            blk.ldl->solve(blk.x);
+            sparse(blk).ldl.solve(v);
         } else {
-            blk.klu->solve(blk.x);
+            sparse(blk).klu.solve(v);
         }
-        for (int a = 0; a < k; ++a)
-            x[static_cast<std::size_t>(blk.members[static_cast<std::size_t>(a)])] =
-                blk.x[static_cast<std::size_t>(a)];
+        for (int a = 0; a < k; ++a) x[static_cast<std::size_t>(m[a])] = v[static_cast<std::size_t>(a)];
+    }
+    // solve() for many blocks, on the threads when they hold many pairs (each block reads and
+    // writes only its own pairs' rows of x, so the result is the same).
+    void solve_all(const std::vector<int>& blocks, std::vector<double>& x) {
+        std::size_t work = 0;
+        for (const int b : blocks) work += static_cast<std::size_t>(block(b).size);
+        const auto nb = static_cast<std::int64_t>(blocks.size());
+        if (work >= kParallelMinPairs) {
+#pragma omp parallel
+            {
+                std::vector<double> local_x;  // the dense blocks' scratch, one per thread
+#pragma omp for schedule(dynamic, 32)
+                for (std::int64_t k = 0; k < nb; ++k)
+                    solve_with(blocks[static_cast<std::size_t>(k)], x, local_x);
+            }
+        } else {
+            for (const int b : blocks) solve(b, x);
+        }
     }
 
     const std::vector<int>& fresh() const {
@@ -307,14 +422,22 @@ class BlockSpd {
     int block_of(int p) const {
         return comp_[static_cast<std::size_t>(p)];
     }
-    const std::vector<int>& members(int b) const {
-        return blocks_[static_cast<std::size_t>(b)].members;
+    // The pairs of block b, ascending: [begin, end).
+    const int* members_begin(int b) const {
+        return members_.data() + blocks_[static_cast<std::size_t>(b)].begin;
+    }
+    const int* members_end(int b) const {
+        const Block& blk = blocks_[static_cast<std::size_t>(b)];
+        return members_.data() + blk.begin + blk.size;
+    }
+    int block_size(int b) const {
+        return blocks_[static_cast<std::size_t>(b)].size;
     }
     // Every block of the current factor, in no particular order (results do not depend on it).
     template <class F>
     void for_each_block(F&& f) const {
         for (std::size_t b = 0; b < blocks_.size(); ++b)
-            if (live_[b]) f(static_cast<int>(b));
+            if (blocks_[b].live) f(static_cast<int>(b));
     }
     std::size_t block_slots() const {
         return blocks_.size();
@@ -329,42 +452,45 @@ class BlockSpd {
   private:
     enum class How : std::uint8_t { scalar, dense, sparse, lu };
     struct Block {
-        std::vector<int> members;  // pairs, ascending
+        int begin = 0;    // its pairs: members_[begin, begin + size), ascending
+        int size = 0;
+        int values = 0;   // scalar: the diagonal, dense: the Cholesky factor (k x k, column
+                          // major) at values_[values]
+        int solver = -1;  // sparse and LU: its slot in sparse_
         How how = How::scalar;
-        std::vector<double> l;    // scalar: the diagonal; dense: the Cholesky factor (k x k)
-        std::vector<int> ap, ai;  // sparse and LU: the component's matrix, local indices
+        bool live = true;
+    };
+    // A large (or not safely positive) component's factor and matrix, kept from solve to solve
+    // so that their storage is reused.
+    struct SparseBlock {
+        std::vector<int> ap, ai;  // the component's matrix, local indices, both triangles
         std::vector<double> ax, x;
-        std::unique_ptr<LdlOnce> ldl;
-        std::unique_ptr<Klu> klu;
-        bool ok = true;                      // factor_block(): factored
-        std::int64_t lu_factorizations = 0;  // ... KLU factorizations it took
+        std::vector<std::pair<int, double>> column;  // scratch: one column, before sorting
+        LdlOnce ldl;
+        Klu klu;
     };
 
-    int acquire() {
-        int b;
-        if (!pool_.empty()) {
-            b = pool_.back();
-            pool_.pop_back();
-        } else {
-            blocks_.emplace_back();
-            live_.push_back(0);
-            b = static_cast<int>(blocks_.size()) - 1;
-        }
-        live_[static_cast<std::size_t>(b)] = 1;
-        ++live_count_;
-        return b;
+    Block& block(int b) {
+        return blocks_[static_cast<std::size_t>(b)];
+    }
+    SparseBlock& sparse(const Block& blk) {
+        return *sparse_[static_cast<std::size_t>(blk.solver)];
+    }
+    int sparse_slot() {
+        if (static_cast<std::size_t>(sparse_used_) == sparse_.size())
+            sparse_.push_back(std::make_unique<SparseBlock>());
+        return sparse_used_++;
     }
     // The block's pairs are set loose (still free, in no component) and seed new components.
     void dissolve(int b) {
-        Block& blk = blocks_[static_cast<std::size_t>(b)];
-        for (const int p : blk.members) {
+        Block& blk = block(b);
+        for (int a = 0; a < blk.size; ++a) {
+            const int p = members_[static_cast<std::size_t>(blk.begin + a)];
             comp_[static_cast<std::size_t>(p)] = -1;
             seeds_.push_back(p);
         }
-        blk.members.clear();
-        live_[static_cast<std::size_t>(b)] = 0;
+        blk.live = false;
         --live_count_;
-        pool_.push_back(b);
     }
 
     static int size_bin(int k) {
@@ -373,84 +499,110 @@ class BlockSpd {
         return bin;  // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
     }
 
-    // Factors block b (its members set); the outcome is left in blk.ok and blk.how.
-    void factor_block(Block& blk, int b, const int* ap, const int* ai, const double* ax,
-                      double shift) {
-        blk.ok = true;
-        blk.lu_factorizations = 0;
-        const int* m = blk.members.data();
-        const auto k = static_cast<int>(blk.members.size());
+    void solve_with(int b, std::vector<double>& x, std::vector<double>& scratch) {
+        Block& blk = block(b);
+        if (blk.how != How::dense) {
+            solve(b, x);  // scalar: no scratch; sparse and LU: their own
+            return;
+        }
+        const int* m = members_.data() + blk.begin;
+        const int k = blk.size;
+        scratch.resize(static_cast<std::size_t>(k));
+        for (int a = 0; a < k; ++a)
+            scratch[static_cast<std::size_t>(a)] = x[static_cast<std::size_t>(m[a])];
+        small_cholesky_solve(values_.data() + blk.values, k, scratch.data());
+        for (int a = 0; a < k; ++a)
+            x[static_cast<std::size_t>(m[a])] = scratch[static_cast<std::size_t>(a)];
+    }
+
+    // Factors block b; a factor that is not safely positive is left as How::lu for
+    // factor_lu().
+    void factor_block(int b, const PairGraph& g, double shift) {
+        Block& blk = block(b);
+        const int* m = members_.data() + blk.begin;
+        const int k = blk.size;
+        double* l = values_.data() + blk.values;
         if (k == 1) {  // the diagonal alone
             blk.how = How::scalar;
-            blk.l.resize(1);
-            for (int q = ap[m[0]]; q < ap[m[0] + 1]; ++q)
-                if (ai[q] == m[0]) blk.l[0] = ax[q] + shift;
-            if (blk.l[0] > 0.0) return;
+            l[0] = g.diagonal(m[0]) + shift;
+            if (!(l[0] > 0.0)) blk.how = How::lu;
+            return;
         }
         for (int a = 0; a < k; ++a) local_[static_cast<std::size_t>(m[a])] = a;
-        if (k > 1 && k <= kDenseMax) {
-            blk.l.assign(static_cast<std::size_t>(k) * static_cast<std::size_t>(k), 0.0);
-            for (int a = 0; a < k; ++a)
-                for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
-                    const int r = ai[q];
-                    if (comp_[static_cast<std::size_t>(r)] != b) continue;
-                    const int row = local_[static_cast<std::size_t>(r)];
-                    if (row < a) continue;  // the lower triangle is read
-                    blk.l[static_cast<std::size_t>(a) * static_cast<std::size_t>(k) +
-                          static_cast<std::size_t>(row)] = ax[q] + (r == m[a] ? shift : 0.0);
-                }
-            Eigen::Map<Eigen::MatrixXd> a(blk.l.data(), k, k);
-            Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(a);
-            if (llt.info() == Eigen::Success) {
+        const auto uk = static_cast<std::size_t>(k);
+        if (k <= kDenseMax) {
+            std::fill(l, l + uk * uk, 0.0);
+            for (int a = 0; a < k; ++a) {
+                const auto ua = static_cast<std::size_t>(a);
+                l[ua * uk + ua] = g.diagonal(m[a]) + shift;
+                g.for_each_coupled(m[a], [&](int r, double v) {
+                    const auto ur = static_cast<std::size_t>(r);
+                    if (comp_[ur] != b) return;
+                    const auto row = static_cast<std::size_t>(local_[ur]);
+                    if (row > ua) l[ua * uk + row] = v;  // the lower triangle is read
+                });
+            }
+            blk.how = How::lu;
+            if (small_cholesky(l, k)) {
                 double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
-                for (int j = 0; j < k; ++j) {
-                    const double d = a(j, j) * a(j, j);  // D of the LDL' factor
+                for (std::size_t j = 0; j < uk; ++j) {
+                    const double d = l[j * uk + j] * l[j * uk + j];  // D of the LDL' factor
                     dmin = std::min(dmin, d);
                     dmax = std::max(dmax, d);
                 }
-                if (dmin > 1e-13 * dmax) {
-                    blk.how = How::dense;
-                    return;
-                }
+                if (dmin > 1e-13 * dmax) blk.how = How::dense;
             }
+            return;
         }
-        // The component's own matrix (both triangles), for CHOLMOD or KLU.
-        blk.ap.assign(1, 0);
-        blk.ai.clear();
-        blk.ax.clear();
+        SparseBlock& sb = sparse(blk);
+        component_matrix(blk, b, g, shift, sb);
+        blk.how = sb.ldl.factor(k, sb.ap, sb.ai, sb.ax) ? How::sparse : How::lu;
+    }
+    // The component's own matrix (both triangles, rows sorted), for CHOLMOD or KLU.
+    void component_matrix(const Block& blk, int b, const PairGraph& g, double shift,
+                          SparseBlock& sb) {
+        const int* m = members_.data() + blk.begin;
+        const int k = blk.size;
+        for (int a = 0; a < k; ++a) local_[static_cast<std::size_t>(m[a])] = a;
+        sb.ap.assign(1, 0);
+        sb.ai.clear();
+        sb.ax.clear();
         for (int a = 0; a < k; ++a) {
-            for (int q = ap[m[a]]; q < ap[m[a] + 1]; ++q) {
-                const int r = ai[q];
-                if (comp_[static_cast<std::size_t>(r)] != b) continue;
-                blk.ai.push_back(local_[static_cast<std::size_t>(r)]);
-                blk.ax.push_back(ax[q] + (r == m[a] ? shift : 0.0));
+            sb.column.assign(1, {a, g.diagonal(m[a]) + shift});
+            g.for_each_coupled(m[a], [&](int r, double v) {
+                const auto ur = static_cast<std::size_t>(r);
+                if (comp_[ur] == b) sb.column.emplace_back(local_[ur], v);
+            });
+            std::sort(sb.column.begin(), sb.column.end(),
+                      [](const auto& x, const auto& y) { return x.first < y.first; });
+            for (const auto& [row, v] : sb.column) {
+                sb.ai.push_back(row);
+                sb.ax.push_back(v);
             }
-            blk.ap.push_back(static_cast<int>(blk.ai.size()));
+            sb.ap.push_back(static_cast<int>(sb.ai.size()));
         }
-        if (k > kDenseMax) {
-            if (!blk.ldl) blk.ldl = std::make_unique<LdlOnce>();
-            if (blk.ldl->factor(k, blk.ap, blk.ai, blk.ax)) {
-                blk.how = How::sparse;
-                return;
-            }
-        }
-        if (!blk.klu) blk.klu = std::make_unique<Klu>();
-        blk.klu->analyze(k, blk.ap, blk.ai);
-        blk.how = How::lu;
-        FrictionCounters lu;
-        blk.ok = blk.klu->factor(blk.ax, lu);
-        blk.lu_factorizations = lu.klu_factorizations;
+    }
+    // KLU's pivoted LU of block b (blk.solver set). Returns false if it is singular.
+    bool factor_lu(Block& blk, const PairGraph& g, double shift, FrictionCounters& cnt) {
+        const int b = static_cast<int>(&blk - blocks_.data());
+        SparseBlock& sb = sparse(blk);
+        component_matrix(blk, b, g, shift, sb);
+        sb.klu.analyze(blk.size, sb.ap, sb.ai);
+        return sb.klu.factor(sb.ax, cnt);
     }
 
-    std::vector<Block> blocks_;
-    std::vector<std::uint8_t> live_;  // per block: part of the current factor
+    std::vector<Block> blocks_;     // this solve's blocks (dissolved ones not live)
+    std::vector<int> members_;      // the blocks' pairs
+    std::vector<double> values_;    // the scalar and dense blocks' factors
+    std::vector<std::unique_ptr<SparseBlock>> sparse_;  // the large blocks' factors
+    int sparse_used_ = 0;           // ... slots taken in this solve
     std::int64_t live_count_ = 0;
-    std::vector<int> pool_;         // blocks not in use
     std::vector<int> fresh_;        // blocks factored by the last factor()
     std::vector<int> comp_;         // per pair: its block, -1 if none
     std::vector<std::uint8_t> in_;  // per pair: free in the current factor
     std::vector<int> local_;        // per pair: its index within its block
     std::vector<int> seeds_;        // factor(): pairs set loose
+    std::vector<double> dense_x_;   // solve(): a dense block's right side
     std::int64_t analyses_ = 0;
 };
 

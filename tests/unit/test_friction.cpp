@@ -512,17 +512,117 @@ TEST(SparseSpd, LdlReportsASingularMatrix) {
     EXPECT_TRUE(ldl.factor(b.n, b.ap, b.ai, b.ax));
 }
 
-// The Newton matrix factored by the components of its free rows (BlockSpd): on a free set
-// whose components run from single rows to more than kDenseMax (dense and CHOLMOD blocks),
-// the solve leaves the residual of a direct solve against the matrix with identity rows for
-// the others (1e-11, as above). A factor brought to that free set from another one (30 rows
-// flipped: components dissolved and formed again, the others kept) solves it bit for bit as
-// the fresh one: what lets a Newton step keep the factors of unchanged components.
+namespace {
+
+// Pairs between neighbours of an m x m grid of particles (right, up, and every 7th diagonal),
+// numbered in random order as contact lists are, with random unit tangents and responses; one
+// particle in 9 immovable to friction (c = 0, a plate's), which must decouple its pairs.
+PairGraph grid_pairs(int m, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::vector<std::pair<int, int>> ends;
+    for (int r = 0; r < m; ++r)
+        for (int c = 0; c < m; ++c) {
+            if (c + 1 < m) ends.push_back({r * m + c, r * m + c + 1});
+            if (r + 1 < m) ends.push_back({r * m + c, (r + 1) * m + c});
+            if (r + 1 < m && c + 1 < m && (r * m + c) % 7 == 0)
+                ends.push_back({r * m + c, (r + 1) * m + c + 1});
+        }
+    std::shuffle(ends.begin(), ends.end(), rng);
+    PairGraph g;
+    g.pairs = static_cast<int>(ends.size());
+    g.particles = m * m;
+    g.h = 0.05;
+    std::uniform_real_distribution<double> angle(0.0, 6.283185307179586), resp(0.5, 1.0);
+    g.c.resize(static_cast<std::size_t>(g.particles));
+    for (std::size_t k = 0; k < g.c.size(); ++k) g.c[k] = k % 9 == 4 ? 0.0 : resp(rng);
+    g.first.assign(static_cast<std::size_t>(g.particles) + 1, 0);
+    for (const auto& [i, j] : ends) {
+        g.pi.push_back(i);
+        g.pj.push_back(j);
+        const double a = angle(rng);
+        g.tx.push_back(std::cos(a));
+        g.tz.push_back(std::sin(a));
+        ++g.first[static_cast<std::size_t>(i) + 1];
+        ++g.first[static_cast<std::size_t>(j) + 1];
+    }
+    for (std::size_t k = 0; k + 1 < g.first.size(); ++k) g.first[k + 1] += g.first[k];
+    std::vector<int> fill(g.first.begin(), g.first.end() - 1);
+    g.adj.resize(2 * ends.size());
+    g.adj_sign.resize(2 * ends.size());
+    for (int p = 0; p < g.pairs; ++p)
+        for (const auto& [k, s] : {std::pair{g.pi[static_cast<std::size_t>(p)], 1.0},
+                                   std::pair{g.pj[static_cast<std::size_t>(p)], -1.0}}) {
+            const auto q = static_cast<std::size_t>(fill[static_cast<std::size_t>(k)]++);
+            g.adj[q] = p;
+            g.adj_sign[q] = s;
+        }
+    return g;
+}
+
+// G from its definition (friction.hpp): column p is the end-slip change of every pair when
+// pair p alone pushes with f = 1 (+t on its first particle, -t on its second, times h c).
+std::vector<double> dense_coupling(const PairGraph& g) {
+    const auto n = static_cast<std::size_t>(g.pairs);
+    std::vector<double> a(n * n, 0.0);
+    for (std::size_t p = 0; p < n; ++p) {
+        std::vector<double> dvx(g.c.size(), 0.0), dvz(g.c.size(), 0.0);
+        const auto i = static_cast<std::size_t>(g.pi[p]), j = static_cast<std::size_t>(g.pj[p]);
+        dvx[i] += g.h * g.c[i] * g.tx[p];
+        dvz[i] += g.h * g.c[i] * g.tz[p];
+        dvx[j] -= g.h * g.c[j] * g.tx[p];
+        dvz[j] -= g.h * g.c[j] * g.tz[p];
+        for (std::size_t r = 0; r < n; ++r) {
+            const auto ri = static_cast<std::size_t>(g.pi[r]), rj = static_cast<std::size_t>(g.pj[r]);
+            a[p * n + r] = (dvx[ri] - dvx[rj]) * g.tx[r] + (dvz[ri] - dvz[rj]) * g.tz[r];
+        }
+    }
+    return a;
+}
+
+}  // namespace
+
+// The graph's entries are G's: the diagonal and every coupled entry equal the matrix built
+// from G's definition to rounding (a few ulps of h c), and every entry the graph does not
+// visit is zero (pairs at an immovable particle do not couple through it).
+TEST(SparseSpd, PairGraphGivesTheEntriesOfG) {
+    const PairGraph g = grid_pairs(12, 5);
+    const auto n = static_cast<std::size_t>(g.pairs);
+    const std::vector<double> a = dense_coupling(g);
+    std::vector<double> seen(n * n, 0.0);
+    std::vector<std::uint8_t> visited(n * n, 0);
+    for (int p = 0; p < g.pairs; ++p) {
+        const auto up = static_cast<std::size_t>(p);
+        EXPECT_NEAR(g.diagonal(p), a[up * n + up], 1e-15);
+        g.for_each_coupled(p, [&](int r, double v) {
+            const auto ur = static_cast<std::size_t>(r);
+            EXPECT_EQ(visited[up * n + ur], 0) << "visited twice";
+            visited[up * n + ur] = 1;
+            seen[up * n + ur] = v;
+        });
+    }
+    for (std::size_t p = 0; p < n; ++p)
+        for (std::size_t r = 0; r < n; ++r) {
+            if (r == p) continue;
+            if (visited[p * n + r])
+                EXPECT_NEAR(seen[p * n + r], a[p * n + r], 1e-15) << p << " " << r;
+            else
+                EXPECT_EQ(a[p * n + r], 0.0) << p << " " << r;
+        }
+}
+
+// The Newton matrix factored by the components of its free pairs (BlockSpd): on a free set
+// whose components run from single pairs to more than kDenseMax (dense and CHOLMOD blocks),
+// the solve leaves the residual of a direct solve against G_FF + shift I (n * eps * |A||x| /
+// |b| with |A||x| ~ 10 |b|: ~1e-12 at n ~ 1,000; tolerance 1e-11). A factor brought to that
+// free set from another one (30 pairs flipped: components dissolved and formed again, the
+// others kept) solves it bit for bit as the fresh one: what lets a Newton step keep the factors
+// of unchanged components.
 TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
-    const SparseSym a = grid_laplacian(30, 0.1, 9);
-    const auto n = static_cast<std::size_t>(a.n);
+    const PairGraph g = grid_pairs(30, 9);
+    const auto n = static_cast<std::size_t>(g.pairs);
+    const double shift = 1e-3;
     std::mt19937 rng(11);
-    std::bernoulli_distribution coin(0.55);
+    std::bernoulli_distribution coin(0.45);
     std::vector<std::uint8_t> f0(n), f1;
     for (auto& v : f0) v = coin(rng) ? 1 : 0;
     f1 = f0;
@@ -531,37 +631,48 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
         const std::size_t r = pick(rng);
         f1[r] = f1[r] ? 0 : 1;
     }
-    SparseSym m = a;  // the matrix of free set f1: identity rows and columns elsewhere
-    for (int c = 0; c < m.n; ++c)
-        for (int q = m.ap[static_cast<std::size_t>(c)]; q < m.ap[static_cast<std::size_t>(c) + 1];
-             ++q) {
-            const auto r = static_cast<std::size_t>(m.ai[static_cast<std::size_t>(q)]);
-            if (!(f1[r] && f1[static_cast<std::size_t>(c)]))
-                m.ax[static_cast<std::size_t>(q)] = r == static_cast<std::size_t>(c) ? 1.0 : 0.0;
-        }
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     std::vector<double> b(n);
     for (double& v : b) v = u(rng);
 
     BlockSpd fresh;
-    fresh.begin_solve(a.n);
+    fresh.begin_solve(g);
     FrictionCounters c1;
-    ASSERT_TRUE(fresh.factor(a.ap.data(), a.ai.data(), a.ax.data(), f1, 0.0, c1));
+    ASSERT_TRUE(fresh.factor(g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c1));
+    std::vector<int> all;
+    fresh.for_each_block([&](int blk) { all.push_back(blk); });
     std::vector<double> x = b;
-    fresh.for_each_block([&](int blk) { fresh.solve(blk, x); });
-    EXPECT_LT(relative_residual(m, x, b), 1e-11);
-    EXPECT_GT(c1.component_sizes[0], 0);                   // single rows
+    fresh.solve_all(all, x);
+    // Residual of (G_FF + shift I) x_F = b_F; the other rows untouched.
+    const std::vector<double> a = dense_coupling(g);
+    double rn = 0.0, bn = 0.0;
+    for (std::size_t r = 0; r < n; ++r) {
+        if (!f1[r]) {
+            EXPECT_EQ(std::bit_cast<std::uint64_t>(x[r]), std::bit_cast<std::uint64_t>(b[r]));
+            continue;
+        }
+        double v = shift * x[r];
+        for (std::size_t p = 0; p < n; ++p)
+            if (f1[p]) v += a[p * n + r] * x[p];
+        rn = std::max(rn, std::abs(v - b[r]));
+        bn = std::max(bn, std::abs(b[r]));
+    }
+    EXPECT_LT(rn / bn, 1e-11);
+    EXPECT_GT(c1.component_sizes[0], 0);                   // single pairs
     EXPECT_GT(c1.largest_component, BlockSpd::kDenseMax);  // and a CHOLMOD block
     EXPECT_GT(c1.component_factorizations_sparse, 0);
+    EXPECT_GT(c1.component_factorizations_dense, 0);
 
     BlockSpd kept;
-    kept.begin_solve(a.n);
+    kept.begin_solve(g);
     FrictionCounters c2;
-    ASSERT_TRUE(kept.factor(a.ap.data(), a.ai.data(), a.ax.data(), f0, 0.0, c2));
-    ASSERT_TRUE(kept.factor(a.ap.data(), a.ai.data(), a.ax.data(), f1, 0.0, c2));
+    ASSERT_TRUE(kept.factor(g, [&](int p) { return f0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
+    ASSERT_TRUE(kept.factor(g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
     EXPECT_GT(c2.components_reused, 0);
+    std::vector<int> live;
+    kept.for_each_block([&](int blk) { live.push_back(blk); });
     std::vector<double> y = b;
-    kept.for_each_block([&](int blk) { kept.solve(blk, y); });
+    kept.solve_all(live, y);
     for (std::size_t k = 0; k < n; ++k)
         EXPECT_EQ(std::bit_cast<std::uint64_t>(x[k]), std::bit_cast<std::uint64_t>(y[k])) << k;
 }
