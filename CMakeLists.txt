@@ -17,6 +17,14 @@ option(LSM_BUILD_BENCH "Build the benchmarks" ON)
 # Vector instructions of the build machine. Results stay bit-identical with or without it:
 # IEEE add/mul/div/sqrt are correctly rounded in every width, and contraction is off.
 option(LSM_NATIVE "Optimise for the build machine's CPU" ON)
+# The Python module (python/, docs/PYTHON.md); not in sanitizer or fuzzing builds (an
+# instrumented extension does not load into an uninstrumented python3).
+if(LSM_SANITIZE OR LSM_FUZZ)
+  set(lsm_python_default OFF)
+else()
+  set(lsm_python_default ON)
+endif()
+option(LSM_BUILD_PYTHON "Build the Python module lsm (needs pybind11-dev)" ${lsm_python_default})
 
 # Determinism: no FMA contraction, no fast-math anywhere (same bits for the same inputs).
 add_compile_options(-ffp-contract=off -fno-fast-math)
@@ -126,6 +134,16 @@ target_link_libraries(lsm_io
   PUBLIC lsm_core lsm_scenario nlohmann_json::nlohmann_json
   PRIVATE lsm_warnings hdf5::hdf5_cpp hdf5::hdf5 OpenSSL::Crypto)
 
+# The Python module links these libraries into a shared object: position-independent code.
+# Without semantic interposition the compiler treats their functions as it does in the
+# executables (Debian builds those position-independent too, -fPIE): the same code, the same bits.
+if(LSM_BUILD_PYTHON)
+  foreach(lib lsm_params lsm_core lsm_scenario lsm_io)
+    set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+    target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
+  endforeach()
+endif()
+
 add_executable(lsm-runner runner/main.cpp)
 target_link_libraries(lsm-runner PRIVATE lsm_io CLI11::CLI11 lsm_warnings)
 
@@ -138,6 +156,10 @@ install(DIRECTORY analysis/ DESTINATION ${CMAKE_INSTALL_DATADIR}/lsm/analysis
         FILES_MATCHING PATTERN "*.py" PATTERN "__pycache__" EXCLUDE)
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(FILES README.md CHANGELOG.md CITATION.cff DESTINATION ${CMAKE_INSTALL_DOCDIR})
+
+if(LSM_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(LSM_BUILD_TESTS)
   enable_testing()

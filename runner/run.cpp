@@ -117,8 +117,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const StepLimitMonitor step_limit_monitor(p, opt.quiet);
     ProgressReporter progress(opt.quiet, p.time.duration, step0, t0);
     snapshots.at_start(sim);
-    // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
-    while (sim.state().time + 0.5 * sim.state().dt.next < p.time.duration) {
+    while (steps_remain(sim.state(), p.time.duration)) {
         step_or_diagnose(sim, prog);
         sampler.after_step(sim, prog);
         events.after_step(sim, prog);

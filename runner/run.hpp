@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "lsm/state.hpp"
 #include "scenario.hpp"
 
 namespace lsm::io {
@@ -18,6 +19,13 @@ struct RunOptions {
     bool resume = false;        // continue from the newest usable checkpoint in out_dir/checkpoints
     nlohmann::json sweep_case;  // set for one case of a sweep: echoed in the summary
 };
+
+// Whether a run to model time `until` takes another step: it stops at the step boundary nearest
+// `until` (model time is a sum of steps: round-off). The run loop's rule, and the Python
+// module's, so that both stop at the same step.
+inline bool steps_remain(const State& s, double until) {
+    return s.time + 0.5 * s.dt.next < until;
+}
 
 // Set by the SIGINT/SIGTERM handler: the run finishes its step, checkpoints and throws
 // Interrupted (exit code 5).
