@@ -491,7 +491,8 @@ class PySimulation {
     }
 
     // Steps to model time `until` (the run's stop rule); callback(sim) after the first step at
-    // or past each multiple of `every` (every step without `every`), False from it stops.
+    // or past each multiple of `every` (every step without `every`); a false result other than
+    // None (False, numpy's False, 0) stops.
     // Returns whether `until` was reached.
     bool run(py::object self, std::optional<double> until, std::optional<double> every,
              py::object callback) {
@@ -510,7 +511,10 @@ class PySimulation {
             if (every)
                 while (next <= time() + slack) next += *every;
             const py::object r = callback(self);
-            if (r.ptr() == Py_False) return false;
+            if (r.is_none()) continue;
+            const int truth = PyObject_IsTrue(r.ptr());  // numpy's False too
+            if (truth < 0) throw py::error_already_set();
+            if (truth == 0) return false;
         }
         return true;
     }
@@ -815,7 +819,8 @@ PYBIND11_MODULE(_lsm, m) {
              py::arg("callback") = py::none(),
              "Step to model time `until` (default: time.duration) by lsm-runner's stop rule; "
              "callback(sim) after the first step at or past each multiple of `every` (every step "
-             "if None); a callback returning False stops. Returns whether `until` was reached")
+             "if None); a callback returning False (any false value but None) stops. Returns "
+             "whether `until` was reached")
         .def("state_digest", [](const PySimulation& s) { return lsm::state_digest(s.sim().state()); },
              "SHA-256 of the State (summary.json's state_digest after the same steps)")
         .def_property_readonly("scenario", &PySimulation::scenario)

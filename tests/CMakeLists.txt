@@ -83,10 +83,14 @@ if(LSM_PYTHON)
                        DEPENDS validation_flat_fault)
 endif()
 
-# cmake --install into a scratch prefix: the installed runner checks an installed scenario.
+# cmake --install into a scratch prefix: the installed runner checks an installed scenario
+# (and the installed Python module loads it).
+if(LSM_BUILD_PYTHON)
+  set(lsm_install_python -DPYTHON=${Python_EXECUTABLE} -DPYTHON_DIR=${LSM_PYTHON_INSTALL_DIR})
+endif()
 add_test(NAME install_tree
          COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/install-test
-                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_install.cmake)
+                 ${lsm_install_python} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_install.cmake)
 set_tests_properties(install_tree PROPERTIES LABELS cli)
 
 # The core stays format-free (no YAML, JSON or HDF5 header under src/).
@@ -110,6 +114,16 @@ gtest_discover_tests(test_checkpoint DISCOVERY_MODE PRE_TEST PROPERTIES LABELS u
 add_executable(test_resume_methods unit/test_resume_methods.cpp)
 target_link_libraries(test_resume_methods PRIVATE lsm_io GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_resume_methods DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# The Python module (python/, docs/PYTHON.md) against lsm-runner, and the documentation's
+# examples as written: pytest (Debian's python3-pytest), about 10 s.
+if(LSM_BUILD_PYTHON)
+  add_test(NAME python_module
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   --rootdir=${CMAKE_CURRENT_SOURCE_DIR}/python ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_module PROPERTIES LABELS cli TIMEOUT 300
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;LSM_RUNNER=$<TARGET_FILE:lsm-runner>;LSM_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1;OMP_NUM_THREADS=1")
+endif()
 
 # Golden summaries (issue 7): short deterministic runs compared field by field; never rewritten
 # by the tests (tools/update-goldens.sh shows the diff and asks).

@@ -57,6 +57,11 @@ def test_callback_cadence_and_stop(small):
     stopped = sim.run(until=100.0, every=0.5, callback=lambda s: s.time < 5.0 - 1e-9)
     assert stopped is False
     assert sim.steps == 50 and abs(sim.time - 5.0) < 1e-9
+    # numpy's False stops too (a condition on an array), None goes on.
+    sim = lsm.Simulation(lsm.load_scenario(FLAT, overrides={**small, **FIXED}))
+    assert sim.run(until=3.0, callback=lambda s: None) and sim.steps == 30
+    assert sim.run(until=10.0, callback=lambda s: np.float64(s.time) < 4.0 - 1e-9) is False
+    assert sim.steps == 40
     # Without `every`, after every step; a condition on the observables.
     sim = lsm.Simulation(lsm.load_scenario(FLAT, overrides=small))
     sim.run(callback=lambda s: not s.observables["loaded"])
