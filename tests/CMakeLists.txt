@@ -116,13 +116,23 @@ target_link_libraries(test_resume_methods PRIVATE lsm_io GTest::gtest_main lsm_w
 gtest_discover_tests(test_resume_methods DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
 # The Python module (python/, docs/PYTHON.md) against lsm-runner, and the documentation's
-# examples as written: pytest (Debian's python3-pytest), about 10 s.
+# examples as written: pytest (Debian's python3-pytest), two tests of a few seconds each.
 if(LSM_BUILD_PYTHON)
-  add_test(NAME python_module
-           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider
-                   --rootdir=${CMAKE_CURRENT_SOURCE_DIR}/python ${CMAKE_CURRENT_SOURCE_DIR}/python)
-  set_tests_properties(python_module PROPERTIES LABELS cli TIMEOUT 300
-    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;LSM_RUNNER=$<TARGET_FILE:lsm-runner>;LSM_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1;OMP_NUM_THREADS=1")
+  set(lsm_pytests
+    "python_module|test_simulation.py test_errors.py test_runs.py"
+    "python_docs|test_docs.py")
+  foreach(entry ${lsm_pytests})
+    string(REPLACE "|" ";" entry "${entry}")
+    list(GET entry 0 name)
+    list(GET entry 1 files)
+    separate_arguments(files)
+    list(TRANSFORM files PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/python/)
+    add_test(NAME ${name}
+             COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                     --rootdir=${CMAKE_CURRENT_SOURCE_DIR}/python ${files})
+    set_tests_properties(${name} PROPERTIES LABELS cli TIMEOUT 300
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;LSM_RUNNER=$<TARGET_FILE:lsm-runner>;LSM_SOURCE_DIR=${PROJECT_SOURCE_DIR};PYTHONDONTWRITEBYTECODE=1;OMP_NUM_THREADS=1")
+  endforeach()
 endif()
 
 # Golden summaries (issue 7): short deterministic runs compared field by field; never rewritten

@@ -2,7 +2,10 @@
 import csv
 import glob
 import os
+import signal
 import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -108,3 +111,39 @@ def test_python_run_resumes_in_the_cli_bit_for_bit(tmp_path, small):
     s = lsm.run(FLAT, out=other, resume=True, overrides={**small, **CKPT}, threads=2)
     assert s["state_digest"] == summary(ref)["state_digest"] and s["run"]["threads"] == 2
     same_summaries(ref, other)
+
+
+INTERRUPTED = r"""
+import os, signal, sys
+import lsm
+try:
+    lsm.run(sys.argv[1], out=sys.argv[2], overrides=sys.argv[3:])  # "key=value" texts
+except lsm.Interrupted as e:
+    print("interrupted", e.exit_code, flush=True)
+    # Python's own handler is back: SIGINT is a KeyboardInterrupt again.
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        signal.pause()
+    except KeyboardInterrupt:
+        print("KeyboardInterrupt", flush=True)
+"""
+
+
+def test_a_signal_stops_a_python_run_with_a_checkpoint_the_cli_resumes(tmp_path, small):
+    # lsm-runner's rule (runner/main.cpp): SIGTERM finishes the step, checkpoints, stops (5).
+    o = {**small, **CKPT, "time.duration": 1000, "checkpoint.every_model_time": 100}
+    ref, split = str(tmp_path / "ref"), str(tmp_path / "split")
+    p = subprocess.Popen([sys.executable, "-c", INTERRUPTED, FLAT, split, *set_args(o)[1::2]],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.time()
+    while not glob.glob(os.path.join(split, "checkpoints", "ckpt_*.h5")):
+        assert p.poll() is None and time.time() - t0 < 60, p.communicate()
+        time.sleep(0.01)
+    p.send_signal(signal.SIGTERM)
+    out, err = p.communicate(timeout=60)
+    assert out.split() == ["interrupted", "5", "KeyboardInterrupt"], err
+    assert not os.path.exists(os.path.join(split, "summary.json"))
+    cli(FLAT, "--quiet", "--out", split, "--resume", *set_args(o))
+    cli(FLAT, "--quiet", "--out", ref, *set_args(o))
+    assert summary(split)["run"]["resumes"] == 1
+    assert summary(split)["state_digest"] == summary(ref)["state_digest"]
