@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -130,8 +131,19 @@ std::string child_path(const std::string& path, const std::string& key) {
     return path.empty() ? key : path + "." + key;
 }
 
+// Scenarios nest a few levels; a deeper (or self-containing) dict is refused before the
+// recursion could exhaust the stack.
+constexpr long kMaxDepth = 64;
+void check_depth(const std::string& path) {
+    const long depth = std::count(path.begin(), path.end(), '.') + std::count(path.begin(), path.end(), '[');
+    if (depth >= kMaxDepth)
+        throw py::value_error("scenario value " + path.substr(0, 60) + "...: nested deeper than " +
+                              std::to_string(kMaxDepth) + " levels (or it contains itself)");
+}
+
 // One line: {a: 1, b: [2, 3]}.
 std::string flow_text(py::handle v, const std::string& path) {
+    check_depth(path);
     if (is_mapping(v)) {
         std::string out = "{";
         bool first = true;
@@ -179,6 +191,7 @@ void sequence_text(py::handle seq, int indent, const std::string& path, std::str
 }
 
 void block_text(py::handle map, int indent, const std::string& path, std::string& out) {
+    check_depth(path);
     const std::string pad(static_cast<std::size_t>(indent), ' ');
     for (auto kv : py::reinterpret_borrow<py::dict>(map)) {
         const std::string at = child_path(path, kv.first.cast<std::string>());

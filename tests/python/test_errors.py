@@ -77,6 +77,10 @@ def test_dict_errors_point_into_the_written_text():
     assert line.strip().startswith("mu:") and err.column == line.index("mu:") + 5
     with pytest.raises(TypeError, match="material.mu"):
         lsm.scenario_from_dict({"name": "x", "material": {"mu": object()}})
+    loop = {"name": "x"}
+    loop["material"] = loop  # contains itself: refused, not recursed into forever
+    with pytest.raises(ValueError, match="nested deeper"):
+        lsm.scenario_from_dict(loop)
     with pytest.raises(lsm.ScenarioError, match="finite"):
         lsm.scenario_from_dict({"name": "x", "material": {"mu": float("inf")}})
 
