@@ -368,6 +368,14 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
                             "time.adaptive.dt0",
                             "dt0 " + format_number(dt0) + " must lie within [dt_min, dt_max] = [" +
                                 format_number(dt_min) + ", " + format_number(dt_max) + "]");
+    // The predictive rule's stick-phase step is the largest it takes: not below dt_max.
+    const double dt_stick = a["dt_stick"].get<double>();
+    if (a["rule"] == "predictive" && dt_stick < dt_max)
+        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt_stick"),
+                            "time.adaptive.dt_stick",
+                            "dt_stick " + format_number(dt_stick) + " is below dt_max " +
+                                format_number(dt_max) + " (the predictive rule's stick step "
+                                "must be its largest)");
 }
 
 std::string sha256_hex(const std::string& data) {
@@ -470,6 +478,7 @@ Binding break_binding(std::string path, Access access) {
 
 std::vector<Binding> make_bindings() {
     using lsm::DtPolicy;
+    using lsm::DtRule;
     using lsm::FrictionMethod;
     using lsm::LoadMode;
     std::vector<Binding> t;
@@ -577,6 +586,20 @@ std::vector<Binding> make_bindings() {
         "time.adaptive.gamma1", [](auto& p) -> auto& { return p.time.adaptive.gamma1; }));
     t.push_back(number_binding(
         "time.adaptive.gamma2", [](auto& p) -> auto& { return p.time.adaptive.gamma2; }));
+    t.push_back(enum_binding("time.adaptive.rule",
+                             [](auto& p) -> auto& { return p.time.adaptive.rule; },
+                             {DtRule::paper, DtRule::predictive}));
+    t.push_back(number_binding(
+        "time.adaptive.dt_stick", [](auto& p) -> auto& { return p.time.adaptive.dt_stick; }));
+    t.push_back(number_binding(
+        "time.adaptive.redo_fraction",
+        [](auto& p) -> auto& { return p.time.adaptive.redo_fraction; }));
+    t.push_back(number_binding(
+        "time.adaptive.rise_factor",
+        [](auto& p) -> auto& { return p.time.adaptive.rise_factor; }));
+    t.push_back(number_binding(
+        "time.adaptive.stick_after",
+        [](auto& p) -> auto& { return p.time.adaptive.stick_after; }));
     t.push_back(number_binding(
         "output.sample_interval", [](auto& p) -> auto& { return p.output.sample_interval; }));
     t.push_back(number_binding(

@@ -59,8 +59,11 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     if (p.time.policy == DtPolicy::fixed) {
         check("time.dt", p.time.dt);
     } else {
-        check("time.adaptive.dt_max", p.time.adaptive.dt_max);
-        if (p.time.dt > p.time.adaptive.dt_max) check("time.dt", p.time.dt);
+        const bool stick = p.time.adaptive.rule == DtRule::predictive;
+        if (stick) check("time.adaptive.dt_stick", p.time.adaptive.dt_stick);
+        else check("time.adaptive.dt_max", p.time.adaptive.dt_max);
+        const double largest = stick ? p.time.adaptive.dt_stick : p.time.adaptive.dt_max;
+        if (p.time.dt > largest) check("time.dt", p.time.dt);
     }
     return c;
 }
@@ -72,7 +75,8 @@ std::string check_step_limit_now(const Params& p, const Model& m, const State& s
     const double limit = estimate_stability(m, s, opt).dt_limit;
     if (!(limit > 0.0)) return "";
     const bool fixed = p.time.policy == DtPolicy::fixed;
-    const double dt = fixed ? p.time.dt : p.time.adaptive.dt_max;
+    const bool stick = !fixed && p.time.adaptive.rule == DtRule::predictive;
+    const double dt = fixed ? p.time.dt : stick ? p.time.adaptive.dt_stick : p.time.adaptive.dt_max;
     const double margin = p.time.step_limit_margin;
     const bool above = dt >= limit;
     if (!above && dt < (1.0 - margin) * limit) return "";
@@ -80,7 +84,8 @@ std::string check_step_limit_now(const Params& p, const Model& m, const State& s
                                    : "is within time.step_limit_margin of the step limit "
                                      "measured at t = ";
     const std::string key =
-        std::string(fixed ? "time.dt" : "time.adaptive.dt_max") + " = " + number(dt) + " " + kind;
+        std::string(fixed ? "time.dt" : stick ? "time.adaptive.dt_stick" : "time.adaptive.dt_max") +
+        " = " + number(dt) + " " + kind;
     for (const std::string& w : warnings)
         if (w.rfind(key, 0) == 0) return "";
     return key + number(s.time, 10) + " (step " + std::to_string(s.step) +

@@ -133,6 +133,13 @@ nlohmann::json dt_section(const Params& p, const State& s) {
         j["adaptive"] = {{"dt0", a.dt0},      {"dt_min", a.dt_min},   {"dt_max", a.dt_max},
                          {"K", a.K},          {"K_prime", a.K_prime}, {"gamma1", a.gamma1},
                          {"gamma2", a.gamma2}};
+        if (a.rule != DtRule::paper) {  // (the paper's rule: the summary as before)
+            j["adaptive"]["rule"] = to_string(a.rule);
+            j["adaptive"]["dt_stick"] = a.dt_stick;
+            j["adaptive"]["redo_fraction"] = a.redo_fraction;
+            j["adaptive"]["stick_after"] = a.stick_after;
+            j["adaptive"]["rise_factor"] = a.rise_factor;
+        }
     }
     return j;
 }

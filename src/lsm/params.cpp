@@ -29,6 +29,16 @@ const char* to_string(LoadMode m) {
     return m == LoadMode::independent ? "independent" : "symmetric";
 }
 
+const char* to_string(DtRule r) {
+    switch (r) {
+        case DtRule::paper:
+            return "paper";
+        case DtRule::predictive:
+            return "predictive";
+    }
+    return "?";
+}
+
 const char* to_string(DtPolicy p) {
     switch (p) {
         case DtPolicy::fixed:

@@ -20,6 +20,9 @@ namespace lsm {
 enum class FrictionMethod { none, iterative, cundall, lsm };
 enum class LoadMode { independent, symmetric };
 enum class DtPolicy { fixed, adaptive };
+// Which adaptive rule: the paper's (Eqs. 98-100, halve and redo) or the predictive one
+// (stepper.cpp, Simulation::predictive_dt).
+enum class DtRule { paper, predictive };
 
 // r_break value meaning "never breaks": no break test is ever made for such a bond (Eq. 2).
 inline constexpr double kUnbreakable = std::numeric_limits<double>::infinity();
@@ -114,6 +117,20 @@ struct AdaptiveParams {
     double K_prime = 1e-3;  // scale K' of Eq. 99: dt -> dt0 K'/|v|max, r0 per time unit
     double gamma1 = 0.1;    // memory when |v|max grows (Eq. 100): adapts fast
     double gamma2 = 0.9;    // memory when |v|max falls: recovers slowly
+    DtRule rule = DtRule::paper;  // paper: Eqs. 98-100 as printed; predictive: see below
+    // predictive rule only (stepper.cpp): the step of Eqs. 98-100 divided by the growth of
+    // |v|max the last step's trend predicts over the next step (Eq. 99's dt ~ 1/|v|max), a
+    // step redone only if its end asks for less than redo_fraction of it (then redone with
+    // the step asked for), and dt_stick while |v|max <= K and no touching pair slid.
+    double dt_stick = 0.75;       // stick-phase step, model time; below the measured step limit
+                                  // 2/omega_max of the loaded lattice (lsm-runner checks it)
+    double redo_fraction = 0.5;   // redo when the end's step < redo_fraction x the step used
+    double rise_factor = 0.5;     // while |v|max grows, the step is this fraction of the
+                                  // predicted one: the paper's rule halves and redoes nearly
+                                  // every such step; this takes the halved step at once
+    double stick_after = 100.0;   // dt_stick only after this much quiet model time (|v|max <= K,
+                                  // nothing slid): ~6.4 M/nu, an arrest's ringing has given
+                                  // 99.8 % of its energy to viscosity (Eq. 9) by then
 };
 
 struct TimeParams {
@@ -178,5 +195,6 @@ inline double model_vp() {
 const char* to_string(FrictionMethod m);
 const char* to_string(LoadMode m);
 const char* to_string(DtPolicy p);
+const char* to_string(DtRule r);
 
 }  // namespace lsm

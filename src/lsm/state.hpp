@@ -105,8 +105,10 @@ struct DtRecord {
     double vmax_prev = 0.0;           // |v|max at the end of the last step (Eq. 100)
     double min = 0.0, max = 0.0;
     double max_precision_factor = 0.0;  // max of |v|max dt / r0 (Eq. 67)
-    std::int64_t redone = 0;            // steps redone with half the step
+    std::int64_t redone = 0;            // steps redone (paper: with half the step)
     double histogram[kBins] = {};       // model time spent at dt in each bin
+    double quiet_time = 0.0;  // predictive rule: model time since the last step in which
+                              // |v|max > K or a touching pair slid (0 under the paper's rule)
 };
 
 struct State {
@@ -124,11 +126,11 @@ struct State {
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 7;
+inline constexpr int kStateLayoutVersion = 8;  // 8: DtRecord::quiet_time
 static_assert(sizeof(Ledger) == 18 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == (24 + FrictionCounters::kComponentBins) * 8,
               "FrictionCounters changed: bump kStateLayoutVersion");
-static_assert(sizeof(DtRecord) == (7 + DtRecord::kBins) * 8,
+static_assert(sizeof(DtRecord) == (8 + DtRecord::kBins) * 8,
               "DtRecord changed: bump kStateLayoutVersion");
 
 // Every State field, once, in a fixed order. The visitor has

@@ -62,7 +62,11 @@ void Simulation::step() {
         state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
     }
     const bool adaptive = model_.params.time.policy == DtPolicy::adaptive;
+    const AdaptiveParams& ap = model_.params.time.adaptive;
+    const bool predictive = ap.rule == DtRule::predictive;
     double dt = state_.dt.next;
+    constexpr int kMaxRedos = 4;  // predictive rule: redos of one step at most
+    int redos = 0;
     if (adaptive) saved_ = state_;
     for (;;) {
         book_theoretical_heat(0.5 * dt);       // E_th over [t, t + dt/2] with N(t)
@@ -76,17 +80,31 @@ void Simulation::step() {
         observe_and_book(dt);             // ledger, mu_f, energy error at t + dt
         book_theoretical_heat(0.5 * dt);  // E_th over [t + dt/2, t + dt]
         if (!adaptive) break;
-        const double next = adaptive_dt(dt);
-        // Paper: "If at the end of a time step the calculated increment decreases, a value
-        // that was too large was used: the step is halved and recomputed."
-        if (next < dt && 0.5 * dt >= model_.params.time.adaptive.dt_min) {
+        double next = 0.0, retry = 0.0;
+        if (!predictive) {
+            next = adaptive_dt(dt);
+            // Paper: "If at the end of a time step the calculated increment decreases, a value
+            // that was too large was used: the step is halved and recomputed."
+            if (next < dt && 0.5 * dt >= ap.dt_min) retry = 0.5 * dt;
+        } else {
+            const bool slid = state_.friction.sliding_pairs != saved_.friction.sliding_pairs ||
+                              state_.friction.bouncing_pairs != saved_.friction.bouncing_pairs;
+            const double asked = adaptive_dt(dt);  // Eqs. 98-100 at the end of this step
+            next = predictive_dt(dt, asked, slid);
+            // Redone only if far too large, and then with the step the end asked for (at most
+            // kMaxRedos times: the steps asked for fall strictly, but need not reach dt_min).
+            if (asked < ap.redo_fraction * dt && dt > ap.dt_min && redos < kMaxRedos)
+                retry = asked;
+        }
+        if (retry > 0.0) {
+            ++redos;
             const std::int64_t redone = state_.dt.redone + 1;
             state_ = saved_;  // exact roll-back: ledger, friction memory, counters, all
             state_.dt.redone = redone;
             ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
             refresh_bond_mask(model_, state_, ws_);
             forces_at_current_positions();
-            dt *= 0.5;
+            dt = retry;
             continue;
         }
         state_.dt.next = next;
@@ -293,6 +311,30 @@ double Simulation::adaptive_dt(double dt_used) {
     r.vmax_prev = v;
     if (v <= a.K) return a.dt_max;
     return std::clamp(dt_gamma, a.dt_min, a.dt_max);
+}
+
+// The predictive rule (time.adaptive.rule = predictive): Eqs. 98-100 give `asked`, the step
+// for |v|max at the end of the step just taken (dt_used). Eq. 99 tends to dt0 K'/|v|max, so
+// if |v|max keeps growing as it did over that step (by g = |v|max / |v|max_prev in dt_used),
+// the next step's end would ask for asked / g^(dt/dt_used): the step taken is the dt solving
+// dt = asked / g^(dt/dt_used) (two fixed-point passes from dt = asked), so that the end of a
+// step rarely asks for less than it used. While |v|max <= K (Eq. 98's stick) the step is
+// dt_max, and dt_stick once the run has been quiet (|v|max <= K and no touching pair sliding)
+// for stick_after: a creeping fault's sliding friction and an arrest's ringing both lose
+// energy fast as the step grows (docs/VALIDATION.md).
+double Simulation::predictive_dt(double dt_used, double asked, bool slid) {
+    const AdaptiveParams& a = model_.params.time.adaptive;
+    const double v = obs_.vmax;
+    DtRecord& r = state_.dt;
+    r.quiet_time = v <= a.K && !slid ? saved_.dt.quiet_time + dt_used : 0.0;
+    if (v <= a.K) return r.quiet_time >= a.stick_after ? a.dt_stick : a.dt_max;
+    const double v_prev = saved_.dt.vmax_prev;  // the rule's memory at the start of the step
+    if (!(v_prev > 0.0) || v <= v_prev) return asked;
+    const double rate = std::log(v / v_prev) / dt_used;  // growth of ln |v|max per unit time
+    double dt = asked;
+    for (int k = 0; k < 2; ++k) dt = asked * std::exp(-rate * dt);
+    dt *= a.rise_factor;
+    return std::clamp(dt, a.dt_min, a.dt_max);
 }
 
 void Simulation::record_dt(double dt) {

@@ -93,6 +93,7 @@ class Simulation {
     void apply_friction(double h);
     void break_bonds();
     double adaptive_dt(double dt_used);
+    double predictive_dt(double dt_used, double asked, bool slid);
     void record_dt(double dt);
     void drift(double dt);
     void check_limits() const;  // NaN/Inf, runaway energy, speed: NumericalFailure
