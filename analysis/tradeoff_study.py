@@ -42,6 +42,17 @@ def cases():
     return out
 
 
+def dt_cases():
+    """The step controllers of issue 21 on the flat fault (lsm): fixed steps, the paper's rule
+    (Eqs. 98-100, halve and redo) and the predictive rule (time.adaptive.rule)."""
+    out = [(f"DT_fixed{dt}", {"time.policy": "fixed", "time.dt": dt}) for dt in (0.1, 0.2, 0.5)]
+    out.append(("DT_paper", {"time.policy": "adaptive", "time.adaptive.rule": "paper"}))
+    out.append(("DT_predictive", {"time.policy": "adaptive", "time.adaptive.rule": "predictive"}))
+    out.append(("DT_predictive_stick0.8", {"time.policy": "adaptive", "time.adaptive.rule": "predictive",
+                                           "time.adaptive.dt_stick": 0.8}))
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runner", default="build/lsm-runner")
@@ -51,9 +62,11 @@ def main():
     ap.add_argument("--e8-duration", type=float, default=20000,
                     help="E8 runs: at 1470 MPa the first slip comes only at t ~ 13,500")
     ap.add_argument("-j", type=int, default=1)
+    ap.add_argument("--study", choices=("methods", "dt"), default="methods",
+                    help="methods: E8/E9 (default); dt: the step controllers (fixed, paper, predictive)")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    todo = cases()
+    todo = cases() if a.study == "methods" else dt_cases()
     import concurrent.futures as cf
     with cf.ThreadPoolExecutor(max_workers=a.j) as ex:
         futs = [ex.submit(ffv.run_case, a.runner, a.scenario, a.out, n, s,
@@ -112,6 +125,19 @@ def main():
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(a.out, "accuracy_vs_cpu.png"), dpi=110)
+    dt_rows = [r for r in rows if r["case"].startswith("DT_")]
+    if dt_rows:  # the step controllers: energy error and |mu_h - mu| against time
+        fig, axs = plt.subplots(1, 2, figsize=(9, 3.8))
+        for ax, key, label in ((axs[0], "energy_max_error", "energy error (SPEC 6)"),
+                               (axs[1], "mu_h_error", "|mu_h - mu|")):
+            for r in dt_rows:
+                ax.loglog(r["cpu_s"], max(r[key], 1e-12), "o")
+                ax.annotate(r["case"][3:], (r["cpu_s"], max(r[key], 1e-12)), fontsize=7)
+            ax.set_xlabel("run time (s, one core)")
+            ax.set_ylabel(label)
+        fig.suptitle("Step controllers on the flat fault")
+        fig.tight_layout()
+        fig.savefig(os.path.join(a.out, "dt_controllers.png"), dpi=110)
     e8 = [r for r in rows if r["case"].startswith("E8_cundall")]
     if e8 and lsm8:
         fig, axs = plt.subplots(1, 2, figsize=(9, 3.8))

@@ -316,9 +316,10 @@ double Simulation::adaptive_dt(double dt_used) {
 // The predictive rule (time.adaptive.rule = predictive): Eqs. 98-100 give `asked`, the step
 // for |v|max at the end of the step just taken (dt_used). Eq. 99 tends to dt0 K'/|v|max, so
 // if |v|max keeps growing as it did over that step (by g = |v|max / |v|max_prev in dt_used),
-// the next step's end would ask for asked / g^(dt/dt_used): the step taken is the dt solving
-// dt = asked / g^(dt/dt_used) (two fixed-point passes from dt = asked), so that the end of a
-// step rarely asks for less than it used. While |v|max <= K (Eq. 98's stick) the step is
+// the next step's end would ask for asked / g^(dt/dt_used): the step taken is rise_factor
+// times the dt solving dt g^(dt/dt_used) = asked (Newton on ln dt + rate dt = ln asked, a
+// concave increasing function, from below: six iterations, a fixed count), so that the end
+// of a step rarely asks for less than it used. While |v|max <= K (Eq. 98's stick) the step is
 // dt_max, and dt_stick once the run has been quiet (|v|max <= K and no touching pair sliding)
 // for stick_after: a creeping fault's sliding friction and an arrest's ringing both lose
 // energy fast as the step grows (docs/VALIDATION.md).
@@ -331,8 +332,9 @@ double Simulation::predictive_dt(double dt_used, double asked, bool slid) {
     const double v_prev = saved_.dt.vmax_prev;  // the rule's memory at the start of the step
     if (!(v_prev > 0.0) || v <= v_prev) return asked;
     const double rate = std::log(v / v_prev) / dt_used;  // growth of ln |v|max per unit time
-    double dt = asked;
-    for (int k = 0; k < 2; ++k) dt = asked * std::exp(-rate * dt);
+    const double target = std::log(asked);
+    double dt = asked / (1.0 + rate * asked);  // below the root: ln(1 + y) >= y / (1 + y)
+    for (int k = 0; k < 6; ++k) dt -= (std::log(dt) + rate * dt - target) / (1.0 / dt + rate);
     dt *= a.rise_factor;
     return std::clamp(dt, a.dt_min, a.dt_max);
 }

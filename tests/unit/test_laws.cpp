@@ -110,6 +110,71 @@ TEST(AdaptiveRule, Eqs98To100InsideTheRangeExactly) {
     EXPECT_EQ(sim.state().dt.vmax_prev, p.time.adaptive.K / 2);
 }
 
+// The predictive rule (stepper.cpp, Simulation::predictive_dt) on the coasting particle, exact
+// values (dyadic parameters): dt_max while quiet for less than stick_after, then dt_stick; a
+// step whose end asks for less than redo_fraction of it redone with the step asked for
+// (Eq. 99's value, not half), the undone step leaving no trace; a growing |v|max shortens the
+// next step to rise_factor times the root of dt g^(dt / dt_used) = Eq. 99's step.
+TEST(AdaptiveRule, PredictiveRuleStickRedoAndTrend) {
+    Params p = coasting_params();
+    AdaptiveParams& a = p.time.adaptive;
+    a.rule = DtRule::predictive;
+    a.dt_min = 0.015625;
+    a.dt_stick = 0.8125;
+    a.stick_after = 0.5;
+    a.redo_fraction = 0.5;
+    a.rise_factor = 0.5;
+    Simulation sim(build_custom(p, 0.0, {0.0}, {0.0}, {ParticleKind::free}, {}, {0}));
+    // The predicted step before rise_factor must solve dt g^(dt / dt_used) = asked (Newton
+    // converged: relative residual at round-off, 1e-12 leaves room for the four iterations).
+    auto expect_root = [&](double next, double g, double dt_used, double asked) {
+        const double dt = next / a.rise_factor;
+        EXPECT_NEAR(dt * std::pow(g, dt / dt_used) / asked, 1.0, 1e-12);
+        EXPECT_LT(next, a.rise_factor * asked);  // shorter than the paper's next step
+    };
+
+    // Quiet (|v| = K/2 <= K, nothing slides): 0.25 of quiet time < 0.5: dt_max.
+    set_speed(sim, a.K / 2);
+    sim.step();
+    EXPECT_EQ(sim.state().dt.quiet_time, 0.25);
+    EXPECT_EQ(sim.state().dt.next, a.dt_max);
+    // 1.0 of quiet time >= 0.5: dt_stick.
+    sim.step();
+    EXPECT_EQ(sim.state().dt.quiet_time, 1.0);
+    EXPECT_EQ(sim.state().dt.next, a.dt_stick);
+    EXPECT_EQ(sim.state().dt.gamma_memory, a.dt_max);  // Eq. 99's memory, capped as before
+
+    // |v| jumps to 4 K' (grows: gamma1): Eq. 99 asks 0.25 * 0.75 / 4 + 0.25 * 0.75 = 0.234375
+    // < 0.5 * 0.8125: redone once, with 0.234375 (the paper's rule would halve to 0.40625).
+    // The redo asks 0.234375 again (same |v|, memory of before the step): accepted.
+    const double x0 = sim.state().x[0];
+    set_speed(sim, 4 * a.K_prime);
+    sim.step();
+    EXPECT_EQ(sim.state().dt.redone, 1);
+    EXPECT_EQ(sim.state().time, 0.25 + 0.75 + 0.234375);
+    EXPECT_EQ(sim.state().x[0], x0 + 0.234375 * 4 * a.K_prime);  // only the redone step moved
+    EXPECT_EQ(sim.state().dt.quiet_time, 0.0);                   // |v| > K: not quiet
+    EXPECT_EQ(sim.state().dt.gamma_memory, 0.234375);
+    // |v| grew 128-fold (from K/2) in 0.234375.
+    expect_root(sim.state().dt.next, 128.0, 0.234375, 0.234375);
+
+    // |v| constant (no growth): Eq. 99's step 0.25 * 0.75 / 4 + 0.25 * 0.234375 = 0.10546875
+    // as it is, not redone.
+    sim.step();
+    EXPECT_EQ(sim.state().dt.redone, 1);
+    EXPECT_EQ(sim.state().dt.next, 0.10546875);
+
+    // |v| doubles to 8 K': Eq. 99 asks 0.25 * 0.75 / 8 + 0.25 * 0.10546875 = 0.0498046875
+    // < 0.5 * 0.10546875: redone with it; then the trend: 2-fold in 0.0498046875.
+    const double t0 = sim.state().time;
+    set_speed(sim, 8 * a.K_prime);
+    sim.step();
+    EXPECT_EQ(sim.state().dt.redone, 2);
+    EXPECT_EQ(sim.state().time, t0 + 0.0498046875);
+    EXPECT_EQ(sim.state().dt.gamma_memory, 0.0498046875);
+    expect_root(sim.state().dt.next, 2.0, 0.0498046875, 0.0498046875);
+}
+
 // ---- Cundall's spring over one half step ---------------------------------------------------
 
 namespace {

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <tuple>
 #include <set>
 #include <string>
 #include <vector>
@@ -31,6 +32,7 @@ namespace {
 struct Combo {
     FrictionMethod method;
     DtPolicy policy;
+    DtRule rule = DtRule::paper;  // adaptive only
 };
 
 const Combo kCombos[] = {
@@ -38,10 +40,14 @@ const Combo kCombos[] = {
     {FrictionMethod::cundall, DtPolicy::fixed},   {FrictionMethod::cundall, DtPolicy::adaptive},
     {FrictionMethod::iterative, DtPolicy::fixed}, {FrictionMethod::iterative, DtPolicy::adaptive},
     {FrictionMethod::none, DtPolicy::fixed},      {FrictionMethod::none, DtPolicy::adaptive},
+    // The predictive rule's memory (quiet_time beside the paper's) through a checkpoint.
+    {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::predictive},
+    {FrictionMethod::none, DtPolicy::adaptive, DtRule::predictive},
 };
 
 std::string combo_name(const Combo& c) {
-    return std::string(to_string(c.method)) + "/" + to_string(c.policy);
+    return std::string(to_string(c.method)) + "/" + to_string(c.policy) +
+           (c.rule == DtRule::paper ? "" : std::string("/") + to_string(c.rule));
 }
 
 // A small fault that is busy from the first steps: weak bonds break (bond_broken, E_f, new
@@ -63,6 +69,9 @@ Params busy(const Combo& c) {
         const double V = p.loading.plate_speed_vp * model_vp();
         p.time.adaptive.K = 2.0 * V;
         p.time.adaptive.K_prime = 4.0 * V;
+        p.time.adaptive.rule = c.rule;
+        // A quiet spell in this busy scene is short: the stick step after 2 time units of it.
+        p.time.adaptive.stick_after = 2.0;
     }
     return p;
 }
@@ -166,8 +175,9 @@ struct Reference {
 };
 
 const Reference& reference(const Combo& c) {
-    static std::map<std::pair<int, int>, Reference> cache;
-    const auto key = std::make_pair(static_cast<int>(c.method), static_cast<int>(c.policy));
+    static std::map<std::tuple<int, int, int>, Reference> cache;
+    const auto key = std::make_tuple(static_cast<int>(c.method), static_cast<int>(c.policy),
+                                     static_cast<int>(c.rule));
     auto it = cache.find(key);
     if (it != cache.end()) return it->second;
     Reference r;
@@ -175,13 +185,16 @@ const Reference& reference(const Combo& c) {
     std::vector<std::int64_t> at = {kBefore};
     if (c.policy == DtPolicy::adaptive) {
         const AdaptiveParams& ap = r.params.time.adaptive;
-        std::int64_t redo = -1, fall = -1;
+        std::int64_t redo = -1, fall = -1, quiet = -1;
+        const bool predictive = c.rule == DtRule::predictive;
         Simulation probe(build_two_blocks(r.params));
-        for (int k = 0; k < 2 * kBefore && (redo < 0 || fall < 0); ++k) {
+        for (int k = 0; k < 2 * kBefore && (redo < 0 || fall < 0 || (predictive && quiet < 0));
+             ++k) {
             const DtRecord before = probe.state().dt;
             probe.step();
             const DtRecord& after = probe.state().dt;
             const double v = probe.observables().vmax;
+            if (predictive && quiet < 0 && after.quiet_time > 0.0) quiet = k + 1;
             if (after.redone != before.redone) {
                 if (redo < 0) redo = k;
             } else if (fall < 0 && v < before.vmax_prev && v > ap.K && after.next > ap.dt_min &&
@@ -191,6 +204,7 @@ const Reference& reference(const Combo& c) {
         }
         if (redo >= 0) at.push_back(redo);
         if (fall >= 0) at.push_back(fall);
+        if (quiet >= 0 && quiet != redo && quiet != fall) at.push_back(quiet);
     }
     const std::int64_t last = *std::max_element(at.begin(), at.end());
     Simulation a(build_two_blocks(r.params));
@@ -251,9 +265,14 @@ TEST_P(ResumeEveryMethod, LockstepDigestsAfterACheckpointFile) {
         ASSERT_TRUE(spring) << "cundall springs should be loaded at the checkpoint";
     }
     if (c.policy == DtPolicy::adaptive) {
-        ASSERT_EQ(r.checkpoints.size(), 3u) << "a redone step and a falling |v|max should occur";
         ASSERT_LT(s.dt.min, s.dt.max) << "the step should have varied";
-        ASSERT_GT(s.dt.redone, 0);
+        if (c.rule == DtRule::paper) {
+            ASSERT_EQ(r.checkpoints.size(), 3u)
+                << "a redone step and a falling |v|max should occur";
+            ASSERT_GT(s.dt.redone, 0);
+        } else {  // the predictive rule rarely redoes: a falling |v|max at least
+            ASSERT_GE(r.checkpoints.size(), 2u) << "a falling |v|max should occur";
+        }
     }
     for (const Checkpoint& cp : r.checkpoints) {
         State restored = through_file(cp.state, cp.obs, "lockstep");
@@ -272,7 +291,10 @@ TEST_P(ResumeEveryMethod, LockstepDigestsAfterACheckpointFile) {
 INSTANTIATE_TEST_SUITE_P(AllMethodsAndPolicies, ResumeEveryMethod, ::testing::ValuesIn(kCombos),
                          [](const ::testing::TestParamInfo<Combo>& i) {
                              return std::string(to_string(i.param.method)) + "_" +
-                                    to_string(i.param.policy);
+                                    to_string(i.param.policy) +
+                                    (i.param.rule == DtRule::paper
+                                         ? std::string()
+                                         : std::string("_") + to_string(i.param.rule));
                          });
 
 namespace {
