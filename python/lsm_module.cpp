@@ -37,7 +37,7 @@ namespace py = pybind11;
 namespace {
 
 // The dictionaries below name every field of these structs; a new field must be added here.
-static_assert(lsm::kStateLayoutVersion == 7, "State changed: update the Python bindings' fields");
+static_assert(lsm::kStateLayoutVersion == 8, "State changed: update the Python bindings' fields");
 static_assert(lsm::io::kCheckpointFormatVersion == 2, "checkpoint changed: update the bindings");
 
 // lsm-runner's --threads range.
@@ -394,6 +394,7 @@ py::dict dt_dict(const lsm::DtRecord& r) {
     d["max_precision_factor"] = r.max_precision_factor;
     d["redone"] = r.redone;
     d["histogram"] = std::vector<double>(std::begin(r.histogram), std::end(r.histogram));
+    d["quiet_time"] = r.quiet_time;
     return d;
 }
 
