@@ -72,7 +72,6 @@ struct Editor {
 
 lsm::Params fuzz_scene() {
     lsm::Params p;
-    p.name = "fuzz";
     p.geometry.nx = 16;
     p.geometry.block_rows = 6;
     p.material.r_break.block = 1.02;  // weak: bonds break early, friction pairs appear

@@ -143,7 +143,7 @@ int run_one(const Command& c, const lsm::io::LoadedScenario& sc, lsm::io::RunOpt
     const auto summary = lsm::io::run_scenario(sc, opt);
     if (!c.quiet)
         std::fprintf(stderr, "lsm-runner: %s done: %lld steps, model time %.6g; summary in %s\n",
-                     sc.params.name.c_str(),
+                     sc.run.name.c_str(),
                      static_cast<long long>(summary["run"]["steps"].get<std::int64_t>()),
                      summary["run"]["model_time"].get<double>(),
                      lsm::io::printable(opt.out_dir).c_str());
@@ -155,7 +155,7 @@ int run_one(const Command& c, const lsm::io::LoadedScenario& sc, lsm::io::RunOpt
 int dispatch(const Command& c) {
     lsm::io::LoadedScenario sc = lsm::io::load_scenario_file(c.scenario_path, c.overrides);
     const std::string base =
-        c.out_dir.empty() ? (std::filesystem::path("runs") / sc.params.name).string() : c.out_dir;
+        c.out_dir.empty() ? (std::filesystem::path("runs") / sc.run.name).string() : c.out_dir;
     const auto cases = lsm::io::expand_sweep(sc, c.overrides);
     lsm::io::RunOptions opt;
     opt.out_dir = base;

@@ -76,7 +76,7 @@ MemoryEstimate estimate_memory(const LoadedScenario& sc) {
     // At most one sample per step: a sample interval below the smallest step samples every step.
     const TimeParams& t = sc.params.time;
     const double smallest_step = t.policy == DtPolicy::adaptive ? t.adaptive.dt_min : t.dt;
-    e.samples = t.duration / std::max(sc.params.output.sample_interval, smallest_step);
+    e.samples = sc.run.duration / std::max(sc.run.output.sample_interval, smallest_step);
     e.series_bytes = 24.0 * static_cast<double>(Series::columns().size()) * e.samples;
     e.need_bytes = 20e6 + 630.0 * e.particles + e.series_bytes;
     std::tie(e.available_bytes, e.limited_by) = memory_available();

@@ -16,35 +16,36 @@ namespace lsm::io {
 namespace fs = std::filesystem;
 
 void SeriesSampler::after_step(const Simulation& sim, RunProgress& progress) const {
-    if (sim.observables().time + 1e-6 * p_.time.dt >= progress.next_sample) {
+    if (sim.observables().time + 1e-6 * v_.params.time.dt >= progress.next_sample) {
         progress.series.append(sim);
-        progress.next_sample += p_.output.sample_interval;
+        progress.next_sample += v_.run.output.sample_interval;
     }
 }
 
-SnapshotWriter::SnapshotWriter(const fs::path& out_dir, const Params& p, const State& s)
-    : out_(out_dir), p_(p) {
-    const double every = p.output.snapshot_interval;
+SnapshotWriter::SnapshotWriter(const fs::path& out_dir, const ScenarioValues& v, const State& s)
+    : out_(out_dir), v_(v) {
+    const double every = v.run.output.snapshot_interval;
     next_ = every > 0 ? std::ceil(s.time / every) * every : std::numeric_limits<double>::infinity();
     if (s.step > 0 && next_ <= s.time) next_ += every;
 }
 
 void SnapshotWriter::at_start(const Simulation& sim) {
-    if (p_.output.snapshot_interval > 0 && sim.state().step == 0) after_step(sim);
+    if (v_.run.output.snapshot_interval > 0 && sim.state().step == 0) after_step(sim);
 }
 
 void SnapshotWriter::after_step(const Simulation& sim) {
-    if (!(sim.state().time + 1e-6 * p_.time.dt >= next_)) return;
-    const double every = p_.output.snapshot_interval;
+    const double dt = v_.params.time.dt;
+    if (!(sim.state().time + 1e-6 * dt >= next_)) return;
+    const double every = v_.run.output.snapshot_interval;
     char name[64];
     std::snprintf(name, sizeof name, "snap_%09lld.h5",
                   static_cast<long long>(std::llround(next_ / every)));
     write(sim, name);
-    while (next_ <= sim.state().time + 1e-6 * p_.time.dt) next_ += every;
+    while (next_ <= sim.state().time + 1e-6 * dt) next_ += every;
 }
 
 void SnapshotWriter::at_end(const Simulation& sim) {
-    if (p_.output.snapshot_interval > 0 && last_written_step_ != sim.state().step)
+    if (v_.run.output.snapshot_interval > 0 && last_written_step_ != sim.state().step)
         write(sim, "snap_final.h5");
 }
 
@@ -58,13 +59,13 @@ void SnapshotWriter::write(const Simulation& sim, const std::string& name) {
 CheckpointWriter::CheckpointWriter(const fs::path& ckdir, const LoadedScenario& sc, const State& s,
                                    Clock::time_point start)
     : ckdir_(ckdir), sc_(sc), last_wall_(start) {
-    const double every = sc.params.checkpoint.every_model_time;
+    const double every = sc.run.checkpoint.every_model_time;
     next_time_ = every > 0 ? (std::floor(s.time / every) + 1.0) * every
                            : std::numeric_limits<double>::infinity();
 }
 
 bool CheckpointWriter::due(const State& s, Clock::time_point now, bool stop_signal) const {
-    const CheckpointParams& c = sc_.params.checkpoint;
+    const CheckpointSettings& c = sc_.run.checkpoint;
     const bool wall_due =
         c.every_wall_seconds > 0 &&
         std::chrono::duration<double>(now - last_wall_).count() >= c.every_wall_seconds;
@@ -77,18 +78,18 @@ void CheckpointWriter::write(const Simulation& sim, const RunProgress& progress,
     write_checkpoint(path.string(), sim.state(), sim.observables(), progress, sc_.text,
                      sc_.resolved, sc_.sha256);
     auto all = list_checkpoints(ckdir_);
-    while (static_cast<int>(all.size()) > sc_.params.checkpoint.keep) {  // newest one kept
+    while (static_cast<int>(all.size()) > sc_.run.checkpoint.keep) {  // newest one kept
         remove_checkpoint(all.front());
         all.erase(all.begin());
     }
     last_wall_ = now;
-    const double every = sc_.params.checkpoint.every_model_time;
+    const double every = sc_.run.checkpoint.every_model_time;
     while (next_time_ <= sim.state().time + 1e-6 * sc_.params.time.dt) next_time_ += every;
 }
 
 void StepLimitMonitor::after_step(const Simulation& sim, RunProgress& progress) const {
     if (sim.state().step % kStepLimitCheckSteps != 0) return;
-    const std::string w = check_step_limit_now(p_, sim.model(), sim.state(), progress.warnings);
+    const std::string w = check_step_limit_now(v_, sim.model(), sim.state(), progress.warnings);
     if (w.empty()) return;
     progress.warnings.push_back(w);
     if (!quiet_) std::fprintf(stderr, "lsm-runner: warning: %s\n", w.c_str());

@@ -22,11 +22,11 @@ using Clock = std::chrono::steady_clock;
 // output.sample_interval (the cursor lives in RunProgress, so resumed runs sample alike).
 class SeriesSampler {
   public:
-    explicit SeriesSampler(const Params& p) : p_(p) {}
+    explicit SeriesSampler(const ScenarioValues& v) : v_(v) {}
     void after_step(const Simulation& sim, RunProgress& progress) const;
 
   private:
-    const Params& p_;
+    const ScenarioValues& v_;
 };
 
 // The event catalogue (events.hpp): every step's record goes to the detector in RunProgress
@@ -47,7 +47,7 @@ class EventRecorder {
 // rewritten with each.
 class SnapshotWriter {
   public:
-    SnapshotWriter(const std::filesystem::path& out_dir, const Params& p, const State& s);
+    SnapshotWriter(const std::filesystem::path& out_dir, const ScenarioValues& v, const State& s);
     void at_start(const Simulation& sim);  // a fresh run's snapshot of t = 0
     void after_step(const Simulation& sim);
     // The final state, as snap_final.h5, unless the last snapshot already is of it.
@@ -56,7 +56,7 @@ class SnapshotWriter {
   private:
     void write(const Simulation& sim, const std::string& name);
     std::filesystem::path out_;
-    const Params& p_;
+    const ScenarioValues& v_;
     double next_ = 0.0;
     std::int64_t last_written_step_ = -1;
 };
@@ -81,11 +81,11 @@ class CheckpointWriter {
 // run measures where an uninterrupted one does); a new warning goes into the progress.
 class StepLimitMonitor {
   public:
-    StepLimitMonitor(const Params& p, bool quiet) : p_(p), quiet_(quiet) {}
+    StepLimitMonitor(const ScenarioValues& v, bool quiet) : v_(v), quiet_(quiet) {}
     void after_step(const Simulation& sim, RunProgress& progress) const;
 
   private:
-    const Params& p_;
+    const ScenarioValues& v_;
     bool quiet_;
 };
 

@@ -81,12 +81,12 @@ bool completed_run_of(const std::string& out_dir, const std::string& scenario_sh
 volatile std::sig_atomic_t g_stop_signal = 0;
 
 nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
-    const Params& p = sc.params;
+    const double duration = sc.run.duration;
     omp_set_num_threads(opt.threads);
     check_memory(sc);  // before anything is allocated or written
     // Built before anything is written: a step above the lattice's measured limit is refused
     // with nothing in the output directory.
-    Simulation sim(build_two_blocks(p));
+    Simulation sim(build_two_blocks(sc.params));
     const StepLimitCheck step_limit = check_step_limit(sc, sim.model(), sim.state());
     const OutputDir dir(opt.out_dir, opt.quiet);
     if (opt.resume && completed_run_of(opt.out_dir, sc.sha256)) {
@@ -110,15 +110,15 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
 
     const auto t0 = Clock::now();
     const std::int64_t step0 = sim.state().step;
-    const SeriesSampler sampler(p);
+    const SeriesSampler sampler(sc);
     const EventRecorder events(sim.model());
-    SnapshotWriter snapshots(dir.path(), p, sim.state());
+    SnapshotWriter snapshots(dir.path(), sc, sim.state());
     CheckpointWriter checkpoints(dir.checkpoints(), sc, sim.state(), t0);
-    const StepLimitMonitor step_limit_monitor(p, opt.quiet);
-    ProgressReporter progress(opt.quiet, p.time.duration, step0, t0);
+    const StepLimitMonitor step_limit_monitor(sc, opt.quiet);
+    ProgressReporter progress(opt.quiet, duration, step0, t0);
     snapshots.at_start(sim);
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
-    while (sim.state().time + 0.5 * sim.state().dt.next < p.time.duration) {
+    while (sim.state().time + 0.5 * sim.state().dt.next < duration) {
         step_or_diagnose(sim, prog);
         sampler.after_step(sim, prog);
         events.after_step(sim, prog);

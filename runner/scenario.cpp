@@ -385,16 +385,16 @@ std::string sha256_hex(const std::string& data) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Bindings. Accessors are generic lambdas `[](auto& p) -> auto& { return p.x.y; }` so one
-// accessor serves both the setter (Params&) and the getter (const Params&).
+// Bindings. Accessors are generic lambdas `[](auto& v) -> auto& { return v.params.x.y; }` so
+// one accessor serves both the setter (ScenarioValues&) and the getter (const ScenarioValues&).
 // ---------------------------------------------------------------------------------------------
 
 template <class Access>
 Binding number_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
-    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<double>(); };
-    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    b.set = [access](ScenarioValues& p, const json& v) { access(p) = v.get<double>(); };
+    b.get = [access](const ScenarioValues& p) { return json(access(p)); };
     return b;
 }
 
@@ -402,10 +402,10 @@ template <class Access>
 Binding integer_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
-    b.set = [access](lsm::Params& p, const json& v) {
+    b.set = [access](ScenarioValues& p, const json& v) {
         access(p) = v.get<std::remove_reference_t<decltype(access(p))>>();
     };
-    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    b.get = [access](const ScenarioValues& p) { return json(access(p)); };
     return b;
 }
 
@@ -413,8 +413,8 @@ template <class Access>
 Binding string_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
-    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<std::string>(); };
-    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    b.set = [access](ScenarioValues& p, const json& v) { access(p) = v.get<std::string>(); };
+    b.get = [access](const ScenarioValues& p) { return json(access(p)); };
     return b;
 }
 
@@ -422,8 +422,8 @@ template <class Access>
 Binding boolean_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
-    b.set = [access](lsm::Params& p, const json& v) { access(p) = v.get<bool>(); };
-    b.get = [access](const lsm::Params& p) { return json(access(p)); };
+    b.set = [access](ScenarioValues& p, const json& v) { access(p) = v.get<bool>(); };
+    b.get = [access](const ScenarioValues& p) { return json(access(p)); };
     return b;
 }
 
@@ -434,7 +434,7 @@ Binding enum_binding(std::string path, Access access, std::initializer_list<E> a
     b.path = std::move(path);
     const std::vector<E> values(all);
     for (E e : values) b.enum_values.emplace_back(lsm::to_string(e));
-    b.set = [access, values, p0 = b.path](lsm::Params& p, const json& v) {
+    b.set = [access, values, p0 = b.path](ScenarioValues& p, const json& v) {
         const std::string s = v.get<std::string>();
         for (E e : values) {
             if (s == lsm::to_string(e)) {
@@ -444,7 +444,7 @@ Binding enum_binding(std::string path, Access access, std::initializer_list<E> a
         }
         throw std::invalid_argument("'" + s + "' is not a value of " + p0);
     };
-    b.get = [access](const lsm::Params& p) { return json(lsm::to_string(access(p))); };
+    b.get = [access](const ScenarioValues& p) { return json(lsm::to_string(access(p))); };
     return b;
 }
 
@@ -454,13 +454,13 @@ template <class Access>
 Binding break_binding(std::string path, Access access) {
     Binding b;
     b.path = std::move(path);
-    b.set = [access](lsm::Params& p, const json& v) {
+    b.set = [access](ScenarioValues& p, const json& v) {
         if (v.is_string())
             access(p) = v.get<std::string>() == "unbonded" ? lsm::kUnbonded : lsm::kUnbreakable;
         else
             access(p) = v.get<double>();
     };
-    b.get = [access](const lsm::Params& p) {
+    b.get = [access](const ScenarioValues& p) {
         const double r = access(p);
         if (r == lsm::kUnbonded) return json("unbonded");
         return std::isinf(r) ? json("unbreakable") : json(r);
@@ -474,123 +474,130 @@ std::vector<Binding> make_bindings() {
     using lsm::LoadMode;
     std::vector<Binding> t;
     t.push_back(string_binding(
-        "name", [](auto& p) -> auto& { return p.name; }));
+        "name", [](auto& v) -> auto& { return v.run.name; }));
     t.push_back(integer_binding(
-        "geometry.nx", [](auto& p) -> auto& { return p.geometry.nx; }));
+        "geometry.nx", [](auto& v) -> auto& { return v.params.geometry.nx; }));
     t.push_back(integer_binding(
-        "geometry.block_rows", [](auto& p) -> auto& { return p.geometry.block_rows; }));
+        "geometry.block_rows", [](auto& v) -> auto& { return v.params.geometry.block_rows; }));
     t.push_back(integer_binding(
-        "geometry.seed", [](auto& p) -> auto& { return p.geometry.seed; }));
+        "geometry.seed", [](auto& v) -> auto& { return v.params.geometry.seed; }));
     t.push_back(number_binding(
-        "geometry.fault.amplitude", [](auto& p) -> auto& { return p.geometry.fault.amplitude; }));
+        "geometry.fault.amplitude",
+        [](auto& v) -> auto& { return v.params.geometry.fault.amplitude; }));
     t.push_back(number_binding(
         "geometry.fault.correlation_length",
-        [](auto& p) -> auto& { return p.geometry.fault.correlation_length; }));
+        [](auto& v) -> auto& { return v.params.geometry.fault.correlation_length; }));
     t.push_back(integer_binding(
-        "geometry.gouge.rows", [](auto& p) -> auto& { return p.geometry.gouge.rows; }));
+        "geometry.gouge.rows", [](auto& v) -> auto& { return v.params.geometry.gouge.rows; }));
     t.push_back(number_binding(
-        "geometry.gouge.jitter", [](auto& p) -> auto& { return p.geometry.gouge.jitter; }));
+        "geometry.gouge.jitter", [](auto& v) -> auto& { return v.params.geometry.gouge.jitter; }));
     t.push_back(number_binding(
         "geometry.gouge.weights.triangle",
-        [](auto& p) -> auto& { return p.geometry.gouge.weight_triangle; }));
+        [](auto& v) -> auto& { return v.params.geometry.gouge.weight_triangle; }));
     t.push_back(number_binding(
         "geometry.gouge.weights.diamond",
-        [](auto& p) -> auto& { return p.geometry.gouge.weight_diamond; }));
+        [](auto& v) -> auto& { return v.params.geometry.gouge.weight_diamond; }));
     t.push_back(number_binding(
         "geometry.gouge.weights.hexagon",
-        [](auto& p) -> auto& { return p.geometry.gouge.weight_hexagon; }));
+        [](auto& v) -> auto& { return v.params.geometry.gouge.weight_hexagon; }));
     t.push_back(number_binding(
         "geometry.gouge.weights.elongated_hexagon",
-        [](auto& p) -> auto& { return p.geometry.gouge.weight_elongated_hexagon; }));
+        [](auto& v) -> auto& { return v.params.geometry.gouge.weight_elongated_hexagon; }));
     t.push_back(number_binding(
-        "material.mu", [](auto& p) -> auto& { return p.material.mu; }));
+        "material.mu", [](auto& v) -> auto& { return v.params.material.mu; }));
     t.push_back(number_binding(
-        "material.viscosity", [](auto& p) -> auto& { return p.material.viscosity; }));
+        "material.viscosity", [](auto& v) -> auto& { return v.params.material.viscosity; }));
     t.push_back(break_binding(
-        "material.r_break.block", [](auto& p) -> auto& { return p.material.r_break.block; }));
+        "material.r_break.block",
+        [](auto& v) -> auto& { return v.params.material.r_break.block; }));
     t.push_back(break_binding(
-        "material.r_break.grain", [](auto& p) -> auto& { return p.material.r_break.grain; }));
+        "material.r_break.grain",
+        [](auto& v) -> auto& { return v.params.material.r_break.grain; }));
     t.push_back(break_binding(
         "material.r_break.between_grains",
-        [](auto& p) -> auto& { return p.material.r_break.between_grains; }));
+        [](auto& v) -> auto& { return v.params.material.r_break.between_grains; }));
     t.push_back(break_binding(
         "material.r_break.gouge_block",
-        [](auto& p) -> auto& { return p.material.r_break.gouge_block; }));
+        [](auto& v) -> auto& { return v.params.material.r_break.gouge_block; }));
     t.push_back(number_binding(
-        "loading.sigma_n_mpa", [](auto& p) -> auto& { return p.loading.sigma_n_mpa; }));
+        "loading.sigma_n_mpa", [](auto& v) -> auto& { return v.params.loading.sigma_n_mpa; }));
     t.push_back(number_binding(
-        "loading.rho_kg_m3", [](auto& p) -> auto& { return p.loading.rho_kg_m3; }));
+        "loading.rho_kg_m3", [](auto& v) -> auto& { return v.params.loading.rho_kg_m3; }));
     t.push_back(number_binding(
-        "loading.vp_km_s", [](auto& p) -> auto& { return p.loading.vp_km_s; }));
+        "loading.vp_km_s", [](auto& v) -> auto& { return v.params.loading.vp_km_s; }));
     t.push_back(number_binding(
-        "loading.plate_speed_vp", [](auto& p) -> auto& { return p.loading.plate_speed_vp; }));
+        "loading.plate_speed_vp",
+        [](auto& v) -> auto& { return v.params.loading.plate_speed_vp; }));
     t.push_back(enum_binding("loading.normal_load_mode",
-                             [](auto& p) -> auto& { return p.loading.mode; },
+                             [](auto& v) -> auto& { return v.params.loading.mode; },
                              {LoadMode::independent, LoadMode::symmetric}));
-    t.push_back(enum_binding("friction.method", [](auto& p) -> auto& { return p.friction.method; },
+    t.push_back(enum_binding("friction.method",
+                             [](auto& v) -> auto& { return v.params.friction.method; },
                              {FrictionMethod::none, FrictionMethod::iterative,
                               FrictionMethod::cundall, FrictionMethod::lsm}));
     t.push_back(integer_binding(
         "friction.iterative.max_iterations",
-        [](auto& p) -> auto& { return p.friction.iterative.max_iterations; }));
+        [](auto& v) -> auto& { return v.params.friction.iterative.max_iterations; }));
     t.push_back(number_binding(
-        "friction.cundall.ks", [](auto& p) -> auto& { return p.friction.cundall.ks; }));
+        "friction.cundall.ks", [](auto& v) -> auto& { return v.params.friction.cundall.ks; }));
     t.push_back(number_binding(
-        "friction.cundall.c", [](auto& p) -> auto& { return p.friction.cundall.c; }));
+        "friction.cundall.c", [](auto& v) -> auto& { return v.params.friction.cundall.c; }));
     t.push_back(boolean_binding(
         "friction.cundall.enforce_dt_bound",
-        [](auto& p) -> auto& { return p.friction.cundall.enforce_dt_bound; }));
+        [](auto& v) -> auto& { return v.run.checks.enforce_cundall_dt_bound; }));
     t.push_back(integer_binding(
         "friction.lsm.max_newton_iterations",
-        [](auto& p) -> auto& { return p.friction.lsm.max_newton_iterations; }));
+        [](auto& v) -> auto& { return v.params.friction.lsm.max_newton_iterations; }));
     t.push_back(integer_binding(
         "friction.lsm.max_state_iterations",
-        [](auto& p) -> auto& { return p.friction.lsm.max_state_iterations; }));
+        [](auto& v) -> auto& { return v.params.friction.lsm.max_state_iterations; }));
     t.push_back(number_binding(
         "friction.lsm.slip_tolerance",
-        [](auto& p) -> auto& { return p.friction.lsm.slip_tolerance; }));
-    t.push_back(enum_binding("time.policy", [](auto& p) -> auto& { return p.time.policy; },
+        [](auto& v) -> auto& { return v.params.friction.lsm.slip_tolerance; }));
+    t.push_back(enum_binding("time.policy", [](auto& v) -> auto& { return v.params.time.policy; },
                              {DtPolicy::fixed, DtPolicy::adaptive}));
     t.push_back(number_binding(
-        "time.dt", [](auto& p) -> auto& { return p.time.dt; }));
+        "time.dt", [](auto& v) -> auto& { return v.params.time.dt; }));
     t.push_back(number_binding(
-        "time.duration", [](auto& p) -> auto& { return p.time.duration; }));
+        "time.duration", [](auto& v) -> auto& { return v.run.duration; }));
     t.push_back(boolean_binding(
-        "time.allow_unstable_dt", [](auto& p) -> auto& { return p.time.allow_unstable_dt; }));
+        "time.allow_unstable_dt", [](auto& v) -> auto& { return v.run.checks.allow_unstable_dt; }));
     t.push_back(number_binding(
-        "time.step_limit_margin", [](auto& p) -> auto& { return p.time.step_limit_margin; }));
+        "time.step_limit_margin", [](auto& v) -> auto& { return v.run.checks.step_limit_margin; }));
     t.push_back(number_binding(
-        "limits.max_energy_error", [](auto& p) -> auto& { return p.limits.max_energy_error; }));
+        "limits.max_energy_error",
+        [](auto& v) -> auto& { return v.params.limits.max_energy_error; }));
     t.push_back(number_binding(
-        "limits.max_speed", [](auto& p) -> auto& { return p.limits.max_speed; }));
+        "limits.max_speed", [](auto& v) -> auto& { return v.params.limits.max_speed; }));
     t.push_back(number_binding(
-        "time.adaptive.dt0", [](auto& p) -> auto& { return p.time.adaptive.dt0; }));
+        "time.adaptive.dt0", [](auto& v) -> auto& { return v.params.time.adaptive.dt0; }));
     t.push_back(number_binding(
-        "time.adaptive.dt_min", [](auto& p) -> auto& { return p.time.adaptive.dt_min; }));
+        "time.adaptive.dt_min", [](auto& v) -> auto& { return v.params.time.adaptive.dt_min; }));
     t.push_back(number_binding(
-        "time.adaptive.dt_max", [](auto& p) -> auto& { return p.time.adaptive.dt_max; }));
+        "time.adaptive.dt_max", [](auto& v) -> auto& { return v.params.time.adaptive.dt_max; }));
     t.push_back(number_binding(
-        "time.adaptive.K", [](auto& p) -> auto& { return p.time.adaptive.K; }));
+        "time.adaptive.K", [](auto& v) -> auto& { return v.params.time.adaptive.K; }));
     t.push_back(number_binding(
-        "time.adaptive.K_prime", [](auto& p) -> auto& { return p.time.adaptive.K_prime; }));
+        "time.adaptive.K_prime", [](auto& v) -> auto& { return v.params.time.adaptive.K_prime; }));
     t.push_back(number_binding(
-        "time.adaptive.gamma1", [](auto& p) -> auto& { return p.time.adaptive.gamma1; }));
+        "time.adaptive.gamma1", [](auto& v) -> auto& { return v.params.time.adaptive.gamma1; }));
     t.push_back(number_binding(
-        "time.adaptive.gamma2", [](auto& p) -> auto& { return p.time.adaptive.gamma2; }));
+        "time.adaptive.gamma2", [](auto& v) -> auto& { return v.params.time.adaptive.gamma2; }));
     t.push_back(number_binding(
-        "output.sample_interval", [](auto& p) -> auto& { return p.output.sample_interval; }));
+        "output.sample_interval", [](auto& v) -> auto& { return v.run.output.sample_interval; }));
     t.push_back(number_binding(
-        "output.event_min_drop", [](auto& p) -> auto& { return p.output.event_min_drop; }));
+        "output.event_min_drop", [](auto& v) -> auto& { return v.run.output.event_min_drop; }));
     t.push_back(number_binding(
-        "output.snapshot_interval", [](auto& p) -> auto& { return p.output.snapshot_interval; }));
+        "output.snapshot_interval",
+        [](auto& v) -> auto& { return v.run.output.snapshot_interval; }));
     t.push_back(number_binding(
         "checkpoint.every_model_time",
-        [](auto& p) -> auto& { return p.checkpoint.every_model_time; }));
+        [](auto& v) -> auto& { return v.run.checkpoint.every_model_time; }));
     t.push_back(number_binding(
         "checkpoint.every_wall_seconds",
-        [](auto& p) -> auto& { return p.checkpoint.every_wall_seconds; }));
+        [](auto& v) -> auto& { return v.run.checkpoint.every_wall_seconds; }));
     t.push_back(integer_binding(
-        "checkpoint.keep", [](auto& p) -> auto& { return p.checkpoint.keep; }));
+        "checkpoint.keep", [](auto& v) -> auto& { return v.run.checkpoint.keep; }));
     return t;
 }
 
@@ -609,8 +616,8 @@ const std::vector<Binding>& scenario_bindings() {
     return table;
 }
 
-lsm::Params params_from_resolved(const json& resolved) {
-    lsm::Params p;
+ScenarioValues values_from_resolved(const json& resolved) {
+    ScenarioValues p;
     for (const auto& b : scenario_bindings()) {
         const json* v = &resolved;
         for (const auto& key : split_key_path(b.path)) {
@@ -650,7 +657,7 @@ void check_cundall_step(LoadedScenario& sc) {
                             std::to_string(bound) +
                             " for K_s = " + std::to_string(p.friction.cundall.ks) +
                             ", c = " + std::to_string(p.friction.cundall.c);
-    if (p.friction.cundall.enforce_dt_bound)
+    if (sc.run.checks.enforce_cundall_dt_bound)
         throw scenario_error_at(sc, "time.dt", msg + " (friction.cundall.enforce_dt_bound is set)");
     sc.warnings.push_back(msg);
 }
@@ -698,7 +705,7 @@ LoadedScenario load_scenario_text(const std::string& text, const std::string& di
         throw ScenarioError(e.where, e.key_path, e.message);
     }
     check_semantics(out.resolved, out.locations, src);
-    out.params = params_from_resolved(out.resolved);
+    static_cast<ScenarioValues&>(out) = values_from_resolved(out.resolved);
     check_cundall_step(out);
     // The default friction.method is 'none' (a frictionless fault, for tests of the lattice):
     // a scenario that never says so is told, so that mu is not silently unused.

@@ -1,4 +1,5 @@
-// Scenario loading: YAML text -> validated, defaulted document -> lsm::Params.
+// Scenario loading: YAML text -> validated, defaulted document -> lsm::Params (what the core
+// reads) and RunSettings (what only the runner reads).
 //
 // The schema compiled in from schemas/scenario.schema.json is the contract (see schema.hpp for
 // the typing rules and docs/SCENARIO.md for the reference). Every problem with a scenario is a
@@ -41,8 +42,47 @@ inline constexpr std::size_t kMaxScenarioBytes = 4u * 1024u * 1024u;
 // Largest lattice the loader lets through (nx * 2 * block_rows particles).
 inline constexpr long long kMaxParticles = 16'777'216;
 
-struct LoadedScenario {
+// What only the runner reads of a scenario; the core never sees it. Units are model units.
+// Every default must equal the schema's (ScenarioSchema.DefaultsMatchParams).
+struct OutputSettings {
+    double sample_interval = 10.0;   // model time between samples of mu_f and the ledger
+    double event_min_drop = 0.05;    // lowest edge of the event-size histogram (not detection)
+    double snapshot_interval = 0.0;  // model time between particle snapshots (0: none)
+};
+
+struct CheckpointSettings {
+    double every_model_time = 10000.0;  // model time between checkpoints (0: off)
+    double every_wall_seconds = 600.0;  // wall-clock seconds between checkpoints (0: off)
+    int keep = 3;                       // newest checkpoints kept
+};
+
+// How the checks of the step against its stability limits answer (the loader's and
+// step_limit.hpp's): refuse, or warn.
+struct StepCheckSettings {
+    bool allow_unstable_dt = false;   // time.allow_unstable_dt: accept dt >= 2/sqrt(6) and dt at
+                                      // or above the measured step limit (stability studies)
+    double step_limit_margin = 0.01;  // time.step_limit_margin: warn within this fraction of
+                                      // the measured step limit (lsm/stability.hpp)
+    bool enforce_cundall_dt_bound = false;  // friction.cundall.enforce_dt_bound: refuse a run
+                                            // whose dt/2 violates Eq. 38 (else warn)
+};
+
+struct RunSettings {
+    std::string name = "unnamed";  // names the output directory runs/<name> and the summary
+    double duration = 20000.0;     // time.duration: model time to simulate
+    OutputSettings output;
+    CheckpointSettings checkpoint;
+    StepCheckSettings checks;
+};
+
+// A scenario's values: the core's and the runner's, both filled from the resolved document by
+// the one binding table (scenario_bindings()).
+struct ScenarioValues {
     lsm::Params params;
+    RunSettings run;
+};
+
+struct LoadedScenario : ScenarioValues {
     std::string source;       // file path or display name
     std::string text;         // the original YAML text
     nlohmann::json resolved;  // validated document with defaults filled in and --set applied
@@ -70,21 +110,22 @@ ScenarioError scenario_error_at(const LoadedScenario& scenario, const std::strin
 // The compiled-in schema, parsed.
 nlohmann::json scenario_schema();
 
-// Resolved document -> Params. Every bound path must be present (std::invalid_argument
-// otherwise); the document is assumed valid (it came from the loader or a checkpoint).
-lsm::Params params_from_resolved(const nlohmann::json& resolved);
+// Resolved document -> Params and RunSettings. Every bound path must be present
+// (std::invalid_argument otherwise); the document is assumed valid (it came from the loader or
+// a checkpoint).
+ScenarioValues values_from_resolved(const nlohmann::json& resolved);
 
-// One schema leaf and the lsm::Params field it fills. The table is the single mapping between
-// the resolved document and Params; the tests walk it to check the schema against the C++
-// defaults.
+// One schema leaf and the field of lsm::Params or RunSettings it fills. The table is the single
+// mapping between the resolved document and the two; the tests walk it to check the schema
+// against the C++ defaults.
 struct Binding {
-    std::string path;                                              // "material.mu"
-    std::function<void(lsm::Params&, const nlohmann::json&)> set;  // resolved value -> Params
-    std::function<nlohmann::json(const lsm::Params&)> get;         // Params -> resolved form
+    std::string path;                                                 // "material.mu"
+    std::function<void(ScenarioValues&, const nlohmann::json&)> set;  // resolved value -> field
+    std::function<nlohmann::json(const ScenarioValues&)> get;         // field -> resolved form
     std::vector<std::string> enum_values;  // enum fields: lsm::to_string of every enumerator
 
-    // get() of a default-constructed Params: +infinity as "unbreakable", enums as strings.
-    nlohmann::json cpp_default() const { return get(lsm::Params{}); }
+    // get() of default-constructed values: +infinity as "unbreakable", enums as strings.
+    nlohmann::json cpp_default() const { return get(ScenarioValues{}); }
 };
 const std::vector<Binding>& scenario_bindings();
 

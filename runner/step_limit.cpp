@@ -35,7 +35,7 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     c.limit = std::min(c.limit_initial, c.limit_loaded);
     if (!(c.limit > 0.0)) return c;  // nothing can vibrate
 
-    const double margin = p.time.step_limit_margin;
+    const double margin = sc.run.checks.step_limit_margin;
     auto check = [&](const std::string& key, double dt) {
         const std::string what = key + " = " + number(dt) + " ";
         const std::string limit = "the step limit 2/omega_max = " + number(c.limit) +
@@ -44,7 +44,7 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
                                   "; velocity Verlet is unstable above it)";
         if (dt >= c.limit) {
             const std::string msg = what + "is above " + limit;
-            if (!p.time.allow_unstable_dt)
+            if (!sc.run.checks.allow_unstable_dt)
                 throw scenario_error_at(sc, key,
                                         msg + "; set time.allow_unstable_dt to run it anyway");
             c.warnings.push_back(msg + " (time.allow_unstable_dt is set: expect a blow-up)");
@@ -65,15 +65,16 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     return c;
 }
 
-std::string check_step_limit_now(const Params& p, const Model& m, const State& s,
+std::string check_step_limit_now(const ScenarioValues& v, const Model& m, const State& s,
                                  const std::vector<std::string>& warnings) {
+    const Params& p = v.params;
     StabilityOptions opt;
     opt.cundall_springs = false;  // as at the start (check_step_limit)
     const double limit = estimate_stability(m, s, opt).dt_limit;
     if (!(limit > 0.0)) return "";
     const bool fixed = p.time.policy == DtPolicy::fixed;
     const double dt = fixed ? p.time.dt : p.time.adaptive.dt_max;
-    const double margin = p.time.step_limit_margin;
+    const double margin = v.run.checks.step_limit_margin;
     const bool above = dt >= limit;
     if (!above && dt < (1.0 - margin) * limit) return "";
     const std::string kind = above ? "is above the step limit measured at t = "

@@ -35,7 +35,7 @@ inline constexpr std::int64_t kStepLimitCheckSteps = 10000;
 // the same steps). Returns a warning, or "" if the step keeps time.step_limit_margin below the
 // limit or the same kind of warning (within the margin, above the limit) is already in
 // `warnings`: each kind is given once per run.
-std::string check_step_limit_now(const Params& p, const Model& m, const State& s,
+std::string check_step_limit_now(const ScenarioValues& v, const Model& m, const State& s,
                                  const std::vector<std::string>& warnings);
 
 // A numerical failure's message, followed by the step-limit warnings of the run if there are

@@ -201,7 +201,8 @@ nlohmann::json size_distribution(const std::vector<SlipEvent>& events, double mi
     return size_bins;
 }
 
-nlohmann::json events_section(const Model& m, const EventDetector& detector) {
+// min_drop: output.event_min_drop, the size histogram's lowest edge.
+nlohmann::json events_section(const Model& m, const EventDetector& detector, double min_drop) {
     const std::vector<SlipEvent>& events = detector.events();
     const Params& p = m.params;
     const EventRule rule = EventRule::of(m);
@@ -211,7 +212,7 @@ nlohmann::json events_section(const Model& m, const EventDetector& detector) {
     for (const SlipEvent& e : events) {
         drop_sum += e.drop();
         drop_max = std::max(drop_max, e.drop());
-        if (e.drop() < p.output.event_min_drop) ++below;
+        if (e.drop() < min_drop) ++below;
         if (ev.size() < 1000)
             ev.push_back({{"t_start", e.t_start},
                           {"t_end", e.t_end},
@@ -252,11 +253,11 @@ nlohmann::json events_section(const Model& m, const EventDetector& detector) {
           {"quiet_speed", rule.quiet_speed},
           {"min_slip", rule.min_slip},
           {"heat_required", rule.heat_required}}},
-        {"min_drop", p.output.event_min_drop},
+        {"min_drop", min_drop},
         {"below_min_drop", below},
         {"stress_drop_mean", events.empty() ? 0.0 : drop_sum / n_ev},
         {"stress_drop_max", drop_max},
-        {"size_distribution", size_distribution(events, p.output.event_min_drop, drop_max)},
+        {"size_distribution", size_distribution(events, min_drop, drop_max)},
         {"recurrence_mean", rec_mean},
         {"recurrence_std", rec_std},
         {"list", ev},
@@ -297,7 +298,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     const double wall = inv.wall_seconds;
     nlohmann::json j;
     j["format"] = "lsm-summary/1";
-    j["scenario"] = {{"name", p.name}, {"sha256", sc.sha256}, {"source", sc.source}};
+    j["scenario"] = {{"name", sc.run.name}, {"sha256", sc.sha256}, {"source", sc.source}};
     j["model"] = model_section(m);
     j["dt"] = dt_section(p, s);
     j["run"] = {
@@ -333,7 +334,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     j["heat"]["mu_h"] = hf.mu_h;
     j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
     j["heat"]["mu_h_cycles"] = hf.cycles;
-    j["events"] = events_section(m, prog.events);
+    j["events"] = events_section(m, prog.events, sc.run.output.event_min_drop);
     j["bonds"] = bonds_section(m, s);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);

@@ -171,7 +171,7 @@ void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
                  const SweepOptions& o, const std::vector<std::string>& status) {
     nlohmann::json idx;
     idx["format"] = "lsm-sweep-index/1";
-    idx["scenario"] = sc.params.name;
+    idx["scenario"] = sc.run.name;
     idx["scenario_sha256"] = sc.sha256;
     idx["mode"] = sc.resolved["sweep"]["mode"];
     idx["cases"] = nlohmann::json::array();
@@ -282,14 +282,14 @@ void write_slurm_script(const std::string& path, const LoadedScenario& sc,
     if (ec) throw OutputError("cannot create " + out + ": " + ec.message());
     const bool array = !cases.empty();
     std::string s = "#!/bin/bash\n";
-    s += array ? "# Slurm job array for the sweep of " + sc.params.name + " (" +
+    s += array ? "# Slurm job array for the sweep of " + sc.run.name + " (" +
                      std::to_string(cases.size()) +
                      " cases): one case per array task, in the layout of lsm-runner's own "
                      "sweep\n# (case_NNN under the output directory). Re-submitting resumes "
                      "unfinished cases.\n"
-               : "# Slurm job for the scenario " + sc.params.name +
+               : "# Slurm job for the scenario " + sc.run.name +
                      ". Re-submitting (or a requeue) resumes it from its newest checkpoint.\n";
-    s += "#SBATCH --job-name=lsm-" + sc.params.name + "\n";
+    s += "#SBATCH --job-name=lsm-" + sc.run.name + "\n";
     if (array) s += "#SBATCH --array=0-" + std::to_string(cases.size() - 1) + "\n";
     s += "#SBATCH --cpus-per-task=" + std::to_string(o.threads) + "\n";
     for (const std::string& opt : o.slurm_options) {

@@ -1,6 +1,9 @@
 // Scenario parameters as the core library sees them: plain values with units and the paper
-// equation each comes from (Place & Mora 1999). No file format appears here: the runner fills
-// this struct from a validated YAML scenario (runner/scenario.cpp); tests fill it in code.
+// equation each comes from (Place & Mora 1999), and nothing the core does not read. No file
+// format appears here: the runner fills this struct from a validated YAML scenario
+// (runner/scenario.cpp); tests fill it in code. What only the runner reads (the run's name and
+// length, its outputs and checkpoints, the start checks' policies) is in runner/scenario.hpp's
+// RunSettings.
 //
 // Units: model units r0 = 1 (lattice spacing), k = 1 (bond stiffness), M = 1 (particle mass),
 // hence time unit sqrt(M/k). The only non-model inputs are sigma_n (MPa), rho (kg/m^3) and
@@ -13,7 +16,6 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <string>
 
 namespace lsm {
 
@@ -87,9 +89,8 @@ struct IterativeParams {
 };
 
 struct CundallParams {
-    double ks = 1.0;                // joint (shear) stiffness K_s (Eq. 33), units of k
-    double c = 0.2;                 // safety factor of the stability bound (Eq. 38)
-    bool enforce_dt_bound = false;  // refuse a run whose dt/2 violates Eq. 38 (else warn)
+    double ks = 1.0;  // joint (shear) stiffness K_s (Eq. 33), units of k
+    double c = 0.2;   // safety factor of the stability bound (Eq. 38)
 };
 
 struct LsmParams {
@@ -118,25 +119,9 @@ struct AdaptiveParams {
 
 struct TimeParams {
     DtPolicy policy = DtPolicy::fixed;
-    double dt = 0.1;            // fixed policy: the step; adaptive: the first step. Stable below
-                                // 2/sqrt(6) (lattice vibration limit)
-    double duration = 20000.0;  // model time to simulate
-    bool allow_unstable_dt = false;   // accept dt >= 2/sqrt(6) (stability studies)
-    double step_limit_margin = 0.01;  // warn within this fraction of the measured step limit
-                                      // (lsm/stability.hpp; the runner's start check)
+    double dt = 0.1;  // fixed policy: the step; adaptive: the first step. Stable below
+                      // 2/sqrt(6) (lattice vibration limit)
     AdaptiveParams adaptive;
-};
-
-struct OutputParams {
-    double sample_interval = 10.0;   // model time between samples of mu_f and the ledger
-    double event_min_drop = 0.05;    // lowest edge of the event-size histogram (not detection)
-    double snapshot_interval = 0.0;  // model time between particle snapshots (0: none)
-};
-
-struct CheckpointParams {
-    double every_model_time = 10000.0;  // model time between checkpoints (0: off)
-    double every_wall_seconds = 600.0;  // wall-clock seconds between checkpoints (0: off)
-    int keep = 3;                       // newest checkpoints kept
 };
 
 // Blow-up detection (the run stops with a NumericalFailure).
@@ -146,14 +131,11 @@ struct LimitParams {
 };
 
 struct Params {
-    std::string name = "unnamed";
     GeometryParams geometry;
     MaterialParams material;
     LoadingParams loading;
     FrictionParams friction;
     TimeParams time;
-    OutputParams output;
-    CheckpointParams checkpoint;
     LimitParams limits;
 };
 

@@ -20,7 +20,6 @@ namespace {
 
 Params busy_fault() {
     Params p;
-    p.name = "busy";
     p.geometry.nx = 16;
     p.geometry.block_rows = 6;
     p.material.r_break.block = 1.02;  // weak: bonds break early

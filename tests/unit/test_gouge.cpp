@@ -18,7 +18,6 @@ namespace {
 // The paper's gouge set-up (Fig. 13) at a quarter of the width: 64 x (2 x 12 + 24) particles.
 Params gouge_params(std::int64_t seed = 1) {
     Params p;
-    p.name = "gouge_test";
     p.geometry.nx = 64;
     p.geometry.block_rows = 12;
     p.geometry.seed = seed;

@@ -292,7 +292,6 @@ TEST(Ledger, ViscousDissipationEqualsEv) {
 namespace {
 Params small_fault(double dt = 0.1) {
     Params p;
-    p.name = "small_fault";
     p.geometry.nx = 16;
     p.geometry.block_rows = 8;
     p.material.mu = 0.8;

@@ -50,7 +50,6 @@ std::string combo_name(const Combo& c) {
 // that the step varies inside (dt_min, dt_max) and the rule's memory matters.
 Params busy(const Combo& c) {
     Params p;
-    p.name = "busy";
     p.geometry.nx = 16;
     p.geometry.block_rows = 6;
     p.material.r_break.block = 1.02;

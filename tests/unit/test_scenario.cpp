@@ -69,7 +69,8 @@ TEST(ScenarioSchema, DefaultsMatchParams) {
     const std::vector<std::string> leaves = lsm::io::schema_leaf_paths(schema);
     ASSERT_FALSE(leaves.empty());
 
-    // Every schema leaf has a binding, unless the schema says it is not passed to the core.
+    // Every schema leaf has a binding (to Params or RunSettings), unless the schema says it has
+    // none (x-params: false).
     std::set<std::string> leaf_set(leaves.begin(), leaves.end());
     for (const auto& path : leaves) {
         const json* s = lsm::io::schema_at(schema, path);
@@ -164,13 +165,13 @@ TEST(ScenarioSchema, ValidatorRefusesUnsupportedKeywords) {
 
 TEST(ScenarioLoad, MinimalGivesDefaultParams) {
     const auto s = lsm::io::load_scenario_text("name: x\n", "minimal.yaml");
-    EXPECT_EQ(s.params.name, "x");
+    EXPECT_EQ(s.run.name, "x");
     EXPECT_EQ(s.source, "minimal.yaml");
     EXPECT_EQ(s.text, "name: x\n");
     EXPECT_EQ(s.resolved["description"], "");
     for (const auto& b : lsm::io::scenario_bindings()) {
         if (b.path == "name") continue;
-        EXPECT_EQ(b.get(s.params), b.cpp_default()) << b.path;
+        EXPECT_EQ(b.get(s), b.cpp_default()) << b.path;
     }
     // Defaults are stored with their schema type: 300 is a double, 64 an integer.
     EXPECT_TRUE(s.resolved["loading"]["sigma_n_mpa"].is_number_float());
@@ -183,7 +184,7 @@ TEST(ScenarioLoad, FullScenarioRoundTrips) {
     const fs::path p = data_dir() / "good_scenarios" / "full.yaml";
     const auto s = lsm::io::load_scenario_file(p.string());
     const lsm::Params& q = s.params;
-    EXPECT_EQ(q.name, "full-E1.variant_2");
+    EXPECT_EQ(s.run.name, "full-E1.variant_2");
     EXPECT_EQ(q.geometry.nx, 128);
     EXPECT_EQ(q.geometry.block_rows, 16);
     EXPECT_EQ(q.material.mu, 0.42);
@@ -197,12 +198,12 @@ TEST(ScenarioLoad, FullScenarioRoundTrips) {
     EXPECT_EQ(q.friction.method, lsm::FrictionMethod::lsm);
     EXPECT_EQ(q.time.policy, lsm::DtPolicy::fixed);
     EXPECT_EQ(q.time.dt, 0.05);
-    EXPECT_EQ(q.time.duration, 500.0);
-    EXPECT_EQ(q.output.sample_interval, 2.5);
+    EXPECT_EQ(s.run.duration, 500.0);
+    EXPECT_EQ(s.run.output.sample_interval, 2.5);
     EXPECT_EQ(s.resolved["description"], "every field set to a non-default value");
-    // Resolved -> Params -> resolved is the identity on every bound leaf.
-    const lsm::Params again = lsm::io::params_from_resolved(s.resolved);
-    for (const auto& b : lsm::io::scenario_bindings()) EXPECT_EQ(b.get(again), b.get(q)) << b.path;
+    // Resolved -> Params and RunSettings -> resolved is the identity on every bound leaf.
+    const lsm::io::ScenarioValues again = lsm::io::values_from_resolved(s.resolved);
+    for (const auto& b : lsm::io::scenario_bindings()) EXPECT_EQ(b.get(again), b.get(s)) << b.path;
     // Where keys were written is recorded, e.g. for errors the core raises later.
     ASSERT_TRUE(s.locations.count("friction.method"));
     const auto e = lsm::io::scenario_error_at(s, "friction.method", "not implemented yet");
@@ -226,13 +227,14 @@ TEST(ScenarioLoad, UnbreakableIsInfinity) {
         "name: x\nmaterial:\n  r_break:\n    block: unbreakable\n", "t");
     EXPECT_TRUE(std::isinf(s.params.material.r_break.block));
     EXPECT_EQ(s.resolved["material"]["r_break"]["block"], "unbreakable");
-    EXPECT_EQ(lsm::io::params_from_resolved(s.resolved).material.r_break.block, lsm::kUnbreakable);
+    EXPECT_EQ(lsm::io::values_from_resolved(s.resolved).params.material.r_break.block,
+              lsm::kUnbreakable);
 }
 
 TEST(ScenarioLoad, StringFieldsTakeAnyScalar) {
     // YAML would read these as a number and a boolean; the schema says string, so they are text.
     const auto s = lsm::io::load_scenario_text("name: 123\ndescription: yes\n", "t");
-    EXPECT_EQ(s.params.name, "123");
+    EXPECT_EQ(s.run.name, "123");
     EXPECT_EQ(s.resolved["description"], "yes");
 }
 
@@ -262,7 +264,7 @@ TEST(ScenarioLoad, HashIsCanonical) {
 }
 
 TEST(ScenarioLoad, ByteOrderMarkIsAccepted) {
-    EXPECT_EQ(lsm::io::load_scenario_text("\xEF\xBB\xBFname: x\n", "bom").params.name, "x");
+    EXPECT_EQ(lsm::io::load_scenario_text("\xEF\xBB\xBFname: x\n", "bom").run.name, "x");
 }
 
 TEST(ScenarioLoad, ParticleLimitIsInclusive) {
@@ -303,7 +305,7 @@ TEST(ScenarioSet, CreatesMissingSectionsAndRequiredKeys) {
         lsm::io::load_scenario_text("geometry: {nx: 16}\n", "t",
                                     {"name=from-cli", "material.r_break.block=unbreakable",
                                      "time.dt=0.05", "geometry.block_rows=8"});
-    EXPECT_EQ(s.params.name, "from-cli");
+    EXPECT_EQ(s.run.name, "from-cli");
     EXPECT_TRUE(std::isinf(s.params.material.r_break.block));
     EXPECT_EQ(s.params.time.dt, 0.05);
     EXPECT_EQ(s.params.geometry.nx, 16);

@@ -181,7 +181,6 @@ TEST(StepLimit, VerletBlowsUpJustAboveTheMeasuredLimitAndNotJustBelow) {
     p.limits.max_energy_error = 1e300;  // judged here by the kinetic energy
     p.limits.max_speed = 1e300;
     p.time.policy = DtPolicy::fixed;
-    p.time.allow_unstable_dt = true;
     const double az = 0.5 * std::sqrt(3.0) * (1.0 + ezz), r = std::hypot(0.5, az);
     const double fn = 2.0 * (1.0 - r) * az / r;
     // sigma_n for F_n: Eq. 92 is linear in sigma_n.
