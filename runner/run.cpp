@@ -54,6 +54,35 @@ void start_warnings(const StepLimitCheck& limit, const LoadedScenario& sc, bool 
         }
 }
 
+// A resumed run of a scenario that has already completed: nothing to do; the summary of the
+// run that did the work stays as it is.
+nlohmann::json completed_summary(const OutputDir& dir, bool quiet) {
+    if (!quiet)
+        std::fprintf(stderr, "lsm-runner: %s is a completed run of this scenario\n",
+                     dir.summary_path().c_str());
+    return nlohmann::json::parse(read_regular_file(dir.summary_path(), 64u << 20));
+}
+
+// The State and progress to step from: the newest usable checkpoint, or the fresh start.
+void start_or_resume(const LoadedScenario& sc, const RunOptions& opt, const OutputDir& dir,
+                     Simulation& sim, RunProgress& prog) {
+    if (opt.resume)
+        resume_from_newest(sc, dir.checkpoints(), sim, prog, opt.quiet);
+    else
+        prepare_fresh_start(sc, dir.checkpoints(), fs::exists(dir.summary_path()));
+    // A stale summary must not survive a run that fails; removed only now that the run is
+    // going to step (a refused resume leaves it).
+    std::error_code ec;
+    fs::remove(dir.summary_path(), ec);
+}
+
+// After a stop signal's checkpoint: the run ends (exit 5).
+[[noreturn]] void stop_interrupted(const State& s) {
+    throw Interrupted("interrupted by signal " + std::to_string(g_stop_signal) + " at step " +
+                      std::to_string(s.step) + ", t = " + std::to_string(s.time) +
+                      "; checkpoint written, continue with --resume");
+}
+
 // The outputs written once the steps are done: the summary last, so that a summary is there
 // only when everything else is.
 nlohmann::json write_final_outputs(const LoadedScenario& sc, const RunOptions& opt,
@@ -81,7 +110,6 @@ bool completed_run_of(const std::string& out_dir, const std::string& scenario_sh
 volatile std::sig_atomic_t g_stop_signal = 0;
 
 nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
-    const double duration = sc.run.duration;
     omp_set_num_threads(opt.threads);
     check_memory(sc);  // before anything is allocated or written
     // Built before anything is written: a step above the lattice's measured limit is refused
@@ -89,27 +117,15 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     Simulation sim(build_two_blocks(sc.params));
     const StepLimitCheck step_limit = check_step_limit(sc, sim.model(), sim.state());
     const OutputDir dir(opt.out_dir, opt.quiet);
-    if (opt.resume && completed_run_of(opt.out_dir, sc.sha256)) {
-        // Nothing to do; the summary of the run that did the work stays as it is.
-        if (!opt.quiet)
-            std::fprintf(stderr, "lsm-runner: %s is a completed run of this scenario\n",
-                         dir.summary_path().c_str());
-        return nlohmann::json::parse(read_regular_file(dir.summary_path(), 64u << 20));
-    }
-
+    if (opt.resume && completed_run_of(opt.out_dir, sc.sha256))
+        return completed_summary(dir, opt.quiet);
     RunProgress prog;
     start_warnings(step_limit, sc, opt.quiet, prog);  // a resumed run has them from its start
-    if (opt.resume)
-        resume_from_newest(sc, dir.checkpoints(), sim, prog, opt.quiet);
-    else
-        prepare_fresh_start(sc, dir.checkpoints(), fs::exists(dir.summary_path()));
-    // A stale summary must not survive a run that fails; removed only now that the run is
-    // going to step (a refused resume leaves it).
-    std::error_code ec;
-    fs::remove(dir.summary_path(), ec);
+    start_or_resume(sc, opt, dir, sim, prog);
 
     const auto t0 = Clock::now();
     const std::int64_t step0 = sim.state().step;
+    const double duration = sc.run.duration;
     const SeriesSampler sampler(sc);
     const EventRecorder events(sim.model());
     SnapshotWriter snapshots(dir.path(), sc, sim.state());
@@ -127,11 +143,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
         step_limit_monitor.after_step(sim, prog);
         if (checkpoints.due(sim.state(), now, g_stop_signal != 0)) {
             checkpoints.write(sim, prog, now);
-            if (g_stop_signal)
-                throw Interrupted("interrupted by signal " + std::to_string(g_stop_signal) +
-                                  " at step " + std::to_string(sim.state().step) +
-                                  ", t = " + std::to_string(sim.state().time) +
-                                  "; checkpoint written, continue with --resume");
+            if (g_stop_signal) stop_interrupted(sim.state());
         }
         progress.after_step(sim, now);
     }

@@ -262,6 +262,76 @@ std::bitset<256> escape_class(char c) {
     return b;
 }
 
+[[noreturn]] void bad_pattern(const std::string& why, const std::string& p) {
+    throw std::invalid_argument(why + " in " + p);
+}
+
+// The class starting after the '[' at p[i]; i is left after its ']'.
+std::bitset<256> parse_class(const std::string& p, std::size_t& i) {
+    std::bitset<256> bytes;
+    bool negate = false;
+    if (i < p.size() && p[i] == '^') {
+        negate = true;
+        ++i;
+    }
+    bool first = true;
+    while (i < p.size() && (p[i] != ']' || first)) {
+        first = false;
+        const int lo = static_cast<unsigned char>(p[i]);
+        if (p[i] == '\\') {
+            if (i + 1 >= p.size()) bad_pattern("trailing backslash", p);
+            bytes |= escape_class(p[i + 1]);
+            i += 2;
+            continue;
+        }
+        ++i;
+        // "a-z" is a range; a '-' first or last in the class is a literal.
+        if (i + 1 < p.size() && p[i] == '-' && p[i + 1] != ']') {
+            const int hi = static_cast<unsigned char>(p[i + 1]);
+            if (hi < lo) bad_pattern("reversed range", p);
+            for (int k = lo; k <= hi; ++k) bytes.set(static_cast<std::size_t>(k));
+            i += 2;
+        } else {
+            bytes.set(static_cast<std::size_t>(lo));
+        }
+    }
+    if (i >= p.size()) bad_pattern("unterminated character class", p);
+    ++i;  // ']'
+    if (negate) bytes.flip();
+    return bytes;
+}
+
+// The quantifier at p[i], if there is one, into a.min and a.max; i is left after it.
+void parse_quantifier(const std::string& p, std::size_t& i, PatternAtom& a) {
+    if (i >= p.size()) return;
+    const char q = p[i];
+    if (q == '*' || q == '+' || q == '?') {
+        a.min = q == '+' ? 1 : 0;
+        a.max = q == '?' ? 1 : std::numeric_limits<std::size_t>::max();
+        ++i;
+    } else if (q == '{') {
+        const std::size_t close = p.find('}', i);
+        if (close == std::string::npos) bad_pattern("unterminated {", p);
+        const std::string body = p.substr(i + 1, close - i - 1);
+        const std::size_t comma = body.find(',');
+        auto num = [&](const std::string& t) {
+            if (t.empty() ||
+                !std::all_of(t.begin(), t.end(), [](char d) { return d >= '0' && d <= '9'; }))
+                bad_pattern("bad {n,m}", p);
+            return static_cast<std::size_t>(std::stoul(t));
+        };
+        if (comma == std::string::npos) {
+            a.min = a.max = num(body);
+        } else {
+            a.min = num(body.substr(0, comma));
+            const std::string hi = body.substr(comma + 1);
+            a.max = hi.empty() ? std::numeric_limits<std::size_t>::max() : num(hi);
+            if (a.max < a.min) bad_pattern("bad {n,m}", p);
+        }
+        i = close + 1;
+    }
+}
+
 Pattern compile_pattern(const std::string& p) {
     Pattern out;
     std::size_t i = 0;
@@ -269,7 +339,6 @@ Pattern compile_pattern(const std::string& p) {
         out.anchored_start = true;
         ++i;
     }
-    auto bad = [&](const std::string& why) { throw std::invalid_argument(why + " in " + p); };
     while (i < p.size()) {
         const char c = p[i];
         if (c == '$' && i + 1 == p.size()) {
@@ -278,7 +347,7 @@ Pattern compile_pattern(const std::string& p) {
         }
         PatternAtom a;
         if (c == '\\') {
-            if (i + 1 >= p.size()) bad("trailing backslash");
+            if (i + 1 >= p.size()) bad_pattern("trailing backslash", p);
             a.bytes = escape_class(p[i + 1]);
             i += 2;
         } else if (c == '.') {
@@ -287,72 +356,14 @@ Pattern compile_pattern(const std::string& p) {
             ++i;
         } else if (c == '[') {
             ++i;
-            bool negate = false;
-            if (i < p.size() && p[i] == '^') {
-                negate = true;
-                ++i;
-            }
-            bool first = true;
-            while (i < p.size() && (p[i] != ']' || first)) {
-                first = false;
-                std::bitset<256> item;
-                int lo = static_cast<unsigned char>(p[i]);
-                if (p[i] == '\\') {
-                    if (i + 1 >= p.size()) bad("trailing backslash");
-                    item = escape_class(p[i + 1]);
-                    i += 2;
-                    a.bytes |= item;
-                    continue;
-                }
-                ++i;
-                // "a-z" is a range; a '-' first or last in the class is a literal.
-                if (i + 1 < p.size() && p[i] == '-' && p[i + 1] != ']') {
-                    const int hi = static_cast<unsigned char>(p[i + 1]);
-                    if (hi < lo) bad("reversed range");
-                    for (int k = lo; k <= hi; ++k) a.bytes.set(static_cast<std::size_t>(k));
-                    i += 2;
-                } else {
-                    a.bytes.set(static_cast<std::size_t>(lo));
-                }
-            }
-            if (i >= p.size()) bad("unterminated character class");
-            ++i;  // ']'
-            if (negate) a.bytes.flip();
+            a.bytes = parse_class(p, i);
         } else if (std::string_view("()|*+?{}^$").find(c) != std::string_view::npos) {
-            bad(std::string("unsupported or misplaced '") + c + "'");
+            bad_pattern(std::string("unsupported or misplaced '") + c + "'", p);
         } else {
             a.bytes.set(static_cast<unsigned char>(c));
             ++i;
         }
-        // Quantifier.
-        if (i < p.size()) {
-            const char q = p[i];
-            if (q == '*' || q == '+' || q == '?') {
-                a.min = q == '+' ? 1 : 0;
-                a.max = q == '?' ? 1 : std::numeric_limits<std::size_t>::max();
-                ++i;
-            } else if (q == '{') {
-                const std::size_t close = p.find('}', i);
-                if (close == std::string::npos) bad("unterminated {");
-                const std::string body = p.substr(i + 1, close - i - 1);
-                const std::size_t comma = body.find(',');
-                auto num = [&](const std::string& t) {
-                    if (t.empty() || !std::all_of(t.begin(), t.end(),
-                                                  [](char d) { return d >= '0' && d <= '9'; }))
-                        bad("bad {n,m}");
-                    return static_cast<std::size_t>(std::stoul(t));
-                };
-                if (comma == std::string::npos) {
-                    a.min = a.max = num(body);
-                } else {
-                    a.min = num(body.substr(0, comma));
-                    const std::string hi = body.substr(comma + 1);
-                    a.max = hi.empty() ? std::numeric_limits<std::size_t>::max() : num(hi);
-                    if (a.max < a.min) bad("bad {n,m}");
-                }
-                i = close + 1;
-            }
-        }
+        parse_quantifier(p, i, a);
         out.atoms.push_back(a);
     }
     return out;
@@ -748,6 +759,13 @@ class Walker {
                 const Location& here);
     json typed(const YAML::Node& node, const json& schema, Frame frame, const std::string& path,
                const Location& here);
+    json array(const YAML::Node& node, const json& schema, Frame frame, const std::string& path,
+               const Location& here);
+    static bool boolean(const YAML::Node& node, const std::string& path, const Location& here);
+    static std::string string(const YAML::Node& node, const json& schema, const std::string& path,
+                              const Location& here);
+    static void check_enum(const json& value, const std::string& shown, const json& schema,
+                           const std::string& path, const Location& here);
     json any_of(const YAML::Node& node, const json& schema, Frame frame, const std::string& path,
                 const Location& here);
     double number(const YAML::Node& node, const json& schema, const std::string& path,
@@ -866,92 +884,106 @@ json Walker::typed(const YAML::Node& node, const json& schema, Frame frame, cons
     }
     if (type == "array") {
         if (!node.IsSequence()) type_error();
-        const std::size_t n = node.size();
-        if (schema.contains("minItems") && n < schema["minItems"].get<std::size_t>())
-            throw ValidationError(
-                here, path,
-                "needs at least " + schema["minItems"].dump() + " items, got " + std::to_string(n));
-        if (schema.contains("maxItems") && n > schema["maxItems"].get<std::size_t>())
-            throw ValidationError(
-                here, path,
-                "takes at most " + schema["maxItems"].dump() + " items, got " + std::to_string(n));
-        json out = json::array();
-        std::size_t i = 0;
-        for (const auto& item : node) {
-            const std::string p = path + "[" + std::to_string(i++) + "]";
-            if (schema.contains("items"))
-                out.push_back(value(item, schema["items"], frame, p, locate(item, frame, here)));
-        }
-        return out;
+        return array(node, schema, frame, path, here);
     }
     if (!node.IsScalar()) type_error();
 
     json result;
-    std::string shown = node.Scalar();
-    if (type == "number") {
+    if (type == "number")
         result = number(node, schema, path, here);
-    } else if (type == "integer") {
+    else if (type == "integer")
         result = integer(node, schema, path, here);
-    } else if (type == "boolean") {
-        const Plain k = is_quoted(node) ? Plain::text : classify_plain(node.Scalar());
-        if (k != Plain::boolean) {
-            std::string msg = "expected true or false, got " + describe_node(node);
-            if (k == Plain::yaml11_boolean) msg += " (YAML 1.1 words are not accepted)";
-            throw ValidationError(here, path, msg);
-        }
-        const char c = node.Scalar()[0];
-        result = (c == 't' || c == 'T');
-    } else if (type == "string") {
-        const std::string& s = node.Scalar();
-        // The file is valid UTF-8 (checked before parsing), but yaml-cpp 0.7 decodes the
-        // escapes \_ and \N to the single bytes 0xA0 and 0x85, not to their UTF-8 forms
-        // (the fuzzer found this: the resolved scenario could not be written as JSON).
-        for (std::size_t i = 0; i < s.size();) {
-            const std::size_t n = utf8_sequence(s, i);
-            if (n == 0)
-                throw ValidationError(here, path,
-                                      "the string holds a byte that is not UTF-8 (the YAML "
-                                      "library decodes the escapes \\_ and \\N to such "
-                                      "bytes); write the character itself");
-            i += n;
-        }
-        const std::size_t len = utf8_length(s);
-        if (schema.contains("minLength") && len < schema["minLength"].get<std::size_t>())
-            throw ValidationError(here, path,
-                                  len == 0 ? std::string("must not be empty")
-                                           : "must be at least " + schema["minLength"].dump() +
-                                                 " characters long, got " + std::to_string(len));
-        if (schema.contains("maxLength") && len > schema["maxLength"].get<std::size_t>())
-            throw ValidationError(here, path,
-                                  "must be at most " + schema["maxLength"].dump() +
-                                      " characters long, got " + std::to_string(len));
-        if (schema.contains("pattern")) {
-            const std::string pat = schema["pattern"].get<std::string>();
-            if (!pattern_search(compile_pattern(pat), s)) {
-                std::string msg = quoted_text(s) + " does not match the pattern " + pat;
-                if (schema.contains("x-pattern-note"))
-                    msg += " (" + schema["x-pattern-note"].get<std::string>() + ")";
-                throw ValidationError(here, path, msg);
-            }
-        }
-        result = s;
-    } else {
+    else if (type == "boolean")
+        result = boolean(node, path, here);
+    else if (type == "string")
+        result = string(node, schema, path, here);
+    else
         throw std::logic_error("scenario schema: unsupported type '" + type + "' at " + path);
-    }
+    if (schema.contains("enum")) check_enum(result, node.Scalar(), schema, path, here);
+    return result;
+}
 
-    if (schema.contains("enum")) {
-        const auto& values = schema["enum"];
-        if (std::find(values.begin(), values.end(), result) == values.end()) {
-            std::string msg = quoted_text(shown) + " is not one of: " + enum_list(values);
-            std::vector<std::string> names;
-            for (const auto& v : values)
-                if (v.is_string()) names.push_back(v.get<std::string>());
-            const std::string near = nearest_name(shown, names);
-            if (!near.empty()) msg += "; did you mean '" + near + "'?";
+json Walker::array(const YAML::Node& node, const json& schema, Frame frame, const std::string& path,
+                   const Location& here) {
+    const std::size_t n = node.size();
+    if (schema.contains("minItems") && n < schema["minItems"].get<std::size_t>())
+        throw ValidationError(
+            here, path,
+            "needs at least " + schema["minItems"].dump() + " items, got " + std::to_string(n));
+    if (schema.contains("maxItems") && n > schema["maxItems"].get<std::size_t>())
+        throw ValidationError(
+            here, path,
+            "takes at most " + schema["maxItems"].dump() + " items, got " + std::to_string(n));
+    json out = json::array();
+    std::size_t i = 0;
+    for (const auto& item : node) {
+        const std::string p = path + "[" + std::to_string(i++) + "]";
+        if (schema.contains("items"))
+            out.push_back(value(item, schema["items"], frame, p, locate(item, frame, here)));
+    }
+    return out;
+}
+
+bool Walker::boolean(const YAML::Node& node, const std::string& path, const Location& here) {
+    const Plain k = is_quoted(node) ? Plain::text : classify_plain(node.Scalar());
+    if (k != Plain::boolean) {
+        std::string msg = "expected true or false, got " + describe_node(node);
+        if (k == Plain::yaml11_boolean) msg += " (YAML 1.1 words are not accepted)";
+        throw ValidationError(here, path, msg);
+    }
+    const char c = node.Scalar()[0];
+    return c == 't' || c == 'T';
+}
+
+std::string Walker::string(const YAML::Node& node, const json& schema, const std::string& path,
+                           const Location& here) {
+    const std::string& s = node.Scalar();
+    // The file is valid UTF-8 (checked before parsing), but yaml-cpp 0.7 decodes the
+    // escapes \_ and \N to the single bytes 0xA0 and 0x85, not to their UTF-8 forms
+    // (the fuzzer found this: the resolved scenario could not be written as JSON).
+    for (std::size_t i = 0; i < s.size();) {
+        const std::size_t n = utf8_sequence(s, i);
+        if (n == 0)
+            throw ValidationError(here, path,
+                                  "the string holds a byte that is not UTF-8 (the YAML "
+                                  "library decodes the escapes \\_ and \\N to such "
+                                  "bytes); write the character itself");
+        i += n;
+    }
+    const std::size_t len = utf8_length(s);
+    if (schema.contains("minLength") && len < schema["minLength"].get<std::size_t>())
+        throw ValidationError(here, path,
+                              len == 0 ? std::string("must not be empty")
+                                       : "must be at least " + schema["minLength"].dump() +
+                                             " characters long, got " + std::to_string(len));
+    if (schema.contains("maxLength") && len > schema["maxLength"].get<std::size_t>())
+        throw ValidationError(here, path,
+                              "must be at most " + schema["maxLength"].dump() +
+                                  " characters long, got " + std::to_string(len));
+    if (schema.contains("pattern")) {
+        const std::string pat = schema["pattern"].get<std::string>();
+        if (!pattern_search(compile_pattern(pat), s)) {
+            std::string msg = quoted_text(s) + " does not match the pattern " + pat;
+            if (schema.contains("x-pattern-note"))
+                msg += " (" + schema["x-pattern-note"].get<std::string>() + ")";
             throw ValidationError(here, path, msg);
         }
     }
-    return result;
+    return s;
+}
+
+// `shown` is the value as written, for the message and the nearest-name suggestion.
+void Walker::check_enum(const json& value, const std::string& shown, const json& schema,
+                        const std::string& path, const Location& here) {
+    const auto& values = schema["enum"];
+    if (std::find(values.begin(), values.end(), value) != values.end()) return;
+    std::string msg = quoted_text(shown) + " is not one of: " + enum_list(values);
+    std::vector<std::string> names;
+    for (const auto& v : values)
+        if (v.is_string()) names.push_back(v.get<std::string>());
+    const std::string near = nearest_name(shown, names);
+    if (!near.empty()) msg += "; did you mean '" + near + "'?";
+    throw ValidationError(here, path, msg);
 }
 
 json Walker::object(const YAML::Node* node, const json& schema, Frame frame,

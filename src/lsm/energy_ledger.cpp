@@ -1,8 +1,8 @@
 // The energy ledger's bookings (SPEC §6): every term of E_ke + E_p + E_f + E_v + E_h - W_ext =
 // E0 that the step moves, in one place. Friction heat (Eq. 76), viscous work (Eqs. 72-73) and
 // plate work (Eqs. 79-80) per half kick; the theoretical heat (Eq. 96) per half step; fault
-// slip per drift; the observables and the energy error once per step. Fracture energy (Eq. 70)
-// is booked where bonds break (stepper.cpp).
+// slip per drift; the observables and the energy error once per step; E0 before the first. Fracture
+// energy (Eq. 70) is booked where bonds break (stepper.cpp).
 #include <algorithm>
 #include <cmath>
 
@@ -10,6 +10,17 @@
 #include "lsm/stepper.hpp"
 
 namespace lsm {
+
+// E0: the initial mechanical energy, kinetic plus the potential of the current positions
+// (booked before the first step).
+void Simulation::book_initial_energy() {
+    for (std::int32_t p = 0; p < model_.n; ++p) {
+        const auto q = static_cast<std::size_t>(p);
+        ws_.scratch[q] =
+            0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
+    }
+    state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
+}
 
 // Heat of each touching pair over the half step (Eq. 76 in mid-point form), where it is made
 // (half to each particle), and what a plate particle absorbs instead of yielding.

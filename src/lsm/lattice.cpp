@@ -194,147 +194,181 @@ std::vector<Axial> oriented(GrainShape s, int turns, std::size_t anchor) {
 // stream. A site that no shape can cover becomes a single-site grain. Every gouge site ends in
 // exactly one grain; the counts stay within a few grains of their quotas, closer than a
 // random sample would, and the seed decides orientations, positions and ties.
-void tile_gouge(Model& m, const Params& p) {
-    const int nx = m.nx;
-    const auto n = static_cast<std::size_t>(m.n);
-    m.grain.assign(n, -1);
+class GougeTiler {
+  public:
+    GougeTiler(Model& m, const Params& p);
+    void tile();
+
+  private:
+    void cover(int row, int col, int pass);
+    bool place_best(int row, int col, int shape);
+    bool fits(int row, int col, const std::vector<Axial>& shape);
+    int snugness() const;
+    void place(GrainShape shape);
+
+    std::int32_t site_of(int row, int q) const;  // -1 if outside the lattice rows
+    std::int32_t neighbour(std::int32_t site, const Axial& d) const;
+    bool open_site(std::int32_t s) const;   // a gouge site no grain has taken yet
+    bool is_free(std::int32_t site) const;  // open, and not in the placement being scored
+
+    Model& m_;
+    const int nx_;
+    Stream rng_;
+    std::vector<std::vector<Axial>> placements_[4];  // of each shape: 6 turns x each site
+    double fraction_[4];                             // each shape's share of the grains
+    double placed_count_[4] = {0, 0, 0, 0};
+    double placed_total_ = 0.0;
+    std::vector<std::int32_t> cells_;  // the sites of the placement being tried
+    std::vector<std::size_t> order_;   // the order placements are tried in
+};
+
+GougeTiler::GougeTiler(Model& m, const Params& p)
+    : m_(m), nx_(m.nx), rng_(p.geometry.seed, "gouge.tiling") {
+    m.grain.assign(static_cast<std::size_t>(m.n), -1);
     m.grains.clear();
     const GougeParams& g = p.geometry.gouge;
     const double weights[4] = {g.weight_triangle, g.weight_diamond, g.weight_hexagon,
                                g.weight_elongated_hexagon};
     const double total = weights[0] + weights[1] + weights[2] + weights[3];
-    Stream rng(p.geometry.seed, "gouge.tiling");
-    // Every placement of each shape over a site: 6 orientations x each of its sites.
-    std::vector<std::vector<Axial>> placements[4];
+    for (int k = 0; k < 4; ++k) fraction_[k] = total > 0.0 ? weights[k] / total : 0.0;
     for (int s = 0; s < 4; ++s) {
         const auto shape = static_cast<GrainShape>(s);
         for (int t = 0; t < 6; ++t)
             for (std::size_t a = 0; a < shape_sites(shape).size(); ++a)
-                placements[s].push_back(oriented(shape, t, a));
+                placements_[s].push_back(oriented(shape, t, a));
     }
-    std::vector<std::size_t> order;
+}
 
-    auto site_of = [&](int row, int q) -> std::int32_t {  // -1 if outside the lattice rows
-        if (row < 0 || row >= m.nrows) return -1;
-        const int col = ((q + row / 2) % nx + nx) % nx;
-        return row * nx + col;
-    };
-    auto open_site = [&](std::int32_t s) {  // a gouge site no grain has taken yet
-        return s >= 0 && m.region[static_cast<std::size_t>(s)] == Region::gouge &&
-               m.grain[static_cast<std::size_t>(s)] < 0;
-    };
-    std::vector<std::int32_t> cells;
-    auto fits = [&](int row, int col, const std::vector<Axial>& shape) {
-        cells.clear();
-        const int q0 = col - row / 2;
-        for (const Axial& a : shape) {
-            const std::int32_t s = site_of(row + a.r, q0 + a.q);
-            if (!open_site(s)) return false;
-            for (std::int32_t c : cells)
-                if (c == s) return false;  // a shape wider than the periodic length
-            cells.push_back(s);
-        }
-        return true;
-    };
-    // How well the placement in `cells` fits its surroundings: +1 per neighbouring site that is
-    // not a free gouge site (taken, or outside the gouge), -8 per free neighbour the placement
-    // would leave with at most one free neighbour of its own (a hole no grain can fill).
-    static constexpr Axial kNeighbours[6] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, -1}, {-1, 1}};
-    auto is_free = [&](std::int32_t site) {  // open, and not in the placement being scored
-        return open_site(site) && std::find(cells.begin(), cells.end(), site) == cells.end();
-    };
-    auto neighbour = [&](std::int32_t site, const Axial& d) {
-        const int row = site / nx, q = site % nx - row / 2;
-        return site_of(row + d.r, q + d.q);
-    };
-    auto snugness = [&]() {
-        int score = 0;
-        for (std::int32_t c : cells) {
-            for (const Axial& d : kNeighbours) {
-                const std::int32_t nb = neighbour(c, d);
-                if (!is_free(nb)) {
-                    if (std::find(cells.begin(), cells.end(), nb) == cells.end()) ++score;
-                    continue;
-                }
-                int free_around = 0;
-                for (const Axial& e : kNeighbours) free_around += is_free(neighbour(nb, e)) ? 1 : 0;
-                if (free_around <= 1) score -= 8;
+// Two passes over the free gouge sites in row-major order (see `cover`).
+void GougeTiler::tile() {
+    for (int pass = 0; pass < 2; ++pass)
+        for (int row = 0; row < m_.nrows; ++row)
+            for (int col = 0; col < nx_; ++col) {
+                const auto site = static_cast<std::size_t>(row * nx_ + col);
+                if (m_.region[site] == Region::gouge && m_.grain[site] < 0) cover(row, col, pass);
             }
+}
+
+// Each site gets the shape furthest behind its quota (target fraction x (grains so far + 1) -
+// its count; ties broken at random) that can cover it, else the next such shape. In the first
+// pass a site that the shape furthest behind cannot cover, while at least a whole grain behind,
+// is skipped: a later grain, placed snugly, may take it, instead of a small shape filling every
+// awkward site and drifting the counts away from the quotas. The second pass covers what is
+// left with any shape that fits, and a site that no shape can cover becomes a single.
+void GougeTiler::cover(int row, int col, int pass) {
+    int shapes[4] = {0, 1, 2, 3};
+    double deficit[4], tie[4];
+    for (int k = 0; k < 4; ++k) {
+        deficit[k] = fraction_[k] * (placed_total_ + 1.0) - placed_count_[k];
+        tie[k] = rng_.uniform();
+    }
+    std::sort(shapes, shapes + 4, [&](int u, int v) {
+        return deficit[u] != deficit[v] ? deficit[u] > deficit[v] : tie[u] < tie[v];
+    });
+    for (int k = 0; k < 4; ++k) {
+        const int sh = shapes[k];
+        if (fraction_[sh] > 0.0 && place_best(row, col, sh)) {
+            placed_count_[sh] += 1.0;
+            placed_total_ += 1.0;
+            return;
         }
-        return score;
-    };
-    auto place = [&](GrainShape shape) {
-        const auto id = static_cast<std::int32_t>(m.grains.size());
-        for (std::int32_t c : cells) m.grain[static_cast<std::size_t>(c)] = id;
-        m.grains.push_back({shape});
-    };
-    // Places shape `shape` over the free site (row, col) in its snuggest placement (the best
-    // snugness; ties go to the first in a random order). False if no placement fits.
-    auto place_best = [&](int row, int col, int shape) {
-        const auto& options = placements[shape];
-        order.resize(options.size());
-        for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
-        for (std::size_t k = order.size() - 1; k > 0; --k)
-            std::swap(order[k],
-                      order[static_cast<std::size_t>(rng.below(static_cast<int>(k) + 1))]);
-        int best_score = std::numeric_limits<int>::min();
-        std::size_t best = 0;
-        for (std::size_t t : order) {
-            if (!fits(row, col, options[t])) continue;
-            const int score = snugness();
-            if (score > best_score) {
-                best_score = score;
-                best = t;
-            }
-        }
-        if (best_score == std::numeric_limits<int>::min()) return false;
-        fits(row, col, options[best]);
-        place(static_cast<GrainShape>(shape));
-        return true;
-    };
-    // Two passes over the free gouge sites in row-major order. Each site gets the shape
-    // furthest behind its quota (target fraction x (grains so far + 1) - its count; ties broken
-    // at random) that can cover it, else the next such shape. In the first pass a site that the
-    // shape furthest behind cannot cover, while at least a whole grain behind, is skipped: a
-    // later grain, placed snugly, may take it, instead of a small shape filling every awkward
-    // site and drifting the counts away from the quotas. The second pass covers what is left
-    // with any shape that fits, and a site that no shape can cover becomes a single.
-    double fraction[4];
-    for (int k = 0; k < 4; ++k) fraction[k] = total > 0.0 ? weights[k] / total : 0.0;
-    double placed_count[4] = {0, 0, 0, 0};
-    double placed_total = 0.0;
-    for (int pass = 0; pass < 2; ++pass) {
-        for (int row = 0; row < m.nrows; ++row) {
-            for (int col = 0; col < nx; ++col) {
-                const auto site = static_cast<std::size_t>(row * nx + col);
-                if (m.region[site] != Region::gouge || m.grain[site] >= 0) continue;
-                int shapes[4] = {0, 1, 2, 3};
-                double deficit[4], tie[4];
-                for (int k = 0; k < 4; ++k) {
-                    deficit[k] = fraction[k] * (placed_total + 1.0) - placed_count[k];
-                    tie[k] = rng.uniform();
-                }
-                std::sort(shapes, shapes + 4, [&](int u, int v) {
-                    return deficit[u] != deficit[v] ? deficit[u] > deficit[v] : tie[u] < tie[v];
-                });
-                bool placed = false;
-                for (int k = 0; k < 4 && !placed; ++k) {
-                    const int sh = shapes[k];
-                    if (fraction[sh] > 0.0 && place_best(row, col, sh)) {
-                        placed_count[sh] += 1.0;
-                        placed_total += 1.0;
-                        placed = true;
-                    } else if (pass == 0 && k == 0 && deficit[sh] >= 1.0) {
-                        break;  // skip the site for now
-                    }
-                }
-                if (!placed && pass == 1) {
-                    cells.assign(1, static_cast<std::int32_t>(site));
-                    place(GrainShape::single);
-                }
-            }
+        if (pass == 0 && k == 0 && deficit[sh] >= 1.0) return;  // skip the site for now
+    }
+    if (pass == 1) {
+        cells_.assign(1, static_cast<std::int32_t>(row * nx_ + col));
+        place(GrainShape::single);
+    }
+}
+
+// Places shape `shape` over the free site (row, col) in its snuggest placement (the best
+// snugness; ties go to the first in a random order). False if no placement fits.
+bool GougeTiler::place_best(int row, int col, int shape) {
+    const auto& options = placements_[shape];
+    order_.resize(options.size());
+    for (std::size_t k = 0; k < order_.size(); ++k) order_[k] = k;
+    for (std::size_t k = order_.size() - 1; k > 0; --k)
+        std::swap(order_[k], order_[static_cast<std::size_t>(rng_.below(static_cast<int>(k) + 1))]);
+    int best_score = std::numeric_limits<int>::min();
+    std::size_t best = 0;
+    for (std::size_t t : order_) {
+        if (!fits(row, col, options[t])) continue;
+        const int score = snugness();
+        if (score > best_score) {
+            best_score = score;
+            best = t;
         }
     }
+    if (best_score == std::numeric_limits<int>::min()) return false;
+    fits(row, col, options[best]);
+    place(static_cast<GrainShape>(shape));
+    return true;
+}
+
+// Whether `shape` placed with its origin on (row, col) covers only open sites; its sites are
+// left in cells_.
+bool GougeTiler::fits(int row, int col, const std::vector<Axial>& shape) {
+    cells_.clear();
+    const int q0 = col - row / 2;
+    for (const Axial& a : shape) {
+        const std::int32_t s = site_of(row + a.r, q0 + a.q);
+        if (!open_site(s)) return false;
+        for (std::int32_t c : cells_)
+            if (c == s) return false;  // a shape wider than the periodic length
+        cells_.push_back(s);
+    }
+    return true;
+}
+
+// How well the placement in cells_ fits its surroundings: +1 per neighbouring site that is
+// not a free gouge site (taken, or outside the gouge), -8 per free neighbour the placement
+// would leave with at most one free neighbour of its own (a hole no grain can fill).
+int GougeTiler::snugness() const {
+    static constexpr Axial kNeighbours[6] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, -1}, {-1, 1}};
+    int score = 0;
+    for (std::int32_t c : cells_) {
+        for (const Axial& d : kNeighbours) {
+            const std::int32_t nb = neighbour(c, d);
+            if (!is_free(nb)) {
+                if (std::find(cells_.begin(), cells_.end(), nb) == cells_.end()) ++score;
+                continue;
+            }
+            int free_around = 0;
+            for (const Axial& e : kNeighbours) free_around += is_free(neighbour(nb, e)) ? 1 : 0;
+            if (free_around <= 1) score -= 8;
+        }
+    }
+    return score;
+}
+
+// A new grain of `shape` over the sites in cells_.
+void GougeTiler::place(GrainShape shape) {
+    const auto id = static_cast<std::int32_t>(m_.grains.size());
+    for (std::int32_t c : cells_) m_.grain[static_cast<std::size_t>(c)] = id;
+    m_.grains.push_back({shape});
+}
+
+std::int32_t GougeTiler::site_of(int row, int q) const {
+    if (row < 0 || row >= m_.nrows) return -1;
+    const int col = ((q + row / 2) % nx_ + nx_) % nx_;
+    return row * nx_ + col;
+}
+
+std::int32_t GougeTiler::neighbour(std::int32_t site, const Axial& d) const {
+    const int row = site / nx_, q = site % nx_ - row / 2;
+    return site_of(row + d.r, q + d.q);
+}
+
+bool GougeTiler::open_site(std::int32_t s) const {
+    return s >= 0 && m_.region[static_cast<std::size_t>(s)] == Region::gouge &&
+           m_.grain[static_cast<std::size_t>(s)] < 0;
+}
+
+bool GougeTiler::is_free(std::int32_t site) const {
+    return open_site(site) && std::find(cells_.begin(), cells_.end(), site) == cells_.end();
+}
+
+void tile_gouge(Model& m, const Params& p) {
+    GougeTiler(m, p).tile();
 }
 
 // The bond class of two neighbouring sites, or -1 for no bond (across the fault, or a class

@@ -53,14 +53,7 @@ void Simulation::step() {
         forces_at_current_positions();
         forces_valid_ = true;
     }
-    if (state_.step == 0 && state_.ledger.E0 == 0.0) {  // E0: the initial mechanical energy
-        for (std::int32_t p = 0; p < model_.n; ++p) {
-            const auto q = static_cast<std::size_t>(p);
-            ws_.scratch[q] =
-                0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
-        }
-        state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
-    }
+    if (state_.step == 0 && state_.ledger.E0 == 0.0) book_initial_energy();
     const bool adaptive = model_.params.time.policy == DtPolicy::adaptive;
     double dt = state_.dt.next;
     if (adaptive) saved_ = state_;
@@ -80,12 +73,7 @@ void Simulation::step() {
         // Paper: "If at the end of a time step the calculated increment decreases, a value
         // that was too large was used: the step is halved and recomputed."
         if (next < dt && 0.5 * dt >= model_.params.time.adaptive.dt_min) {
-            const std::int64_t redone = state_.dt.redone + 1;
-            state_ = saved_;  // exact roll-back: ledger, friction memory, counters, all
-            state_.dt.redone = redone;
-            ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
-            refresh_bond_mask(model_, state_, ws_);
-            forces_at_current_positions();
+            roll_back_step();
             dt *= 0.5;
             continue;
         }
@@ -94,6 +82,17 @@ void Simulation::step() {
     }
     record_dt(dt);
     state_.step += 1;
+}
+
+// Back to the State at the start of the step (saved_), exactly: ledger, friction memory,
+// counters, all; only the count of redone steps goes on.
+void Simulation::roll_back_step() {
+    const std::int64_t redone = state_.dt.redone + 1;
+    state_ = saved_;
+    state_.dt.redone = redone;
+    ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
+    refresh_bond_mask(model_, state_, ws_);
+    forces_at_current_positions();
 }
 
 void Simulation::compute_forces() {

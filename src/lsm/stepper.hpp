@@ -93,10 +93,12 @@ class Simulation {
     void apply_friction(double h);
     void break_bonds();
     double adaptive_dt(double dt_used);
+    void roll_back_step();  // an adaptive step to be redone with half the step
     void record_dt(double dt);
     void drift(double dt);
     void check_limits() const;  // NaN/Inf, runaway energy, speed: NumericalFailure
     // The energy ledger's bookings (energy_ledger.cpp).
+    void book_initial_energy();
     void book_friction_heat(double h);
     void book_viscous_work(double h, Viscosity viscosity);
     void book_plate_work(double h, double a_top, double a_bottom);
