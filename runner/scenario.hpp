@@ -42,11 +42,13 @@ inline constexpr std::size_t kMaxScenarioBytes = 4u * 1024u * 1024u;
 // Largest lattice the loader lets through (nx * 2 * block_rows particles).
 inline constexpr long long kMaxParticles = 16'777'216;
 
-// What only the runner reads of a scenario; the core never sees it. Units are model units.
+// What only the runner reads of a scenario; the core never sees it. Times are model time
+// (sqrt(M/k)) unless named wall.
 // Every default must equal the schema's (ScenarioSchema.DefaultsMatchParams).
 struct OutputSettings {
     double sample_interval = 10.0;   // model time between samples of mu_f and the ledger
-    double event_min_drop = 0.05;    // lowest edge of the event-size histogram (not detection)
+    double event_min_drop = 0.05;    // lowest edge of the event-size histogram (not detection),
+                                     // a drop of mu_f (Eq. 95), dimensionless
     double snapshot_interval = 0.0;  // model time between particle snapshots (0: none)
 };
 
