@@ -510,7 +510,7 @@ class PySimulation {
     // Returns whether `until` was reached.
     bool run(py::object self, std::optional<double> until, std::optional<double> every,
              py::object callback) {
-        const double end = until.value_or(scenario_->loaded.params.time.duration);
+        const double end = until.value_or(scenario_->loaded.run.duration);
         if (std::isnan(end)) throw py::value_error("run(until): until is NaN");
         if (every && !(*every > 0.0 && std::isfinite(*every)))
             throw py::value_error("run(every): every must be a positive finite model time");
@@ -744,7 +744,7 @@ py::object run(py::handle what, py::handle out, bool resume, int threads, py::ha
     ScenarioPtr sc = scenario_of(what, overrides);
     const std::string base = !out.is_none()
                                  ? path_text(out)
-                                 : (std::filesystem::path("runs") / sc->loaded.params.name).string();
+                                 : (std::filesystem::path("runs") / sc->loaded.run.name).string();
     const auto cases = lsm::io::expand_sweep(sc->loaded, sc->overrides);
     lsm::io::RunOptions opt;
     opt.out_dir = base;
@@ -793,7 +793,7 @@ PYBIND11_MODULE(_lsm, m) {
 
     py::class_<Scenario, ScenarioPtr>(m, "Scenario",
                                       "A validated scenario (lsm.load_scenario, lsm.scenario_from_dict)")
-        .def_property_readonly("name", [](const Scenario& s) { return s.loaded.params.name; })
+        .def_property_readonly("name", [](const Scenario& s) { return s.loaded.run.name; })
         .def_property_readonly("source", [](const Scenario& s) { return s.loaded.source; },
                                "The file's path, or the display name of a dict's scenario")
         .def_property_readonly("text", [](const Scenario& s) { return s.loaded.text; },
@@ -806,7 +806,7 @@ PYBIND11_MODULE(_lsm, m) {
                                "The resolved document: every field, defaults filled in (a new dict)")
         .def_property_readonly("warnings", [](const Scenario& s) { return s.loaded.warnings; })
         .def("__repr__", [](const Scenario& s) {
-            return "<lsm.Scenario '" + s.loaded.params.name + "' from " + s.loaded.source + ">";
+            return "<lsm.Scenario '" + s.loaded.run.name + "' from " + s.loaded.source + ">";
         });
 
     m.def("load_scenario", &load_scenario, py::arg("path"), py::arg("overrides") = py::none(),
@@ -921,7 +921,7 @@ PYBIND11_MODULE(_lsm, m) {
                                "last step; empty before the first), a structured array")
         .def("__repr__", [](const PySimulation& s) {
             const auto& st = s.sim().state();
-            return "<lsm.Simulation '" + s.sim().model().params.name + "': " +
+            return "<lsm.Simulation '" + s.scenario()->loaded.run.name + "': " +
                    std::to_string(s.sim().model().n) + " particles, step " +
                    std::to_string(st.step) + ", t = " + std::to_string(st.time) + ">";
         });

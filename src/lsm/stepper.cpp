@@ -53,19 +53,9 @@ void Simulation::step() {
         forces_at_current_positions();
         forces_valid_ = true;
     }
-    if (state_.step == 0 && state_.ledger.E0 == 0.0) {  // E0: the initial mechanical energy
-        for (std::int32_t p = 0; p < model_.n; ++p) {
-            const auto q = static_cast<std::size_t>(p);
-            ws_.scratch[q] =
-                0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
-        }
-        state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
-    }
+    if (state_.step == 0 && state_.ledger.E0 == 0.0) book_initial_energy();
     const bool adaptive = model_.params.time.policy == DtPolicy::adaptive;
-    const AdaptiveParams& ap = model_.params.time.adaptive;
-    const bool predictive = ap.rule == DtRule::predictive;
     double dt = state_.dt.next;
-    constexpr int kMaxRedos = 4;  // predictive rule: redos of one step at most
     int redos = 0;
     if (adaptive) saved_ = state_;
     for (;;) {
@@ -80,38 +70,50 @@ void Simulation::step() {
         observe_and_book(dt);             // ledger, mu_f, energy error at t + dt
         book_theoretical_heat(0.5 * dt);  // E_th over [t + dt/2, t + dt]
         if (!adaptive) break;
-        double next = 0.0, retry = 0.0;
-        if (!predictive) {
-            next = adaptive_dt(dt);
-            // Paper: "If at the end of a time step the calculated increment decreases, a value
-            // that was too large was used: the step is halved and recomputed."
-            if (next < dt && 0.5 * dt >= ap.dt_min) retry = 0.5 * dt;
-        } else {
-            const bool slid = state_.friction.sliding_pairs != saved_.friction.sliding_pairs ||
-                              state_.friction.bouncing_pairs != saved_.friction.bouncing_pairs;
-            const double asked = adaptive_dt(dt);  // Eqs. 98-100 at the end of this step
-            next = predictive_dt(dt, asked, slid);
-            // Redone only if far too large, and then with the step the end asked for (at most
-            // kMaxRedos times: the steps asked for fall strictly, but need not reach dt_min).
-            if (asked < ap.redo_fraction * dt && dt > ap.dt_min && redos < kMaxRedos)
-                retry = asked;
-        }
-        if (retry > 0.0) {
+        const StepChoice choice = choose_next_step(dt, redos);
+        if (choice.retry > 0.0) {
             ++redos;
-            const std::int64_t redone = state_.dt.redone + 1;
-            state_ = saved_;  // exact roll-back: ledger, friction memory, counters, all
-            state_.dt.redone = redone;
-            ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
-            refresh_bond_mask(model_, state_, ws_);
-            forces_at_current_positions();
-            dt = retry;
+            roll_back_step();
+            dt = choice.retry;
             continue;
         }
-        state_.dt.next = next;
+        state_.dt.next = choice.next;
         break;
     }
     record_dt(dt);
     state_.step += 1;
+}
+
+// The adaptive rule at the end of a step of length dt: the next step, and the step to redo
+// this one with (0: the step is kept). `redos`: times this step was redone already.
+Simulation::StepChoice Simulation::choose_next_step(double dt, int redos) {
+    const AdaptiveParams& ap = model_.params.time.adaptive;
+    if (ap.rule == DtRule::paper) {
+        const double next = adaptive_dt(dt);
+        // Paper: "If at the end of a time step the calculated increment decreases, a value
+        // that was too large was used: the step is halved and recomputed."
+        return {next, next < dt && 0.5 * dt >= ap.dt_min ? 0.5 * dt : 0.0};
+    }
+    constexpr int kMaxRedos = 4;  // redos of one step at most
+    const bool slid = state_.friction.sliding_pairs != saved_.friction.sliding_pairs ||
+                      state_.friction.bouncing_pairs != saved_.friction.bouncing_pairs;
+    const double asked = adaptive_dt(dt);  // Eqs. 98-100 at the end of this step
+    const double next = predictive_dt(dt, asked, slid);
+    // Redone only if far too large, and then with the step the end asked for (at most
+    // kMaxRedos times: the steps asked for fall strictly, but need not reach dt_min).
+    const bool redo = asked < ap.redo_fraction * dt && dt > ap.dt_min && redos < kMaxRedos;
+    return {next, redo ? asked : 0.0};
+}
+
+// Back to the State at the start of the step (saved_), exactly: ledger, friction memory,
+// counters, all; only the count of redone steps goes on.
+void Simulation::roll_back_step() {
+    const std::int64_t redone = state_.dt.redone + 1;
+    state_ = saved_;
+    state_.dt.redone = redone;
+    ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
+    refresh_bond_mask(model_, state_, ws_);
+    forces_at_current_positions();
 }
 
 void Simulation::compute_forces() {

@@ -94,10 +94,17 @@ class Simulation {
     void break_bonds();
     double adaptive_dt(double dt_used);
     double predictive_dt(double dt_used, double asked, bool slid);
+    struct StepChoice {
+        double next = 0.0;   // the step after this one
+        double retry = 0.0;  // > 0: redo this step with it
+    };
+    StepChoice choose_next_step(double dt, int redos);
+    void roll_back_step();  // an adaptive step to be redone with half the step
     void record_dt(double dt);
     void drift(double dt);
     void check_limits() const;  // NaN/Inf, runaway energy, speed: NumericalFailure
     // The energy ledger's bookings (energy_ledger.cpp).
+    void book_initial_energy();
     void book_friction_heat(double h);
     void book_viscous_work(double h, Viscosity viscosity);
     void book_plate_work(double h, double a_top, double a_bottom);
