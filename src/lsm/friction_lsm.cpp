@@ -64,43 +64,16 @@ class LsmFriction final : public FrictionSolver {
         update_graph(contacts, hs);
         pair_slips(contacts, hs, w0_, wfree_);
         blocks_.begin_solve(g_);  // G changed: no factor of this solve is kept
-        ad_.resize(n);
-        gpp_.resize(n);
-        double gmax = 0.0;
-        for (std::size_t p = 0; p < n; ++p) {
-            ad_[p] = contacts[p].a_dyn;
-            gpp_[p] = g_.diagonal(static_cast<int>(p));
-            gmax = std::max(gmax, gpp_[p]);
-        }
-        shift_ = 1e-12 * gmax;
-        const double wtol = params_.slip_tolerance;
+        warm_start(contacts, memory, out);
 
-        // Warm start (Table III): last step's states and accelerations give the first guess
-        // of the active set; pairs new to contact start dynamic, opposing their free slip.
-        kind_.resize(n);
-        out.f.assign(n, 0.0);
-        out.tau_reverse.assign(n, std::numeric_limits<double>::quiet_NaN());
-        for (std::size_t p = 0; p < n; ++p) {
-            const auto st = static_cast<PairState>(memory.state[p]);
-            const double fm = memory.accel[p];
-            if (gpp_[p] <= 0.0) {
-                kind_[p] = kHeld;  // both ends immovable to friction: nothing to solve
-            } else if (st == PairState::static_ || st == PairState::stopping) {
-                kind_[p] = kFree;
-            } else {
-                const double s = fm != 0.0 ? sign_of(fm) : -sign_of(wfree_[p]);
-                kind_[p] = s > 0 ? kUpper : (s < 0 ? kLower : kFree);
-            }
-            out.f[p] = kind_[p] == kUpper ? ad_[p] : (kind_[p] == kLower ? -ad_[p] : 0.0);
-        }
-
+        // Table III: the Newton solve of the QP, then the bouncing pairs, until they settle.
         left_bouncing_.assign(n, 0);
         bool ok = false;
         bool newton_converged = false;
         for (int outer = 1; outer <= params_.max_state_iterations; ++outer) {
             ++cnt.state_iterations;
             // After a converged Newton solve the sets and end slips hold for every pair the
-            // loop below did not touch: the next Newton solve starts from what it changed.
+            // bouncing pass did not touch: the next Newton solve starts from what it changed.
             ok = active_set_newton(out.f, cnt, newton_converged);
             newton_converged = ok;
             if (!ok) {
@@ -110,49 +83,7 @@ class LsmFriction final : public FrictionSolver {
             if (!ok) ok = projected_gauss_seidel(out.f, cnt);
             if (!newton_converged) all_end_slips(out.f);  // else w_ is up to date
             if (!ok) break;
-            changed_.clear();
-            moved_.clear();
-            // Bouncing pairs: on the dynamic bound, slip reversed during the half step.
-            bool changed = false;
-            for (std::size_t p = 0; p < n; ++p) {
-                if (gpp_[p] <= 0.0) continue;
-                const bool was_bouncing = kind_[p] == kHeld;
-                const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
-                double fb = std::numeric_limits<double>::quiet_NaN();
-                // A bouncing pair is re-examined by its reversal instant alone; a pair that
-                // left the bouncing set may not re-enter it in this solve (no set cycling).
-                if (on_bound && std::abs(w0_[p]) > wtol && !left_bouncing_[p] &&
-                    (was_bouncing || w0_[p] * w_[p] < 0.0)) {
-                    const double s0 = sign_of(w0_[p]);
-                    const double k = gpp_[p] / hs.h;  // slip acceleration per unit f
-                    const double a_ext = (w_[p] - w0_[p]) / hs.h - k * out.f[p];
-                    const double slope = a_ext - s0 * k * ad_[p];  // before the reversal
-                    if (slope * s0 < 0.0) {
-                        const double tau = -w0_[p] / slope;
-                        if (tau < hs.h) {
-                            fb = s0 * ad_[p] * (1.0 - 2.0 * tau / hs.h);
-                            out.tau_reverse[p] = tau;
-                        }
-                    }
-                }
-                if (std::isfinite(fb)) {
-                    // Settled when the change would move the end slip by less than the slip
-                    // tolerance: the same accuracy the static pairs are held to.
-                    if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
-                    if (!was_bouncing) changed_.push_back(static_cast<int>(p));
-                    if (!same_bits(fb, out.f[p])) moved_.push_back(static_cast<int>(p));
-                    kind_[p] = kHeld;
-                    out.f[p] = fb;
-                } else if (was_bouncing) {
-                    left_bouncing_[p] = 1;
-                    kind_[p] =
-                        std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
-                    out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
-                    changed = true;
-                    changed_.push_back(static_cast<int>(p));
-                }
-            }
-            if (!changed) break;
+            if (!bouncing_pass(hs.h, out)) break;
             if (outer == params_.max_state_iterations) ok = false;
         }
         if (!ok) {
@@ -164,9 +95,93 @@ class LsmFriction final : public FrictionSolver {
             }
             all_end_slips(out.f);
         }
+        record_states(memory, cnt, out);
+    }
 
-        // States (Eq. 64) and diagnostics.
+  private:
+    // Warm start (Table III): last step's states and accelerations give the first guess of the
+    // active set; pairs new to contact start dynamic, opposing their free slip. Also each
+    // pair's dynamic bound a_d, G_pp, and the shift.
+    void warm_start(const std::vector<Contact>& contacts, const FrictionPairs& memory,
+                    FrictionOutput& out) {
+        const std::size_t n = contacts.size();
+        ad_.resize(n);
+        gpp_.resize(n);
+        kind_.resize(n);
+        out.f.assign(n, 0.0);
+        out.tau_reverse.assign(n, std::numeric_limits<double>::quiet_NaN());
+        double gmax = 0.0;
         for (std::size_t p = 0; p < n; ++p) {
+            ad_[p] = contacts[p].a_dyn;
+            gpp_[p] = g_.diagonal(static_cast<int>(p));
+            gmax = std::max(gmax, gpp_[p]);
+            const auto st = static_cast<PairState>(memory.state[p]);
+            const double fm = memory.accel[p];
+            if (gpp_[p] <= 0.0) {
+                kind_[p] = kHeld;  // both ends immovable to friction: nothing to solve
+            } else if (st == PairState::static_ || st == PairState::stopping) {
+                kind_[p] = kFree;
+            } else {
+                const double sgn = fm != 0.0 ? sign_of(fm) : -sign_of(wfree_[p]);
+                kind_[p] = sgn > 0 ? kUpper : (sgn < 0 ? kLower : kFree);
+            }
+            out.f[p] = kind_[p] == kUpper ? ad_[p] : (kind_[p] == kLower ? -ad_[p] : 0.0);
+        }
+        shift_ = 1e-12 * gmax;
+    }
+
+    // Bouncing pairs (Eqs. 39-48, 66): on the dynamic bound with the slip reversed during the
+    // half step of length h, they are held at s0 a_d (1 - 2 tau'/h). Records what changed in
+    // changed_ (set) and moved_ (f); returns true if the Newton solve must run again.
+    bool bouncing_pass(double h, FrictionOutput& out) {
+        const double wtol = params_.slip_tolerance;
+        changed_.clear();
+        moved_.clear();
+        bool changed = false;
+        for (std::size_t p = 0; p < out.f.size(); ++p) {
+            if (gpp_[p] <= 0.0) continue;
+            const bool was_bouncing = kind_[p] == kHeld;
+            const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
+            double fb = std::numeric_limits<double>::quiet_NaN();
+            // A bouncing pair is re-examined by its reversal instant alone; a pair that left
+            // the bouncing set may not re-enter it in this solve (no set cycling).
+            if (on_bound && std::abs(w0_[p]) > wtol && !left_bouncing_[p] &&
+                (was_bouncing || w0_[p] * w_[p] < 0.0)) {
+                const double s0 = sign_of(w0_[p]);
+                const double k = gpp_[p] / h;  // slip acceleration per unit f
+                const double a_ext = (w_[p] - w0_[p]) / h - k * out.f[p];
+                const double slope = a_ext - s0 * k * ad_[p];  // before the reversal
+                if (slope * s0 < 0.0) {
+                    const double tau = -w0_[p] / slope;
+                    if (tau < h) {
+                        fb = s0 * ad_[p] * (1.0 - 2.0 * tau / h);
+                        out.tau_reverse[p] = tau;
+                    }
+                }
+            }
+            if (std::isfinite(fb)) {
+                // Settled when the change would move the end slip by less than the slip
+                // tolerance: the same accuracy the static pairs are held to.
+                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
+                if (!was_bouncing) changed_.push_back(static_cast<int>(p));
+                if (!same_bits(fb, out.f[p])) moved_.push_back(static_cast<int>(p));
+                kind_[p] = kHeld;
+                out.f[p] = fb;
+            } else if (was_bouncing) {
+                left_bouncing_[p] = 1;
+                kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
+                out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
+                changed = true;
+                changed_.push_back(static_cast<int>(p));
+            }
+        }
+        return changed;
+    }
+
+    // States (Eq. 64), the friction memory for the next solve, and the diagnostics.
+    void record_states(FrictionPairs& memory, FrictionCounters& cnt, const FrictionOutput& out) {
+        const double wtol = params_.slip_tolerance;
+        for (std::size_t p = 0; p < out.f.size(); ++p) {
             const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
             PairState st;
             if (kind_[p] == kHeld && std::isfinite(out.tau_reverse[p]))
@@ -193,7 +208,6 @@ class LsmFriction final : public FrictionSolver {
         }
     }
 
-  private:
     // The pairs as a graph over their particles (rebuilt when the contact set changed), with
     // this half step's tangents and responses.
     void update_graph(const std::vector<Contact>& contacts, const HalfStep& hs) {
