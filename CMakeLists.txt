@@ -112,6 +112,7 @@ add_library(lsm_io
   runner/snapshots.cpp
   runner/series.cpp
   runner/events.cpp
+  runner/grains.cpp
   runner/summary.cpp
   runner/output_dir.cpp
   runner/memory.cpp

@@ -54,7 +54,8 @@ struct StateReader {
     }
 };
 
-// Digest of the runner progress: series columns, cursor, event detector, counters, warnings.
+// Digest of the runner progress: series columns, cursor, event detector, grains, counters,
+// warnings.
 std::string progress_digest(const RunProgress& p, const Observables& obs) {
     std::string buf;
     auto put = [&](const void* d, std::size_t n) { buf.append(static_cast<const char*>(d), n); };
@@ -64,6 +65,10 @@ std::string progress_digest(const RunProgress& p, const Observables& obs) {
     const std::uint64_t n_events = p.events.events().size();
     put(&n_events, sizeof n_events);
     put(p.events.events().data(), n_events * sizeof(SlipEvent));
+    const std::uint64_t n_grains = p.grains.turns.size();
+    put(&n_grains, sizeof n_grains);
+    put(p.grains.turns.data(), n_grains * sizeof(std::int32_t));
+    put(&p.grains.motion, sizeof p.grains.motion);
     for (const auto& col : p.series.data) {
         const std::uint64_t n = col.size();
         put(&n, sizeof n);
@@ -113,6 +118,10 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
             std::vector<std::uint8_t> ev_bytes(ev.size() * sizeof(SlipEvent));
             if (!ev.empty()) std::memcpy(ev_bytes.data(), ev.data(), ev_bytes.size());
             write_array(eg, "catalogue", ev_bytes);
+            H5::Group gg = create_group(r, "grains");
+            write_array(gg, "turns", progress.grains.turns);
+            ContactMotion motion = progress.grains.motion;
+            StateWriter{gg}.scalar("contact_motion", motion);
             nlohmann::json w = progress.warnings;
             string_attr(r, "warnings", w.dump());
             H5::Group sg = create_group(r, "series");
@@ -175,6 +184,9 @@ CheckpointData read_checkpoint(const std::string& path) {
         auto& ev = c.progress.events.mutable_events();
         ev.resize(ev_bytes.size() / sizeof(SlipEvent));
         if (!ev.empty()) std::memcpy(ev.data(), ev_bytes.data(), ev_bytes.size());
+        H5::Group gg = r.openGroup("grains");
+        read_array(gg, "turns", c.progress.grains.turns);
+        StateReader{gg}.scalar("contact_motion", c.progress.grains.motion);
         c.progress.warnings =
             nlohmann::json::parse(read_string_attr(r, "warnings")).get<std::vector<std::string>>();
         H5::Group sg = r.openGroup("series");

@@ -1,7 +1,8 @@
 // HDF5 checkpoints (SPEC §9): one self-describing file per checkpoint, written atomically
 // (temporary name in the same directory, fsync, rename, fsync of the directory) with its
 // SHA-256 beside it (checksum_path, files.hpp), holding the whole State (for_each_state_field),
-// the runner's progress (time series so far, sampling cursor, event detector, resume count), the
+// the runner's progress (time series so far, sampling cursor, event detector, grains, resume
+// count), the
 // scenario (text, resolved document, hash), versions and digests that the reader verifies.
 #pragma once
 
@@ -19,7 +20,8 @@
 namespace lsm::io {
 
 // 2: the progress holds the event detector (/progress/events).
-inline constexpr int kCheckpointFormatVersion = 2;
+// 3: and the grains (/progress/grains: whole turns, contact split); events carry the split.
+inline constexpr int kCheckpointFormatVersion = 3;
 
 // A checkpoint that cannot be used: missing, truncated, damaged, or from another format.
 struct CheckpointError : std::runtime_error {
@@ -31,6 +33,7 @@ struct RunProgress {
     Series series;
     double next_sample = 0.0;
     EventDetector events;  // the step-level event catalogue and its running state
+    GrainProgress grains;  // the grains' whole turns and contact split (grains.hpp)
     std::int64_t resumes = 0;
     std::int64_t resumed_from_step = 0;
     std::vector<std::string> warnings;

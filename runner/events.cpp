@@ -15,10 +15,11 @@ EventRule EventRule::of(const Model& m) {
     return r;
 }
 
-StepRecord step_record(const Simulation& sim) {
+StepRecord step_record(const Simulation& sim, const ContactMotion& motion) {
     const Observables& o = sim.observables();
     const Ledger& L = sim.state().ledger;
-    return {o.time, o.mu_f, L.E_h, L.E_th, o.E_ke, o.vmax, L.fault_slip, o.loaded ? 1 : 0};
+    return {o.time, o.mu_f,          L.E_h, L.E_th, o.E_ke, o.vmax, L.fault_slip,
+            o.loaded ? 1 : 0, motion};
 }
 
 void EventDetector::observe(const EventRule& rule, const StepRecord& r) {
@@ -79,6 +80,7 @@ void EventDetector::finish(const EventRule& rule, const StepRecord& r) {
     e.vmax = k.vmax;
     e.E_h_end = r.E_h;
     e.E_th_end = r.E_th;
+    e.motion = r.motion - k.start.motion;
     if (e.slip >= rule.min_slip && (!rule.heat_required || e.heat > 0.0)) events_.push_back(e);
     k.in_event = 0;
     // The next peak is looked for from here on.

@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "grains.hpp"
 #include "lsm/stepper.hpp"
 
 namespace lsm::io {
@@ -43,9 +44,11 @@ struct EventRule {
 struct StepRecord {
     double t = 0.0, mu_f = 0.0, E_h = 0.0, E_th = 0.0, E_ke = 0.0, vmax = 0.0, slip = 0.0;
     std::int64_t loaded = 0;  // normal load reached (mu_f meaningful); 8 bytes: no padding
+    ContactMotion motion;     // the grains' contact split so far (grains.hpp)
 };
-static_assert(sizeof(StepRecord) == 8 * 8, "StepRecord has padding");
-StepRecord step_record(const Simulation& sim);
+static_assert(sizeof(StepRecord) == 8 * 8 + sizeof(ContactMotion), "StepRecord has padding");
+// `motion`: the grains' contact split so far (GrainProgress::motion).
+StepRecord step_record(const Simulation& sim, const ContactMotion& motion = {});
 
 struct SlipEvent {
     double t_start = 0.0, t_end = 0.0;  // onset and end (times of the records around the event)
@@ -60,10 +63,12 @@ struct SlipEvent {
     double slip = 0.0;              // fault slip (Ledger::fault_slip) from start to end, r0
     double vmax = 0.0;              // largest |v|max from start to end
     double E_h_end = 0.0, E_th_end = 0.0;  // the ledger at the end (mu_h over whole cycles)
+    ContactMotion motion;  // the grains' contact split from start to end (rolling share)
     double drop() const { return mu_peak - mu_trough; }
     double duration() const { return t_end - t_start; }
 };
-static_assert(sizeof(SlipEvent) == 14 * sizeof(double), "SlipEvent is checkpointed as bytes");
+static_assert(sizeof(SlipEvent) == 14 * sizeof(double) + sizeof(ContactMotion),
+              "SlipEvent is checkpointed as bytes");
 
 // The detector's running state: a fixed-layout struct (checkpointed and digested as bytes).
 struct EventTracker {

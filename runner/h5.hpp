@@ -30,6 +30,8 @@ const H5::PredType& h5type() {
         return H5::PredType::NATIVE_INT64;
     else if constexpr (std::is_same_v<T, std::uint64_t>)
         return H5::PredType::NATIVE_UINT64;
+    else if constexpr (std::is_same_v<T, std::int32_t>)
+        return H5::PredType::NATIVE_INT32;
     else
         return H5::PredType::NATIVE_UINT8;
 }

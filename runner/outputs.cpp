@@ -17,13 +17,14 @@ namespace fs = std::filesystem;
 
 void SeriesSampler::after_step(const Simulation& sim, RunProgress& progress) const {
     if (sim.observables().time + 1e-6 * p_.time.dt >= progress.next_sample) {
-        progress.series.append(sim);
+        progress.series.append(sim, progress.grains.motion);
         progress.next_sample += p_.output.sample_interval;
     }
 }
 
-SnapshotWriter::SnapshotWriter(const fs::path& out_dir, const Params& p, const State& s)
-    : out_(out_dir), p_(p) {
+SnapshotWriter::SnapshotWriter(const fs::path& out_dir, const Params& p, const State& s,
+                               const GrainBodies& grains, const GrainProgress& progress)
+    : out_(out_dir), p_(p), grains_(grains), grain_progress_(progress) {
     const double every = p.output.snapshot_interval;
     next_ = every > 0 ? std::ceil(s.time / every) * every : std::numeric_limits<double>::infinity();
     if (s.step > 0 && next_ <= s.time) next_ += every;
@@ -50,7 +51,9 @@ void SnapshotWriter::at_end(const Simulation& sim) {
 
 void SnapshotWriter::write(const Simulation& sim, const std::string& name) {
     make_real_directory(out_ / "snapshots");
-    write_snapshot((out_ / "snapshots" / name).string(), sim.model(), sim.state());
+    SnapshotGrains g;
+    grains_.particle_fields(sim.state(), grain_progress_, g.rotation, g.omega);
+    write_snapshot((out_ / "snapshots" / name).string(), sim.model(), sim.state(), g);
     write_xdmf_index(out_.string());
     last_written_step_ = sim.state().step;
 }

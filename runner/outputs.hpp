@@ -11,6 +11,7 @@
 #include <string>
 
 #include "checkpoint.hpp"
+#include "grains.hpp"
 #include "lsm/stepper.hpp"
 #include "scenario.hpp"
 
@@ -30,12 +31,13 @@ class SeriesSampler {
 };
 
 // The event catalogue (events.hpp): every step's record goes to the detector in RunProgress
-// (checkpointed with it, so resumed runs catalogue alike), whatever the sampling interval.
+// (checkpointed with it, so resumed runs catalogue alike), whatever the sampling interval. After
+// the GrainRecorder (grains.hpp): the record carries the grains' contact split of the step.
 class EventRecorder {
   public:
     explicit EventRecorder(const Model& m) : rule_(EventRule::of(m)) {}
     void after_step(const Simulation& sim, RunProgress& progress) const {
-        progress.events.observe(rule_, step_record(sim));
+        progress.events.observe(rule_, step_record(sim, progress.grains.motion));
     }
 
   private:
@@ -44,10 +46,12 @@ class EventRecorder {
 
 // Particle snapshots every output.snapshot_interval (0: none), numbered by the multiple of the
 // interval they stand for, so that a resumed run continues the numbering; the XDMF index is
-// rewritten with each.
+// rewritten with each. Each carries its grains' rotation and angular velocity (`grains`, with
+// the whole turns in `progress`).
 class SnapshotWriter {
   public:
-    SnapshotWriter(const std::filesystem::path& out_dir, const Params& p, const State& s);
+    SnapshotWriter(const std::filesystem::path& out_dir, const Params& p, const State& s,
+                   const GrainBodies& grains, const GrainProgress& progress);
     void at_start(const Simulation& sim);  // a fresh run's snapshot of t = 0
     void after_step(const Simulation& sim);
     // The final state, as snap_final.h5, unless the last snapshot already is of it.
@@ -57,6 +61,8 @@ class SnapshotWriter {
     void write(const Simulation& sim, const std::string& name);
     std::filesystem::path out_;
     const Params& p_;
+    const GrainBodies& grains_;
+    const GrainProgress& grain_progress_;
     double next_ = 0.0;
     std::int64_t last_written_step_ = -1;
 };

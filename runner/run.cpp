@@ -58,13 +58,14 @@ void start_warnings(const StepLimitCheck& limit, const LoadedScenario& sc, bool 
 // only when everything else is.
 nlohmann::json write_final_outputs(const LoadedScenario& sc, const RunOptions& opt,
                                    const OutputDir& dir, const Simulation& sim,
-                                   const RunProgress& progress, const Invocation& inv) {
+                                   const RunProgress& progress, const Invocation& inv,
+                                   const GrainBodies& grains) {
     // The outputs end with a sample at the final time; the checkpointed series does not (a run
     // extended from it must see exactly the samples an uninterrupted run takes).
     RunProgress final = progress;
     if (final.series.size() == 0 || final.series.column("t").back() != sim.observables().time)
-        final.series.append(sim);
-    nlohmann::json summary = make_summary(sc, sim, final, inv);
+        final.series.append(sim, progress.grains.motion);
+    nlohmann::json summary = make_summary(sc, sim, final, inv, grains);
     if (!opt.sweep_case.is_null()) summary["sweep_case"] = opt.sweep_case;
     write_file_atomic((dir.path() / "timeseries.csv").string(), final.series.csv());
     write_series_h5((dir.path() / "timeseries.h5").string(), final.series);
@@ -87,6 +88,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Built before anything is written: a step above the lattice's measured limit is refused
     // with nothing in the output directory.
     Simulation sim(build_two_blocks(p));
+    // The grains' reference shapes: the State the lattice is built with (before any resume).
+    GrainRecorder grains(sim.model(), sim.state());
     const StepLimitCheck step_limit = check_step_limit(sc, sim.model(), sim.state());
     const OutputDir dir(opt.out_dir, opt.quiet);
     if (opt.resume && completed_run_of(opt.out_dir, sc.sha256)) {
@@ -107,12 +110,13 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // going to step (a refused resume leaves it).
     std::error_code ec;
     fs::remove(dir.summary_path(), ec);
+    grains.start(sim.state(), prog.grains);
 
     const auto t0 = Clock::now();
     const std::int64_t step0 = sim.state().step;
     const SeriesSampler sampler(p);
     const EventRecorder events(sim.model());
-    SnapshotWriter snapshots(dir.path(), p, sim.state());
+    SnapshotWriter snapshots(dir.path(), p, sim.state(), grains.bodies(), prog.grains);
     CheckpointWriter checkpoints(dir.checkpoints(), sc, sim.state(), t0);
     const StepLimitMonitor step_limit_monitor(p, opt.quiet);
     ProgressReporter progress(opt.quiet, p.time.duration, step0, t0);
@@ -120,6 +124,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Stop at the step boundary nearest the duration (the time is a sum of steps: round-off).
     while (sim.state().time + 0.5 * sim.state().dt.next < p.time.duration) {
         step_or_diagnose(sim, prog);
+        grains.after_step(sim, prog.grains);  // before the series and events, which read it
         sampler.after_step(sim, prog);
         events.after_step(sim, prog);
         snapshots.after_step(sim);
@@ -139,8 +144,10 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     progress.finish();
     snapshots.at_end(sim);
     checkpoints.write(sim, prog, Clock::now());  // the end: a finished run can be extended
-    return write_final_outputs(sc, opt, dir, sim, prog,
-                               Invocation{wall, sim.state().step - step0, opt.threads});
+    return write_final_outputs(
+        sc, opt, dir, sim, prog,
+        Invocation{wall, sim.state().step - step0, opt.threads, grains.seconds()},
+        grains.bodies());
 }
 
 }  // namespace lsm::io

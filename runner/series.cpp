@@ -18,26 +18,30 @@ double count(std::int64_t n) {
 const std::vector<SeriesColumn>& series_columns() {
     // clang-format off
     static const std::vector<SeriesColumn> c = {
-        {"t", "model time", [](const Observables& o, const Ledger&) { return o.time; }},
-        {"dt", "model time", [](const Observables& o, const Ledger&) { return o.dt; }},
-        {"mu_f", "1 (Eq. 95)", [](const Observables& o, const Ledger&) { return o.mu_f; }},
-        {"plate_normal", "force per plate particle", [](const Observables& o, const Ledger&) { return o.plate_normal; }},
-        {"plate_shear", "force per plate particle", [](const Observables& o, const Ledger&) { return o.plate_shear; }},
-        {"E_ke", "energy (Eq. 68)", [](const Observables& o, const Ledger&) { return o.E_ke; }},
-        {"E_p", "energy (Eq. 69)", [](const Observables& o, const Ledger&) { return o.E_p; }},
-        {"E_f", "energy (fracture)", [](const Observables&, const Ledger& L) { return L.E_f; }},
-        {"E_v", "energy (viscous)", [](const Observables&, const Ledger& L) { return L.E_v; }},
-        {"E_h", "energy (Eqs. 75-77)", [](const Observables&, const Ledger& L) { return L.E_h; }},
-        {"E_h_neg", "energy", [](const Observables&, const Ledger& L) { return L.E_h_neg; }},
-        {"W_ext", "energy (plate work)", [](const Observables&, const Ledger& L) { return L.W_ext(); }},
-        {"E_th", "energy (Eq. 96)", [](const Observables&, const Ledger& L) { return L.E_th; }},
-        {"energy_error", "1 (SPEC §6)", [](const Observables& o, const Ledger&) { return o.energy_error; }},
-        {"vmax", "velocity", [](const Observables& o, const Ledger&) { return o.vmax; }},
-        {"top_z", "r0", [](const Observables& o, const Ledger&) { return o.top_z; }},
-        {"bottom_z", "r0", [](const Observables& o, const Ledger&) { return o.bottom_z; }},
-        {"contacts", "count", [](const Observables& o, const Ledger&) { return count(o.contacts); }},
-        {"bonds_broken", "count", [](const Observables&, const Ledger& L) { return count(L.bonds_broken); }},
-        {"fault_slip", "r0", [](const Observables&, const Ledger& L) { return L.fault_slip; }},
+        {"t", "model time", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.time; }},
+        {"dt", "model time", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.dt; }},
+        {"mu_f", "1 (Eq. 95)", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.mu_f; }},
+        {"plate_normal", "force per plate particle", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.plate_normal; }},
+        {"plate_shear", "force per plate particle", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.plate_shear; }},
+        {"E_ke", "energy (Eq. 68)", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.E_ke; }},
+        {"E_p", "energy (Eq. 69)", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.E_p; }},
+        {"E_f", "energy (fracture)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_f; }},
+        {"E_v", "energy (viscous)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_v; }},
+        {"E_h", "energy (Eqs. 75-77)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_h; }},
+        {"E_h_neg", "energy", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_h_neg; }},
+        {"W_ext", "energy (plate work)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.W_ext(); }},
+        {"E_th", "energy (Eq. 96)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_th; }},
+        {"energy_error", "1 (SPEC §6)", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.energy_error; }},
+        {"vmax", "velocity", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.vmax; }},
+        {"top_z", "r0", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.top_z; }},
+        {"bottom_z", "r0", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.bottom_z; }},
+        {"contacts", "count", [](const Observables& o, const Ledger&, const ContactMotion&) { return count(o.contacts); }},
+        {"bonds_broken", "count", [](const Observables&, const Ledger& L, const ContactMotion&) { return count(L.bonds_broken); }},
+        {"fault_slip", "r0", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.fault_slip; }},
+        // The grains' contact split so far (grains.hpp): a window's rolling share is
+        // 1 - (its grain_slip_heat increase) / (its grain_centre_heat increase).
+        {"grain_slip_heat", "energy (sum M a_d |w| dt)", [](const Observables&, const Ledger&, const ContactMotion& g) { return g.slip_heat; }},
+        {"grain_centre_heat", "energy (sum M a_d |u| dt)", [](const Observables&, const Ledger&, const ContactMotion& g) { return g.centre_heat; }},
     };
     // clang-format on
     return c;
@@ -52,10 +56,10 @@ const std::vector<std::string>& Series::columns() {
     return names;
 }
 
-void Series::append(const Simulation& sim) {
+void Series::append(const Simulation& sim, const ContactMotion& grains) {
     const auto& cols = series_columns();
     for (std::size_t k = 0; k < cols.size(); ++k)
-        data[k].push_back(cols[k].value(sim.observables(), sim.state().ledger));
+        data[k].push_back(cols[k].value(sim.observables(), sim.state().ledger, grains));
 }
 
 const std::vector<double>& Series::column(const std::string& name) const {

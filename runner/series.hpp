@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "grains.hpp"
 #include "lsm/stepper.hpp"
 
 namespace lsm::io {
@@ -15,7 +16,7 @@ namespace lsm::io {
 struct SeriesColumn {
     const char* name;
     const char* unit;  // model units (SPEC §1) and the equation the value comes from
-    double (*value)(const Observables&, const Ledger&);
+    double (*value)(const Observables&, const Ledger&, const ContactMotion&);
 };
 const std::vector<SeriesColumn>& series_columns();
 
@@ -23,7 +24,8 @@ struct Series {
     static const std::vector<std::string>& columns();  // the names of series_columns()
     std::vector<std::vector<double>> data = std::vector<std::vector<double>>(columns().size());
 
-    void append(const Simulation& sim);
+    // `grains`: the grains' contact split so far (RunProgress::grains.motion).
+    void append(const Simulation& sim, const ContactMotion& grains);
     std::size_t size() const { return data.empty() ? 0 : data[0].size(); }
     const std::vector<double>& column(const std::string& name) const;
     std::string csv() const;

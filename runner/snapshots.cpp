@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <vector>
 
 #include "files.hpp"
@@ -24,12 +25,26 @@ struct SnapshotColumn {
 
 enum class ValueType { f64, u8, i32 };
 
+// What a snapshot is made of.
+struct Source {
+    const Model& m;
+    const State& s;
+    const SnapshotGrains& g;
+};
+
+void per_particle_or_nan(const Source& src, const std::vector<double>& v, SnapshotColumn& c) {
+    if (v.size() == static_cast<std::size_t>(src.m.n))
+        c.f64 = v;
+    else
+        c.f64.assign(static_cast<std::size_t>(src.m.n), std::numeric_limits<double>::quiet_NaN());
+}
+
 struct SnapshotField {
     const char* name;
     const char* xdmf;  // "Geometry", or the XDMF AttributeType of a node attribute
     int components;    // 1, or 3 for (x, y = z, 0) triples
     ValueType type;
-    void (*fill)(const Model&, const State&, SnapshotColumn&);
+    void (*fill)(const Source&, SnapshotColumn&);
 };
 
 void xz_triples(const std::vector<double>& x, const std::vector<double>& z,
@@ -46,35 +61,41 @@ const SnapshotField kFields[] = {
     // One vertex cell per particle, listed explicitly: readers that build cells from the
     // topology (ParaView's Xdmf3 reader, meshio) show nothing without it.
     {"connectivity", "Topology", 1, ValueType::i32,
-     [](const Model& m, const State&, SnapshotColumn& c) {
+     [](const Source& src, SnapshotColumn& c) {
+         const Model& m = src.m;
          c.i32.resize(static_cast<std::size_t>(m.n));
          for (std::int32_t p = 0; p < m.n; ++p) c.i32[static_cast<std::size_t>(p)] = p;
      }},
     {"positions", "Geometry", 3, ValueType::f64,
-     [](const Model&, const State& s, SnapshotColumn& c) { xz_triples(s.x, s.z, c.f64); }},
+     [](const Source& src, SnapshotColumn& c) { xz_triples(src.s.x, src.s.z, c.f64); }},
     {"velocity", "Vector", 3, ValueType::f64,
-     [](const Model&, const State& s, SnapshotColumn& c) { xz_triples(s.vx, s.vz, c.f64); }},
+     [](const Source& src, SnapshotColumn& c) { xz_triples(src.s.vx, src.s.vz, c.f64); }},
     {"speed", "Scalar", 1, ValueType::f64,
-     [](const Model&, const State& s, SnapshotColumn& c) {
+     [](const Source& src, SnapshotColumn& c) {
+         const State& s = src.s;
          c.f64.resize(s.vx.size());
          for (std::size_t p = 0; p < s.vx.size(); ++p)
              c.f64[p] = std::sqrt(s.vx[p] * s.vx[p] + s.vz[p] * s.vz[p]);
      }},
     // Particles are discs of diameter r0 (the bond rest length): radius for glyphs.
     {"radius", "Scalar", 1, ValueType::f64,
-     [](const Model& m, const State&, SnapshotColumn& c) {
+     [](const Source& src, SnapshotColumn& c) {
+         const Model& m = src.m;
          c.f64.assign(static_cast<std::size_t>(m.n), 0.5 * m.r0);
      }},
     {"heat", "Scalar", 1, ValueType::f64,
-     [](const Model&, const State& s, SnapshotColumn& c) { c.f64 = s.heat; }},
+     [](const Source& src, SnapshotColumn& c) { c.f64 = src.s.heat; }},
     {"kind", "Scalar", 1, ValueType::u8,
-     [](const Model& m, const State&, SnapshotColumn& c) {
+     [](const Source& src, SnapshotColumn& c) {
+         const Model& m = src.m;
          c.u8.resize(m.kind.size());
          for (std::size_t p = 0; p < m.kind.size(); ++p)
              c.u8[p] = static_cast<std::uint8_t>(m.kind[p]);
      }},
     {"broken_bonds", "Scalar", 1, ValueType::u8,
-     [](const Model& m, const State& s, SnapshotColumn& c) {
+     [](const Source& src, SnapshotColumn& c) {
+         const Model& m = src.m;
+         const State& s = src.s;
          c.u8.assign(static_cast<std::size_t>(m.n), 0);
          for (std::size_t b = 0; b < m.bonds.size(); ++b)
              if (s.bond_broken[b]) {
@@ -84,13 +105,20 @@ const SnapshotField kFields[] = {
      }},
     // 0 lower block, 1 gouge, 2 upper block; grain index in the gouge, -1 elsewhere.
     {"region", "Scalar", 1, ValueType::u8,
-     [](const Model& m, const State&, SnapshotColumn& c) {
+     [](const Source& src, SnapshotColumn& c) {
+         const Model& m = src.m;
          c.u8.resize(m.region.size());
          for (std::size_t p = 0; p < m.region.size(); ++p)
              c.u8[p] = static_cast<std::uint8_t>(m.region[p]);
      }},
     {"grain", "Scalar", 1, ValueType::i32,
-     [](const Model& m, const State&, SnapshotColumn& c) { c.i32 = m.grain; }},
+     [](const Source& src, SnapshotColumn& c) { c.i32 = src.m.grain; }},
+    // The grain's cumulative rotation (rad, counter-clockwise in x-z, least squares against its
+    // built shape) and angular velocity; NaN outside grains of two particles or more.
+    {"grain_rotation", "Scalar", 1, ValueType::f64,
+     [](const Source& src, SnapshotColumn& c) { per_particle_or_nan(src, src.g.rotation, c); }},
+    {"grain_angular_velocity", "Scalar", 1, ValueType::f64,
+     [](const Source& src, SnapshotColumn& c) { per_particle_or_nan(src, src.g.omega, c); }},
 };
 
 const H5::PredType& h5_type_of(ValueType t) {
@@ -160,9 +188,11 @@ std::string bonds_grid(const std::string& rel, const std::string& name, const ch
 
 }  // namespace
 
-void write_snapshot(const std::string& path, const Model& m, const State& s) {
+void write_snapshot(const std::string& path, const Model& m, const State& s,
+                    const SnapshotGrains& grains) {
     std::vector<SnapshotColumn> cols(std::size(kFields));
-    for (std::size_t k = 0; k < cols.size(); ++k) kFields[k].fill(m, s, cols[k]);
+    const Source src{m, s, grains};
+    for (std::size_t k = 0; k < cols.size(); ++k) kFields[k].fill(src, cols[k]);
     write_h5_atomic(path, [&](H5::H5File& file) {
         H5::Group root = file.openGroup("/");
         string_attr(root, "format", "lsm-snapshot");

@@ -3,16 +3,24 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "lsm/model.hpp"
 #include "lsm/state.hpp"
 
 namespace lsm::io {
 
+// Per particle: its grain's cumulative rotation (rad) and angular velocity (rad per time unit),
+// NaN outside grains of two particles or more (GrainBodies::particle_fields); empty: all NaN.
+struct SnapshotGrains {
+    std::vector<double> rotation, omega;
+};
+
 // Writes the snapshot of `state` to `path` atomically (positions and velocities as x, y = z, 0
-// triples; speed, radius, friction heat, particle kind, broken bonds, region and grain per
-// particle; the bonds as line cells).
-void write_snapshot(const std::string& path, const Model& model, const State& state);
+// triples; speed, radius, friction heat, particle kind, broken bonds, region, grain, grain
+// rotation and grain angular velocity per particle; the bonds as line cells).
+void write_snapshot(const std::string& path, const Model& model, const State& state,
+                    const SnapshotGrains& grains = {});
 
 // The XDMF index of every snapshot in out_dir/snapshots, written to out_dir/snapshots.xdmf
 // (particles as vertex cells) and out_dir/snapshot_bonds.xdmf (bonds as line cells: broken

@@ -201,6 +201,58 @@ nlohmann::json size_distribution(const std::vector<SlipEvent>& events, double mi
     return size_bins;
 }
 
+// A contact split's figures (grains.hpp): the two rolling shares and the heat rolling kept
+// from being made.
+nlohmann::json motion_json(const ContactMotion& c) {
+    return {{"rolling_share", null_if_nonfinite(rolling_share(c))},
+            {"rolling_share_unweighted", null_if_nonfinite(rolling_share_unweighted(c))},
+            {"slip", c.slip},
+            {"centre_motion", c.centre},
+            {"slip_heat", c.slip_heat},
+            {"centre_heat", c.centre_heat},
+            {"rolling_heat", rolling_heat(c)}};
+}
+
+// The grains as bodies at the end of the run (rotation from the start), and the contact split
+// over the run, inside the events and between them, beside the heat deficit E_th - E_h of each.
+nlohmann::json grains_section(const Simulation& sim, const RunProgress& prog,
+                              const GrainBodies& bodies) {
+    std::vector<GrainKinematics> k;
+    bodies.kinematics(sim.state(), k);
+    double sum_abs = 0.0, max_abs = 0.0, omega_sq = 0.0;
+    for (std::size_t g = 0; g < k.size(); ++g) {
+        if (!bodies.rigid(g)) continue;
+        const double rot = std::abs(GrainBodies::rotation(k[g], prog.grains.turns[g]));
+        sum_abs += rot;
+        max_abs = std::max(max_abs, rot);
+        omega_sq += k[g].omega * k[g].omega;
+    }
+    const auto n_rigid = static_cast<double>(bodies.rigid_count());
+    const Ledger& L = sim.state().ledger;
+    const ContactMotion& run = prog.grains.motion;
+    ContactMotion in_events;
+    double deficit_events = 0.0;
+    for (const SlipEvent& e : prog.events.events()) {
+        in_events = in_events + e.motion;
+        deficit_events += e.heat_theoretical - e.heat;
+    }
+    const double deficit = L.E_th - L.E_h;
+    auto with_deficit = [](nlohmann::json j, const ContactMotion& c, double d) {
+        j["heat_deficit"] = d;
+        j["rolling_heat_over_deficit"] = d != 0.0 ? nlohmann::json(rolling_heat(c) / d) : nlohmann::json();
+        return j;
+    };
+    return {{"count", bodies.rigid_count()},
+            {"singles", static_cast<std::int64_t>(bodies.size()) - bodies.rigid_count()},
+            {"mean_abs_rotation", n_rigid > 0 ? sum_abs / n_rigid : 0.0},
+            {"max_abs_rotation", max_abs},
+            {"angular_velocity_rms", n_rigid > 0 ? std::sqrt(omega_sq / n_rigid) : 0.0},
+            {"contacts", with_deficit(motion_json(run), run, deficit)},
+            {"in_events", with_deficit(motion_json(in_events), in_events, deficit_events)},
+            {"between_events", with_deficit(motion_json(run - in_events), run - in_events,
+                                            deficit - deficit_events)}};
+}
+
 nlohmann::json events_section(const Model& m, const EventDetector& detector) {
     const std::vector<SlipEvent>& events = detector.events();
     const Params& p = m.params;
@@ -212,22 +264,26 @@ nlohmann::json events_section(const Model& m, const EventDetector& detector) {
         drop_sum += e.drop();
         drop_max = std::max(drop_max, e.drop());
         if (e.drop() < p.output.event_min_drop) ++below;
-        if (ev.size() < 1000)
-            ev.push_back({{"t_start", e.t_start},
-                          {"t_end", e.t_end},
-                          {"t_peak", e.t_peak},
-                          {"t_trough", e.t_trough},
-                          {"mu_peak", e.mu_peak},
-                          {"mu_trough", e.mu_trough},
-                          {"stress_drop", e.drop()},
-                          {"stress_drop_mpa", e.drop() * p.loading.sigma_n_mpa},
-                          {"duration", e.duration()},
-                          {"slip", e.slip},
-                          {"heat", e.heat},
-                          {"heat_theoretical", e.heat_theoretical},
-                          {"radiated", e.radiated},
-                          {"kinetic_max", e.kinetic_max},
-                          {"vmax", e.vmax}});
+        if (ev.size() >= 1000) continue;
+        ev.push_back({{"t_start", e.t_start},
+                      {"t_end", e.t_end},
+                      {"t_peak", e.t_peak},
+                      {"t_trough", e.t_trough},
+                      {"mu_peak", e.mu_peak},
+                      {"mu_trough", e.mu_trough},
+                      {"stress_drop", e.drop()},
+                      {"stress_drop_mpa", e.drop() * p.loading.sigma_n_mpa},
+                      {"duration", e.duration()},
+                      {"slip", e.slip},
+                      {"heat", e.heat},
+                      {"heat_theoretical", e.heat_theoretical},
+                      {"radiated", e.radiated},
+                      {"kinetic_max", e.kinetic_max},
+                      {"vmax", e.vmax}});
+        if (!m.grains.empty()) {  // the grains' contact split in the event
+            ev.back()["rolling_share"] = null_if_nonfinite(rolling_share(e.motion));
+            ev.back()["rolling_heat"] = rolling_heat(e.motion);
+        }
     }
     // Recurrence: the intervals between successive onsets, their mean and spread.
     double rec_mean = 0.0, rec_std = 0.0;
@@ -289,7 +345,8 @@ nlohmann::json bonds_section(const Model& m, const State& s) {
 }  // namespace
 
 nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
-                            const RunProgress& prog, const Invocation& inv) {
+                            const RunProgress& prog, const Invocation& inv,
+                            const GrainBodies& grains) {
     const Model& m = sim.model();
     const State& s = sim.state();
     const Ledger& L = s.ledger;
@@ -327,7 +384,10 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                     // Share of this invocation's wall time spent solving friction (the paper:
                     // up to 40 % in gouge runs).
                     {"friction_seconds", sim.workspace().friction_seconds},
-                    {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0}};
+                    {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0},
+                    // Share spent following the grains (runner/grains.hpp), outside the step.
+                    {"grain_seconds", inv.grain_seconds},
+                    {"grain_share", wall > 0 ? inv.grain_seconds / wall : 0.0}};
     const std::vector<SlipEvent>& events = prog.events.events();
     const HeatFriction hf = heat_friction(heat_samples(m, prog.series), events, m.mu());
     j["heat"]["mu_h"] = hf.mu_h;
@@ -335,6 +395,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     j["heat"]["mu_h_cycles"] = hf.cycles;
     j["events"] = events_section(m, prog.events);
     j["bonds"] = bonds_section(m, s);
+    if (grains.size() > 0) j["grains"] = grains_section(sim, prog, grains);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);
     if (!prog.warnings.empty()) j["warnings"] = prog.warnings;

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "checkpoint.hpp"
+#include "grains.hpp"
 #include "lsm/stepper.hpp"
 #include "scenario.hpp"
 
@@ -16,10 +17,13 @@ struct Invocation {
     double wall_seconds = 0.0;
     std::int64_t steps = 0;
     int threads = 1;
+    double grain_seconds = 0.0;  // wall time of the grains' bookkeeping (GrainRecorder)
 };
 
-// `progress` holds the series up to the final time (its last sample at the final State).
+// `progress` holds the series up to the final time (its last sample at the final State);
+// `grains`: the model's grains as bodies (the grains section, for a model with a gouge).
 nlohmann::json make_summary(const LoadedScenario& scenario, const Simulation& sim,
-                            const RunProgress& progress, const Invocation& invocation);
+                            const RunProgress& progress, const Invocation& invocation,
+                            const GrainBodies& grains);
 
 }  // namespace lsm::io

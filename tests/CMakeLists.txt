@@ -128,3 +128,9 @@ gtest_discover_tests(test_stability DISCOVERY_MODE PRE_TEST PROPERTIES LABELS un
 add_executable(test_events unit/test_events.cpp)
 target_link_libraries(test_events PRIVATE lsm_io GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_events DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# Grains as rigid bodies (runner/grains.hpp): kinematics, the rolling/sliding split, unwrapping
+# across a checkpoint.
+add_executable(test_grains unit/test_grains.cpp)
+target_link_libraries(test_grains PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_grains DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)

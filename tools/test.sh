@@ -21,7 +21,8 @@ if [ "${LSM_SKIP_ASAN:-0}" != "1" ]; then
   cmake --preset asan -S "$root" >/dev/null
   # Only the unit-test executables: the sanitizer pass runs the unit label alone.
   cmake --build "$root/build-asan" -j"$(nproc)" --target test_scenario test_physics \
-    test_friction test_gouge test_checkpoint test_stability test_resume_methods test_laws
+    test_friction test_gouge test_checkpoint test_stability test_resume_methods test_laws \
+    test_grains
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
      ctest --output-on-failure -j"$(nproc)" -L unit)
   stages="$stages, sanitizers"

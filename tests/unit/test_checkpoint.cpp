@@ -46,7 +46,7 @@ TEST(Checkpoint, LockstepRoundTripIsBitExact) {
     ASSERT_GT(a.state().friction.solves, 0);
 
     RunProgress prog;
-    prog.series.append(a);
+    prog.series.append(a, prog.grains.motion);
     prog.next_sample = 123.0;
     const fs::path f = temp_file("rt.h5");
     write_checkpoint(f.string(), a.state(), a.observables(), prog, "name: busy\n",

@@ -32,7 +32,7 @@ EventRule rule() {
 // Builds a record stream step by step (dt = 1): slip rate, mu_f change, heat, E_ke and vmax.
 struct Stream {
     std::vector<StepRecord> rec;
-    StepRecord cur{0.0, 1.0, 0.0, 0.0, 0.01, 0.005, 0.0, 1};
+    StepRecord cur{0.0, 1.0, 0.0, 0.0, 0.01, 0.005, 0.0, 1, {}};
     Stream() { rec.push_back(cur); }
     void step(double rate, double dmu, double heat, double eke, double vmax, double eth = 0.1) {
         cur.t += 1.0;
