@@ -27,7 +27,7 @@ TIMESERIES_GROUP = "timeseries"
 # The columns lsm-runner writes, in its order.
 COLUMNS = ("t", "dt", "mu_f", "plate_normal", "plate_shear", "E_ke", "E_p", "E_f", "E_v",
            "E_h", "E_h_neg", "W_ext", "E_th", "energy_error", "vmax", "top_z", "bottom_z",
-           "contacts", "bonds_broken", "fault_slip")
+           "contacts", "bonds_broken", "fault_slip", "grain_slip_heat", "grain_centre_heat")
 
 
 class LsmIOError(Exception):

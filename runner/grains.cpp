@@ -30,9 +30,15 @@ double rolling_share_unweighted(const ContactMotion& m) {
 
 namespace {
 
-// Minimum image of an x difference on a periodic lattice of length L (L = 0: not periodic).
+// Minimum image of an x difference on a periodic lattice of length L (L = 0: not periodic), for
+// the particles of one grain: x is wrapped into [0, L) and a grain spans a few r0, so |dx| < L
+// and one shift by L suffices (no division in the per-step loop).
 double min_image(double dx, double L) {
-    return L > 0.0 ? dx - L * std::nearbyint(dx / L) : dx;
+    if (L > 0.0) {
+        if (dx > 0.5 * L) return dx - L;
+        if (dx < -0.5 * L) return dx + L;
+    }
+    return dx;
 }
 
 }  // namespace
@@ -84,6 +90,8 @@ GrainBodies::GrainBodies(const Model& m, const State& ref)
 // sum |v - V - omega x r|^2, omega = sum r x (v - V) / sum |r|^2.
 void GrainBodies::kinematics(const State& s, std::vector<GrainKinematics>& out) const {
     out.resize(size());
+    rel_x_.resize(member_.size());
+    rel_z_.resize(member_.size());
     for (std::size_t g = 0; g < size(); ++g) {
         const auto b = static_cast<std::size_t>(begin_[g]),
                    e = static_cast<std::size_t>(begin_[g + 1]);
@@ -92,8 +100,10 @@ void GrainBodies::kinematics(const State& s, std::vector<GrainKinematics>& out) 
         double mx = 0.0, mz = 0.0, vx = 0.0, vz = 0.0;
         for (std::size_t k = b; k < e; ++k) {
             const auto p = static_cast<std::size_t>(member_[k]);
-            mx += min_image(s.x[p] - s.x[p0], length_x_);
-            mz += s.z[p] - s.z[p0];
+            rel_x_[k] = min_image(s.x[p] - s.x[p0], length_x_);
+            rel_z_[k] = s.z[p] - s.z[p0];
+            mx += rel_x_[k];
+            mz += rel_z_[k];
             vx += s.vx[p];
             vz += s.vz[p];
         }
@@ -105,18 +115,21 @@ void GrainBodies::kinematics(const State& s, std::vector<GrainKinematics>& out) 
         K.x = s.x[p0] + mx;
         if (length_x_ > 0.0) K.x -= length_x_ * std::floor(K.x / length_x_);
         K.z = s.z[p0] + mz;
+        if (!rigid(g)) {
+            K.angle = K.omega = 0.0;
+            continue;
+        }
         double cross = 0.0, dot = 0.0, ang = 0.0, rr = 0.0;
         for (std::size_t k = b; k < e; ++k) {
             const auto p = static_cast<std::size_t>(member_[k]);
-            const double rx = min_image(s.x[p] - s.x[p0], length_x_) - mx;
-            const double rz = s.z[p] - s.z[p0] - mz;
+            const double rx = rel_x_[k] - mx, rz = rel_z_[k] - mz;
             cross += ref_x_[k] * rz - ref_z_[k] * rx;
             dot += ref_x_[k] * rx + ref_z_[k] * rz;
             ang += rx * (s.vz[p] - K.vz) - rz * (s.vx[p] - K.vx);
             rr += rx * rx + rz * rz;
         }
-        K.angle = rigid(g) ? std::atan2(cross, dot) : 0.0;
-        K.omega = rigid(g) && rr > 0.0 ? ang / rr : 0.0;
+        K.angle = std::atan2(cross, dot);
+        K.omega = rr > 0.0 ? ang / rr : 0.0;
     }
 }
 

@@ -102,6 +102,7 @@ class GrainBodies {
     std::vector<std::int32_t> member_;   // in particle order
     std::vector<double> ref_x_, ref_z_;  // per member: reference position about the centre
     std::vector<double> inertia_;        // per grain: sum |ref|^2 (r0^2)
+    mutable std::vector<double> rel_x_, rel_z_;  // kinematics scratch: member - first member
     std::int64_t rigid_count_ = 0;
 };
 

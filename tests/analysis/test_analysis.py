@@ -85,6 +85,7 @@ def timeseries(n=240):
         "vmax": np.where(t > 0, 2.5e-4 + 8e-3 * (mu_f < 0.1), 0.0),
         "top_z": np.full(n, 54.5), "bottom_z": np.zeros(n), "contacts": np.full(n, 128.0),
         "bonds_broken": np.zeros(n), "fault_slip": 2 * 0.000254558 * t,
+        "grain_slip_heat": np.zeros(n), "grain_centre_heat": np.zeros(n),
     }
     return {c: cols[c] for c in lsmio.COLUMNS}
 
