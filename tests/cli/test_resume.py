@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 """Resume tests: interrupted (SIGTERM, SIGKILL) and resumed runs end in the same State digest
 and the same summary (apart from invocation fields) as an uninterrupted run; a damaged newest
-checkpoint falls back to an older one; a changed scenario is refused; a finished run extends.
+checkpoint falls back to an older one; a changed scenario is refused; a finished run extends;
+a gouge resumed between samples keeps its grains' cumulative rotation and contact split bit for
+bit (summary, time series, snapshots).
 
     /usr/bin/python3 tests/cli/test_resume.py RUNNER SOURCE_DIR
 """
@@ -165,6 +167,58 @@ class Resume(unittest.TestCase):
         self.assertIn("another lsm-runner", err)
         p.kill()
         p.communicate()
+
+
+# The golden gouge (tests/golden/cases.json, gouge_grains): 24 x (5 + 6 + 5), driven fast so that
+# its grains turn by more than pi within 355 time units (the whole-turn memory matters).
+GOUGE = ["geometry.nx=24", "geometry.block_rows=5", "geometry.gouge.rows=6", "geometry.seed=3",
+         "material.mu=0.42", "material.r_break.block=unbreakable",
+         "material.r_break.between_grains=1.01", "material.r_break.gouge_block=unbreakable",
+         "loading.sigma_n_mpa=150", "loading.plate_speed_vp=0.02", "time.policy=fixed",
+         "time.dt=0.1", "time.duration=400", "checkpoint.every_model_time=100",
+         "output.snapshot_interval=100"]
+
+
+def gouge(out, *extra):
+    args = [RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out, "--quiet"]
+    for s in GOUGE:
+        args += ["--set", s]
+    return subprocess.run(args + list(extra), capture_output=True, text=True, timeout=600)
+
+
+class GougeResume(unittest.TestCase):
+    def test_resumed_between_samples_keeps_the_grains_bit_exact(self):
+        import h5py
+        import numpy as np
+        tmp = tempfile.mkdtemp(prefix="lsm-resume-gouge-")
+        try:
+            ref, res = os.path.join(tmp, "ref"), os.path.join(tmp, "res")
+            r = gouge(ref)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            # The first leg ends at 355, between the samples at 350 and 360 (interval 10), when
+            # a grain has turned past pi: its angle has wrapped, the checkpoint's whole turns count.
+            r = gouge(res, "--set", "time.duration=355")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            with h5py.File(os.path.join(res, "snapshots", "snap_final.h5")) as f:
+                self.assertGreater(np.nanmax(np.abs(np.asarray(f["grain_rotation"]))), np.pi)
+            r = gouge(res, "--resume")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            a, b = summary(ref), summary(res)
+            self.assertEqual(b["run"]["resumes"], 1)
+            self.assertEqual(a["grains"], b["grains"])  # JSON doubles: 17 digits, bit for bit
+            self.assertEqual(a["state_digest"], b["state_digest"])
+            with open(os.path.join(ref, "timeseries.csv")) as f, \
+                    open(os.path.join(res, "timeseries.csv")) as g:
+                self.assertEqual(f.read(), g.read())
+            for name in ("snap_000000002.h5", "snap_000000003.h5", "snap_000000004.h5"):
+                pa, pb = (os.path.join(d, "snapshots", name) for d in (ref, res))
+                with h5py.File(pa) as fa, h5py.File(pb) as fb:
+                    for ds in ("grain_rotation", "grain_angular_velocity"):
+                        self.assertEqual(np.asarray(fa[ds]).tobytes(), np.asarray(fb[ds]).tobytes(),
+                                         name + ":" + ds)
+                        self.assertTrue(np.isfinite(np.asarray(fa[ds])).any())
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":
