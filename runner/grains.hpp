@@ -107,8 +107,9 @@ class GrainBodies {
 };
 
 // The run's per-step bookkeeping (one writer after each step, like EventRecorder): unwraps each
-// grain's angle into whole turns (the angle changes by far less than pi in a step: |v| dt < r0
-// and a grain is at least r0 across) and adds the step's contact split to the progress.
+// grain's angle into whole turns (the angle changes by at most 2 |v|max dt / r0 in a step, every
+// particle being >= r0/2 from its grain's centre: far below pi) and adds the step's contact split
+// to the progress.
 class GrainRecorder {
   public:
     GrainRecorder(const Model& m, const State& reference) : bodies_(m, reference) {}
