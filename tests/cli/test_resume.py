@@ -204,6 +204,9 @@ class GougeResume(unittest.TestCase):
             r = gouge(res, "--resume")
             self.assertEqual(r.returncode, 0, r.stderr)
             a, b = summary(ref), summary(res)
+            import jsonschema
+            with open(os.path.join(SRC, "schemas", "summary.schema.json")) as f:
+                jsonschema.validate(a, json.load(f))  # the grains section is in the schema
             self.assertEqual(b["run"]["resumes"], 1)
             self.assertEqual(a["grains"], b["grains"])  # JSON doubles: 17 digits, bit for bit
             self.assertEqual(a["state_digest"], b["state_digest"])
