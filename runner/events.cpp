@@ -18,8 +18,7 @@ EventRule EventRule::of(const Model& m) {
 StepRecord step_record(const Simulation& sim, const ContactMotion& motion) {
     const Observables& o = sim.observables();
     const Ledger& L = sim.state().ledger;
-    return {o.time, o.mu_f,          L.E_h, L.E_th, o.E_ke, o.vmax, L.fault_slip,
-            o.loaded ? 1 : 0, motion};
+    return {o.time, o.mu_f, L.E_h, L.E_th, o.E_ke, o.vmax, L.fault_slip, o.loaded ? 1 : 0, motion};
 }
 
 void EventDetector::observe(const EventRule& rule, const StepRecord& r) {

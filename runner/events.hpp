@@ -48,7 +48,7 @@ struct StepRecord {
 };
 static_assert(sizeof(StepRecord) == 8 * 8 + sizeof(ContactMotion), "StepRecord has padding");
 // `motion`: the grains' contact split so far (GrainProgress::motion).
-StepRecord step_record(const Simulation& sim, const ContactMotion& motion = {});
+StepRecord step_record(const Simulation& sim, const ContactMotion& motion);
 
 struct SlipEvent {
     double t_start = 0.0, t_end = 0.0;  // onset and end (times of the records around the event)

@@ -239,7 +239,8 @@ nlohmann::json grains_section(const Simulation& sim, const RunProgress& prog,
     const double deficit = L.E_th - L.E_h;
     auto with_deficit = [](nlohmann::json j, const ContactMotion& c, double d) {
         j["heat_deficit"] = d;
-        j["rolling_heat_over_deficit"] = d != 0.0 ? nlohmann::json(rolling_heat(c) / d) : nlohmann::json();
+        j["rolling_heat_over_deficit"] =
+            d != 0.0 ? nlohmann::json(rolling_heat(c) / d) : nlohmann::json();
         return j;
     };
     return {{"count", bodies.rigid_count()},

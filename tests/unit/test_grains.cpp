@@ -246,7 +246,8 @@ TEST(Grains, CumulativeRotationIsUnwrappedAndSurvivesACheckpointBitExact) {
     resumed.start(c.state, c.progress.grains);
     for (int n = 11; n <= 20; ++n) resumed.observe(m, at(n), none, 1.0, c.progress.grains);
 
-    const double rot_a = cumulative(a, at(20), pa), rot_b = cumulative(resumed, at(20), c.progress.grains);
+    const double rot_a = cumulative(a, at(20), pa),
+                 rot_b = cumulative(resumed, at(20), c.progress.grains);
     EXPECT_EQ(rot_a, rot_b);  // bit for bit
     EXPECT_EQ(pa.turns[0], 2);
     // 20 x 0.5 rad; tolerance: the angle's rounding (see above), 1e-13.
