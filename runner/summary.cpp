@@ -248,6 +248,7 @@ nlohmann::json grains_section(const Simulation& sim, const RunProgress& prog,
             {"mean_abs_rotation", n_rigid > 0 ? sum_abs / n_rigid : 0.0},
             {"max_abs_rotation", max_abs},
             {"angular_velocity_rms", n_rigid > 0 ? std::sqrt(omega_sq / n_rigid) : 0.0},
+            {"rolling_share", null_if_nonfinite(rolling_share(run))},  // = contacts.rolling_share
             {"contacts", with_deficit(motion_json(run), run, deficit)},
             {"in_events", with_deficit(motion_json(in_events), in_events, deficit_events)},
             {"between_events", with_deficit(motion_json(run - in_events), run - in_events,
