@@ -10,13 +10,21 @@
 namespace lsm::io {
 
 ContactMotion operator-(const ContactMotion& a, const ContactMotion& b) {
-    return {a.slip - b.slip, a.centre - b.centre, a.slip_heat - b.slip_heat,
-            a.centre_heat - b.centre_heat};
+    return {a.slip - b.slip,
+            a.centre - b.centre,
+            a.slip_heat - b.slip_heat,
+            a.centre_heat - b.centre_heat,
+            a.rotation_heat - b.rotation_heat,
+            a.deformation_heat - b.deformation_heat};
 }
 
 ContactMotion operator+(const ContactMotion& a, const ContactMotion& b) {
-    return {a.slip + b.slip, a.centre + b.centre, a.slip_heat + b.slip_heat,
-            a.centre_heat + b.centre_heat};
+    return {a.slip + b.slip,
+            a.centre + b.centre,
+            a.slip_heat + b.slip_heat,
+            a.centre_heat + b.centre_heat,
+            a.rotation_heat + b.rotation_heat,
+            a.deformation_heat + b.deformation_heat};
 }
 
 double rolling_share(const ContactMotion& m) {
@@ -137,6 +145,15 @@ double GrainBodies::rotation(const GrainKinematics& k, std::int32_t turns) {
     return k.angle + 2.0 * std::numbers::pi * static_cast<double>(turns);
 }
 
+// omega x (x_p - X) . t for particle p of body g (a grain of two particles or more; else 0).
+double GrainBodies::spin_along(const State& s, std::size_t p, std::int32_t g,
+                               const std::vector<GrainKinematics>& k, double tx, double tz) const {
+    if (g < 0) return 0.0;
+    const GrainKinematics& K = k[static_cast<std::size_t>(g)];
+    const double rx = min_image(s.x[p] - K.x, length_x_), rz = s.z[p] - K.z;
+    return K.omega * (rx * tz - rz * tx);
+}
+
 ContactMotion GrainBodies::contact_motion(const Model& m, const State& s,
                                           const std::vector<Contact>& contacts,
                                           const std::vector<GrainKinematics>& k, double dt) const {
@@ -151,11 +168,15 @@ ContactMotion GrainBodies::contact_motion(const Model& m, const State& s,
         const double Vxj = gj >= 0 ? k[static_cast<std::size_t>(gj)].vx : s.vx[j];
         const double Vzj = gj >= 0 ? k[static_cast<std::size_t>(gj)].vz : s.vz[j];
         const double u = (Vxi - Vxj) * c.tx + (Vzi - Vzj) * c.tz;
+        const double rho =
+            spin_along(s, j, gj, k, c.tx, c.tz) - spin_along(s, i, gi, k, c.tx, c.tz);
         const double force = m.mass * c.a_dyn;
         d.slip += std::abs(w) * dt;
         d.centre += std::abs(u) * dt;
         d.slip_heat += force * std::abs(w) * dt;
         d.centre_heat += force * std::abs(u) * dt;
+        d.rotation_heat += force * std::abs(rho) * dt;
+        d.deformation_heat += force * std::abs(u - w - rho) * dt;
     }
     return d;
 }

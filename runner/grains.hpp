@@ -32,17 +32,21 @@ namespace lsm::io {
 //   u = (V_I - V_J) . t, the same for the velocities of the two bodies' centres (a grain's
 //       centre of mass; a block particle's own velocity);
 //   M a_d, the contact's dynamic friction force (Eq. 10).
-// For rigid grains u - w is the rolling term, (omega_I x (x_i - X_I) - omega_J x (x_j - X_J)).t
-// with a minus sign: the bodies' relative motion that the contact does not slip.
+//   rho = (omega_J x (x_j - X_J) - omega_I x (x_i - X_I)) . t, the part of u - w the two bodies'
+//       rigid rotations explain (least-squares omega; 0 for a single or a block particle).
+// u - w is the bodies' relative motion that the contact does not slip (rolling, in the wide
+// sense); for rigid grains it is rho exactly, and u - w - rho is the grains' deformation.
 // Sums use the velocities v(t + dt) at the end of each step times its dt.
 struct ContactMotion {
-    double slip = 0.0;         // sum |w| dt, r0
-    double centre = 0.0;       // sum |u| dt, r0
-    double slip_heat = 0.0;    // sum M a_d |w| dt, energy: the slip's heat at dynamic friction
-    double centre_heat = 0.0;  // sum M a_d |u| dt, energy: the heat had every contact slid the
-                               //   whole relative motion of its two bodies (no rolling)
+    double slip = 0.0;              // sum |w| dt, r0
+    double centre = 0.0;            // sum |u| dt, r0
+    double slip_heat = 0.0;         // sum M a_d |w| dt, energy: the slip's heat at dynamic friction
+    double centre_heat = 0.0;       // sum M a_d |u| dt, energy: the heat had every contact slid the
+                                    //   whole relative motion of its two bodies (no rolling)
+    double rotation_heat = 0.0;     // sum M a_d |rho| dt: the same for the rigid-rotation part
+    double deformation_heat = 0.0;  // sum M a_d |u - w - rho| dt: and for the deformation part
 };
-static_assert(sizeof(ContactMotion) == 4 * 8, "ContactMotion is checkpointed as bytes");
+static_assert(sizeof(ContactMotion) == 6 * 8, "ContactMotion is checkpointed as bytes");
 
 ContactMotion operator-(const ContactMotion& a, const ContactMotion& b);
 ContactMotion operator+(const ContactMotion& a, const ContactMotion& b);
@@ -97,6 +101,8 @@ class GrainBodies {
                          std::vector<double>& rotation, std::vector<double>& omega) const;
 
   private:
+    double spin_along(const State& s, std::size_t p, std::int32_t g,
+                      const std::vector<GrainKinematics>& k, double tx, double tz) const;
     double length_x_ = 0.0;
     std::vector<std::int32_t> begin_;    // grain g's particles: member_[begin_[g] .. begin_[g+1])
     std::vector<std::int32_t> member_;   // in particle order

@@ -210,7 +210,9 @@ nlohmann::json motion_json(const ContactMotion& c) {
             {"centre_motion", c.centre},
             {"slip_heat", c.slip_heat},
             {"centre_heat", c.centre_heat},
-            {"rolling_heat", rolling_heat(c)}};
+            {"rolling_heat", rolling_heat(c)},
+            {"rotation_heat", c.rotation_heat},
+            {"deformation_heat", c.deformation_heat}};
 }
 
 // The grains as bodies at the end of the run (rotation from the start), and the contact split

@@ -169,6 +169,10 @@ TEST(Grains, TwoGrainsRollingWithoutSlipHaveRollingShareOne) {
     EXPECT_NEAR(rolling_share(c), 1.0, 1e-12);
     EXPECT_NEAR(rolling_share_unweighted(c), 1.0, 1e-12);
     EXPECT_NEAR(rolling_heat(c), 0.42 * 0.05 * omega * cz, 1e-15);  // all the heat kept
+    // Rigid grains: the rotation explains all of the non-slipping motion, nothing is deformation
+    // (rounding of omega's least-squares sums, ~1e-16 of |u|).
+    EXPECT_NEAR(c.rotation_heat, c.centre_heat, 1e-15);
+    EXPECT_NEAR(c.deformation_heat, 0.0, 1e-15);
 }
 
 TEST(Grains, PairSlidingWithoutRotationHasRollingShareZero) {
@@ -184,6 +188,8 @@ TEST(Grains, PairSlidingWithoutRotationHasRollingShareZero) {
     EXPECT_NEAR(rolling_share_unweighted(c), 0.0, 1e-15);
     // Heat of the slip at dynamic friction: M a_d |w| dt.
     EXPECT_NEAR(c.slip_heat, 0.42 * 0.05 * 0.01, 1e-17);
+    EXPECT_NEAR(c.rotation_heat, 0.0, 1e-17);  // omega = 0 to rounding
+    EXPECT_NEAR(c.deformation_heat, 0.0, 1e-17);
 }
 
 TEST(Grains, ContactsInsideAGrainOrBetweenBlockParticlesAreNotCounted) {
