@@ -22,7 +22,7 @@ if [ "${LSM_SKIP_ASAN:-0}" != "1" ]; then
   # Only the unit-test executables: the sanitizer pass runs the unit label alone.
   cmake --build "$root/build-asan" -j"$(nproc)" --target test_scenario test_physics \
     test_friction test_gouge test_checkpoint test_stability test_resume_methods test_laws \
-    test_grains
+    test_grains test_events
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
      ctest --output-on-failure -j"$(nproc)" -L unit)
   stages="$stages, sanitizers"
