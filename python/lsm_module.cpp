@@ -23,6 +23,7 @@
 
 #include "checkpoint.hpp"
 #include "files.hpp"
+#include "grains.hpp"
 #include "lsm/digest.hpp"
 #include "lsm/lattice.hpp"
 #include "lsm/stepper.hpp"
@@ -38,7 +39,7 @@ namespace {
 
 // The dictionaries below name every field of these structs; a new field must be added here.
 static_assert(lsm::kStateLayoutVersion == 8, "State changed: update the Python bindings' fields");
-static_assert(lsm::io::kCheckpointFormatVersion == 2, "checkpoint changed: update the bindings");
+static_assert(lsm::io::kCheckpointFormatVersion == 3, "checkpoint changed: update the bindings");
 
 // lsm-runner's --threads range.
 constexpr int kMaxThreads = 256;
@@ -693,6 +694,15 @@ py::dict open_checkpoint(py::handle path_like) {
     pr["resumes"] = p.resumes;
     pr["resumed_from_step"] = p.resumed_from_step;
     pr["warnings"] = p.warnings;
+    py::dict grains;  // the grains' checkpointed memory (runner/grains.hpp)
+    grains["turns"] = p.grains.turns;
+    const lsm::io::ContactMotion& cm = p.grains.motion;
+    grains["motion"] = py::dict(py::arg("slip") = cm.slip, py::arg("centre") = cm.centre,
+                                py::arg("slip_heat") = cm.slip_heat,
+                                py::arg("centre_heat") = cm.centre_heat,
+                                py::arg("rotation_heat") = cm.rotation_heat,
+                                py::arg("deformation_heat") = cm.deformation_heat);
+    pr["grains"] = grains;
     out["progress"] = pr;
     return out;
 }

@@ -87,13 +87,14 @@ void start_or_resume(const LoadedScenario& sc, const RunOptions& opt, const Outp
 // only when everything else is.
 nlohmann::json write_final_outputs(const LoadedScenario& sc, const RunOptions& opt,
                                    const OutputDir& dir, const Simulation& sim,
-                                   const RunProgress& progress, const Invocation& inv) {
+                                   const RunProgress& progress, const Invocation& inv,
+                                   const GrainBodies& grains) {
     // The outputs end with a sample at the final time; the checkpointed series does not (a run
     // extended from it must see exactly the samples an uninterrupted run takes).
     RunProgress final = progress;
     if (final.series.size() == 0 || final.series.column("t").back() != sim.observables().time)
-        final.series.append(sim);
-    nlohmann::json summary = make_summary(sc, sim, final, inv);
+        final.series.append(sim, progress.grains.motion);
+    nlohmann::json summary = make_summary(sc, sim, final, inv, grains);
     if (!opt.sweep_case.is_null()) summary["sweep_case"] = opt.sweep_case;
     write_file_atomic((dir.path() / "timeseries.csv").string(), final.series.csv());
     write_series_h5((dir.path() / "timeseries.h5").string(), final.series);
@@ -115,6 +116,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     // Built before anything is written: a step above the lattice's measured limit is refused
     // with nothing in the output directory.
     Simulation sim(build_two_blocks(sc.params));
+    // The grains' reference shapes: the State the lattice is built with (before any resume).
+    GrainRecorder grains(sim.model(), sim.state());
     const StepLimitCheck step_limit = check_step_limit(sc, sim.model(), sim.state());
     const OutputDir dir(opt.out_dir, opt.quiet);
     if (opt.resume && completed_run_of(opt.out_dir, sc.sha256))
@@ -122,19 +125,21 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     RunProgress prog;
     start_warnings(step_limit, sc, opt.quiet, prog);  // a resumed run has them from its start
     start_or_resume(sc, opt, dir, sim, prog);
+    grains.start(sim.state(), prog.grains);
 
     const auto t0 = Clock::now();
     const std::int64_t step0 = sim.state().step;
     const double duration = sc.run.duration;
     const SeriesSampler sampler(sc);
     const EventRecorder events(sim.model());
-    SnapshotWriter snapshots(dir.path(), sc, sim.state());
+    SnapshotWriter snapshots(dir.path(), sc, sim.state(), grains.bodies(), prog.grains);
     CheckpointWriter checkpoints(dir.checkpoints(), sc, sim.state(), t0);
     const StepLimitMonitor step_limit_monitor(sc, opt.quiet);
     ProgressReporter progress(opt.quiet, duration, step0, t0);
     snapshots.at_start(sim);
     while (steps_remain(sim.state(), duration)) {
         step_or_diagnose(sim, prog);
+        grains.after_step(sim, prog.grains);  // before the series and events, which read it
         sampler.after_step(sim, prog);
         events.after_step(sim, prog);
         snapshots.after_step(sim);
@@ -150,8 +155,10 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     progress.finish();
     snapshots.at_end(sim);
     checkpoints.write(sim, prog, Clock::now());  // the end: a finished run can be extended
-    return write_final_outputs(sc, opt, dir, sim, prog,
-                               Invocation{wall, sim.state().step - step0, opt.threads});
+    return write_final_outputs(
+        sc, opt, dir, sim, prog,
+        Invocation{wall, sim.state().step - step0, opt.threads, grains.seconds()},
+        grains.bodies());
 }
 
 }  // namespace lsm::io
