@@ -63,7 +63,7 @@ class LsmFriction final : public FrictionSolver {
         const std::size_t n = contacts.size();
         update_graph(contacts, hs);
         pair_slips(contacts, hs, w0_, wfree_);
-        blocks_.begin_solve(g_);  // G changed: no factor of this solve is kept
+        blocks_.begin_solve(g_, graph_same_ ? nullptr : &remap_);  // G changed: refactor all
         warm_start(contacts, memory, out);
 
         // Table III: the Newton solve of the QP, then the bouncing pairs, until they settle.
@@ -215,7 +215,18 @@ class LsmFriction final : public FrictionSolver {
         bool same = graph_keys_.size() == n;
         for (std::size_t k = 0; same && k < n; ++k)
             same = graph_keys_[k] == pair_key(contacts[k].i, contacts[k].j);
-        if (!same) build_graph(contacts);
+        graph_same_ = same;
+        if (!same) {
+            // Old pair -> new pair (both lists sorted by key), for the carried components.
+            remap_.assign(graph_keys_.size(), -1);
+            std::size_t k = 0;
+            for (std::size_t old = 0; old < graph_keys_.size(); ++old) {
+                while (k < n && pair_key(contacts[k].i, contacts[k].j) < graph_keys_[old]) ++k;
+                if (k < n && pair_key(contacts[k].i, contacts[k].j) == graph_keys_[old])
+                    remap_[old] = static_cast<int>(k);
+            }
+            build_graph(contacts);
+        }
         g_.h = hs.h;
         g_.tx.resize(n);
         g_.tz.resize(n);
@@ -604,6 +615,8 @@ class LsmFriction final : public FrictionSolver {
     LsmParams params_;
     PairGraph g_;
     std::vector<std::uint64_t> graph_keys_;  // contact keys the graph was built for
+    bool graph_same_ = false;                // update_graph(): the pairs of the last solve
+    std::vector<int> remap_;                 // ... else: old pair -> new pair (-1: gone)
     std::vector<int> compact_, fill_;        // build_graph() scratch
     std::vector<double> dvx_, dvz_;          // per particle: velocity change from friction
     BlockSpd blocks_;           // the Newton matrix, factored by components of the free pairs

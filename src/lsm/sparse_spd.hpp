@@ -265,19 +265,70 @@ class BlockSpd {
     static constexpr std::size_t kParallelMinPairs = 32768;
     static constexpr int kSizeBins = FrictionCounters::kComponentBins;
 
-    // A new G (graph and values): every component of the last solve is dropped. Blocks, their
-    // pairs and their dense factors live in arenas that only grow within a solve (a dissolved
-    // block's slots are left behind), so forming a component allocates nothing.
-    void begin_solve(const PairGraph& g) {
-        blocks_.clear();
-        members_.clear();
-        values_.clear();
-        live_count_ = 0;
-        sparse_used_ = 0;
-        seeds_.clear();
+    // A new G (new values, perhaps new pairs). The components of the last factor are carried
+    // over as they are (their pairs and the free set they belong to), to be factored again by
+    // the next factor() with the new values: forming a component costs a search, and a half
+    // step later almost every component is still there. `remap`: old pair p is new pair
+    // remap[p] (-1: gone); nullptr: the same pairs. A component that lost a pair is dissolved
+    // (its other pairs seed new ones). This changes no result: a carried component holds
+    // exactly the pairs a fresh search of the same free set would find (pairs couple through
+    // particles with c != 0, which stay so), in the same ascending order, so its factor is the
+    // one a fresh factorization computes, bit for bit; factor() reconciles the free set with
+    // the next is_free() over every pair. The arenas are rebuilt compactly here.
+    void begin_solve(const PairGraph& g, const std::vector<int>* remap) {
         const auto n = static_cast<std::size_t>(g.pairs);
-        comp_.assign(n, -1);
-        in_.assign(n, 0);
+        next_comp_.assign(n, -1);
+        next_in_.assign(n, 0);
+        next_blocks_.clear();
+        next_members_.clear();
+        next_values_.clear();
+        seeds_.clear();
+        stale_.clear();
+        sparse_used_ = 0;
+        const auto mapped = [&](int p) {
+            return remap ? (*remap)[static_cast<std::size_t>(p)] : p;
+        };
+        for (std::size_t b = 0; b < blocks_.size(); ++b) {
+            const Block& old = blocks_[b];
+            if (!old.live) continue;
+            bool whole = true;
+            for (int a = 0; a < old.size && whole; ++a)
+                whole = mapped(members_[static_cast<std::size_t>(old.begin + a)]) >= 0;
+            if (!whole) {  // still free, in no component: seeds for factor()'s search
+                for (int a = 0; a < old.size; ++a) {
+                    const int q = mapped(members_[static_cast<std::size_t>(old.begin + a)]);
+                    if (q < 0) continue;
+                    next_in_[static_cast<std::size_t>(q)] = 1;
+                    seeds_.push_back(q);
+                }
+                continue;
+            }
+            Block blk;
+            blk.begin = static_cast<int>(next_members_.size());
+            blk.size = old.size;
+            const int nb = static_cast<int>(next_blocks_.size());
+            for (int a = 0; a < old.size; ++a) {
+                const int q = mapped(members_[static_cast<std::size_t>(old.begin + a)]);
+                next_members_.push_back(q);  // the map keeps the order: still ascending
+                next_comp_[static_cast<std::size_t>(q)] = nb;
+                next_in_[static_cast<std::size_t>(q)] = 1;
+            }
+            blk.values = static_cast<int>(next_values_.size());
+            if (blk.size <= kDenseMax) {
+                next_values_.resize(next_values_.size() + static_cast<std::size_t>(blk.size) *
+                                                              static_cast<std::size_t>(blk.size));
+            } else {
+                blk.solver = sparse_slot();
+            }
+            next_blocks_.push_back(blk);
+            stale_.push_back(nb);
+        }
+        std::swap(blocks_, next_blocks_);
+        std::swap(members_, next_members_);
+        std::swap(values_, next_values_);
+        std::swap(comp_, next_comp_);
+        std::swap(in_, next_in_);
+        live_count_ = static_cast<std::int64_t>(blocks_.size());
         local_.resize(n);
     }
 
@@ -288,8 +339,7 @@ class BlockSpd {
     template <class IsFree>
     bool factor(const PairGraph& g, IsFree&& is_free, const int* candidates, std::size_t n,
                 double shift, FrictionCounters& cnt) {
-        fresh_.clear();
-        seeds_.clear();
+        fresh_.clear();  // seeds_ may hold pairs set loose by begin_solve()
         if (!candidates) n = in_.size();
         for (std::size_t k = 0; k < n; ++k) {
             const int p = candidates ? candidates[k] : static_cast<int>(k);
@@ -338,6 +388,12 @@ class BlockSpd {
             ++live_count_;
             fresh_.push_back(b);
         }
+        seeds_.clear();
+        // The components carried over from the last solve that are still whole: their pairs
+        // are unchanged, G's values are not.
+        for (const int b : stale_)
+            if (block(b).live) fresh_.push_back(b);
+        stale_.clear();
         // Each new component is factored on its own (its entries, its own stretches of the
         // arenas, its pairs' slots of local_), so they may be factored on separate threads.
         const auto nfresh = static_cast<std::int64_t>(fresh_.size());
@@ -602,6 +658,11 @@ class BlockSpd {
     std::vector<std::uint8_t> in_;  // per pair: free in the current factor
     std::vector<int> local_;        // per pair: its index within its block
     std::vector<int> seeds_;        // factor(): pairs set loose
+    std::vector<int> stale_;        // begin_solve(): carried blocks, to be factored again
+    std::vector<Block> next_blocks_;  // begin_solve() scratch: the compacted arenas
+    std::vector<int> next_members_, next_comp_;
+    std::vector<double> next_values_;
+    std::vector<std::uint8_t> next_in_;
     std::vector<double> dense_x_;   // solve(): a dense block's right side
     std::int64_t analyses_ = 0;
 };

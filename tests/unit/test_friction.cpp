@@ -636,7 +636,7 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     for (double& v : b) v = u(rng);
 
     BlockSpd fresh;
-    fresh.begin_solve(g);
+    fresh.begin_solve(g, nullptr);
     FrictionCounters c1;
     ASSERT_TRUE(fresh.factor(g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c1));
     std::vector<int> all;
@@ -664,7 +664,7 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     EXPECT_GT(c1.component_factorizations_dense, 0);
 
     BlockSpd kept;
-    kept.begin_solve(g);
+    kept.begin_solve(g, nullptr);
     FrictionCounters c2;
     ASSERT_TRUE(kept.factor(g, [&](int p) { return f0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
     ASSERT_TRUE(kept.factor(g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
