@@ -313,13 +313,7 @@ class BlockSpd {
                 next_comp_[static_cast<std::size_t>(q)] = nb;
                 next_in_[static_cast<std::size_t>(q)] = 1;
             }
-            blk.values = static_cast<int>(next_values_.size());
-            if (blk.size <= kDenseMax) {
-                next_values_.resize(next_values_.size() + static_cast<std::size_t>(blk.size) *
-                                                              static_cast<std::size_t>(blk.size));
-            } else {
-                blk.solver = sparse_slot();
-            }
+            reserve_factor(blk, next_values_);
             next_blocks_.push_back(blk);
             stale_.push_back(nb);
         }
@@ -377,13 +371,7 @@ class BlockSpd {
                 });
             blk.size = static_cast<int>(members_.size()) - blk.begin;
             if (blk.size > 1) std::sort(members_.begin() + blk.begin, members_.end());
-            blk.values = static_cast<int>(values_.size());
-            if (blk.size <= kDenseMax) {
-                values_.resize(values_.size() + static_cast<std::size_t>(blk.size) *
-                                                    static_cast<std::size_t>(blk.size));
-            } else {
-                blk.solver = sparse_slot();
-            }
+            reserve_factor(blk, values_);
             blocks_.push_back(blk);
             ++live_count_;
             fresh_.push_back(b);
@@ -536,6 +524,15 @@ class BlockSpd {
         if (static_cast<std::size_t>(sparse_used_) == sparse_.size())
             sparse_.push_back(std::make_unique<SparseBlock>());
         return sparse_used_++;
+    }
+    // Room for a block's factor: k x k values of the arena, or a large block's solver slot.
+    void reserve_factor(Block& blk, std::vector<double>& values) {
+        blk.values = static_cast<int>(values.size());
+        if (blk.size <= kDenseMax)
+            values.resize(values.size() +
+                          static_cast<std::size_t>(blk.size) * static_cast<std::size_t>(blk.size));
+        else
+            blk.solver = sparse_slot();
     }
     // The block's pairs are set loose (still free, in no component) and seed new components.
     void dissolve(int b) {
