@@ -676,3 +676,97 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     for (std::size_t k = 0; k < n; ++k)
         EXPECT_EQ(std::bit_cast<std::uint64_t>(x[k]), std::bit_cast<std::uint64_t>(y[k])) << k;
 }
+
+namespace {
+
+// The graph of the pairs of g that `keep` marks, in their order, and the old -> new map.
+PairGraph sub_graph(const PairGraph& g, const std::vector<std::uint8_t>& keep,
+                    std::vector<int>& remap) {
+    PairGraph s;
+    s.particles = g.particles;
+    s.h = g.h;
+    s.c = g.c;
+    remap.assign(static_cast<std::size_t>(g.pairs), -1);
+    for (std::size_t p = 0; p < keep.size(); ++p) {
+        if (!keep[p]) continue;
+        remap[p] = s.pairs++;
+        s.pi.push_back(g.pi[p]);
+        s.pj.push_back(g.pj[p]);
+        s.tx.push_back(g.tx[p]);
+        s.tz.push_back(g.tz[p]);
+    }
+    s.first.assign(static_cast<std::size_t>(s.particles) + 1, 0);
+    for (std::size_t p = 0; p < s.pi.size(); ++p) {
+        ++s.first[static_cast<std::size_t>(s.pi[p]) + 1];
+        ++s.first[static_cast<std::size_t>(s.pj[p]) + 1];
+    }
+    for (std::size_t k = 0; k + 1 < s.first.size(); ++k) s.first[k + 1] += s.first[k];
+    std::vector<int> fill(s.first.begin(), s.first.end() - 1);
+    s.adj.resize(2 * s.pi.size());
+    s.adj_sign.resize(2 * s.pi.size());
+    for (int p = 0; p < s.pairs; ++p)
+        for (const auto& [k, sg] : {std::pair{s.pi[static_cast<std::size_t>(p)], 1.0},
+                                    std::pair{s.pj[static_cast<std::size_t>(p)], -1.0}}) {
+            const auto q = static_cast<std::size_t>(fill[static_cast<std::size_t>(k)]++);
+            s.adj[q] = p;
+            s.adj_sign[q] = sg;
+        }
+    return s;
+}
+
+}  // namespace
+
+// Components carried from one solve to the next (begin_solve with the old -> new pair map):
+// after 5 % of the pairs are gone and the values changed (h halved), the carried factor solves
+// the new free set bit for bit as a fresh factorization of the new graph does (a carried
+// component holds exactly the pairs a fresh search finds, in the same order).
+TEST(SparseSpd, CarriedComponentsGiveTheBitsOfAFreshFactor) {
+    const PairGraph g = grid_pairs(30, 21);
+    const auto n = static_cast<std::size_t>(g.pairs);
+    std::mt19937 rng(23);
+    std::bernoulli_distribution coin(0.4), gone(0.05);
+    std::vector<std::uint8_t> free0(n), keep(n);
+    for (auto& v : free0) v = coin(rng) ? 1 : 0;
+    for (auto& v : keep) v = gone(rng) ? 0 : 1;
+    std::vector<int> remap;
+    PairGraph h = sub_graph(g, keep, remap);
+    h.h = 0.5 * g.h;  // new values of G
+    std::vector<std::uint8_t> free1(static_cast<std::size_t>(h.pairs));
+    for (std::size_t p = 0; p < n; ++p)
+        if (remap[p] >= 0) free1[static_cast<std::size_t>(remap[p])] = free0[p];
+    const auto is_free = [&](int p) { return free1[static_cast<std::size_t>(p)] != 0; };
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::vector<double> b(static_cast<std::size_t>(h.pairs));
+    for (double& v : b) v = u(rng);
+    const double shift = 1e-3;
+
+    BlockSpd fresh;
+    fresh.begin_solve(h, nullptr);
+    FrictionCounters c1;
+    ASSERT_TRUE(fresh.factor(h, is_free, nullptr, 0, shift, c1));
+    std::vector<int> all;
+    fresh.for_each_block([&](int blk) { all.push_back(blk); });
+    std::vector<double> x = b;
+    fresh.solve_all(all, x);
+
+    BlockSpd carried;
+    carried.begin_solve(g, nullptr);
+    FrictionCounters c0;
+    ASSERT_TRUE(carried.factor(
+        g, [&](int p) { return free0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift,
+        c0));
+    carried.begin_solve(h, &remap);
+    FrictionCounters c2;
+    ASSERT_TRUE(carried.factor(h, is_free, nullptr, 0, shift, c2));
+    std::vector<int> live;
+    carried.for_each_block([&](int blk) { live.push_back(blk); });
+    EXPECT_EQ(live.size(), all.size());
+    std::vector<double> y = b;
+    carried.solve_all(live, y);
+    for (std::size_t k = 0; k < y.size(); ++k)
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(x[k]), std::bit_cast<std::uint64_t>(y[k])) << k;
+    // All were factored again (new values) ...
+    EXPECT_EQ(c2.component_factorizations_dense + c2.component_factorizations_sparse,
+              c1.component_factorizations_dense + c1.component_factorizations_sparse);
+    EXPECT_GT(c1.component_factorizations_sparse, 0);  // a CHOLMOD block among them
+}
