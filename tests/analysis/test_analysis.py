@@ -25,6 +25,7 @@ ANALYSIS = os.path.join(ROOT, "analysis")
 sys.path.insert(0, ANALYSIS)
 
 import compare_summaries  # noqa: E402
+import event_stats  # noqa: E402
 import lsmio  # noqa: E402
 
 PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
@@ -476,6 +477,42 @@ class Report(unittest.TestCase):
         self.assertNotEqual(p.returncode, 0)
         self.assertIn("time series", p.stderr)
         self.assertFalse(os.path.exists(os.path.join(d, "report")))
+
+
+class EventStats(unittest.TestCase):
+    """analysis/event_stats.py: the tail fit recovers a known exponent and refuses catalogues
+    that cannot support one."""
+
+    def test_recovers_the_exponent_of_a_power_law_sample(self):
+        # 2,000 sizes drawn by the inverse CDF of a density ~ S^-2.5 above 1 (seeded). The
+        # maximum-likelihood alpha has standard error (alpha - 1)/sqrt(n) = 0.034: the fit must
+        # land within 3 of them, and S_min near the true lower edge.
+        rng = np.random.default_rng(7)
+        alpha = 2.5
+        sizes = list(1.0 * (1.0 - rng.random(2000)) ** (-1.0 / (alpha - 1.0)))
+        t = event_stats.fit_tail(sizes)
+        self.assertTrue(t["supported"], t["reason"])
+        self.assertLess(abs(t["alpha"] - alpha), 3.0 * (alpha - 1.0) / math.sqrt(t["n_tail"]))
+        self.assertLess(t["s_min"], 2.0)
+        self.assertGreater(t["decades"], 1.0)
+
+    def test_two_sizes_do_not_support_a_power_law(self):
+        # The E4 catalogue's shape: drops alternating 1.26 and 0.17, 30 events: too few, and
+        # less than a decade.
+        sizes = [1.26, 0.17] * 15
+        t = event_stats.fit_tail(sizes)
+        self.assertFalse(t["supported"])
+        self.assertIn("events in the tail", t["reason"])
+
+    def test_report_of_a_summary(self):
+        summary = {"events": {"list": [
+            {"stress_drop": 1.0, "heat": 1.0, "heat_theoretical": 2.0, "rolling_share": 0.1},
+            {"stress_drop": 0.1, "heat": 0.5, "heat_theoretical": 1.0, "rolling_share": 0.3}]}}
+        r = event_stats.catalogue_report(summary)
+        self.assertEqual(r["count"], 2)
+        self.assertAlmostEqual(r["decades"], 1.0, places=12)
+        self.assertAlmostEqual(r["events_heat_over_theory"], 0.5, places=12)
+        self.assertAlmostEqual(r["rolling_share_mean"], 0.2, places=12)
 
 
 if __name__ == "__main__":
