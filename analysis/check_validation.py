@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """Checks the flat-fault reproductions (table.json from flat_fault_validation.py) against
-the paper's criteria (SPEC §8). Prints every check; exit code 1 if any fails.
+the paper's criteria (docs/MODEL.md, "Experiments"). Prints every check; exit code 1 if any fails.
 
     /usr/bin/python3 analysis/check_validation.py runs/validation/table.json
 """

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Runs the paper's flat-fault reproductions (SPEC §8: E1, E2, E3, E7) with lsm-runner and
+"""Runs the paper's flat-fault reproductions (docs/MODEL.md, E1, E2, E3, E7) with lsm-runner and
 writes a table (JSON + CSV) and plots of what they measure.
 
     /usr/bin/python3 analysis/flat_fault_validation.py [--runner build/lsm-runner]

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The paper's gouge experiments (SPEC E4-E6) from lsm-runner output directories.
+"""The paper's gouge experiments (docs/MODEL.md, E4-E6) from lsm-runner output directories.
 
     lsm-runner scenarios/gouge.yaml --out runs/val/E4_gouge                 # E4 (Figs. 13-14)
     lsm-runner scenarios/gouge_mu_sweep.yaml -j 2 --out runs/val/E5_sweep   # E5 (Fig. 15)

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Speed-accuracy trade-off of the flat fault (issue 4; SPEC E8, E9).
+"""Speed-accuracy trade-off of the flat fault (issue 4; docs/MODEL.md, E8, E9).
 
     /usr/bin/python3 analysis/tradeoff_study.py [--runner build/lsm-runner]
         [--out runs/tradeoff] [--duration 10000] [-j 1]
@@ -128,7 +128,7 @@ def main():
     dt_rows = [r for r in rows if r["case"].startswith("DT_")]
     if dt_rows:  # the step controllers: energy error and |mu_h - mu| against time
         fig, axs = plt.subplots(1, 2, figsize=(9, 3.8))
-        for ax, key, label in ((axs[0], "energy_max_error", "energy error (SPEC 6)"),
+        for ax, key, label in ((axs[0], "energy_max_error", "energy error"),
                                (axs[1], "mu_h_error", "|mu_h - mu|")):
             for r in dt_rows:
                 ax.loglog(r["cpu_s"], max(r[key], 1e-12), "o")

@@ -1,9 +1,9 @@
-// HDF5 checkpoints (SPEC §9): one self-describing file per checkpoint, written atomically
-// (temporary name in the same directory, fsync, rename, fsync of the directory) with its
-// SHA-256 beside it (checksum_path, files.hpp), holding the whole State (for_each_state_field),
-// the runner's progress (time series so far, sampling cursor, event detector, grains, resume
-// count), the
-// scenario (text, resolved document, hash), versions and digests that the reader verifies.
+// HDF5 checkpoints (docs/MODEL.md, "Checkpoints and outputs"): one self-describing file per
+// checkpoint, written atomically (temporary name in the same directory, fsync, rename, fsync of the
+// directory) with its SHA-256 beside it (checksum_path, files.hpp), holding the whole State
+// (for_each_state_field), the runner's progress (time series so far, sampling cursor, event
+// detector, grains, resume count), the scenario (text, resolved document, hash), versions and
+// digests that the reader verifies.
 #pragma once
 
 #include <cstdint>

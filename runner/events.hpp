@@ -1,14 +1,16 @@
-// Stick-slip events (SPEC §4) defined by the fault's motion, seen after every step (not from the
-// sampled series, so that the catalogue does not depend on output.sample_interval).
+// Stick-slip events (docs/MODEL.md, "Observables") defined by the fault's motion, seen after every
+// step (not from the sampled series, so that the catalogue does not depend on
+// output.sample_interval).
 //
 // The rule (EventRule::of, thresholds from the model's plate speed V and the lattice spacing r0):
 //   - onset: the fault's slip rate over a step (Ledger::fault_slip increment / step length)
 //     exceeds 2V, the relative speed of the plates that load it: a fault slipping faster than it
 //     is loaded unloads, its stress falls;
 //   - end: the slip rate is back below V (hysteresis) and no free particle moves faster than 2V
-//     (the adaptive step's stick criterion K = 2V, SPEC §5): the fault has locked and the waves
-//     the slip radiated have died down, so that the locking's own back-and-forth (the ringing of
-//     mu_f after a slip) belongs to the slip and makes no event of its own;
+//     (the adaptive step's stick criterion K = 2V, docs/MODEL.md, "Adaptive time step"): the fault
+//     has locked and the waves the slip radiated have died down, so that the locking's own
+//     back-and-forth (the ringing of mu_f after a slip) belongs to the slip and makes no event of
+//     its own;
 //   - kept when the slip over the event is at least kMinSlipFraction r0 and, on a fault with
 //     friction, the heat E_h released over it is > 0 (a slip slides contacts; a vibration with
 //     the contacts stuck makes no heat and no net slip).
@@ -56,7 +58,8 @@ struct SlipEvent {
     double mu_trough = 0.0;  // lowest mu_f after the peak, before the end
     double t_peak = 0.0, t_trough = 0.0;
     double heat = 0.0;              // E_h released from start to end
-    double heat_theoretical = 0.0;  // E_th accrued from start to end (SPEC §4, Eq. 96)
+    double heat_theoretical = 0.0;  // E_th accrued from start to end (Eq. 96 as stated in
+                                    // docs/MODEL.md, "Observables")
     double kinetic_max = 0.0;       // largest E_ke from start to end
     double radiated = 0.0;          // kinetic_max minus E_ke at the start: the burst of kinetic
                                     // (seismic) energy the slip radiated, model energy units

@@ -343,7 +343,8 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
                                 "geometry.gouge.weights",
                                 "every grain weight is 0: no grain shape could be drawn");
     }
-    // The lattice vibration limit (SPEC §1): above 2/sqrt(6) velocity Verlet is unstable.
+    // The lattice vibration limit (docs/MODEL.md, "Units and interactions"): above 2/sqrt(6)
+    // velocity Verlet is unstable.
     if (!r["time"]["allow_unstable_dt"].get<bool>()) {
         const double dt = r["time"]["dt"].get<double>();
         if (dt >= lsm::kLatticeDtLimit)

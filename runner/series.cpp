@@ -31,7 +31,7 @@ const std::vector<SeriesColumn>& series_columns() {
         {"E_h_neg", "energy", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_h_neg; }},
         {"W_ext", "energy (plate work)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.W_ext(); }},
         {"E_th", "energy (Eq. 96)", [](const Observables&, const Ledger& L, const ContactMotion&) { return L.E_th; }},
-        {"energy_error", "1 (SPEC §6)", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.energy_error; }},
+        {"energy_error", "1 (docs/MODEL.md, Energy ledger)", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.energy_error; }},
         {"vmax", "velocity", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.vmax; }},
         {"top_z", "r0", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.top_z; }},
         {"bottom_z", "r0", [](const Observables& o, const Ledger&, const ContactMotion&) { return o.bottom_z; }},

@@ -15,7 +15,8 @@ namespace lsm::io {
 
 struct SeriesColumn {
     const char* name;
-    const char* unit;  // model units (SPEC §1) and the equation the value comes from
+    const char* unit;  // model units (docs/MODEL.md, "Units and interactions") and the equation the
+                       // value comes from
     double (*value)(const Observables&, const Ledger&, const ContactMotion&);
 };
 const std::vector<SeriesColumn>& series_columns();

@@ -158,8 +158,9 @@ nlohmann::json energy_section(const Ledger& L, const Observables& o) {
         {"W_top", L.W_top},
         {"W_bottom", L.W_bottom},
         {"W_ext", L.W_ext()},
-        // Share of the horizontal plate work dissipated by the artificial viscosity (SPEC §1:
-        // a block dragged at V feels nu V per particle; reported, not hidden).
+        // Share of the horizontal plate work dissipated by the artificial viscosity (docs/MODEL.md,
+        // "Units and interactions": a block dragged at V feels nu V per particle; reported, not
+        // hidden).
         {"viscous_share_of_W_H", L.W_H != 0.0 ? L.E_v / L.W_H : 0.0},
     };
 }

@@ -1,4 +1,4 @@
-# The paper's flat-fault experiment (Place & Mora 1999, Figs. 8-10; SPEC E1): two elastic
+# The paper's flat-fault experiment (Place & Mora 1999, Figs. 8-10; docs/MODEL.md, E1): two elastic
 # blocks of 64 x 32 particles, flat fault (a row boundary), periodic along x, rigid plates
 # pressed with 300 MPa and dragged at +-0.00024 Vp, intrinsic friction mu = 0.8 solved with
 # the paper's lsm method, with the paper's adaptive time step. The default duration runs in

@@ -1,5 +1,5 @@
-# The paper's free-particle gouge (Place & Mora 1999, Fig. 16; SPEC E6): 128 x 128 particles
-# with r_break 1.05 everywhere, so that the rough fault grinds the blocks down to single
+# The paper's free-particle gouge (Place & Mora 1999, Fig. 16; docs/MODEL.md, E6): 128 x 128
+# particles with r_break 1.05 everywhere, so that the rough fault grinds the blocks down to single
 # particles (irrotational units that can only slip), mu = 0.85. The paper does not give the
 # roughness or the load: a seeded profile of peak 3 r0 and correlation length 8 r0, and the
 # gouge experiment's 150 MPa.

@@ -1,4 +1,4 @@
-# The paper's gouge experiment (Place & Mora 1999, Figs. 13-14; SPEC E4): 128 x 128
+# The paper's gouge experiment (Place & Mora 1999, Figs. 13-14; docs/MODEL.md, E4): 128 x 128
 # particles, two unbreakable elastic blocks with a gouge layer of grains between them. Grains
 # of 3, 4, 7 and 10 particles, their numbers inversely proportional to their sizes, bonded
 # strongly inside (r_break 1.5). Normal stress 150 MPa, plates dragged at +-0.00024 Vp,

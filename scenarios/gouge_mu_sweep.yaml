@@ -1,4 +1,4 @@
-# The heat-flow paradox (Place & Mora 1999, Fig. 15; SPEC E5): the gouge experiment of
+# The heat-flow paradox (Place & Mora 1999, Fig. 15; docs/MODEL.md, E5): the gouge experiment of
 # scenarios/gouge.yaml with the intrinsic friction from 0.1 to 3.2. The paper finds the heat
 # generated up to ~10x below the theoretical mu N v (at mu 1.7) and about theory at 0.42.
 #   lsm-runner scenarios/gouge_mu_sweep.yaml -j 2        # runs/gouge_mu_sweep/case_000 ...

@@ -1,5 +1,6 @@
-// Unbonded contacts (SPEC §1): found only where they can occur — among particles on an open
-// fault face or that lost a bond — with a Verlet list (cutoff r0 + skin) over those particles.
+// Unbonded contacts (docs/MODEL.md, "Units and interactions"): found only where they can occur —
+// among particles on an open fault face or that lost a bond — with a Verlet list (cutoff r0 + skin)
+// over those particles.
 #pragma once
 
 #include "lsm/lattice.hpp"

@@ -1,8 +1,8 @@
-// The energy ledger's bookings (SPEC §6): every term of E_ke + E_p + E_f + E_v + E_h - W_ext =
-// E0 that the step moves, in one place. Friction heat (Eq. 76), viscous work (Eqs. 72-73) and
-// plate work (Eqs. 79-80) per half kick; the theoretical heat (Eq. 96) per half step; fault
-// slip per drift; the observables and the energy error once per step; E0 before the first. Fracture
-// energy (Eq. 70) is booked where bonds break (stepper.cpp).
+// The energy ledger's bookings (docs/MODEL.md, "Energy ledger"): every term of E_ke + E_p + E_f +
+// E_v + E_h - W_ext = E0 that the step moves, in one place. Friction heat (Eq. 76), viscous work
+// (Eqs. 72-73) and plate work (Eqs. 79-80) per half kick; the theoretical heat (Eq. 96) per half
+// step; fault slip per drift; the observables and the energy error once per step; E0 before the
+// first. Fracture energy (Eq. 70) is booked where bonds break (stepper.cpp).
 #include <algorithm>
 #include <cmath>
 
@@ -42,7 +42,7 @@ void Simulation::book_friction_heat(double h) {
                               c.tz;
         const double w1 = (vx[c.i] - vx[c.j]) * c.tx + (vz[c.i] - vz[c.j]) * c.tz;
         // Eq. 76 in mid-point form; for a bouncing pair the true friction before and after
-        // the reversal instant tau (SPEC §6): a_d against |w| on both sides.
+        // the reversal instant tau (docs/MODEL.md, "Energy ledger"): a_d against |w| on both sides.
         const double tau = friction_out_.tau_reverse[k];
         const double heat = std::isfinite(tau) ? m.mass * c.a_dyn * 0.5 *
                                                      (std::abs(w0) * tau + std::abs(w1) * (h - tau))
@@ -117,7 +117,8 @@ void Simulation::book_plate_work(double h, double a_top, double a_bottom) {
 }
 
 // E_th = integral of mu N v_rel dt, N = n_x * (mean normal force per plate particle),
-// v_rel = 2V (SPEC §4; Eq. 96 in words), booked per half step with N from the current forces.
+// v_rel = 2V (docs/MODEL.md, "Observables"; Eq. 96 in words), booked per half step with N from the
+// current forces.
 void Simulation::book_theoretical_heat(double h) {
     const Model& m = model_;
     if (m.top_plate.empty() || m.bottom_plate.empty()) return;
@@ -140,7 +141,8 @@ void Simulation::book_fault_slip(double dt) {
 }
 
 // The observables at t + dt and the ledger's running figures: E_ke, E_p and the energy error
-// (SPEC §6), the limits checked (blow-up), mu_f (Eq. 95) and its loaded-time statistics.
+// (docs/MODEL.md, "Energy ledger"), the limits checked (blow-up), mu_f (Eq. 95) and its loaded-time
+// statistics.
 void Simulation::observe_and_book(double dt) {
     const Model& m = model_;
     const State& s = state_;

@@ -1,8 +1,8 @@
-// The friction hook of the stepper (SPEC §3). Each half step the stepper hands the method the
-// touching unbonded pairs and the frictionless end-of-half-step velocities; the method returns
-// one signed tangential acceleration f per pair (applied +f t to i, -f t to j, Eq. 11) such
-// that v_end = v_free + h * c * sum(+-f t). The methods (iterative, cundall, lsm) plug in here
-// without touching the step.
+// The friction hook of the stepper (docs/MODEL.md, "Friction"). Each half step the stepper hands
+// the method the touching unbonded pairs and the frictionless end-of-half-step velocities; the
+// method returns one signed tangential acceleration f per pair (applied +f t to i, -f t to j, Eq.
+// 11) such that v_end = v_free + h * c * sum(+-f t). The methods (iterative, cundall, lsm) plug in
+// here without touching the step.
 #pragma once
 
 #include <cstdint>
@@ -56,9 +56,9 @@ void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memo
 
 // ---- shared pieces of the methods --------------------------------------------------------
 
-// The coupling of the pairs through shared particles: w_end = w_free + G f (SPEC §3),
-// G = h J C J^T, stored as a symmetric CSC matrix over the pairs. The pattern depends only on
-// which pairs share a particle; the values on h and the particles' responses.
+// The coupling of the pairs through shared particles: w_end = w_free + G f (docs/MODEL.md,
+// "Friction"), G = h J C J^T, stored as a symmetric CSC matrix over the pairs. The pattern depends
+// only on which pairs share a particle; the values on h and the particles' responses.
 struct ContactCoupling {
     int n = 0;
     std::vector<int> col_begin;  // CSC column pointers (n + 1)

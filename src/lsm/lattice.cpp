@@ -186,14 +186,14 @@ std::vector<Axial> oriented(GrainShape s, int turns, std::size_t anchor) {
     return out;
 }
 
-// Tiles the gouge sites of the lattice with grains (SPEC §7), so that the numbers of grains of
-// each shape follow the weights. The free gouge sites are visited in row-major order; each is
-// covered by the shape furthest behind its quota (its weight's fraction of the grains placed
-// so far, plus one) among those that can cover it, placed in the snuggest of its placements
-// (6 orientations x each of its sites on this one; see `snugness`), ties broken by the seeded
-// stream. A site that no shape can cover becomes a single-site grain. Every gouge site ends in
-// exactly one grain; the counts stay within a few grains of their quotas, closer than a
-// random sample would, and the seed decides orientations, positions and ties.
+// Tiles the gouge sites of the lattice with grains (docs/MODEL.md, "Grains, gouge and rough
+// faults"), so that the numbers of grains of each shape follow the weights. The free gouge sites
+// are visited in row-major order; each is covered by the shape furthest behind its quota (its
+// weight's fraction of the grains placed so far, plus one) among those that can cover it, placed in
+// the snuggest of its placements (6 orientations x each of its sites on this one; see `snugness`),
+// ties broken by the seeded stream. A site that no shape can cover becomes a single-site grain.
+// Every gouge site ends in exactly one grain; the counts stay within a few grains of their quotas,
+// closer than a random sample would, and the seed decides orientations, positions and ties.
 class GougeTiler {
   public:
     GougeTiler(Model& m, const Params& p);
@@ -386,8 +386,9 @@ int pair_class(const Model& m, std::size_t a, std::size_t b) {
     return cls;
 }
 
-// Positions of the regular lattice (SPEC §1) and the plate kinds; regions are set by the
-// caller, then bond_lattice() bonds every pair of neighbours its classes allow.
+// Positions of the regular lattice (docs/MODEL.md, "Units and interactions") and the plate kinds;
+// regions are set by the caller, then bond_lattice() bonds every pair of neighbours its classes
+// allow.
 std::vector<double> lattice_positions(Model& m, const LatticeSpec& spec, std::vector<double>& z) {
     const int nx = spec.nx;
     if (nx < 3 || spec.nrows < 2) throw std::invalid_argument("lattice too small");

@@ -13,7 +13,8 @@ struct Scene {
     State state;
 };
 
-// Minimum-image separation along x (SPEC §1: periodic x). dx = x_b - x_a on input.
+// Minimum-image separation along x (docs/MODEL.md, "Units and interactions": periodic x). dx = x_b
+// - x_a on input.
 inline double min_image(const Model& m, double dx) {
     if (!m.periodic_x) return dx;
     if (dx > 0.5 * m.length_x) return dx - m.length_x;

@@ -11,8 +11,8 @@ namespace lsm {
 
 enum class ParticleKind : std::uint8_t { free = 0, top_plate = 1, bottom_plate = 2 };
 
-// Where a particle belongs (SPEC §7): the lower block (with the bottom plate), the gouge
-// layer, or the upper block (with the top plate).
+// Where a particle belongs (docs/MODEL.md, "Grains, gouge and rough faults"): the lower block (with
+// the bottom plate), the gouge layer, or the upper block (with the top plate).
 enum class Region : std::uint8_t { lower_block = 0, gouge = 1, upper_block = 2 };
 
 // Bond classes: the index of a bond's r_break in Model::r_break_of_class.
@@ -61,8 +61,8 @@ struct BondSlot {
 struct Model {
     Params params;
 
-    // Lattice (SPEC §1): rows along x, stacked in z, row spacing sqrt(3)/2 r0, odd rows
-    // shifted by r0/2; periodic along x with length nx r0 (minimum image).
+    // Lattice (docs/MODEL.md, "Units and interactions"): rows along x, stacked in z, row spacing
+    // sqrt(3)/2 r0, odd rows shifted by r0/2; periodic along x with length nx r0 (minimum image).
     int nx = 0;
     int nrows = 0;
     int n = 0;  // particles

@@ -29,19 +29,20 @@ enum class DtRule { paper, predictive };
 // r_break value meaning "never breaks": no break test is ever made for such a bond (Eq. 2).
 inline constexpr double kUnbreakable = std::numeric_limits<double>::infinity();
 
-// The fault's profile (SPEC §7, Fig. 1): flat (a row boundary) when amplitude = 0, else a
-// seeded random profile: white noise smoothed by a Gaussian of the correlation length,
-// periodic along x, mean removed, scaled so that its largest |height| is the amplitude.
+// The fault's profile (docs/MODEL.md, "Grains, gouge and rough faults", Fig. 1): flat (a row
+// boundary) when amplitude = 0, else a seeded random profile: white noise smoothed by a Gaussian of
+// the correlation length, periodic along x, mean removed, scaled so that its largest |height| is
+// the amplitude.
 struct FaultParams {
     double amplitude = 0.0;           // peak height of the profile about its mean line, r0
     double correlation_length = 8.0;  // width of the Gaussian smoothing kernel, r0
 };
 
-// A gouge layer of grains between the blocks (SPEC §7; paper, "Grains and particles",
-// Figs. 13-16). Grains are triangles (3 particles), diamonds (4), hexagons (7) and elongated
-// hexagons (10) of lattice sites. The weights are the relative numbers of grains drawn of each
-// shape; the default 1/size makes the number of grains inversely proportional to grain size
-// (the paper's set-up), so that each shape covers about the same area.
+// A gouge layer of grains between the blocks (docs/MODEL.md, "Grains, gouge and rough faults";
+// paper, "Grains and particles", Figs. 13-16). Grains are triangles (3 particles), diamonds (4),
+// hexagons (7) and elongated hexagons (10) of lattice sites. The weights are the relative numbers
+// of grains drawn of each shape; the default 1/size makes the number of grains inversely
+// proportional to grain size (the paper's set-up), so that each shape covers about the same area.
 struct GougeParams {
     int rows = 0;         // rows of the gouge layer between the blocks (0: no gouge)
     double jitter = 0.0;  // each grain shifted rigidly by a uniform random offset in
@@ -143,7 +144,8 @@ struct TimeParams {
 
 // Blow-up detection (the run stops with a NumericalFailure).
 struct LimitParams {
-    double max_energy_error = 0.5;  // energy error (SPEC §6) treated as runaway
+    double max_energy_error =
+        0.5;  // energy error (docs/MODEL.md, "Energy ledger") treated as runaway
     double max_speed = 10.0;        // particle speed treated as blow-up, r0 per model time
 };
 
@@ -157,7 +159,7 @@ struct Params {
 };
 
 // The largest angular frequency of the bonded lattice is sqrt(6) (k = M = 1): velocity
-// Verlet is unstable for dt > 2/sqrt(6) (SPEC §1).
+// Verlet is unstable for dt > 2/sqrt(6) (docs/MODEL.md, "Units and interactions").
 inline constexpr double kLatticeDtLimit = 0.8164965809277260;
 
 // Eq. 92: normal force per edge particle, model units, for sigma_n in MPa.

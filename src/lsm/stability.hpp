@@ -1,8 +1,9 @@
 // The step limit of the actual lattice: the highest angular frequency omega_max of the system
 // linearised about a State, and the velocity-Verlet bound dt < 2 / omega_max.
 //
-// SPEC §1 states omega_max = sqrt(6) (k = M = 1) for the unstrained infinite lattice. A loaded
-// lattice differs: a bond of the law of Eq. 6 (force -k (r - r0) along e_r) has the stiffness
+// docs/MODEL.md, "Units and interactions" states omega_max = sqrt(6) (k = M = 1) for the unstrained
+// infinite lattice. A loaded lattice differs: a bond of the law of Eq. 6 (force -k (r - r0) along
+// e_r) has the stiffness
 //   H = k e e' + k (1 - r0/r) (I - e e'),
 // k along the bond and the tension -k (r - r0) / r across it, and compression and shear turn
 // the bonds, so the top frequency moves with the strain (docs/VALIDATION.md, "step limit").

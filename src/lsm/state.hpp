@@ -31,16 +31,17 @@ struct FrictionPairs {
     std::vector<double> shear;        // accumulated shear force (Eq. 32, cundall), model units
 };
 
-// Energy ledger (SPEC §6) and running observables. Sign convention: W_* is the work done ON
-// the system by the plates (energy added); E_v, E_h and E_f are energy removed from the
-// mechanical budget. Balance: E_ke + E_p + E_f + E_v + E_h - W_ext = E0.
+// Energy ledger (docs/MODEL.md, "Energy ledger") and running observables. Sign convention: W_* is
+// the work done ON the system by the plates (energy added); E_v, E_h and E_f are energy removed
+// from the mechanical budget. Balance: E_ke + E_p + E_f + E_v + E_h - W_ext = E0.
 struct Ledger {
     double E0 = 0.0;                 // total mechanical energy of the initial state
     double E_f = 0.0;                // fracture energy (Eq. 70)
     double E_v = 0.0;                // work done against viscosity (Eqs. 71-73)
     double E_h = 0.0;                // heat: work done against intrinsic friction (Eqs. 75-77)
     double E_h_neg = 0.0;            // summed negative heat increments (Eq. 94)
-    double E_th = 0.0;               // theoretical heat mu * N * 2V integrated (SPEC §4, Eq. 96)
+    double E_th =
+        0.0;  // theoretical heat mu * N * 2V integrated (docs/MODEL.md, "Observables", Eq. 96)
     double W_H = 0.0;                // horizontal plate work (Eq. 79)
     double W_top = 0.0;              // normal-load work on the top plate (Eq. 80, W+)
     double W_bottom = 0.0;           // normal-load work on the bottom plate (Eq. 80, W-)
@@ -56,16 +57,17 @@ struct Ledger {
                               // lower block's (Model::upper_face, lower_face), r0
 
     double W_ext() const { return W_H + W_top + W_bottom; }
-    // SPEC §6: max over the run of |imbalance| / max(|E0|, max |W_ext|), the scale taken over
-    // the whole run (so the first steps, when W_ext is still ~0, are not divided by ~0).
+    // docs/MODEL.md, "Energy ledger": max over the run of |imbalance| / max(|E0|, max |W_ext|), the
+    // scale taken over the whole run (so the first steps, when W_ext is still ~0, are not divided
+    // by ~0).
     double max_energy_error() const {
         const double scale = std::max(std::abs(E0), max_abs_W);
         return scale > 0.0 ? max_abs_imbalance / scale : max_abs_imbalance;
     }
 };
 
-// Friction solver diagnostics over the run (SPEC §3, "diagnostics are data"). Part of State so
-// that a resumed run reports exactly what an uninterrupted one does.
+// Friction solver diagnostics over the run (docs/MODEL.md, "Friction", "diagnostics are data").
+// Part of State so that a resumed run reports exactly what an uninterrupted one does.
 struct FrictionCounters {
     static constexpr int kComponentBins = 12;  // component sizes 1, 2-3, 4-7, ..., >= 2048
     std::int64_t solves = 0;                   // half steps in which the friction solver ran

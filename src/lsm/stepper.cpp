@@ -33,16 +33,17 @@ void Simulation::set_state(State s) {
 
 // Contacts, friction memory alignment and elastic forces at the current positions.
 void Simulation::forces_at_current_positions() {
-    update_contacts(model_, state_, ws_);             // unbonded touching pairs (SPEC §1)
+    update_contacts(model_, state_,
+                    ws_);  // unbonded touching pairs (docs/MODEL.md, "Units and interactions")
     if (friction_->method() != FrictionMethod::none)  // friction memory follows its pairs
         align_pair_memory(ws_.contacts, state_.pairs, pair_scratch_);
     compute_forces();  // F_I with every bond intact at this instant (Eqs. 5-6)
 }
 
 // ---------------------------------------------------------------------------------------
-// The step (Table V, SPEC §2), from one synchronised time to the next. State on entry:
-// x(t), v(t), bonds broken at t. The step runs the second half of Table V's step at t and
-// the first half of the one at t + dt:
+// The step (Table V, docs/MODEL.md, "Time integration"), from one synchronised time to the next.
+// State on entry: x(t), v(t), bonds broken at t. The step runs the second half of Table V's step at
+// t and the first half of the one at t + dt:
 //   F_I(t+) -> v(t + dt/2) (F_v(t) = -nu v(t) known; friction) -> x(t + dt) ->
 //   F_I(t + dt-) -> v(t + dt) (viscosity implicit; friction) -> bonds break at t + dt ->
 //   ledger -> dt for the next step (Eqs. 98-100; a step whose end asks for a smaller dt than
@@ -170,7 +171,7 @@ void Simulation::kick(double h, Viscosity viscosity) {
     plate_accelerations(a_top, a_bottom);
     free_kick(h, viscosity);         // v_end without friction, v_start kept
     plate_kick(h, a_top, a_bottom);  // plates: x prescribed, z load-controlled
-    // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.
+    // Friction (docs/MODEL.md, "Friction"): only touching unbonded pairs, and only when mu > 0.
     if (friction_->method() != FrictionMethod::none && model_.mu() > 0.0 && !ws_.contacts.empty()) {
         solve_friction(h);      // f of every touching pair (Tables II-IV)
         apply_friction(h);      // v_end += h C f t: each pair along its tangent

@@ -24,7 +24,7 @@ struct Observables {
     double dt = 0.0;            // the step taken from t
     double E_ke = 0.0;          // Eq. 68 at v(t), all particles
     double E_p = 0.0;           // Eq. 69 at x(t), after breaks
-    double energy_error = 0.0;  // SPEC §6
+    double energy_error = 0.0;  // docs/MODEL.md, "Energy ledger"
     double mu_f = 0.0;          // Eq. 95, resisting shear > 0
     double plate_normal = 0.0;  // mean normal force per plate particle, 1/2 (F1 - F2).z
     double plate_shear = 0.0;   // mean shear force per plate particle, -1/2 (F1 - F2).x

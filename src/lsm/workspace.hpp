@@ -8,8 +8,9 @@
 namespace lsm {
 
 // A touching unbonded pair at x(t) (r < r0), i < j. The frame is fixed for the whole step:
-// e_r points from j to i, the tangent is t = perp(e_r) = (-e_z, e_x) (SPEC §1), and slip is
-// w = (v_i - v_j) . t; a friction acceleration f is applied as +f t to i and -f t to j.
+// e_r points from j to i, the tangent is t = perp(e_r) = (-e_z, e_x) (docs/MODEL.md, "Units and
+// interactions"), and slip is w = (v_i - v_j) . t; a friction acceleration f is applied as +f t to
+// i and -f t to j.
 struct Contact {
     std::int32_t i = 0;
     std::int32_t j = 0;

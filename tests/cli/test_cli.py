@@ -57,7 +57,7 @@ class Cli(unittest.TestCase):
                 self.assertIn(k, node, path)
                 node = node[k]
         self.assertEqual(s["run"]["steps"], 3000)  # 300 / 0.1, not one more from round-off
-        # Eq. 92 echoed: 300 MPa -> 0.004811 (SPEC §1 check value).
+        # Eq. 92 echoed: 300 MPa -> 0.004811 (docs/MODEL.md, "Units and interactions" check value).
         self.assertAlmostEqual(s["model"]["normal_force"], 0.004811, places=6)
         # ... and to round-off: with rho = 3000 kg/m^3 and Vp = 3 sqrt 3 km/s, Eq. 92 is
         # F_n = sigma[MPa] sqrt 3 / 108000 exactly; ~10 roundings of 2^-53 each in the code,

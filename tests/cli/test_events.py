@@ -67,10 +67,10 @@ class Events(unittest.TestCase):
 
     def test_recurrence_is_one_lattice_spacing_of_plate_travel(self):
         # The fault is periodic along x with period r0 (= 1): its locked state repeats after one
-        # lattice spacing of relative plate travel, 2V T = r0, T = r0 / (2V) (SPEC §4). The
-        # catalogue's mean recurrence is (t_last - t_first) / (n - 1) over n events; one missed
-        # event would make it T (n - 1) / (n - 2), one extra event T (n - 1) / n, i.e. move it by
-        # at least T / n. Half of that is the tolerance: tight enough that a miscount fails, while
+        # lattice spacing of relative plate travel, 2V T = r0, T = r0 / (2V) (docs/MODEL.md,
+        # "Observables"). The catalogue's mean recurrence is (t_last - t_first) / (n - 1) over n
+        # events; one missed event would make it T (n - 1) / (n - 2), one extra event
+        # T (n - 1) / n, i.e. move it by at least T / n. Half of that is the tolerance: tight enough that a miscount fails, while
         # the first cycles' transient (the first slip comes from a higher, unloaded-start peak:
         # measured -0.4 % with 31 events in 5,000 time units, tolerance 1.6 %) stays inside it.
         ev = self.ref["events"]

@@ -85,7 +85,7 @@ def test_callback_exception_propagates_and_the_simulation_goes_on(small):
 def test_shapes_kinds_and_views(small):
     sim = lsm.Simulation(lsm.load_scenario(FLAT, overrides=small))
     nx, rows = small["geometry.nx"], small["geometry.block_rows"]
-    n = nx * 2 * rows  # two blocks of nx x block_rows (SPEC §1)
+    n = nx * 2 * rows  # two blocks of nx x block_rows (docs/MODEL.md, "Units and interactions")
     assert sim.n == n
     for a in (sim.x, sim.z, sim.vx, sim.vz, sim.heat, sim.kind, sim.grain, sim.region):
         assert a.shape == (n,)
@@ -125,8 +125,8 @@ def test_ledger_and_observables(small):
     sim = lsm.Simulation(lsm.load_scenario(FLAT, overrides=small))
     sim.run()
     L, o = sim.ledger, sim.observables
-    # SPEC §6's balance, E_ke + E_p + E_f + E_v + E_h - W_ext = E0, within the run's own
-    # measured maximum imbalance.
+    # The balance of docs/MODEL.md, "Energy ledger", E_ke + E_p + E_f + E_v + E_h - W_ext = E0,
+    # within the run's own measured maximum imbalance.
     imbalance = o["E_ke"] + o["E_p"] + L["E_f"] + L["E_v"] + L["E_h"] - L["W_ext"] - L["E0"]
     assert abs(imbalance) <= L["max_abs_imbalance"] * (1 + 1e-12)
     assert L["W_ext"] == L["W_H"] + L["W_top"] + L["W_bottom"]

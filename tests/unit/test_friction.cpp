@@ -1,6 +1,6 @@
-// Friction methods (SPEC §3): the Coulomb law at the end of each half step, bouncing pairs,
-// coupled clusters, QP optimality, cundall -> lsm, and the energy ledger with friction on.
-// Every tolerance says where it comes from.
+// Friction methods (docs/MODEL.md, "Friction"): the Coulomb law at the end of each half step,
+// bouncing pairs, coupled clusters, QP optimality, cundall -> lsm, and the energy ledger with
+// friction on. Every tolerance says where it comes from.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -170,9 +170,9 @@ Harness random_cluster(FrictionMethod method, std::mt19937_64& rng, int nx = 5, 
     return Harness(method, x, z, kind);
 }
 
-// QP optimality of one solve (SPEC §3) from the end slips: |f| <= a_d; free pairs end static;
-// pairs on the bound oppose their end slip. Both slip conditions hold to the solver's slip
-// tolerance (1e-13) plus round-off of evaluating w (1e-16 * the ~1e3 terms): 1e-12. A pair on
+// QP optimality of one solve (docs/MODEL.md, "Friction") from the end slips: |f| <= a_d; free pairs
+// end static; pairs on the bound oppose their end slip. Both slip conditions hold to the solver's
+// slip tolerance (1e-13) plus round-off of evaluating w (1e-16 * the ~1e3 terms): 1e-12. A pair on
 // the bound with zero slip (degenerate) may show either sign at round-off level.
 struct Kkt {
     double slip = 0.0, sign = 0.0, bound = 0.0;

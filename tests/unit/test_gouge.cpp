@@ -1,5 +1,6 @@
-// Geometry builder for grains, gouge and rough faults (SPEC §7; paper "Grains and particles",
-// Figs. 1, 13-16), and a short gouge run. Every tolerance says where it comes from.
+// Geometry builder for grains, gouge and rough faults (docs/MODEL.md, "Grains, gouge and rough
+// faults"; paper "Grains and particles", Figs. 1, 13-16), and a short gouge run. Every tolerance
+// says where it comes from.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -57,7 +58,7 @@ TEST(Gouge, GrainsHaveTheirShapesParticleCountsAndBondClasses) {
     for (const Bond& b : m.bonds) {
         const auto i = static_cast<std::size_t>(b.i), j = static_cast<std::size_t>(b.j);
         const bool gi = m.region[i] == Region::gouge, gj = m.region[j] == Region::gouge;
-        // Each bond carries the class of what it joins (SPEC §1).
+        // Each bond carries the class of what it joins (docs/MODEL.md, "Units and interactions").
         if (gi && gj && m.grain[i] == m.grain[j]) {
             EXPECT_EQ(b.break_class, kBondGrain);
             ++inner_bonds[static_cast<std::size_t>(m.grain[i])];
@@ -276,8 +277,9 @@ TEST(Gouge, ShortRunConservesEnergyAndBreaksOnlyBreakableClasses) {
     EXPECT_GT(broken[kBondBetweenGrains] + broken[kBondGougeBlock], 0);
     EXPECT_GT(s.friction.solves, 0) << "broken bonds make unbonded contacts: friction runs";
     EXPECT_EQ(s.friction.unconverged, 0);
-    // The issue's bound for a short gouge run: ledger error < 1e-3 (SPEC §6). Breaking bonds
-    // book their fracture energy, so the balance closes at the Verlet quadrature level.
+    // The issue's bound for a short gouge run: ledger error < 1e-3 (docs/MODEL.md, "Energy
+    // ledger"). Breaking bonds book their fracture energy, so the balance closes at the Verlet
+    // quadrature level.
     EXPECT_LT(s.ledger.max_energy_error(), 1e-3);
 }
 

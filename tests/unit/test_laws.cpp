@@ -358,8 +358,8 @@ TEST(LsmFriction, OnePairStatesAtTheCap) {
 
 // ---- plate speed -------------------------------------------------------------------------
 
-// The plates move at +-V with V = plate_speed_vp x the model P-wave speed sqrt(9/8) (SPEC §1,
-// Fig. 6): one rounding of the product and sqrt(9/8)'s own, within 2 u.
+// The plates move at +-V with V = plate_speed_vp x the model P-wave speed sqrt(9/8) (docs/MODEL.md,
+// "Units and interactions", Fig. 6): one rounding of the product and sqrt(9/8)'s own, within 2 u.
 TEST(Plates, SpeedIsAFractionOfTheModelPWaveSpeed) {
     Params p;
     p.geometry.nx = 8;
@@ -413,9 +413,9 @@ HalfStepFrame frame_at(const Simulation& sim, const State& s, std::int32_t P) {
 // step (a bouncing pair). The heat of every half step is recomputed from outside the stepper:
 // the slips at the half-step ends from the velocities (the middle one from the drift,
 // (x(t + dt) - x(t)) / dt), f from the velocity change beyond the elastic kick, and the
-// booking of SPEC §6: M f h (w0 + w1)/2 against the slip for a pair that does not reverse
-// (Eq. 76, mid-point form), and for a pair whose slip reversed and still slides at the end
-// the true Coulomb work M a_d (|w0| tau + |w1| (h - tau)) / 2, with tau where the slip,
+// booking of docs/MODEL.md, "Energy ledger": M f h (w0 + w1)/2 against the slip for a pair that
+// does not reverse (Eq. 76, mid-point form), and for a pair whose slip reversed and still slides at
+// the end the true Coulomb work M a_d (|w0| tau + |w1| (h - tau)) / 2, with tau where the slip,
 // falling at the constant rate g - sign(w0) a_d, passes zero. The sum equals E_h up to the
 // rounding of the reconstructed slips, ulp(x) / (dt |v|) < 1e-12 relative here: bound 1e-10
 // (measured 3e-15). (A slip that reverses late in a half step, where the end-of-half-step

@@ -166,8 +166,8 @@ TEST(Integrator, FreeLatticeConservesEnergyWithinVerletBound) {
     // Small amplitude => linear normal modes. For one mode of frequency w, velocity Verlet
     // conserves H~ = 1/2 v^2 + 1/2 w^2 x^2 (1 - (w dt/2)^2) exactly, so the measured energy
     // stays within a relative band (w dt/2)^2 / (1 - (w dt/2)^2); the worst mode has
-    // w_max = sqrt(6) (SPEC §1). The bound holds for any mixture of modes, for all time
-    // (no drift). At dt = 0.1: 0.0153.
+    // w_max = sqrt(6) (docs/MODEL.md, "Units and interactions"). The bound holds for any mixture of
+    // modes, for all time (no drift). At dt = 0.1: 0.0153.
     for (double dt : {0.05, 0.1}) {
         Simulation sim(thermal_block(dt, 16, 12, 7));
         const double hw = std::sqrt(6.0) * dt / 2;
@@ -218,9 +218,9 @@ TEST(Lattice, CompressionalWaveSpeedIsSqrtNineEighths) {
     // A plane P wave travelling along z in a column periodic in x (uniaxial strain, so no
     // Poisson expansion): a Gaussian displacement pulse (sigma = 12 rows) splits into two
     // halves; we time the upward half's peak at two rows 120 rows apart. Long-wave speed is
-    // sqrt(9/8) = 1.0607 (SPEC §1). The pulse's wavenumbers k ~ 1/sigma lose ~(k r0)^2/24 ~
-    // 0.03% to lattice dispersion; peak picking on dt = 0.05 samples with parabolic
-    // refinement is good to ~0.1%: tolerance 0.5%.
+    // sqrt(9/8) = 1.0607 (docs/MODEL.md, "Units and interactions"). The pulse's wavenumbers k ~
+    // 1/sigma lose ~(k r0)^2/24 ~ 0.03% to lattice dispersion; peak picking on dt = 0.05 samples
+    // with parabolic refinement is good to ~0.1%: tolerance 0.5%.
     const double dt = 0.05;
     Params p = quiet_params(dt);
     LatticeSpec spec;
@@ -351,7 +351,8 @@ TEST(Plates, SymmetricModeMovesPlatesOppositely) {
 // ---- unit conversion -------------------------------------------------------------------
 
 TEST(Units, Eq92CheckValues) {
-    // SPEC §1 check values (6 decimals): tolerance half a unit of the last digit.
+    // docs/MODEL.md, "Units and interactions" check values (6 decimals): tolerance half a unit of
+    // the last digit.
     const double rho = 3000.0, vp = 3.0 * std::sqrt(3.0);
     EXPECT_NEAR(normal_force_from_mpa(25, rho, vp), 0.000401, 5e-7);
     EXPECT_NEAR(normal_force_from_mpa(150, rho, vp), 0.002406, 5e-7);

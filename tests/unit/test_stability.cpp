@@ -7,12 +7,13 @@
 // 2 (1 - cos q.a_b) H(a_b), and the top of the spectrum of the infinite lattice is
 // max_q lambda_max(D(q)). At the zone-boundary point M with q.a1 = q.a2 = pi, q.a3 = 0
 // (a1 = (1, 0), a2 = (1/2, sqrt3/2), a3 = a2 - a1) D = 4 (H(a1) + H(a2)); unstrained this is
-// 4 (e1 e1' + e2 e2'), eigenvalues 4 (1 +- cos 60 deg) = 6 and 2: omega_max = sqrt(6) (SPEC
-// §1). M is a stationary point of D(q) for any strain (every sin(q.a_b) vanishes there), and a
-// scan of the whole zone (241 x 241 points) finds nothing higher for the strains used here:
-// compression along z turns a2 towards a1, so 1 + cos(angle) grows, while its shortening
-// softens the bond across (1 - 1/r < 0). Isotropic compression would only soften (omega_max
-// falls); the plates compress uniaxially (x is periodic), and the top frequency rises.
+// 4 (e1 e1' + e2 e2'), eigenvalues 4 (1 +- cos 60 deg) = 6 and 2: omega_max = sqrt(6)
+// (docs/MODEL.md, "Units and interactions"). M is a stationary point of D(q) for any strain (every
+// sin(q.a_b) vanishes there), and a scan of the whole zone (241 x 241 points) finds nothing higher
+// for the strains used here: compression along z turns a2 towards a1, so 1 + cos(angle) grows,
+// while its shortening softens the bond across (1 - 1/r < 0). Isotropic compression would only
+// soften (omega_max falls); the plates compress uniaxially (x is periodic), and the top frequency
+// rises.
 #include <gtest/gtest.h>
 
 #include <algorithm>
