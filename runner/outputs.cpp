@@ -54,7 +54,8 @@ void SnapshotWriter::write(const Simulation& sim, const std::string& name) {
     make_real_directory(out_ / "snapshots");
     SnapshotGrains g;
     grains_.particle_fields(sim.state(), grain_progress_, g.rotation, g.omega);
-    write_snapshot((out_ / "snapshots" / name).string(), sim.model(), sim.state(), g);
+    write_snapshot((out_ / "snapshots" / name).string(), sim.model(), sim.state(), g,
+                   sim.workspace().contacts);
     write_xdmf_index(out_.string());
     last_written_step_ = sim.state().step;
 }

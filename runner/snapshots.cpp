@@ -186,10 +186,83 @@ std::string bonds_grid(const std::string& rel, const std::string& name, const ch
            item("bond_class", m, "UChar", 1) + "</Attribute>\n   </Grid>\n";
 }
 
+// The touching unbonded pairs as line cells, one table row per cell dataset (HDF5 and XDMF
+// both read it). Forces are those on the pair's first particle i, model force units (k r0):
+// the repulsion k (r0 - r) along e_r (Eq. 6 for r < r0), the friction M f along t = perp(e_r)
+// (signed; f the last friction acceleration, docs/MODEL.md, "Units and interactions") and its
+// Coulomb limit M a_d (Eq. 10): |friction| < limit holds the pair (static), = limit slides.
+constexpr std::uint8_t kNoFrictionState = 255;  // pair state without a friction method
+
+struct ContactCells {
+    std::vector<std::int32_t> ends;  // 2 per cell
+    std::vector<double> normal, friction, limit;
+    std::vector<std::uint8_t> state;  // PairState (0 dynamic, 1 static, 2 stopping, 3 starting,
+                                      // 4 bouncing) of the last solve, 255 without friction
+};
+
+struct ContactField {
+    const char* name;       // HDF5 dataset
+    const char* attribute;  // its XDMF attribute (cell data)
+    ValueType type;
+    const void* (*data)(const ContactCells&);
+};
+
+const ContactField kContactFields[] = {
+    {"contact_normal_force", "normal_force", ValueType::f64,
+     [](const ContactCells& c) { return static_cast<const void*>(c.normal.data()); }},
+    {"contact_friction_force", "friction_force", ValueType::f64,
+     [](const ContactCells& c) { return static_cast<const void*>(c.friction.data()); }},
+    {"contact_friction_limit", "friction_limit", ValueType::f64,
+     [](const ContactCells& c) { return static_cast<const void*>(c.limit.data()); }},
+    {"contact_state", "state", ValueType::u8,
+     [](const ContactCells& c) { return static_cast<const void*>(c.state.data()); }},
+};
+
+// Contacts across the periodic x boundary are left out of the drawing, as bonds are. The
+// friction memory is aligned with the contacts (same pairs, same order) whenever a friction
+// method runs; otherwise there is no friction.
+ContactCells contact_cells(const Model& m, const State& s, const std::vector<Contact>& contacts) {
+    ContactCells c;
+    const bool aligned = s.pairs.key.size() == contacts.size();
+    for (std::size_t k = 0; k < contacts.size(); ++k) {
+        const Contact& p = contacts[k];
+        const double dx = s.x[static_cast<std::size_t>(p.i)] - s.x[static_cast<std::size_t>(p.j)];
+        if (m.periodic_x && std::abs(dx) > 0.5 * m.length_x) continue;
+        c.ends.push_back(p.i);
+        c.ends.push_back(p.j);
+        c.normal.push_back(m.k * (m.r0 - p.r));
+        c.friction.push_back(aligned ? m.mass * s.pairs.accel[k] : 0.0);
+        c.limit.push_back(m.mass * p.a_dyn);
+        c.state.push_back(aligned ? s.pairs.state[k] : kNoFrictionState);
+    }
+    return c;
+}
+
+std::string contacts_grid(const std::string& rel, const std::string& name, const char* time,
+                          hsize_t n, hsize_t cells) {
+    const std::string m = std::to_string(cells);
+    auto item = [&](const char* ds, const std::string& dims, const char* type, int prec) {
+        return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + type + "\" Precision=\"" +
+               std::to_string(prec) + "\" Format=\"HDF\">" + rel + ":/" + ds + "</DataItem>";
+    };
+    std::string g = "   <Grid Name=\"" + name + "\" GridType=\"Uniform\">\n    <Time Value=\"" +
+                    time + "\"/>\n    <Topology TopologyType=\"Polyline\" NumberOfElements=\"" + m +
+                    "\" NodesPerElement=\"2\">" + item("contact_cells", m + " 2", "Int", 4) +
+                    "</Topology>\n    <Geometry GeometryType=\"XYZ\">" +
+                    item("positions", std::to_string(n) + " 3", "Float", 8) + "</Geometry>\n";
+    for (const ContactField& f : kContactFields) {
+        const bool f64 = f.type == ValueType::f64;
+        g += std::string("    <Attribute Name=\"") + f.attribute +
+             "\" AttributeType=\"Scalar\" Center=\"Cell\">" +
+             item(f.name, m, f64 ? "Float" : "UChar", f64 ? 8 : 1) + "</Attribute>\n";
+    }
+    return g + "   </Grid>\n";
+}
+
 }  // namespace
 
 void write_snapshot(const std::string& path, const Model& m, const State& s,
-                    const SnapshotGrains& grains) {
+                    const SnapshotGrains& grains, const std::vector<Contact>& contacts) {
     std::vector<SnapshotColumn> cols(std::size(kFields));
     const Source src{m, s, grains};
     for (std::size_t k = 0; k < cols.size(); ++k) kFields[k].fill(src, cols[k]);
@@ -224,6 +297,17 @@ void write_snapshot(const std::string& path, const Model& m, const State& s,
             broken.write(b.broken.data(), H5::PredType::NATIVE_UINT8);
             cls.write(b.cls.data(), H5::PredType::NATIVE_UINT8);
         }
+        const ContactCells c = contact_cells(m, s, contacts);
+        const hsize_t contact_dims[2] = {c.state.size(), 2};
+        H5::DataSet pairs = file.createDataSet("contact_cells", H5::PredType::NATIVE_INT32,
+                                               H5::DataSpace(2, contact_dims), untimed_dataset());
+        if (!c.state.empty()) pairs.write(c.ends.data(), H5::PredType::NATIVE_INT32);
+        for (const ContactField& f : kContactFields) {
+            const H5::PredType& type = h5_type_of(f.type);
+            H5::DataSet d =
+                file.createDataSet(f.name, type, H5::DataSpace(1, contact_dims), untimed_dataset());
+            if (!c.state.empty()) d.write(f.data(c), type);
+        }
     });
 }
 
@@ -243,13 +327,15 @@ void write_xdmf_index(const std::string& out_dir) {
     const std::string head =
         "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
         "  <Grid Name=\"NAME\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
-    std::string x = head, xb = head;
+    std::string x = head, xb = head, xc = head;
     x.replace(x.find("NAME"), 4, "particles");
     xb.replace(xb.find("NAME"), 4, "bonds");
+    xc.replace(xc.find("NAME"), 4, "contacts");
     struct Entry {
         double t;
         std::int64_t step;
-        hsize_t n, bonds;
+        hsize_t n, bonds, contacts;
+        bool has_contacts;
         fs::path file;
     };
     std::vector<Entry> entries;
@@ -257,13 +343,20 @@ void write_xdmf_index(const std::string& out_dir) {
         try {
             H5::H5File file = open_image(read_regular_file(f.string(), kMaxH5Bytes));
             const H5::Group root = file.openGroup("/");
-            Entry e{read_scalar_attr<double>(root, "time"),
-                    read_scalar_attr<std::int64_t>(root, "step"), 0, 0, f};
+            Entry e{};
+            e.t = read_scalar_attr<double>(root, "time");
+            e.step = read_scalar_attr<std::int64_t>(root, "step");
+            e.file = f;
             hsize_t dims[2] = {0, 0};
             file.openDataSet("positions").getSpace().getSimpleExtentDims(dims);
             e.n = dims[0];
             file.openDataSet("bond_cells").getSpace().getSimpleExtentDims(dims);
             e.bonds = dims[0];
+            if (file.nameExists("contact_cells")) {  // older snapshots have no contacts
+                file.openDataSet("contact_cells").getSpace().getSimpleExtentDims(dims);
+                e.contacts = dims[0];
+                e.has_contacts = true;
+            }
             entries.push_back(e);
         } catch (const std::exception&) {
             continue;  // not a complete snapshot: leave it out of the index
@@ -301,11 +394,14 @@ void write_xdmf_index(const std::string& out_dir) {
         }
         x += "   </Grid>\n";
         xb += bonds_grid(rel, f.stem().string(), tbuf, n, bonds);
+        if (e.has_contacts) xc += contacts_grid(rel, f.stem().string(), tbuf, n, e.contacts);
     }
     const std::string tail = "  </Grid>\n </Domain>\n</Xdmf>\n";
     write_file_atomic((fs::path(out_dir) / "snapshots.xdmf").string(), x + tail);
     // The bonds of the same snapshots, as line cells over the same points.
     write_file_atomic((fs::path(out_dir) / "snapshot_bonds.xdmf").string(), xb + tail);
+    // The touching unbonded pairs of the same snapshots, as line cells over the same points.
+    write_file_atomic((fs::path(out_dir) / "snapshot_contacts.xdmf").string(), xc + tail);
 }
 
 }  // namespace lsm::io

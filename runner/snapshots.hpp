@@ -7,6 +7,7 @@
 
 #include "lsm/model.hpp"
 #include "lsm/state.hpp"
+#include "lsm/workspace.hpp"
 
 namespace lsm::io {
 
@@ -18,13 +19,17 @@ struct SnapshotGrains {
 
 // Writes the snapshot of `state` to `path` atomically (positions and velocities as x, y = z, 0
 // triples; speed, radius, friction heat, particle kind, broken bonds, region, grain, grain
-// rotation and grain angular velocity per particle; the bonds as line cells).
+// rotation and grain angular velocity per particle; the bonds as line cells; the touching
+// unbonded pairs `contacts` of the last force pass, i.e. at the state's positions
+// (Workspace::contacts after a step), as line cells with their forces and friction states).
 void write_snapshot(const std::string& path, const Model& model, const State& state,
-                    const SnapshotGrains& grains = {});
+                    const SnapshotGrains& grains = {}, const std::vector<Contact>& contacts = {});
 
 // The XDMF index of every snapshot in out_dir/snapshots, written to out_dir/snapshots.xdmf
 // (particles as vertex cells) and out_dir/snapshot_bonds.xdmf (bonds as line cells: broken
-// flag and r_break class per cell; bonds across the periodic boundary are not drawn).
+// flag and r_break class per cell; bonds across the periodic boundary are not drawn) and
+// out_dir/snapshot_contacts.xdmf (touching unbonded pairs as line cells: normal force, friction
+// force, friction limit and pair state per cell; the cells change from snapshot to snapshot).
 // Rebuilt from the files themselves, so it survives resumes; unreadable files are left out.
 void write_xdmf_index(const std::string& out_dir);
 

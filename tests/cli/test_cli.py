@@ -272,6 +272,64 @@ class Snapshots(unittest.TestCase):
         finally:
             shutil.rmtree(out, ignore_errors=True)
 
+    def test_meshio_reads_the_contacts_with_their_forces(self):
+        # Touching unbonded pairs as line cells (snapshot_contacts.xdmf), the cells of each
+        # snapshot its own. meshio's TimeSeriesReader reads one mesh, so each step's grid is
+        # pointed at in turn (the reader's mesh_grid) and read by meshio's own parser.
+        try:
+            import meshio
+            import numpy as np
+        except ImportError:
+            self.skipTest("python3-meshio is not installed (tools/install-deps.sh installs it)")
+        out = tempfile.mkdtemp(prefix="lsm-contacts-")
+        mu = 0.8
+        try:
+            # The flat fault at 300 MPa, lsm friction: the faces interlock under the load within
+            # the P-wave crossing time of 16 rows (~15 time units), so later snapshots have
+            # contacts, some stuck, and with the shear some sliding.
+            rc, _, err = run(os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out,
+                             "--quiet", "--set", "geometry.nx=16", "--set", "geometry.block_rows=8",
+                             "--set", "time.duration=300", "--set", "output.snapshot_interval=100",
+                             "--set", f"material.mu={mu}")
+            self.assertEqual(rc, 0, err)
+            with meshio.xdmf.TimeSeriesReader(os.path.join(out, "snapshot_contacts.xdmf")) as r:
+                self.assertEqual(r.num_steps, 4)  # t = 0, 100, 200, 300
+                collection = list(r.collection)
+                seen_states = set()
+                for k in range(1, r.num_steps):
+                    r.mesh_grid = collection[k]
+                    points, cells = r.read_points_cells()
+                    _, _, cd = r.read_data(k)
+                    self.assertEqual([c.type for c in cells], ["line"])
+                    lines = cells[0].data
+                    self.assertGreater(len(lines), 0)
+                    normal = cd["normal_force"][0]
+                    friction = cd["friction_force"][0]
+                    limit = cd["friction_limit"][0]
+                    state = cd["state"][0]
+                    for a in (normal, friction, limit, state):
+                        self.assertEqual(len(a), len(lines))
+                    # Repulsion of an unbonded pair k (r0 - r) for r < r0 (Eq. 6; k = r0 = 1),
+                    # r from the snapshot's own positions: equal to rounding (1e-12).
+                    r_ij = np.sqrt(((points[lines[:, 0]] - points[lines[:, 1]]) ** 2).sum(axis=1))
+                    self.assertTrue((r_ij < 1.0).all())
+                    self.assertTrue(np.allclose(normal, 1.0 - r_ij, rtol=0, atol=1e-12))
+                    # Coulomb limit M a_d = mu k (r0 - r) (Eq. 10), to rounding.
+                    self.assertTrue(np.allclose(limit, mu * normal, rtol=1e-12, atol=0))
+                    # Friction never exceeds the limit; a sliding pair (dynamic 0, starting 3)
+                    # sits on it (the lsm solve's bound, docs/MODEL.md, "Friction").
+                    self.assertTrue((np.abs(friction) <= limit * (1 + 1e-12)).all())
+                    sliding = (state == 0) | (state == 3)
+                    self.assertTrue(np.allclose(np.abs(friction[sliding]), limit[sliding],
+                                                rtol=1e-12, atol=0))
+                    self.assertTrue(set(state.tolist()) <= {0, 1, 2, 3, 4})
+                    seen_states |= set(state.tolist())
+                # Stuck pairs (static 1) and sliding ones both occur in these 300 time units.
+                self.assertIn(1, seen_states)
+                self.assertTrue(seen_states & {0, 3})
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
 
 if __name__ == "__main__":
     RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
