@@ -68,7 +68,9 @@ void translate_exceptions(std::exception_ptr p) {
         if (p) std::rethrow_exception(p);
     } catch (const lsm::io::ScenarioError& e) {
         const py::object cls = error_class("ScenarioError");
-        const py::object exc = cls(e.what(), e.file, e.line, e.column, e.key_path, e.message);
+        std::string text = e.what();  // the first error, then any further ones, a line each
+        for (const std::string& more : e.further) text += "\n" + more;
+        const py::object exc = cls(text, e.file, e.line, e.column, e.key_path, e.message);
         PyErr_SetObject(cls.ptr(), exc.ptr());
     } catch (const lsm::io::Interrupted& e) {
         raise("Interrupted", e.what());

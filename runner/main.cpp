@@ -203,6 +203,7 @@ int report_failure() {
         throw;
     } catch (const lsm::io::ScenarioError& e) {
         say("error: ", e.what());
+        for (const std::string& more : e.further) say("error: ", more.c_str());
         return kExitInvalidInput;
     } catch (const std::invalid_argument& e) {  // e.g. a friction method this build lacks
         say("error: ", e.what());

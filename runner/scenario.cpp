@@ -276,14 +276,15 @@ Location nearest_location(const std::map<std::string, Location>& locations,
 // (the runner spun on 1e-300) and its file numbers overflow. The same holds for the duration:
 // a step must change the model time by more than rounding.
 void check_cadences(const json& r, const std::map<std::string, Location>& locations,
-                    const std::string& source, double smallest_step) {
+                    const std::string& source, double smallest_step,
+                    std::vector<ScenarioError>& errors) {
     const std::string step_key =
         r["time"]["policy"] == "adaptive" ? "time.adaptive.dt_min" : "time.dt";
     // At most 1e12 steps: each then advances t by >= 1e-12 of the duration, far above the
     // 2.2e-16 relative rounding of the sum (and far beyond any run's wall time).
     const double duration = r["time"]["duration"].get<double>();
     if (duration > 1e12 * smallest_step)
-        throw ScenarioError(nearest_location(locations, source, "time.duration"), "time.duration",
+        errors.emplace_back(nearest_location(locations, source, "time.duration"), "time.duration",
                             "duration " + format_number(duration) +
                                 " needs more than 1e12 steps of " + step_key + " = " +
                                 format_number(smallest_step));
@@ -294,7 +295,7 @@ void check_cadences(const json& r, const std::map<std::string, Location>& locati
         const std::size_t dot = k.find('.');
         const double every = r[k.substr(0, dot)][k.substr(dot + 1)].get<double>();
         if (every > 0.0 && every < smallest_step)
-            throw ScenarioError(nearest_location(locations, source, k), k,
+            errors.emplace_back(nearest_location(locations, source, k), k,
                                 format_number(every) + " is shorter than the smallest step (" +
                                     step_key + " = " + format_number(smallest_step) +
                                     "): outputs happen at step boundaries; use a value >= " +
@@ -302,8 +303,9 @@ void check_cadences(const json& r, const std::map<std::string, Location>& locati
     }
 }
 
+// Appends every error it finds to `errors`.
 void check_semantics(const json& r, const std::map<std::string, Location>& locations,
-                     const std::string& source) {
+                     const std::string& source, std::vector<ScenarioError>& errors) {
     // Refuse absurd lattices here, before anything allocates: each bound alone is sane, their
     // product is not.
     const long long nx = r["geometry"]["nx"].get<long long>();
@@ -312,7 +314,7 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     const long long gouge_rows = gouge["rows"].get<long long>();
     const long long particles = nx * (2 * rows + gouge_rows);
     if (particles > kMaxParticles)
-        throw ScenarioError(nearest_location(locations, source, "geometry"), "geometry",
+        errors.emplace_back(nearest_location(locations, source, "geometry"), "geometry",
                             "the lattice would have " + std::to_string(particles) +
                                 " particles (nx " + std::to_string(nx) + " x (2 x block_rows " +
                                 std::to_string(rows) + " + gouge.rows " +
@@ -323,7 +325,7 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     const double amplitude = r["geometry"]["fault"]["amplitude"].get<double>();
     const double max_amplitude = static_cast<double>(rows - 2) * std::sqrt(3.0) / 2.0;
     if (amplitude >= max_amplitude)
-        throw ScenarioError(
+        errors.emplace_back(
             nearest_location(locations, source, "geometry.fault.amplitude"),
             "geometry.fault.amplitude",
             "amplitude " + format_number(amplitude) +
@@ -331,7 +333,7 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
                 format_number(max_amplitude) + " r0");
     if (gouge_rows > 0) {
         if (gouge_rows < 2)
-            throw ScenarioError(nearest_location(locations, source, "geometry.gouge.rows"),
+            errors.emplace_back(nearest_location(locations, source, "geometry.gouge.rows"),
                                 "geometry.gouge.rows",
                                 "a gouge layer needs at least 2 rows (the smallest grain, a "
                                 "triangle, spans two), got " +
@@ -339,7 +341,7 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
         double total = 0.0;
         for (const auto& [shape, w] : gouge["weights"].items()) total += w.get<double>();
         if (!(total > 0.0))
-            throw ScenarioError(nearest_location(locations, source, "geometry.gouge.weights"),
+            errors.emplace_back(nearest_location(locations, source, "geometry.gouge.weights"),
                                 "geometry.gouge.weights",
                                 "every grain weight is 0: no grain shape could be drawn");
     }
@@ -348,7 +350,7 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     if (!r["time"]["allow_unstable_dt"].get<bool>()) {
         const double dt = r["time"]["dt"].get<double>();
         if (dt >= lsm::kLatticeDtLimit)
-            throw ScenarioError(
+            errors.emplace_back(
                 nearest_location(locations, source, "time.dt"), "time.dt",
                 "must be < 2/sqrt(6) = 0.8165 (the lattice vibration limit: velocity "
                 "Verlet is unstable above it), got " +
@@ -359,24 +361,25 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
     const double dt_min = a["dt_min"].get<double>(), dt0 = a["dt0"].get<double>(),
                  dt_max = a["dt_max"].get<double>();
     check_cadences(r, locations, source,
-                   r["time"]["policy"] == "adaptive" ? dt_min : r["time"]["dt"].get<double>());
+                   r["time"]["policy"] == "adaptive" ? dt_min : r["time"]["dt"].get<double>(),
+                   errors);
     if (dt_min > dt_max)
-        throw ScenarioError(
+        errors.emplace_back(
             nearest_location(locations, source, "time.adaptive.dt_min"), "time.adaptive.dt_min",
             "dt_min " + format_number(dt_min) + " exceeds dt_max " + format_number(dt_max));
     if (dt0 < dt_min || dt0 > dt_max)
-        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt0"),
+        errors.emplace_back(nearest_location(locations, source, "time.adaptive.dt0"),
                             "time.adaptive.dt0",
                             "dt0 " + format_number(dt0) + " must lie within [dt_min, dt_max] = [" +
                                 format_number(dt_min) + ", " + format_number(dt_max) + "]");
     // The predictive rule's stick-phase step is the largest it takes: not below dt_max.
     const double dt_stick = a["dt_stick"].get<double>();
     if (a["rule"] == "predictive" && dt_stick < dt_max)
-        throw ScenarioError(nearest_location(locations, source, "time.adaptive.dt_stick"),
-                            "time.adaptive.dt_stick",
-                            "dt_stick " + format_number(dt_stick) + " is below dt_max " +
-                                format_number(dt_max) + " (the predictive rule's stick step "
-                                "must be its largest)");
+        errors.emplace_back(
+            nearest_location(locations, source, "time.adaptive.dt_stick"), "time.adaptive.dt_stick",
+            "dt_stick " + format_number(dt_stick) + " is below dt_max " + format_number(dt_max) +
+                " (the predictive rule's stick step "
+                "must be its largest)");
 }
 
 std::string sha256_hex(const std::string& data) {
@@ -688,6 +691,38 @@ void check_cundall_step(LoadedScenario& sc) {
 
 }  // namespace
 
+// The semantic checks of a resolved document, their errors appended to `errors`. Keys whose
+// value the schema refused were resolved to defaults, and the checks compare keys of one
+// section with each other: an error they find in a section holding a refused key may be about
+// the default, not about what the user wrote, and is left out.
+void check_semantics_after(const LoadedScenario& sc, const ValidationErrors& refused,
+                           std::vector<ScenarioError>& errors) {
+    std::vector<ScenarioError> found;
+    check_semantics(sc.resolved, sc.locations, sc.source, found);
+    auto section = [](const std::string& path) { return path.substr(0, path.find_first_of(".[")); };
+    auto related = [&](const std::string& a, const std::string& b) {
+        return section(a) == section(b);
+    };
+    for (ScenarioError& e : found) {
+        bool about_default = false;
+        for (const ValidationError& r : refused.list)
+            about_default = about_default || related(e.key_path, r.key_path);
+        if (!about_default) errors.push_back(std::move(e));
+    }
+}
+
+// The first error, carrying the others (at most kMaxReportedErrors in all, then a count).
+ScenarioError all_errors(const std::vector<ScenarioError>& errors) {
+    ScenarioError first = errors.front();
+    const std::size_t shown = std::min(errors.size(), kMaxReportedErrors);
+    for (std::size_t k = 1; k < shown; ++k) first.further.push_back(errors[k].what());
+    if (errors.size() > shown)
+        first.further.push_back(std::to_string(errors.size() - shown) +
+                                " more errors not shown (the first " +
+                                std::to_string(kMaxReportedErrors) + " are)");
+    return first;
+}
+
 LoadedScenario load_scenario_text(const std::string& text, const std::string& display_name,
                                   const std::vector<std::string>& overrides) {
     const std::string& src = display_name;
@@ -723,12 +758,17 @@ LoadedScenario load_scenario_text(const std::string& text, const std::string& di
     LoadedScenario out;
     out.source = src;
     out.text = text;
+    ValidationErrors collected;
     try {
-        validator().resolve(root, src, spliced, out.resolved, &out.locations);
+        validator().resolve(root, src, spliced, out.resolved, &out.locations, &collected);
     } catch (const ValidationError& e) {
         throw ScenarioError(e.where, e.key_path, e.message);
     }
-    check_semantics(out.resolved, out.locations, src);
+    std::vector<ScenarioError> errors;
+    for (const ValidationError& e : collected.list)
+        errors.emplace_back(e.where, e.key_path, e.message);
+    if (collected.complete) check_semantics_after(out, collected, errors);
+    if (!errors.empty()) throw all_errors(errors);
     static_cast<ScenarioValues&>(out) = values_from_resolved(out.resolved);
     check_cundall_step(out);
     // The default friction.method is 'none' (a frictionless fault, for tests of the lattice):

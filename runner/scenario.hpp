@@ -35,7 +35,15 @@ struct ScenarioError : std::runtime_error {
     int column;            // 1-based byte column; 0 when no position applies
     std::string key_path;  // "material.r_break.block"; empty when no key applies
     std::string message;   // the bare message, without location and key path
+    // The scenario's further errors, each "<file>:<line>:<column>: <key.path>: <message>", in
+    // the order found (what() is the first error alone; lsm-runner prints them all), at most
+    // kMaxReportedErrors - 1 of them and then a line saying how many more there were.
+    std::vector<std::string> further;
 };
+
+// Errors of one scenario reported together, at most (schema, type and range errors of every
+// key, then the semantic checks when the document could be resolved).
+inline constexpr std::size_t kMaxReportedErrors = 20;
 
 // Scenario files larger than this are refused before they are parsed.
 inline constexpr std::size_t kMaxScenarioBytes = 4u * 1024u * 1024u;

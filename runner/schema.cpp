@@ -718,8 +718,13 @@ struct Frame {
 class Walker {
   public:
     Walker(const json& root, const ValidatorLimits& limits,
-           const std::vector<SplicedSubtree>& spliced, std::map<std::string, Location>* locations)
-        : root_(&root), limits_(limits), spliced_(spliced), locations_(locations) {}
+           const std::vector<SplicedSubtree>& spliced, std::map<std::string, Location>* locations,
+           ValidationErrors* collect = nullptr)
+        : root_(&root),
+          limits_(limits),
+          spliced_(spliced),
+          locations_(locations),
+          collect_(collect) {}
 
     // Pre-pass over the whole tree, schema or not: depth, size, tags, keys, duplicates.
     void check_shape(const YAML::Node& node, Frame frame, const std::string& path, int depth,
@@ -759,6 +764,11 @@ class Walker {
                 const Location& here);
     json typed(const YAML::Node& node, const json& schema, Frame frame, const std::string& path,
                const Location& here);
+    bool collecting() const { return collect_ != nullptr && trying_ == 0; }
+    // What a key whose value was refused resolves to while errors are collected: its default,
+    // or its section's defaults; nothing (and the document incomplete) when it has none.
+    void substitute(json& out, const std::string& key, const json& sub, Frame frame,
+                    const std::string& path, const Location& here);
     json array(const YAML::Node& node, const json& schema, Frame frame, const std::string& path,
                const Location& here);
     static bool boolean(const YAML::Node& node, const std::string& path, const Location& here);
@@ -779,6 +789,8 @@ class Walker {
     const ValidatorLimits& limits_;
     const std::vector<SplicedSubtree>& spliced_;
     std::map<std::string, Location>* locations_;
+    ValidationErrors* collect_;
+    int trying_ = 0;  // inside anyOf alternatives: errors must be thrown, so the next is tried
     std::size_t visited_ = 0;
     Location top_loc_;  // the top-level entry check_shape is inside
     std::string top_path_;
@@ -851,8 +863,12 @@ json Walker::any_of(const YAML::Node& node, const json& schema, Frame frame,
     std::vector<const json*> failed_alts;
     for (const auto& alt : schema["anyOf"]) {
         try {
-            return typed(node, alt, frame, path, here);
+            ++trying_;
+            json result = typed(node, alt, frame, path, here);
+            --trying_;
+            return result;
         } catch (const ValidationError& e) {
+            --trying_;
             failures.push_back(e);
             failed_alts.push_back(&alt);
         }
@@ -1001,10 +1017,22 @@ json Walker::object(const YAML::Node* node, const json& schema, Frame frame,
             const std::string p = join_path(path, key);
             auto sub = props.find(key);
             if (sub == props.end()) {
-                throw ValidationError(kl, p, unknown_key_message(*root_, schema, clip(key)));
+                ValidationError e(kl, p, unknown_key_message(*root_, schema, clip(key)));
+                if (!collecting()) throw e;
+                collect_->list.push_back(e);
+                continue;
             }
             present.insert(key);
-            out[key] = value(v, *sub, frame, p, kl);
+            if (!collecting()) {
+                out[key] = value(v, *sub, frame, p, kl);
+                continue;
+            }
+            try {
+                out[key] = value(v, *sub, frame, p, kl);
+            } catch (const ValidationError& e) {
+                collect_->list.push_back(e);
+                substitute(out, key, *sub, frame, p, here);
+            }
         }
     }
     const json empty_required = json::array();
@@ -1014,14 +1042,37 @@ json Walker::object(const YAML::Node* node, const json& schema, Frame frame,
         if (present.count(key)) continue;
         const json& sub = item.value();
         const std::string p = join_path(path, key);
-        if (std::find(required.begin(), required.end(), key) != required.end())
-            throw ValidationError(here, p, "missing required key '" + key + "'");
+        if (std::find(required.begin(), required.end(), key) != required.end()) {
+            ValidationError e(here, p, "missing required key '" + key + "'");
+            if (!collecting()) throw e;
+            collect_->list.push_back(e);
+            collect_->complete = false;
+            continue;
+        }
         if (is_object_schema(sub))
             out[key] = object(nullptr, sub, frame, p, here);  // fill the section's defaults
         else if (sub.contains("default"))
             out[key] = coerce_default(sub["default"], sub);
     }
     return out;
+}
+
+void Walker::substitute(json& out, const std::string& key, const json& sub, Frame frame,
+                        const std::string& path, const Location& here) {
+    if (is_object_schema(sub)) {
+        try {
+            ++trying_;  // a section with required keys has no defaults to stand in
+            out[key] = object(nullptr, sub, frame, path, here);
+            --trying_;
+        } catch (const ValidationError&) {
+            --trying_;
+            collect_->complete = false;
+        }
+    } else if (sub.contains("default")) {
+        out[key] = coerce_default(sub["default"], sub);
+    } else {
+        collect_->complete = false;
+    }
 }
 
 void Walker::check_range(double v, const json& schema, const std::string& shown,
@@ -1128,8 +1179,9 @@ SchemaValidator::SchemaValidator(const json& schema, ValidatorLimits limits)
 
 void SchemaValidator::resolve(const YAML::Node& document, const std::string& source,
                               const std::vector<SplicedSubtree>& spliced, json& out,
-                              std::map<std::string, Location>* locations) const {
-    Walker walker(*schema_, limits_, spliced, locations);
+                              std::map<std::string, Location>* locations,
+                              ValidationErrors* collect) const {
+    Walker walker(*schema_, limits_, spliced, locations, collect);
     const Frame root{&source, 0, nullptr};
     const YAML::Mark m = document.Mark();
     const Location root_loc =

@@ -82,6 +82,15 @@ struct SplicedSubtree {
     Location fallback;
 };
 
+// Errors gathered instead of thrown one at a time (SchemaValidator::resolve with `collect`):
+// every wrong, unknown or missing key of every map, in document order. A key whose value is
+// wrong is resolved to its default (or its section's defaults) so the walk goes on; when one
+// has none, `complete` is false and the resolved document lacks that key.
+struct ValidationErrors {
+    std::vector<ValidationError> list;
+    bool complete = true;
+};
+
 struct ValidatorLimits {
     int max_depth = 32;              // nesting levels below the root
     std::size_t max_nodes = 100000;  // nodes visited, counting each alias expansion
@@ -95,10 +104,14 @@ class SchemaValidator {
 
     // Validates `document` (positions refer to `source`) and writes the resolved document to
     // `out`. If `locations` is given it receives, for every key path present in the input,
-    // where its value was written ("" is the root). Throws ValidationError on the first error.
+    // where its value was written ("" is the root). Throws ValidationError on the first error;
+    // with `collect`, errors of keys and values are gathered there instead (errors of the
+    // document's shape, which the pre-pass finds — depth, size, tags, duplicate keys — and a
+    // root that is not a map are still thrown, alone).
     void resolve(const YAML::Node& document, const std::string& source,
                  const std::vector<SplicedSubtree>& spliced, nlohmann::json& out,
-                 std::map<std::string, Location>* locations = nullptr) const;
+                 std::map<std::string, Location>* locations = nullptr,
+                 ValidationErrors* collect = nullptr) const;
 
   private:
     const nlohmann::json* schema_;

@@ -108,6 +108,18 @@ class Cli(unittest.TestCase):
                 self.assertIn(os.path.basename(path) + ":", err)
                 self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
 
+    def test_every_error_of_a_scenario_is_printed(self):
+        # tests/data/bad_scenarios/three_errors.yaml holds three errors (two the schema finds,
+        # one the semantic checks find): one line each, in the file's order, exit 2.
+        path = os.path.join(SRC, "tests", "data", "bad_scenarios", "three_errors.yaml")
+        rc, _, err = run(path, "--out", os.path.join(self.tmp, "three"), "--quiet")
+        self.assertEqual(rc, 2, err)
+        lines = [l for l in err.splitlines() if l.startswith("lsm-runner: error: ")]
+        self.assertEqual(len(lines), 3, err)
+        for line, where in zip(lines, (":9:3: material.mux: ", ":11:16: loading.sigma_n_mpa: ",
+                                       ":13:7: time.dt: ")):
+            self.assertIn("three_errors.yaml" + where, line)
+
     def test_parser_hangs_found_by_the_fuzzer_are_refused_promptly(self):
         # yaml-cpp 0.7's LoadAll never returns on a stray ',' outside a flow collection (the
         # fuzzer found these); the loader walks the documents itself and refuses them with the

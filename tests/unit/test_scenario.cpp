@@ -511,6 +511,60 @@ TEST(BadScenarios, EachFailsWhereAndHowItSays) {
     }
 }
 
+// All errors of a scenario at once: two the schema finds (an unknown key, a value out of range)
+// and one the semantic checks find (a step above the vibration limit), each with its own
+// file:line:column and key path, in the order of the file; what() is the first alone, as
+// when it was the only one reported.
+TEST(BadScenarios, ThreeErrorsAreReportedTogether) {
+    const fs::path p = data_dir() / "bad_scenarios" / "three_errors.yaml";
+    const std::string f = p.string();
+    try {
+        lsm::io::load_scenario_file(f);
+        FAIL() << "loaded without error";
+    } catch (const ScenarioError& e) {
+        EXPECT_EQ(std::string(e.what()),
+                  f + ":9:3: material.mux: unknown key 'mux'; did you mean 'mu'?");
+        ASSERT_EQ(e.further.size(), 2u);
+        EXPECT_EQ(e.further[0], f + ":11:16: loading.sigma_n_mpa: must be > 0, got -300");
+        EXPECT_TRUE(starts_with(e.further[1], f + ":13:7: time.dt: must be < 2/sqrt(6)"))
+            << e.further[1];
+    }
+}
+
+// At most kMaxReportedErrors are listed, then how many more there were.
+TEST(BadScenarios, ReportedErrorsAreBounded) {
+    std::string text = "name: x\nmaterial:\n";
+    const std::size_t n = lsm::io::kMaxReportedErrors + 6;
+    for (std::size_t k = 0; k < n; ++k) text += "  unknown_" + std::to_string(k) + ": 1\n";
+    try {
+        lsm::io::load_scenario_text(text, "many.yaml");
+        FAIL() << "loaded without error";
+    } catch (const ScenarioError& e) {
+        EXPECT_TRUE(starts_with(e.what(), "many.yaml:3:3: material.unknown_0: unknown key"))
+            << e.what();
+        ASSERT_EQ(e.further.size(), lsm::io::kMaxReportedErrors);  // 19 errors and the count
+        EXPECT_TRUE(starts_with(e.further[0], "many.yaml:4:3: material.unknown_1: "))
+            << e.further[0];
+        EXPECT_EQ(e.further.back(), "6 more errors not shown (the first 20 are)");
+    }
+}
+
+// A refused value is resolved to its default so the walk goes on; the semantic checks then
+// say nothing in its section (here: dt_min refused, its default 0.04 would exceed the given
+// dt_max 0.01 and put dt0 out of [dt_min, dt_max]: errors about a value never written).
+TEST(BadScenarios, NoSecondErrorAboutADefaultStandingInForARefusedValue) {
+    try {
+        lsm::io::load_scenario_text(
+            "name: x\ntime:\n  policy: adaptive\n  adaptive: {dt_min: -1, dt_max: 0.01, dt0: "
+            "0.01}\n",
+            "d.yaml");
+        FAIL() << "loaded without error";
+    } catch (const ScenarioError& e) {
+        EXPECT_EQ(e.key_path, "time.adaptive.dt_min") << e.what();
+        EXPECT_TRUE(e.further.empty()) << e.further.front();
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Helpers
 // ---------------------------------------------------------------------------------------------
