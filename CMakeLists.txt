@@ -158,6 +158,24 @@ install(DIRECTORY analysis/ DESTINATION ${CMAKE_INSTALL_DATADIR}/lsm/analysis
 install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(FILES README.md CHANGELOG.md CITATION.cff DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
+# cpack -G DEB (in the build directory): a Debian package "lsm" of what cmake --install
+# installs, under /usr. For other machines, package the portable preset's build (no
+# -march=native). Depends: the Debian 12 packages of the libraries lsm-runner links (readelf -d
+# NEEDED); the analysis scripts and the Python module want Python with numpy, h5py, matplotlib.
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME lsm)
+set(CPACK_PACKAGE_VERSION ${PROJECT_VERSION})
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "Lattice Solid Model with intrinsic friction (Place & Mora 1999): simulator and runner")
+set(CPACK_PACKAGE_CONTACT "lsm maintainers <lsm@localhost>")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS
+    "libc6, libgcc-s1, libstdc++6, libgomp1, libklu1, libcholmod3, libyaml-cpp0.7, libhdf5-103-1, libhdf5-cpp-103-1, libssl3")
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3, python3-numpy, python3-h5py, python3-matplotlib")
+include(CPack)
+
 if(LSM_BUILD_PYTHON)
   add_subdirectory(python)
 endif()

@@ -93,6 +93,13 @@ add_test(NAME install_tree
                  ${lsm_install_python} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_install.cmake)
 set_tests_properties(install_tree PROPERTIES LABELS cli)
 
+# The Debian package (ctest -L package; needs cpack and dpkg, so not part of CI): cpack -G DEB,
+# dpkg -x into a scratch root, the unpacked runner runs the unpacked flat fault briefly.
+add_test(NAME package_deb
+         COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DWORK=${CMAKE_BINARY_DIR}/package-test
+                 -DVERSION=${PROJECT_VERSION} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_package.cmake)
+set_tests_properties(package_deb PROPERTIES LABELS package TIMEOUT 900 RUN_SERIAL ON)
+
 # The core stays format-free (no YAML, JSON or HDF5 header under src/).
 add_test(NAME core_is_format_free
          COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR}/src
