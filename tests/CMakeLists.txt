@@ -97,7 +97,8 @@ set_tests_properties(install_tree PROPERTIES LABELS cli)
 # dpkg -x into a scratch root, the unpacked runner runs the unpacked flat fault briefly.
 add_test(NAME package_deb
          COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DWORK=${CMAKE_BINARY_DIR}/package-test
-                 -DVERSION=${PROJECT_VERSION} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_package.cmake)
+                 -DVERSION=${PROJECT_VERSION} ${lsm_install_python}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/check_package.cmake)
 set_tests_properties(package_deb PROPERTIES LABELS package TIMEOUT 900 RUN_SERIAL ON)
 
 # The core stays format-free (no YAML, JSON or HDF5 header under src/).

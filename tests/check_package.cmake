@@ -1,6 +1,7 @@
 # The Debian package: cpack -G DEB in BUILD, the .deb's control fields, then its files unpacked
 # into a scratch root (dpkg -x) and the unpacked lsm-runner running the unpacked flat fault for
-# a short duration to a summary. Needs dpkg (ctest -L package; not part of CI).
+# a short duration to a summary; with -DPYTHON and -DPYTHON_DIR the unpacked Python module loads
+# it too. Needs dpkg (ctest -L package; not part of CI).
 file(REMOVE_RECURSE "${WORK}")
 file(MAKE_DIRECTORY "${WORK}")
 execute_process(COMMAND cpack -G DEB --config "${BUILD}/CPackConfig.cmake" -B "${WORK}/deb"
@@ -46,6 +47,16 @@ string(JSON t GET "${summary}" run model_time)
 # The run ends within one step of the duration (the flat fault's largest step, dt_max 0.5).
 if(NOT status STREQUAL "completed" OR t LESS 199.5)
   message(FATAL_ERROR "the packaged run did not complete: status ${status}, t = ${t}")
+endif()
+# The packaged Python module (when built), not the build tree's, loads the packaged flat fault.
+if(PYTHON)
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env "PYTHONPATH=${root}/${PYTHON_DIR}"
+                          "${PYTHON}" -c "import lsm, sys; assert lsm.__file__.startswith(sys.argv[1]), lsm.__file__; print(lsm.load_scenario(sys.argv[2]).name)"
+                          "${root}" "${root}/share/lsm/scenarios/flat_fault.yaml"
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0 OR NOT out MATCHES "flat_fault")
+    message(FATAL_ERROR "the packaged Python module lsm failed (${rc}): ${out} ${err}")
+  endif()
 endif()
 file(REMOVE_RECURSE "${WORK}")
 message(STATUS "lsm .deb built, unpacked, and its runner ran the flat fault to t = ${t}")
