@@ -1,5 +1,5 @@
-// `lsm` friction (Eqs. 39-66, Tables II-IV) solved as what one half step is (SPEC §3): with
-// bouncing pairs set aside, the box-constrained convex QP
+// `lsm` friction (Eqs. 39-66, Tables II-IV) solved as what one half step is (docs/MODEL.md,
+// "Friction"): with bouncing pairs set aside, the box-constrained convex QP
 //     min 1/2 f'Gf + w_free'f   subject to |f_p| <= a_d,p,
 // whose optimality conditions are the implicit Coulomb law at the end of the half step:
 //   |f_p| < a_d  =>  w_end,p = 0          (static / stopping pairs, Eq. 41)
