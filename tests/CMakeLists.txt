@@ -83,6 +83,20 @@ if(LSM_PYTHON)
                        DEPENDS validation_flat_fault)
 endif()
 
+# A real scheduler and a real viewer, not in CI: `ctest -L slurm` submits an --emit-slurm job
+# array to a private single-node Slurm cluster the test starts itself (Debian slurm-wlm, munge);
+# `ctest -L paraview` opens the snapshots with pvpython's Xdmf3 reader. Each is skipped (exit
+# 77) where its programs are absent.
+if(LSM_PYTHON)
+  add_test(NAME slurm COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_slurm.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(slurm PROPERTIES LABELS slurm TIMEOUT 1200 SKIP_RETURN_CODE 77
+                       RUN_SERIAL ON)
+  add_test(NAME paraview COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_paraview.py
+           $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(paraview PROPERTIES LABELS paraview TIMEOUT 900 SKIP_RETURN_CODE 77)
+endif()
+
 # cmake --install into a scratch prefix: the installed runner checks an installed scenario
 # (and the installed Python module loads it).
 if(LSM_BUILD_PYTHON)
