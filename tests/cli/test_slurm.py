@@ -7,7 +7,8 @@ analysis/sweep_plots.py reads the sweep's index.
 
     /usr/bin/python3 tests/cli/test_slurm.py RUNNER SOURCE_DIR      (or: cd build && ctest -L slurm)
 
-Needs Debian's slurm-wlm and munge (apt-get install slurm-wlm munge); where slurmctld, slurmd,
+The daemons run as the user running the test (root or not; SlurmUser is that user). Needs
+Debian's slurm-wlm and munge (apt-get install slurm-wlm munge); where slurmctld, slurmd,
 sbatch or munged is missing it prints why and exits 77, which CTest reports as skipped.
 """
 import json
