@@ -12,6 +12,7 @@ Debian's slurm-wlm and munge (apt-get install slurm-wlm munge); where slurmctld,
 sbatch or munged is missing it prints why and exits 77, which CTest reports as skipped.
 """
 import json
+import pwd
 import os
 import shutil
 import signal
@@ -78,7 +79,7 @@ class Cluster:
         with open(key, "wb") as f:
             f.write(os.urandom(1024))
         os.chmod(key, 0o400)
-        user = __import__("pwd").getpwuid(os.getuid()).pw_name
+        user = pwd.getpwuid(os.getuid()).pw_name
         r = self.root
         conf = f"""ClusterName=lsmtest
 SlurmctldHost=localhost(127.0.0.1)
@@ -173,7 +174,8 @@ def check(cond, msg):
 
 def main():
     runner, src = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
-    tools = {n: tool(n) for n in ("munged", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo")}
+    tools = {n: tool(n) for n in ("munged", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo",
+                                 "scontrol")}
     missing = [n for n, p in tools.items() if p is None]
     if missing:
         print(f"test_slurm: SKIPPED: {', '.join(missing)} not found "
@@ -206,10 +208,21 @@ def main():
             def job_gone():
                 q = subprocess.run([tools["squeue"], "-h", "-j", jobid, "-o", "%i %t"],
                                    env=cluster.env, capture_output=True, text=True)
-                # Empty once no task is pending or running (squeue prints nothing, or errors
-                # on a job id the controller has already forgotten).
-                return q.stdout.strip() == ""
+                # Gone once no task is pending or running: squeue prints nothing, or refuses a
+                # job id the controller has already forgotten (any other error: ask again).
+                return (q.returncode == 0 and q.stdout.strip() == "") or "Invalid job id" in q.stderr
             cluster.wait(job_gone, JOB_TIMEOUT, f"end of job {jobid}")
+            # Each array task ended COMPLETED with exit code 0 (the controller keeps finished
+            # jobs for MinJobAge, 300 s by default).
+            q = subprocess.run([tools["scontrol"], "-o", "show", "job", jobid], env=cluster.env,
+                               capture_output=True, text=True)
+            states = sorted(
+                (int(f["ArrayTaskId"]), f["JobState"], f["ExitCode"])
+                for f in (dict(w.split("=", 1) for w in line.split() if "=" in w)
+                          for line in q.stdout.splitlines()))
+            want = [(k, "COMPLETED", "0:0") for k in range(len(MUS))]
+            check(states == want, f"array tasks of {jobid}: {states}, expected {want}\n"
+                  f"{q.stderr}{cluster.logs()}")
             return jobid
         jobid = submit_and_wait()
         t_done = time.time()
