@@ -95,6 +95,11 @@ nlohmann::json write_final_outputs(const LoadedScenario& sc, const RunOptions& o
     if (final.series.size() == 0 || final.series.column("t").back() != sim.observables().time)
         final.series.append(sim, progress.grains.motion);
     nlohmann::json summary = make_summary(sc, sim, final, inv, grains);
+    // The end-of-run warnings (the summary's beyond those the run already printed).
+    if (!opt.quiet && summary.contains("warnings"))
+        for (std::size_t k = progress.warnings.size(); k < summary["warnings"].size(); ++k)
+            std::fprintf(stderr, "lsm-runner: warning: %s\n",
+                         summary["warnings"][k].get<std::string>().c_str());
     if (!opt.sweep_case.is_null()) summary["sweep_case"] = opt.sweep_case;
     write_file_atomic((dir.path() / "timeseries.csv").string(), final.series.csv());
     write_series_h5((dir.path() / "timeseries.h5").string(), final.series);

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <iterator>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "events.hpp"
@@ -357,6 +359,43 @@ nlohmann::json bonds_section(const Model& m, const State& s) {
 
 }  // namespace
 
+// What the finished run's figures cannot mean (issue 17): a fault never loaded, mu_h without a
+// whole slip cycle, a time series too coarse for the events. Recomputed from the run's record
+// each time a summary is written, so they are never carried into a checkpoint.
+namespace {
+std::vector<std::string> end_of_run_warnings(const LoadedScenario& sc,
+                                             const std::vector<SeriesPoint>& samples,
+                                             const std::vector<SlipEvent>& events,
+                                             const HeatFriction& hf) {
+    std::vector<std::string> w;
+    if (sc.params.friction.method == FrictionMethod::none || samples.empty()) return w;
+    const auto short_number = [](double v) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.4g", v);
+        return std::string(buf);
+    };
+    const bool loaded = std::any_of(samples.begin(), samples.end(),
+                                    [](const SeriesPoint& q) { return q.loaded; });
+    if (!loaded) {
+        w.push_back("the fault never reached its normal load in this run (t = " +
+                    short_number(samples.back().t) +
+                    "): mu_f, mu_h and the events mean nothing yet; run longer (time.duration)");
+        return w;
+    }
+    if (hf.cycles == 0)
+        w.push_back("heat.mu_h is not over whole slip cycles (" + std::to_string(events.size()) +
+                    " slip events; Eq. 97 needs two or more): it is not the paper's mu_h");
+    double shortest = std::numeric_limits<double>::infinity();
+    for (const SlipEvent& e : events) shortest = std::min(shortest, e.duration());
+    if (std::isfinite(shortest) && sc.run.output.sample_interval > shortest)
+        w.push_back("output.sample_interval = " + short_number(sc.run.output.sample_interval) +
+                    " is longer than the shortest slip event (" + short_number(shortest) +
+                    " time units): the time series does not resolve the events (the event "
+                    "catalogue is taken every step)");
+    return w;
+}
+}  // namespace
+
 nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                             const RunProgress& prog, const Invocation& inv,
                             const GrainBodies& grains) {
@@ -402,7 +441,8 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                     {"grain_seconds", inv.grain_seconds},
                     {"grain_share", wall > 0 ? inv.grain_seconds / wall : 0.0}};
     const std::vector<SlipEvent>& events = prog.events.events();
-    const HeatFriction hf = heat_friction(heat_samples(m, prog.series), events, m.mu());
+    const std::vector<SeriesPoint> samples = heat_samples(m, prog.series);
+    const HeatFriction hf = heat_friction(samples, events, m.mu());
     j["heat"]["mu_h"] = hf.mu_h;
     j["heat"]["mu_h_window"] = {hf.t0, hf.t1};
     j["heat"]["mu_h_cycles"] = hf.cycles;
@@ -411,7 +451,10 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     if (grains.size() > 0) j["grains"] = grains_section(sim, prog, grains);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);
-    if (!prog.warnings.empty()) j["warnings"] = prog.warnings;
+    std::vector<std::string> warnings = prog.warnings;
+    for (std::string& w : end_of_run_warnings(sc, samples, events, hf))
+        warnings.push_back(std::move(w));
+    if (!warnings.empty()) j["warnings"] = warnings;
     return j;
 }
 

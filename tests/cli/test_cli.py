@@ -165,6 +165,25 @@ class Cli(unittest.TestCase):
         rc, _, err = run(self.scenario, "--out", blocker, "--quiet", *SMALL)
         self.assertEqual(rc, 4, err)
 
+    def test_end_of_run_warnings_say_what_the_figures_cannot_mean(self):
+        # SMALL at 100 time units ends with one slip event: mu_h is not over whole cycles
+        # (Eq. 97). At 400 it has ten events, some 2-3 time units long: a sample every 10 does
+        # not resolve them; every step does (sample_interval 0.05, below the step: every
+        # step), and mu_h is over whole cycles then.
+        def warnings(out, *sets):
+            rc, _, err = run(self.scenario, "--quiet", *SMALL, "--out", out, *sets)
+            self.assertEqual(rc, 0, err)
+            with open(os.path.join(out, "summary.json")) as f:
+                return json.load(f).get("warnings", [])
+        w = warnings(os.path.join(self.tmp, "w1"), "--set", "time.duration=100")
+        self.assertTrue(any(x.startswith("heat.mu_h is not over whole slip cycles") for x in w), w)
+        fast = ["--set", "time.duration=400"]
+        w = warnings(os.path.join(self.tmp, "w2"), *fast)
+        self.assertTrue(any(x.startswith("output.sample_interval = 10 is longer") for x in w), w)
+        self.assertFalse(any(x.startswith("heat.mu_h") for x in w), w)
+        w = warnings(os.path.join(self.tmp, "w3"), *fast, "--set", "output.sample_interval=0.05")
+        self.assertEqual(w, [])
+
     def test_cundall_dt_bound_warns_or_refuses(self):
         args = [self.scenario, "--quiet", *SMALL, "--set", "friction.method=cundall",
                 "--set", "friction.cundall.ks=100"]

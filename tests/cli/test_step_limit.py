@@ -37,8 +37,10 @@ class StepLimit(unittest.TestCase):
         return p.returncode, p.stderr, out
 
     def warnings(self, out):
+        """The summary's step-limit warnings (the end-of-run ones about mu_h, loading and
+        sampling are another matter)."""
         with open(os.path.join(out, "summary.json")) as f:
-            return json.load(f).get("warnings", [])
+            return [w for w in json.load(f).get("warnings", []) if "step limit" in w]
 
     def test_fixed_dt_above_the_measured_limit_is_refused_and_writes_nothing(self):
         rc, err, out = self.run_case("above", "time.policy=fixed", "time.dt=0.81645")
