@@ -5,8 +5,13 @@
 namespace lsm::io {
 
 EventRule EventRule::of(const Model& m) {
-    const double v_load = 2.0 * m.plate_speed;  // the plates' relative speed (top +V, bottom -V)
+    // The plates' relative speed (top +V, bottom -V); a schedule's largest (holds included, the
+    // thresholds stay those of the loading that drives the fault fastest).
+    const LoadingParams& l = m.params.loading;
+    const double v_load =
+        2.0 * (l.schedule.empty() ? m.plate_speed : largest_speed_vp(l) * model_vp());
     EventRule r;
+    r.loading = l;
     r.onset_rate = v_load;
     r.end_rate = 0.5 * v_load;
     r.quiet_speed = v_load;
@@ -31,7 +36,8 @@ void EventDetector::observe(const EventRule& rule, const StepRecord& r) {
         return;
     }
     const double h = r.t - k.prev.t;
-    const double rate = k.primed && k.prev.loaded && h > 0.0 ? (r.slip - k.prev.slip) / h : 0.0;
+    const double rate =
+        k.primed && k.prev.loaded && h > 0.0 ? rule.sense(r.t) * ((r.slip - k.prev.slip) / h) : 0.0;
     if (!k.have_peak || r.mu_f > k.mu_peak) {  // the peak before the slip (and its rise in it)
         k.mu_peak = r.mu_f;
         k.t_peak = r.t;
@@ -80,7 +86,8 @@ void EventDetector::finish(const EventRule& rule, const StepRecord& r) {
     e.E_h_end = r.E_h;
     e.E_th_end = r.E_th;
     e.motion = r.motion - k.start.motion;
-    if (e.slip >= rule.min_slip && (!rule.heat_required || e.heat > 0.0)) events_.push_back(e);
+    if (rule.sense(r.t) * e.slip >= rule.min_slip && (!rule.heat_required || e.heat > 0.0))
+        events_.push_back(e);
     k.in_event = 0;
     // The next peak is looked for from here on.
     k.mu_peak = r.mu_f;

@@ -1,7 +1,8 @@
 // Stick-slip events (SPEC §4) defined by the fault's motion, seen after every step (not from the
 // sampled series, so that the catalogue does not depend on output.sample_interval).
 //
-// The rule (EventRule::of, thresholds from the model's plate speed V and the lattice spacing r0):
+// The rule (EventRule::of, thresholds from the model's plate speed V and the lattice spacing r0;
+// with a loading schedule V is its largest |V|, and slip counts in the sense the plates drive):
 //   - onset: the fault's slip rate over a step (Ledger::fault_slip increment / step length)
 //     exceeds 2V, the relative speed of the plates that load it: a fault slipping faster than it
 //     is loaded unloads, its stress falls;
@@ -37,6 +38,12 @@ struct EventRule {
     double quiet_speed = 0.0;   // |v|max at or below which it may end (2V)
     double min_slip = 0.0;      // kept events slip at least this far, r0
     bool heat_required = true;  // kept events release heat (not on a frictionless fault)
+    // The loading, for the sense slip is measured in at time t (LoadAt::direction: +1 for a
+    // forward drive, -1 under reversed shear; exactly +1 without a schedule).
+    LoadingParams loading;
+    double sense(double t) const {
+        return loading.schedule.empty() ? 1.0 : load_at(loading, t).direction;
+    }
     static EventRule of(const Model& m);
 };
 

@@ -302,8 +302,32 @@ void check_cadences(const json& r, const std::map<std::string, Location>& locati
     }
 }
 
+// The loading schedule (loading.schedule): a ramp needs a schedule, and must end inside the
+// segment it leads into (else a segment would never reach its own values).
+void check_schedule(const json& r, const std::map<std::string, Location>& locations,
+                    const std::string& source) {
+    const json& l = r["loading"];
+    const json& schedule = l["schedule"];
+    const double ramp = l["schedule_ramp"].get<double>();
+    if (ramp > 0.0 && schedule.empty())
+        throw ScenarioError(nearest_location(locations, source, "loading.schedule_ramp"),
+                            "loading.schedule_ramp",
+                            "a ramp of " + format_number(ramp) +
+                                " needs a loading.schedule to ramp between (it is empty)");
+    for (std::size_t k = 1; k < schedule.size(); ++k) {
+        const double d = schedule[k]["duration"].get<double>();
+        if (d > ramp) continue;
+        const std::string key = "loading.schedule[" + std::to_string(k) + "].duration";
+        throw ScenarioError(nearest_location(locations, source, key), key,
+                            "segment " + std::to_string(k) + " lasts " + format_number(d) +
+                                ", not longer than loading.schedule_ramp = " +
+                                format_number(ramp) + ": it would end before reaching its values");
+    }
+}
+
 void check_semantics(const json& r, const std::map<std::string, Location>& locations,
                      const std::string& source) {
+    check_schedule(r, locations, source);
     // Refuse absurd lattices here, before anything allocates: each bound alone is sane, their
     // product is not.
     const long long nx = r["geometry"]["nx"].get<long long>();
@@ -476,6 +500,34 @@ Binding break_binding(std::string path, Access access) {
     return b;
 }
 
+// loading.schedule: segments as objects, a key left out (kInherit, NaN) absent both ways.
+Binding schedule_binding() {
+    Binding b;
+    b.path = "loading.schedule";
+    b.set = [](ScenarioValues& p, const json& v) {
+        std::vector<LoadSegment>& out = p.params.loading.schedule;
+        out.clear();
+        for (const json& g : v) {
+            LoadSegment seg;
+            seg.duration = g.at("duration").get<double>();
+            if (g.contains("plate_speed_vp")) seg.plate_speed_vp = g["plate_speed_vp"].get<double>();
+            if (g.contains("sigma_n_mpa")) seg.sigma_n_mpa = g["sigma_n_mpa"].get<double>();
+            out.push_back(seg);
+        }
+    };
+    b.get = [](const ScenarioValues& p) {
+        json out = json::array();
+        for (const LoadSegment& seg : p.params.loading.schedule) {
+            json g = {{"duration", seg.duration}};
+            if (!std::isnan(seg.plate_speed_vp)) g["plate_speed_vp"] = seg.plate_speed_vp;
+            if (!std::isnan(seg.sigma_n_mpa)) g["sigma_n_mpa"] = seg.sigma_n_mpa;
+            out.push_back(g);
+        }
+        return out;
+    };
+    return b;
+}
+
 std::vector<Binding> make_bindings() {
     using lsm::DtPolicy;
     using lsm::DtRule;
@@ -537,6 +589,9 @@ std::vector<Binding> make_bindings() {
     t.push_back(number_binding(
         "loading.plate_speed_vp",
         [](auto& v) -> auto& { return v.params.loading.plate_speed_vp; }));
+    t.push_back(schedule_binding());
+    t.push_back(number_binding(
+        "loading.schedule_ramp", [](auto& v) -> auto& { return v.params.loading.schedule_ramp; }));
     t.push_back(enum_binding("loading.normal_load_mode",
                              [](auto& v) -> auto& { return v.params.loading.mode; },
                              {LoadMode::independent, LoadMode::symmetric}));

@@ -117,14 +117,15 @@ void Simulation::book_plate_work(double h, double a_top, double a_bottom) {
 }
 
 // E_th = integral of mu N v_rel dt, N = n_x * (mean normal force per plate particle),
-// v_rel = 2V (SPEC §4; Eq. 96 in words), booked per half step with N from the current forces.
+// v_rel = 2|V| (SPEC §4; Eq. 96 in words; |V| of the step under way with a loading schedule),
+// booked per half step with N from the current forces.
 void Simulation::book_theoretical_heat(double h) {
     const Model& m = model_;
     if (m.top_plate.empty() || m.bottom_plate.empty()) return;
     const PlateForces pf = plate_forces();
     const double normal = 0.5 * (pf.z1 - pf.z2);
     state_.ledger.E_th +=
-        m.mu() * static_cast<double>(m.top_plate.size()) * normal * 2.0 * m.plate_speed * h;
+        m.mu() * static_cast<double>(m.top_plate.size()) * normal * 2.0 * drive_speed_ * h;
 }
 
 // Fault slip for the event catalogue: the drift's mean x-displacement of the upper face minus
@@ -192,7 +193,13 @@ void Simulation::observe_and_book(double dt) {
         obs_.bottom_z = s.z[static_cast<std::size_t>(m.bottom_plate.front())];
         // The plates push the blocks; mu_f means something once the load is established.
         obs_.loaded = normal_load_reached(m, obs_.plate_normal);
-        if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z);
+        // Measured in the sense the plates drive (LoadAt::direction: -1 under reversed
+        // shear, so that mu_f stays the friction resisting the sliding; exactly 1 otherwise).
+        const double sense = m.params.loading.schedule.empty()
+                                 ? 1.0
+                                 : load_at(m.params.loading, s.time).direction;
+        obs_.plate_shear *= sense;
+        if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z) * sense;
         if (obs_.loaded) {  // time-weighted statistics of mu_f (rectangle rule, weight dt)
             L.mu_f_weight += dt;
             L.mu_f_sum += dt * obs_.mu_f;

@@ -56,9 +56,14 @@ void finish_topology(Model& m) {
 
 void set_material(Model& m, const Params& p) {
     m.params = p;
+    // The loading at t = 0 (the schedule's first segment, if any: load_at).
+    const LoadAt start = load_at(p.loading, 0.0);
     m.normal_force =
-        normal_force_from_mpa(p.loading.sigma_n_mpa, p.loading.rho_kg_m3, p.loading.vp_km_s);
-    m.plate_speed = p.loading.plate_speed_vp * model_vp();
+        normal_force_from_mpa(start.sigma_n_mpa, p.loading.rho_kg_m3, p.loading.vp_km_s);
+    m.plate_speed = start.plate_speed_vp * model_vp();
+    m.smallest_load_ratio = p.loading.schedule.empty()
+                                ? 1.0
+                                : smallest_sigma_n_mpa(p.loading) / start.sigma_n_mpa;
     const BreakClasses& rb = p.material.r_break;
     m.r_break_of_class = {rb.block, rb.grain, rb.between_grains, rb.gouge_block};
 }

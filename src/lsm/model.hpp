@@ -72,7 +72,10 @@ struct Model {
 
     // Converted loading (Eq. 92) and plate kinematics (Fig. 6).
     double normal_force = 0.0;  // F_n per edge particle, model units
-    double plate_speed = 0.0;   // V, model units (top +V, bottom -V)
+    double plate_speed = 0.0;   // V, model units (top +V, bottom -V), at t = 0
+    // Smallest sigma_n of the loading schedule over its first (exactly 1 without one): scales
+    // the loaded rule's threshold (normal_load_reached).
+    double smallest_load_ratio = 1.0;
 
     // Material, model units (k = M = r0 = 1).
     double k = 1.0;

@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <vector>
 
 namespace lsm {
 
@@ -78,6 +79,17 @@ struct MaterialParams {
     BreakClasses r_break;
 };
 
+// One segment of a loading schedule (laboratory protocols: velocity steps, slide-hold-slide,
+// normal-stress steps). A value left unset (NaN) is the previous segment's (the first
+// segment's: loading.plate_speed_vp and loading.sigma_n_mpa).
+inline constexpr double kInherit = std::numeric_limits<double>::quiet_NaN();
+struct LoadSegment {
+    double duration = 0.0;            // model time the segment lasts (sqrt(M/k))
+    double plate_speed_vp = kInherit;  // V as a fraction of model Vp, either sign (negative:
+                                       // reversed shear); 0 holds the plates (Fig. 6)
+    double sigma_n_mpa = kInherit;     // normal stress on the plates (Eq. 92), MPa
+};
+
 struct LoadingParams {
     double sigma_n_mpa = 300.0;             // normal stress held on the plates (Eq. 92), MPa
     double rho_kg_m3 = 3000.0;              // rock density for Eq. 92, kg/m^3
@@ -85,7 +97,29 @@ struct LoadingParams {
     double plate_speed_vp = 0.00024;        // plate speed V as a fraction of the model Vp
                                             // sqrt(9/8); top plate +V, bottom -V (Fig. 6)
     LoadMode mode = LoadMode::independent;  // Eq. 82 (independent) or Eq. 81 (symmetric)
+    // The loading schedule (empty: V and sigma_n above for the whole run). Segment k spans
+    // model time [T_k, T_k+1), T_0 = 0; after the last one its values hold.
+    std::vector<LoadSegment> schedule;
+    double schedule_ramp = 0.0;  // model time over which V and sigma_n go linearly from one
+                                 // segment's values to the next's, from the boundary on
 };
+
+// The loading at model time t (a pure function of t and the schedule, so nothing of it needs
+// checkpointing): the plate speed V (fraction of model Vp, signed) and sigma_n (MPa).
+struct LoadAt {
+    double plate_speed_vp = 0.0;
+    double sigma_n_mpa = 0.0;
+    int segment = 0;        // index of the segment t lies in (0 without a schedule)
+    double direction = 1.0;  // sign of the last non-zero speed so far (+1 before any): the
+                             // sense in which mu_f, slip and events are measured
+};
+LoadAt load_at(const LoadingParams& l, double t);
+// Start time of segment k of the schedule (k = size(): its end), model time; the durations
+// summed in order.
+double segment_start(const LoadingParams& l, std::size_t k);
+// Largest |V| (fraction of model Vp) and smallest sigma_n (MPa) over the run.
+double largest_speed_vp(const LoadingParams& l);
+double smallest_sigma_n_mpa(const LoadingParams& l);
 
 struct IterativeParams {
     int max_iterations = 100;  // Jacobi sweeps of Eqs. 29/31 before a solve counts as unconverged

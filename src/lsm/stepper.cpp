@@ -15,7 +15,34 @@ Simulation::Simulation(Scene scene)
     : model_(std::move(scene.model)),
       state_(std::move(scene.state)),
       friction_(make_friction_solver(model_)) {
+    fn_start_ = fn_end_ = model_.normal_force;
+    drive_speed_ = model_.plate_speed;
     set_state(std::move(state_));
+}
+
+// The loading schedule's drive over [t, t + dt]. The plates move at V(t + dt/2) through the
+// step (the drift then moves them by the exact integral of V over the step where V is linear,
+// as in a ramp), so a step across a segment boundary sees the mean of the two speeds; the
+// drive supplies the plates' change of kinetic energy, booked in W_H (the ledger stays
+// closed). The normal force follows sigma_n at each half kick's instant (Eq. 92).
+void Simulation::drive_for_step(double t, double dt) {
+    const LoadingParams& l = model_.params.loading;
+    const double v = load_at(l, t + 0.5 * dt).plate_speed_vp * model_vp();
+    drive_speed_ = std::abs(v);
+    fn_start_ = normal_force_from_mpa(load_at(l, t).sigma_n_mpa, l.rho_kg_m3, l.vp_km_s);
+    fn_end_ = normal_force_from_mpa(load_at(l, t + dt).sigma_n_mpa, l.rho_kg_m3, l.vp_km_s);
+    double dE = 0.0;
+    auto set_row = [&](const std::vector<std::int32_t>& plate, double speed) {
+        for (std::int32_t p : plate) {
+            double& vx = state_.vx[static_cast<std::size_t>(p)];
+            if (vx == speed) continue;
+            dE += 0.5 * model_.mass * (speed * speed - vx * vx);
+            vx = speed;
+        }
+    };
+    set_row(model_.top_plate, v);
+    set_row(model_.bottom_plate, -v);
+    if (dE != 0.0) state_.ledger.W_H += dE;
 }
 
 void Simulation::set_state(State s) {
@@ -58,7 +85,9 @@ void Simulation::step() {
     double dt = state_.dt.next;
     int redos = 0;
     if (adaptive) saved_ = state_;
+    const bool scheduled = !model_.params.loading.schedule.empty();
     for (;;) {
+        if (scheduled) drive_for_step(state_.time, dt);  // V, F_n of this step
         book_theoretical_heat(0.5 * dt);       // E_th over [t, t + dt/2] with N(t)
         kick(0.5 * dt, Viscosity::explicit_);  // v(t + dt/2), Table V second half
         drift(dt);                             // x(t + dt) = x(t) + dt v(t + dt/2)
@@ -143,12 +172,11 @@ Simulation::PlateForces Simulation::plate_forces() const {
     return f;
 }
 
-void Simulation::plate_accelerations(double& a_top, double& a_bottom) const {
+void Simulation::plate_accelerations(double fn, double& a_top, double& a_bottom) const {
     a_top = a_bottom = 0.0;
     if (model_.top_plate.empty() || model_.bottom_plate.empty()) return;
     const PlateForces pf = plate_forces();
     const double f1 = pf.z1, f2 = pf.z2;
-    const double fn = model_.normal_force;
     if (model_.params.loading.mode == LoadMode::independent) {
         a_top = (f1 - fn) / model_.mass;
         a_bottom = (f2 + fn) / model_.mass;
@@ -167,7 +195,8 @@ void Simulation::plate_accelerations(double& a_top, double& a_bottom) const {
 // (Eqs. 72-73, 76-77, 79-80 in this form).
 void Simulation::kick(double h, Viscosity viscosity) {
     double a_top = 0.0, a_bottom = 0.0;
-    plate_accelerations(a_top, a_bottom);
+    // F_n (Eq. 92) at the kick's instant: t for the half step leaving t, t + dt for the other.
+    plate_accelerations(viscosity == Viscosity::explicit_ ? fn_start_ : fn_end_, a_top, a_bottom);
     free_kick(h, viscosity);         // v_end without friction, v_start kept
     plate_kick(h, a_top, a_bottom);  // plates: x prescribed, z load-controlled
     // Friction (SPEC §3): only touching unbonded pairs, and only when mu > 0.

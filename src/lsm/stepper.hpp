@@ -40,10 +40,10 @@ struct Observables {
 static_assert(sizeof(Observables) == 11 * sizeof(double) + 8, "Observables has hidden padding");
 
 // The loaded rule, in one place: mu_f (Eq. 95) is meaningful once the mean normal force per
-// plate particle exceeds half the applied load (Eq. 92's normal_force); before that the plates
-// are still being pressed together.
+// plate particle exceeds half the applied load (Eq. 92's normal_force; with a loading schedule,
+// half the smallest load it applies); before that the plates are still being pressed together.
 inline bool normal_load_reached(const Model& m, double plate_normal) {
-    return plate_normal > 0.5 * m.normal_force;
+    return plate_normal > 0.5 * m.normal_force * m.smallest_load_ratio;
 }
 
 // Raised by Simulation::set_state for a State that cannot belong to the Model.
@@ -81,7 +81,10 @@ class Simulation {
     PlateForces plate_forces() const;
     void compute_forces();
     void forces_at_current_positions();
-    void plate_accelerations(double& a_top, double& a_bottom) const;
+    void plate_accelerations(double fn, double& a_top, double& a_bottom) const;
+    // The loading schedule over the step [t, t + dt] (loading.schedule): the plates'
+    // horizontal speed set to V(t + dt/2), the normal force of each half kick's instant.
+    void drive_for_step(double t, double dt);
     // Which instant the viscous force of a half kick is taken at: v(t) known (the half step
     // leaving t) or v(t + dt) solved for (the half step arriving at t + dt).
     enum class Viscosity { explicit_, implicit };
@@ -122,6 +125,9 @@ class Simulation {
     State saved_;                // start of the current step (adaptive redo)
     bool forces_valid_ = false;  // Workspace forces/contacts belong to the current State
     double E_p_ = 0.0;           // potential energy at the current positions (bonds as of now)
+    // The drive of the step under way, all functions of the model time (drive_for_step):
+    // F_n at the step's start and end (Eq. 92), |V| (model units) for E_th (Eq. 96).
+    double fn_start_ = 0.0, fn_end_ = 0.0, drive_speed_ = 0.0;
 };
 
 }  // namespace lsm

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
@@ -515,4 +516,145 @@ TEST(AdaptiveDt, FlatFaultBalancesEnergyWithFewerSteps) {
     EXPECT_EQ(a.state().friction.unconverged, 0);
     // Heat through the same slips: within 2% (different discretisations of the same events).
     EXPECT_NEAR(a.state().ledger.E_h / f.state().ledger.E_h, 1.0, 0.02);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The loading schedule (loading.schedule, params.hpp's load_at): the plates' speed and the normal
+// stress as functions of the model time.
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+// A small flat fault with the paper's friction, slipping from its first hundreds of steps
+// (V = 0.01 Vp): every path of the step the schedule touches (plates, F_n, E_th, mu_f).
+Params schedule_fault(DtPolicy policy) {
+    Params p;
+    p.geometry.nx = 16;
+    p.geometry.block_rows = 6;
+    p.loading.plate_speed_vp = 0.01;
+    p.friction.method = FrictionMethod::lsm;
+    p.time.policy = policy;
+    p.time.dt = 0.1;
+    if (policy == DtPolicy::adaptive) {  // K, K' with the plate speed, as the defaults are
+        p.time.adaptive.K = 2.0 * p.loading.plate_speed_vp * model_vp();
+        p.time.adaptive.K_prime = 4.0 * p.loading.plate_speed_vp * model_vp();
+    }
+    return p;
+}
+
+}  // namespace
+
+TEST(Schedule, LoadAtFollowsSegmentsInheritsAndRamps) {
+    LoadingParams l;
+    l.plate_speed_vp = 1.0;
+    l.sigma_n_mpa = 100.0;
+    EXPECT_EQ(load_at(l, 5.0).plate_speed_vp, 1.0);  // no schedule: the constant keys
+    l.schedule = {{10.0, kInherit, kInherit}, {10.0, 3.0, kInherit}, {10.0, 0.0, 200.0},
+                  {10.0, -2.0, kInherit}};
+    l.schedule_ramp = 2.0;
+    // Segment 0 inherits both constant keys; segment starts are the durations summed.
+    EXPECT_EQ(load_at(l, 0.0).plate_speed_vp, 1.0);
+    EXPECT_EQ(load_at(l, 0.0).sigma_n_mpa, 100.0);
+    EXPECT_EQ(segment_start(l, 2), 20.0);
+    EXPECT_EQ(load_at(l, 9.5).segment, 0);
+    // Ramps start at the boundary: half way between 1 and 3 at t = 11 (1 + 2 x 0.5, exact).
+    EXPECT_EQ(load_at(l, 10.0).plate_speed_vp, 1.0);
+    EXPECT_EQ(load_at(l, 11.0).plate_speed_vp, 2.0);
+    EXPECT_EQ(load_at(l, 11.0).segment, 1);
+    EXPECT_EQ(load_at(l, 12.0).plate_speed_vp, 3.0);
+    // The hold inherits nothing it sets, sigma_n from its own key; the sense stays forward.
+    EXPECT_EQ(load_at(l, 25.0).plate_speed_vp, 0.0);
+    EXPECT_EQ(load_at(l, 25.0).sigma_n_mpa, 200.0);
+    EXPECT_EQ(load_at(l, 25.0).direction, 1.0);
+    // Reversed shear: sigma_n inherited from the hold, the sense backward once V < 0.
+    EXPECT_EQ(load_at(l, 35.0).plate_speed_vp, -2.0);
+    EXPECT_EQ(load_at(l, 35.0).sigma_n_mpa, 200.0);
+    EXPECT_EQ(load_at(l, 35.0).direction, -1.0);
+    // After the last segment its values hold.
+    EXPECT_EQ(load_at(l, 1e6).plate_speed_vp, -2.0);
+    EXPECT_EQ(load_at(l, 1e6).segment, 3);
+    EXPECT_EQ(largest_speed_vp(l), 3.0);
+    EXPECT_EQ(smallest_sigma_n_mpa(l), 100.0);
+}
+
+// A schedule of one segment with today's values is today's constant run: the same operations
+// on the same numbers (load_at returns the constant keys' values, the plates are set to the
+// speed they already have), hence the same State bits, for both time-step policies.
+TEST(Schedule, OneSegmentEqualsTheConstantRunBitForBit) {
+    for (DtPolicy policy : {DtPolicy::fixed, DtPolicy::adaptive}) {
+        SCOPED_TRACE(to_string(policy));
+        const Params constant = schedule_fault(policy);
+        Params scheduled = constant;
+        scheduled.loading.schedule = {{50.0, constant.loading.plate_speed_vp,
+                                       constant.loading.sigma_n_mpa}};  // then its values hold
+        Simulation a(build_two_blocks(constant));
+        Simulation b(build_two_blocks(scheduled));
+        for (int k = 0; k < 3000; ++k) {
+            a.step();
+            b.step();
+        }
+        ASSERT_GT(a.state().time, 50.0);  // past the segment's end
+        ASSERT_GT(a.state().ledger.E_h, 0.0);  // the fault slid
+        EXPECT_EQ(state_digest(a.state()), state_digest(b.state()));
+        EXPECT_EQ(a.observables().mu_f, b.observables().mu_f);
+    }
+}
+
+// Reversed shear on the flat fault is the mirror image x -> -x of forward shear: the lattice
+// (rows at i and i + 1/2, periodic) and the flat fault map onto themselves. mu_f, measured in the
+// sense the plates drive, is the same and the fault slip of the opposite sign, to rounding only:
+// the mirror run adds the same terms in another particle order and its positions L - x round
+// differently from x. Those differences (~ulp(L) = L 2^-52 per position per step) stay at
+// rounding scale in steady sliding; the bound below allows their growth over the run.
+TEST(Schedule, ReversedShearIsTheMirrorImage) {
+    const Params forward = schedule_fault(DtPolicy::fixed);
+    Params reversed = forward;
+    reversed.loading.schedule = {{1.0, -forward.loading.plate_speed_vp, kInherit}};
+    Simulation a(build_two_blocks(forward));
+    Simulation b(build_two_blocks(reversed));
+    double worst_mu = 0.0, worst_slip = 0.0;
+    const int steps = 3000;
+    for (int k = 0; k < steps; ++k) {
+        a.step();
+        b.step();
+        worst_mu = std::max(worst_mu, std::abs(a.observables().mu_f - b.observables().mu_f));
+        worst_slip = std::max(worst_slip, std::abs(a.state().ledger.fault_slip +
+                                                    b.state().ledger.fault_slip));
+    }
+    ASSERT_GT(a.state().ledger.fault_slip, 0.5);  // it slid forward by half a spacing or more
+    ASSERT_LT(b.state().ledger.fault_slip, -0.5);
+    // One rounding of a position (ulp(L)/2 <= ulp(L), L = nx r0) per step, accumulated linearly
+    // over the run: a force k ulp(L) against the plate load F_n for mu_f, ulp(L) for the slip.
+    const Model& m = a.model();
+    const double ulp_L = m.length_x * std::numeric_limits<double>::epsilon();
+    EXPECT_LT(worst_mu, steps * m.k * ulp_L / m.normal_force);  // 2.2e-9 here; measured 2.8e-11
+    EXPECT_LT(worst_slip, steps * ulp_L);                       // 1.1e-11 here; measured 3.8e-14
+}
+
+// A speed step without a ramp: the drive supplies the plates' kinetic energy change (booked in
+// W_H), so the ledger's imbalance moves across the boundary step by rounding and the Verlet
+// quadrature only, not by the plates' 1/2 M (V2^2 - V1^2) each.
+TEST(Schedule, SpeedStepKeepsTheLedgerClosed) {
+    Params p = schedule_fault(DtPolicy::fixed);
+    const double V1 = p.loading.plate_speed_vp;
+    p.loading.schedule = {{20.05, V1, kInherit}, {20.0, 2.0 * V1, kInherit}};
+    Simulation sim(build_two_blocks(p));
+    auto imbalance = [&] {
+        const Observables& o = sim.observables();
+        const Ledger& L = sim.state().ledger;
+        return o.E_ke + o.E_p + L.E_f + L.E_v + L.E_h - L.W_ext() - L.E0;
+    };
+    double before = 0.0, jump = 0.0;
+    const double plates = static_cast<double>(sim.model().top_plate.size() +
+                                              sim.model().bottom_plate.size());
+    while (sim.state().time < 20.0) {
+        sim.step();
+        before = imbalance();
+    }
+    sim.step();  // the step across t = 20.05: the plates at 2 V1 from its start
+    jump = std::abs(imbalance() - before);
+    const double V2 = 2.0 * V1 * model_vp(), V1m = V1 * model_vp();
+    const double dKE = plates * 0.5 * sim.model().mass * (V2 * V2 - V1m * V1m);
+    EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(sim.model().top_plate[0])], V2);
+    EXPECT_LT(jump, 1e-3 * dKE) << "jump " << jump << " dKE " << dKE;
 }

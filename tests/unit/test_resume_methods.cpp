@@ -442,3 +442,38 @@ TEST(ResumeFields, DroppingAnyArrayAtWriteTimeIsRefused) {
         EXPECT_GT(n, 0) << f.name << " is empty at every checkpoint of every scene";
     }
 }
+
+// A loading schedule is a function of the model time alone (lsm::load_at), so a run resumed
+// before a segment boundary crosses it, and the ramp after it, exactly as the uninterrupted run
+// does: a speed step up, a hold, reversed shear and a normal-stress step, for both policies.
+TEST(ResumeSchedule, AcrossSegmentBoundariesBitExact) {
+    for (DtPolicy policy : {DtPolicy::fixed, DtPolicy::adaptive}) {
+        SCOPED_TRACE(to_string(policy));
+        Params p = busy({FrictionMethod::lsm, policy});
+        const double V = p.loading.plate_speed_vp;
+        // Where the run is at the checkpoint: the same before the first boundary whatever
+        // follows it (a one-segment schedule there is the constant run).
+        Simulation probe(build_two_blocks(p));
+        for (int k = 0; k < kBefore; ++k) probe.step();
+        const double t_cp = probe.state().time;
+        p.loading.schedule = {{t_cp + 2.0, V, kInherit},  // boundaries 2, 4, 6 after the cut
+                              {2.0, 2.0 * V, kInherit},
+                              {2.0, 0.0, 0.5 * p.loading.sigma_n_mpa},
+                              {50.0, -V, kInherit}};
+        p.loading.schedule_ramp = 0.5;
+        Simulation a(build_two_blocks(p));
+        for (int k = 0; k < kBefore; ++k) a.step();
+        ASSERT_EQ(a.state().time, t_cp);
+        State restored = through_file(a.state(), a.observables(), "schedule");
+        Simulation b(build_two_blocks(p));
+        b.set_state(std::move(restored));
+        const int after = 4 * kAfter;  // > 8 time units even at dt_min = 0.04 (adaptive)
+        for (int k = 0; k < after; ++k) {
+            a.step();
+            b.step();
+            ASSERT_EQ(state_digest(a.state()), state_digest(b.state())) << "step " << k;
+        }
+        ASSERT_GT(a.state().time, t_cp + 6.5);  // every boundary and ramp crossed
+        EXPECT_EQ(load_at(p.loading, a.state().time).segment, 3);
+    }
+}

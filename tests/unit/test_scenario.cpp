@@ -222,6 +222,43 @@ TEST(ScenarioLoad, EveryGoodScenarioLoads) {
     EXPECT_GE(n, 2);
 }
 
+// Every scenario the repository ships loads (scenarios/*.yaml).
+TEST(ScenarioLoad, EveryShippedScenarioLoads) {
+    int n = 0;
+    for (const auto& entry : fs::directory_iterator(fs::path(LSM_SOURCE_DIR) / "scenarios")) {
+        if (entry.path().extension() != ".yaml") continue;
+        ++n;
+        EXPECT_NO_THROW(lsm::io::load_scenario_file(entry.path().string())) << entry.path();
+    }
+    EXPECT_GE(n, 7);  // flat_fault, gouge, ..., velocity_steps, slide_hold_slide
+}
+
+// loading.schedule: segments in order, a key left out is absent (kInherit) both in Params and in
+// the resolved form, and a negative speed is accepted inside a schedule only.
+TEST(ScenarioLoad, ScheduleBindsSegmentsInOrder) {
+    const auto s = lsm::io::load_scenario_text(
+        "name: x\nloading:\n  schedule_ramp: 5\n  schedule:\n"
+        "    - {duration: 100}\n    - {duration: 50, plate_speed_vp: -0.0024}\n"
+        "    - {duration: 1000, plate_speed_vp: 0, sigma_n_mpa: 150}\n",
+        "t");
+    const auto& g = s.params.loading.schedule;
+    ASSERT_EQ(g.size(), 3u);
+    EXPECT_EQ(g[0].duration, 100.0);
+    EXPECT_TRUE(std::isnan(g[0].plate_speed_vp));
+    EXPECT_EQ(g[1].plate_speed_vp, -0.0024);
+    EXPECT_TRUE(std::isnan(g[1].sigma_n_mpa));
+    EXPECT_EQ(g[2].plate_speed_vp, 0.0);
+    EXPECT_EQ(g[2].sigma_n_mpa, 150.0);
+    EXPECT_EQ(s.params.loading.schedule_ramp, 5.0);
+    EXPECT_FALSE(s.resolved["loading"]["schedule"][0].contains("plate_speed_vp"));
+    const lsm::io::ScenarioValues again = lsm::io::values_from_resolved(s.resolved);
+    for (const auto& b : lsm::io::scenario_bindings()) EXPECT_EQ(b.get(again), b.get(s)) << b.path;
+    // The segment's values as the core sees them (params.hpp, load_at).
+    EXPECT_EQ(lsm::load_at(s.params.loading, 200.0).plate_speed_vp, 0.0);
+    EXPECT_EQ(lsm::load_at(s.params.loading, 200.0).sigma_n_mpa, 150.0);
+    EXPECT_EQ(lsm::load_at(s.params.loading, 120.0).sigma_n_mpa, 300.0);  // the default
+}
+
 TEST(ScenarioLoad, UnbreakableIsInfinity) {
     const auto s = lsm::io::load_scenario_text(
         "name: x\nmaterial:\n  r_break:\n    block: unbreakable\n", "t");
