@@ -187,6 +187,63 @@ std::vector<SeriesPoint> heat_samples(const Model& m, const Series& S) {
     return series;
 }
 
+// The loading schedule segment by segment (loading.schedule), from the sampled series: the
+// segment's own values; its steady mu_f (Eq. 95; mean of the loaded samples over the segment's
+// last half, the samples being evenly spaced in time); its peak mu_f and when (after a hold: the
+// healed strength on reloading); the fault slip (Ledger::fault_slip, in the sense of the drive)
+// and the heat E_h (Eqs. 75-77) from the last sample at or before its start to the last sample
+// before its end. Segments the run did not reach are left out. Figures depend on
+// output.sample_interval (one sample interval at each end).
+nlohmann::json schedule_section(const Model& m, const Series& S, double t_run) {
+    const LoadingParams& l = m.params.loading;
+    const auto &t = S.column("t"), &mu = S.column("mu_f"), &slip = S.column("fault_slip"),
+               &eh = S.column("E_h"), &pn = S.column("plate_normal");
+    nlohmann::json segs = nlohmann::json::array();
+    const std::size_t n = S.size();
+    for (std::size_t k = 0; k < l.schedule.size(); ++k) {
+        const double t0 = segment_start(l, k);
+        if (t0 >= t_run) break;
+        // The last segment's values hold after its end: it lasts to the run's end.
+        const double t1 = k + 1 == l.schedule.size() ? std::max(t_run, segment_start(l, k + 1))
+                                                     : std::min(segment_start(l, k + 1), t_run);
+        const double half = t0 + 0.5 * (t1 - t0);
+        std::size_t first = 0, last = 0, samples = 0, steady_n = 0;
+        bool have_last = false;
+        double steady = 0.0, peak = -std::numeric_limits<double>::infinity(), t_peak = 0.0;
+        for (std::size_t q = 0; q < n; ++q) {
+            if (t[q] <= t0) first = q;
+            if (t[q] < t0 || t[q] >= t1) continue;
+            last = q;
+            have_last = true;
+            ++samples;
+            if (!normal_load_reached(m, pn[q])) continue;
+            if (mu[q] > peak) {
+                peak = mu[q];
+                t_peak = t[q];
+            }
+            if (t[q] >= half) {
+                steady += mu[q];
+                ++steady_n;
+            }
+        }
+        const LoadAt v = segment_load(l, k);
+        nlohmann::json g = {{"index", k},
+                            {"t_start", t0},
+                            {"t_end", t1},
+                            {"plate_speed_vp", v.plate_speed_vp},
+                            {"sigma_n_mpa", v.sigma_n_mpa},
+                            {"samples", samples}};
+        g["mu_f_steady"] = steady_n > 0 ? nlohmann::json(steady / static_cast<double>(steady_n))
+                                        : nlohmann::json();
+        g["mu_f_peak"] = std::isfinite(peak) ? nlohmann::json(peak) : nlohmann::json();
+        g["t_peak"] = std::isfinite(peak) ? nlohmann::json(t_peak) : nlohmann::json();
+        g["slip"] = have_last ? v.direction * (slip[last] - slip[first]) : 0.0;
+        g["heat"] = have_last ? eh[last] - eh[first] : 0.0;
+        segs.push_back(g);
+    }
+    return {{"ramp", l.schedule_ramp}, {"segments", segs}};
+}
+
 // Size distribution of the events: counts of stress drops in bins of a quarter decade from
 // min_drop up (the paper's "broad distribution of event sizes", Fig. 14); events with smaller
 // drops are counted apart (below_min_drop).
@@ -407,6 +464,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     j["heat"]["mu_h_cycles"] = hf.cycles;
     j["events"] = events_section(m, prog.events, sc.run.output.event_min_drop);
     j["bonds"] = bonds_section(m, s);
+    if (!p.loading.schedule.empty()) j["schedule"] = schedule_section(m, prog.series, s.time);
     if (grains.size() > 0) j["grains"] = grains_section(sim, prog, grains);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);

@@ -66,6 +66,19 @@ LoadAt load_at(const LoadingParams& l, double t) {
     return a;
 }
 
+LoadAt segment_load(const LoadingParams& l, std::size_t k) {
+    const SegmentValues v = values_of(l, k);
+    LoadAt a{v.v, v.sigma, static_cast<int>(k), 1.0};
+    for (std::size_t i = k + 1; i-- > 0;) {  // the last non-zero speed up to segment k
+        const double vi = values_of(l, i).v;
+        if (vi != 0.0) {
+            a.direction = vi < 0.0 ? -1.0 : 1.0;
+            break;
+        }
+    }
+    return a;
+}
+
 double largest_speed_vp(const LoadingParams& l) {
     double v = std::abs(l.plate_speed_vp);
     if (!l.schedule.empty()) v = 0.0;

@@ -117,6 +117,8 @@ LoadAt load_at(const LoadingParams& l, double t);
 // Start time of segment k of the schedule (k = size(): its end), model time; the durations
 // summed in order.
 double segment_start(const LoadingParams& l, std::size_t k);
+// Segment k's own values (after its ramp): V, sigma_n, k, and the sense of the drive.
+LoadAt segment_load(const LoadingParams& l, std::size_t k);
 // Largest |V| (fraction of model Vp) and smallest sigma_n (MPa) over the run.
 double largest_speed_vp(const LoadingParams& l);
 double smallest_sigma_n_mpa(const LoadingParams& l);

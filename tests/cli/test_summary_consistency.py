@@ -99,6 +99,65 @@ class SummaryConsistency(unittest.TestCase):
             self.assertLess(abs(s["model"]["normal_force"] / (300 * math.sqrt(3) / 108000) - 1), 16 * U)
 
 
+class ScheduleSegments(unittest.TestCase):
+    """The summary's schedule section recomputed from a series sampled at every step: a slide,
+    a hold, reversed shear at twice the speed and a lower normal stress (loading.schedule)."""
+
+    SCHEDULE = ("loading.schedule=[{duration: 150}, {duration: 100, plate_speed_vp: 0},"
+                " {duration: 150, plate_speed_vp: -0.006, sigma_n_mpa: 200}]")
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="lsm-schedule-")
+        out = os.path.join(cls.tmp, "s")
+        args = [RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out, "--quiet"]
+        for s in SETS + ["time.policy=fixed", cls.SCHEDULE, "loading.schedule_ramp=5"]:
+            args += ["--set", s]
+        r = subprocess.run(args, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        with open(os.path.join(out, "summary.json")) as f:
+            cls.s = json.load(f)
+        with open(os.path.join(out, "timeseries.csv")) as f:
+            cls.rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def test_summary_is_valid(self):
+        import jsonschema
+        with open(os.path.join(SRC, "schemas", "summary.schema.json")) as f:
+            jsonschema.validate(self.s, json.load(f))
+
+    def test_segments_from_the_series(self):
+        segs = self.s["schedule"]["segments"]
+        self.assertEqual([g["t_start"] for g in segs], [0, 150, 250])
+        self.assertEqual([g["plate_speed_vp"] for g in segs], [0.003, 0, -0.006])
+        self.assertEqual([g["sigma_n_mpa"] for g in segs], [300, 300, 200])
+        fn = self.s["model"]["normal_force"] * 200 / 300  # the smallest load's (loaded rule)
+        rows = self.rows
+        sense = [1.0, 1.0, -1.0]  # the hold keeps the forward sense
+        for g, d in zip(segs, sense):
+            t0, t1 = g["t_start"], g["t_end"]
+            first = max(i for i, r in enumerate(rows) if r["t"] <= t0) if rows[0]["t"] <= t0 else 0
+            inside = [i for i, r in enumerate(rows) if t0 <= r["t"] < t1]
+            last = inside[-1]
+            # The same subtraction on the same doubles (the CSV carries 17 digits): exact.
+            self.assertEqual(g["slip"], d * (rows[last]["fault_slip"] - rows[first]["fault_slip"]))
+            self.assertEqual(g["heat"], rows[last]["E_h"] - rows[first]["E_h"])
+            loaded = [rows[i] for i in inside if rows[i]["plate_normal"] > 0.5 * fn]
+            steady = [r["mu_f"] for r in loaded if r["t"] >= t0 + 0.5 * (t1 - t0)]
+            # The same sum in the same order, one division: bit for bit.
+            self.assertEqual(g["mu_f_steady"], sum(steady) / len(steady))
+            self.assertEqual(g["mu_f_peak"], max(r["mu_f"] for r in loaded))
+        # Slid forward, held, slid backward (slip in the sense of the drive is positive).
+        self.assertGreater(segs[0]["slip"], 0.0)
+        self.assertGreater(segs[2]["slip"], 0.0)
+        # The held plates move only during the 5-unit ramp into the hold (relative displacement
+        # V x 5); the rest is the blocks' elastic relaxation: far less than the slide's 2 V x 150.
+        self.assertLess(abs(segs[1]["slip"]), 0.2 * segs[0]["slip"])
+
+
 if __name__ == "__main__":
     RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
     unittest.main(argv=[sys.argv[0], "-v"])
