@@ -1,5 +1,6 @@
 #include "step_limit.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -27,7 +28,12 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     // strain F_n / (C11 r0), C11 = 3 sqrt(3) k / 4 the lattice's P-wave modulus, the inverse of
     // Eq. 92 (sigma_n / (rho Vp^2)). Compression along z stiffens the lattice (the inclined
     // bonds turn towards x; docs/VALIDATION.md).
-    const double strain = 4.0 * m.normal_force / (3.0 * std::sqrt(3.0) * m.k);
+    // With a loading schedule, the largest load it applies (the stiffest lattice).
+    double fn = m.normal_force;
+    for (std::size_t k = 0; k < p.loading.schedule.size(); ++k)
+        fn = std::max(fn, normal_force_from_mpa(segment_load(p.loading, k).sigma_n_mpa,
+                                                p.loading.rho_kg_m3, p.loading.vp_km_s));
+    const double strain = 4.0 * fn / (3.0 * std::sqrt(3.0) * m.k);
     c.limit_loaded =
         m.top_plate.empty() || m.bottom_plate.empty() || !(strain > 0.0)
             ? c.limit_initial
