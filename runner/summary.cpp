@@ -190,7 +190,7 @@ std::vector<SeriesPoint> heat_samples(const Model& m, const Series& S) {
 // The loading schedule segment by segment (loading.schedule), from the sampled series: the
 // segment's own values; its steady mu_f (Eq. 95; mean of the loaded samples over the segment's
 // last half, the samples being evenly spaced in time); its peak mu_f and when (after a hold: the
-// healed strength on reloading); the fault slip (Ledger::fault_slip, in the sense of the drive)
+// healed strength on reloading), and the peak over its last half (its steady cycles'); the fault slip (Ledger::fault_slip, in the sense of the drive)
 // and the heat E_h (Eqs. 75-77) from the last sample at or before its start to the last sample
 // before its end. Segments the run did not reach are left out. Figures depend on
 // output.sample_interval (one sample interval at each end).
@@ -210,6 +210,7 @@ nlohmann::json schedule_section(const Model& m, const Series& S, double t_run) {
         std::size_t first = 0, last = 0, samples = 0, steady_n = 0;
         bool have_last = false;
         double steady = 0.0, peak = -std::numeric_limits<double>::infinity(), t_peak = 0.0;
+        double peak_late = -std::numeric_limits<double>::infinity();
         for (std::size_t q = 0; q < n; ++q) {
             if (t[q] <= t0) first = q;
             if (t[q] < t0 || t[q] >= t1) continue;
@@ -222,6 +223,7 @@ nlohmann::json schedule_section(const Model& m, const Series& S, double t_run) {
                 t_peak = t[q];
             }
             if (t[q] >= half) {
+                peak_late = std::max(peak_late, mu[q]);
                 steady += mu[q];
                 ++steady_n;
             }
@@ -237,6 +239,7 @@ nlohmann::json schedule_section(const Model& m, const Series& S, double t_run) {
                                         : nlohmann::json();
         g["mu_f_peak"] = std::isfinite(peak) ? nlohmann::json(peak) : nlohmann::json();
         g["t_peak"] = std::isfinite(peak) ? nlohmann::json(t_peak) : nlohmann::json();
+        g["mu_f_peak_late"] = std::isfinite(peak_late) ? nlohmann::json(peak_late) : nlohmann::json();
         g["slip"] = have_last ? v.direction * (slip[last] - slip[first]) : 0.0;
         g["heat"] = have_last ? eh[last] - eh[first] : 0.0;
         segs.push_back(g);

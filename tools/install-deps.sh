@@ -6,6 +6,7 @@ pkgs=(build-essential cmake ninja-build pkg-config
       libeigen3-dev libsuitesparse-dev libhdf5-dev libyaml-cpp-dev nlohmann-json3-dev
       libgtest-dev libbenchmark-dev libcli11-dev libssl-dev
       python3 python3-numpy python3-h5py python3-matplotlib python3-jsonschema python3-meshio
+      python3-scipy  # analysis/rate_state.py (rate-and-state fits)
       python3-dev pybind11-dev python3-pybind11 python3-pytest  # the Python module (python/)
       "$@")  # extra packages a caller needs (tools/fuzz.sh: clang)
 missing=()

@@ -478,5 +478,54 @@ class Report(unittest.TestCase):
         self.assertFalse(os.path.exists(os.path.join(d, "report")))
 
 
+class RateState(unittest.TestCase):
+    """analysis/rate_state.py on synthetic inputs made by the laws it fits."""
+
+    def test_fit_recovers_a_b_dc_of_each_law(self):
+        import rate_state
+        rng = np.random.default_rng(19)
+        a, b, dc, mu1, r = 0.012, 0.016, 0.5, 0.6, 10.0
+        delta = np.linspace(0.0, 10.0, 2000)  # 20 D_c: the transient is over by the end
+        noise = 5e-4  # ~ 1/8 of the step's direct effect a ln r
+        for which in ("aging", "slip"):
+            mu = rate_state.law(delta, mu1, a, b, dc, r, which) + rng.normal(0, noise, delta.size)
+            val, err = rate_state.fit_step(delta, mu, r, which, mu1)
+            # Gaussian noise: each estimate within 5 of its standard errors (a failure
+            # probability ~6e-7 per parameter), and those errors below a tenth of the value
+            # (the data determine it: 2000 points, noise 1/8 of a ln r).
+            for name, true in (("a", a), ("b", b), ("D_c", dc)):
+                self.assertLess(abs(val[name] - true), 5 * err[name], (which, name, val, err))
+                self.assertLess(err[name], 0.1 * true, (which, name, val, err))
+
+    def test_steps_and_holds_from_the_summary(self):
+        import rate_state
+        # A synthetic schedule section: mu_ss = mu0 + (a-b) ln V + drag(V), peaks after holds
+        # mu_p + beta log10(hold), the drag of 31 free rows per block (rows 64, nu 0.064).
+        model = {"rows": 64, "viscosity": 0.064, "normal_force": 0.004811, "plate_speed": 0.0,
+                 "gouge": {"rows": 0}}
+        k = 31 * 0.064 * math.sqrt(9 / 8) / 0.004811
+        amb, beta, mu_p = -0.04, 0.007, 2.47
+        seg = lambda t0, t1, v, steady, peak, late=None: {  # noqa: E731
+            "t_start": t0, "t_end": t1, "plate_speed_vp": v, "mu_f_steady": steady,
+            "mu_f_peak": peak, "mu_f_peak_late": peak if late is None else late}
+        mu_ss = lambda v: 1.7 + amb * math.log(v / 0.00024) + k * v  # noqa: E731
+        segs = [seg(0, 100, 0.00024, mu_ss(0.00024), 2.63, mu_p),
+                seg(100, 200, 0.0024, mu_ss(0.0024), 3.4),
+                seg(200, 300, 0.00024, mu_ss(0.00024), 2.6, mu_p),
+                seg(300, 310, 0.0, None, None),
+                seg(310, 400, 0.00024, mu_ss(0.00024), mu_p + beta, mu_p),
+                seg(400, 1400, 0.0, None, None),
+                seg(1400, 1500, 0.00024, mu_ss(0.00024), mu_p + 3 * beta, mu_p)]
+        s = {"model": model, "schedule": {"ramp": 0, "segments": segs}}
+        steps = rate_state.velocity_steps(s)
+        self.assertEqual(len(steps), 2)
+        for st in steps:  # a few roundings of numbers of order 1 (2^-52 each), over ln 10
+            self.assertAlmostEqual(st["a_minus_b_without_drag"], amb, delta=1e-13)
+        hs = rate_state.holds(s)
+        self.assertEqual([h["hold"] for h in hs], [10, 1000])
+        got, _ = rate_state.healing_rate(hs)
+        self.assertAlmostEqual(got, beta, delta=1e-13)
+
+
 if __name__ == "__main__":
     unittest.main(verbosity=2)

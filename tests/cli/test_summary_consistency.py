@@ -150,6 +150,7 @@ class ScheduleSegments(unittest.TestCase):
             # The same sum in the same order, one division: bit for bit.
             self.assertEqual(g["mu_f_steady"], sum(steady) / len(steady))
             self.assertEqual(g["mu_f_peak"], max(r["mu_f"] for r in loaded))
+            self.assertEqual(g["mu_f_peak_late"], max(steady))
         # Slid forward, held, slid backward (slip in the sense of the drive is positive).
         self.assertGreater(segs[0]["slip"], 0.0)
         self.assertGreater(segs[2]["slip"], 0.0)
