@@ -224,6 +224,47 @@ class GougeResume(unittest.TestCase):
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+# A loading schedule (loading.schedule): a slide, a hold at a lower normal stress and reversed
+# shear at twice the speed, ramped over 5 time units; the first leg ends inside the hold.
+SCHEDULE = ["geometry.nx=16", "geometry.block_rows=6", "loading.plate_speed_vp=0.003",
+            "output.snapshot_interval=0", "loading.schedule_ramp=5",
+            "loading.schedule=[{duration: 100}, {duration: 100, plate_speed_vp: 0, sigma_n_mpa: 200},"
+            " {duration: 100, plate_speed_vp: -0.006}]", "time.duration=300"]
+
+
+def scheduled(out, *extra):
+    args = [RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out, "--quiet"]
+    for s in SCHEDULE:
+        args += ["--set", s]
+    return subprocess.run(args + list(extra), capture_output=True, text=True, timeout=600)
+
+
+class ScheduleResume(unittest.TestCase):
+    def test_resumed_inside_a_hold_crosses_the_next_boundary_bit_exact(self):
+        tmp = tempfile.mkdtemp(prefix="lsm-resume-schedule-")
+        try:
+            ref, res = os.path.join(tmp, "ref"), os.path.join(tmp, "res")
+            r = scheduled(ref)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            r = scheduled(res, "--set", "time.duration=150")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            r = scheduled(res, "--resume")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            a, b = summary(ref), summary(res)
+            self.assertEqual(b["run"]["resumes"], 1)
+            self.assertGreater(b["run"]["resumed_from_step"], 0)
+            self.assertEqual(a["state_digest"], b["state_digest"])
+            self.assertEqual(a["schedule"], b["schedule"])  # JSON doubles: 17 digits
+            self.assertEqual(a["events"], b["events"])
+            # The schedule is part of the run: a changed one is refused on resume.
+            r = scheduled(res, "--resume", "--set", "time.duration=400",
+                          "--set", "loading.schedule=[{duration: 100}]")
+            self.assertNotEqual(r.returncode, 0)
+            self.assertIn("loading.schedule", r.stderr)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
 if __name__ == "__main__":
     RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
     unittest.main(argv=[sys.argv[0], "-v"])
