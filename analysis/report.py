@@ -385,8 +385,28 @@ def write_html(path, s, ts, outdir, images, notes):
         f.write("\n".join(parts) + "\n")
 
 
-def make_report(outdir, reportdir=None):
-    """Writes the report; returns the list of files written. Raises lsmio.LsmIOError."""
+# The Eq. 92 default P-wave speed (m/s) and the model's own, in r0 per model time unit.
+VP_DEFAULT = 3.0 * math.sqrt(3.0) * 1000.0
+VP_MODEL = math.sqrt(9.0 / 8.0)
+
+
+def seconds_per_model_time(particle_size, vp=VP_DEFAULT):
+    """Seconds in one model time unit for particles of size r0 = particle_size (m) in a rock
+    of P-wave speed vp (m/s): the model's P wave crosses VP_MODEL r0 per time unit."""
+    return VP_MODEL * particle_size / vp
+
+
+def add_seconds_axis(fig, spu, label):
+    """A top axis in seconds on every panel whose x axis is model time."""
+    for a in fig.axes:
+        if a.get_xlabel().startswith("t (model units)"):
+            top = a.secondary_xaxis("top", functions=(lambda x: x * spu, lambda y: y / spu))
+            top.set_xlabel(label)
+
+
+def make_report(outdir, reportdir=None, seconds_per_unit=None, scale_note=None):
+    """Writes the report; returns the list of files written. Raises lsmio.LsmIOError.
+    seconds_per_unit: adds a time axis in seconds (seconds_per_model_time())."""
     s = lsmio.load_summary(outdir)
     ts = lsmio.load_timeseries(outdir, require=("t",))
     reportdir = reportdir or os.path.join(outdir, "report")
@@ -402,8 +422,12 @@ def make_report(outdir, reportdir=None):
     # 300 dpi PNG (embedded in index.html) and SVG beside it for papers.
     plt.rcParams.update({"figure.dpi": 100, "savefig.dpi": 300, "font.size": 10,
                          "svg.hashsalt": "lsm", "svg.fonttype": "none"})
+    if seconds_per_unit:
+        notes.append(scale_note or f"1 model time unit = {seconds_per_unit:.4g} s")
     for name in FIGURES:
         fig = MAKERS[name](ts, s)
+        if seconds_per_unit:
+            add_seconds_axis(fig, seconds_per_unit, "t (s)")
         if not fig.get_tight_layout():
             fig.tight_layout()
         p = os.path.join(reportdir, name + ".png")
@@ -426,9 +450,21 @@ def main(argv=None):
                                  "output directory.")
     ap.add_argument("outdir", help="output directory of lsm-runner (summary.json, timeseries)")
     ap.add_argument("--out", dest="reportdir", help="report directory (default OUTDIR/report)")
+    ap.add_argument("--particle-size", type=float, metavar="METRES",
+                    help="r0 in metres: adds time axes in seconds")
+    ap.add_argument("--vp", type=float, default=VP_DEFAULT, metavar="M_PER_S",
+                    help="P-wave speed for --particle-size (default 3 sqrt(3) km/s, Eq. 92's)")
     a = ap.parse_args(argv)
+    spu, note = None, None
+    if a.particle_size is not None:
+        if not (a.particle_size > 0 and a.vp > 0 and math.isfinite(a.particle_size * a.vp)):
+            print("report.py: error: --particle-size and --vp must be positive", file=sys.stderr)
+            return 2
+        spu = seconds_per_model_time(a.particle_size, a.vp)
+        note = (f"time in seconds for r0 = {a.particle_size:g} m and Vp = {a.vp:g} m/s: "
+                f"1 model time unit = {spu:.4g} s")
     try:
-        files = make_report(a.outdir, a.reportdir)
+        files = make_report(a.outdir, a.reportdir, spu, note)
     except lsmio.LsmIOError as err:
         print(f"report.py: error: {err}", file=sys.stderr)
         return 2

@@ -458,6 +458,23 @@ class Report(unittest.TestCase):
         self.assertIn("synthetic &lt;warning&gt; for the test", page)
         self.assertIn("b" * 64, page)  # state_digest
 
+    def test_report_with_time_in_seconds(self):
+        # One model time unit is sqrt(9/8) r0 / Vp seconds (the model's P wave crosses
+        # sqrt(9/8) r0 per unit, docs/MODEL.md): r0 = 1 mm in Eq. 92's 3 sqrt(3) km/s rock gives
+        # 1.0607e-3 / 5196.15 = 2.041e-7 s.
+        sys.path.insert(0, ANALYSIS)
+        import report
+        self.assertAlmostEqual(report.seconds_per_model_time(1e-3) / 2.0412e-7, 1.0, places=4)
+        d = self.outdir("seconds_run", summary(), csv=True)
+        page = self.check_report(self.report(d, "--particle-size", "0.001"),
+                                 os.path.join(d, "report"))
+        self.assertIn("1 model time unit = 2.041e-07 s", page)
+        with open(os.path.join(d, "report", "mu_f.svg"), encoding="utf-8") as f:
+            self.assertIn("t (s)", f.read())
+        p = self.report(d, "--particle-size", "-1")
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("must be positive", p.stderr)
+
     def test_report_from_h5_without_events(self):
         s = summary(events=0)
         s.pop("warnings")
