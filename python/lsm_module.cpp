@@ -46,8 +46,8 @@ constexpr int kMaxThreads = 256;
 
 void check_threads(int threads) {
     if (threads < 1 || threads > kMaxThreads)
-        throw std::invalid_argument("threads = " + std::to_string(threads) +
-                                    ": expected 1 to " + std::to_string(kMaxThreads));
+        throw std::invalid_argument("threads = " + std::to_string(threads) + ": expected 1 to " +
+                                    std::to_string(kMaxThreads));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -92,8 +92,12 @@ void translate_exceptions(std::exception_ptr p) {
 // like any file (the same validation, the same messages, positions in that text).
 // ---------------------------------------------------------------------------------------------
 
-bool is_mapping(py::handle v) { return py::isinstance<py::dict>(v); }
-bool is_sequence(py::handle v) { return py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v); }
+bool is_mapping(py::handle v) {
+    return py::isinstance<py::dict>(v);
+}
+bool is_sequence(py::handle v) {
+    return py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v);
+}
 
 std::string quoted(const std::string& s) {
     return nlohmann::json(s).dump();  // JSON's double-quoted escapes are YAML's too
@@ -112,16 +116,20 @@ std::string scalar_text(py::handle v, const std::string& path) {
     if (PyFloat_Check(v.ptr())) return float_text(v.cast<double>());
     if (PyUnicode_Check(v.ptr())) return quoted(v.cast<std::string>());
     if (py::hasattr(v, "__index__"))  // numpy integers
-        return py::str(py::reinterpret_steal<py::object>(PyNumber_Index(v.ptr()))).cast<std::string>();
-    if (py::hasattr(v, "__float__")) return float_text(py::float_(py::reinterpret_borrow<py::object>(v)));
+        return py::str(py::reinterpret_steal<py::object>(PyNumber_Index(v.ptr())))
+            .cast<std::string>();
+    if (py::hasattr(v, "__float__"))
+        return float_text(py::float_(py::reinterpret_borrow<py::object>(v)));
     throw py::type_error("scenario value " + (path.empty() ? std::string("(top level)") : path) +
-                         ": a " + py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>() +
+                         ": a " +
+                         py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>() +
                          " is not a number, string, boolean, None, list or dict");
 }
 
 std::string key_text(py::handle k, const std::string& path) {
     if (!PyUnicode_Check(k.ptr()))
-        throw py::type_error("scenario key under " + (path.empty() ? std::string("the top level") : path) +
+        throw py::type_error("scenario key under " +
+                             (path.empty() ? std::string("the top level") : path) +
                              ": keys are strings, not " +
                              py::str(py::type::handle_of(k).attr("__name__")).cast<std::string>());
     const std::string s = k.cast<std::string>();
@@ -138,7 +146,8 @@ std::string child_path(const std::string& path, const std::string& key) {
 // recursion could exhaust the stack.
 constexpr long kMaxDepth = 64;
 void check_depth(const std::string& path) {
-    const long depth = std::count(path.begin(), path.end(), '.') + std::count(path.begin(), path.end(), '[');
+    const long depth =
+        std::count(path.begin(), path.end(), '.') + std::count(path.begin(), path.end(), '[');
     if (depth >= kMaxDepth)
         throw py::value_error("scenario value " + path.substr(0, 60) + "...: nested deeper than " +
                               std::to_string(kMaxDepth) + " levels (or it contains itself)");
@@ -382,8 +391,8 @@ py::dict friction_dict(const lsm::FrictionCounters& c) {
     d["component_factorizations_sparse"] = c.component_factorizations_sparse;
     d["components_reused"] = c.components_reused;
     d["largest_component"] = c.largest_component;
-    d["component_sizes"] = std::vector<std::int64_t>(std::begin(c.component_sizes),
-                                                     std::end(c.component_sizes));
+    d["component_sizes"] =
+        std::vector<std::int64_t>(std::begin(c.component_sizes), std::end(c.component_sizes));
     return d;
 }
 
@@ -484,7 +493,8 @@ using Clock = std::chrono::steady_clock;
 
 class PySimulation {
   public:
-    PySimulation(ScenarioPtr scenario, int threads) : scenario_(std::move(scenario)), threads_(threads) {
+    PySimulation(ScenarioPtr scenario, int threads)
+        : scenario_(std::move(scenario)), threads_(threads) {
         check_threads(threads);
         const lsm::io::LoadedScenario& sc = scenario_->loaded;
         py::gil_scoped_release nogil;
@@ -555,9 +565,11 @@ class PySimulation {
         const lsm::Simulation& s = sim();
         if (contacts_step_ != s.state().step || contacts_.is_none()) {
             const auto& c = s.workspace().contacts;
-            py::array a(contact_dtype(), std::vector<py::ssize_t>{static_cast<py::ssize_t>(c.size())},
+            py::array a(contact_dtype(),
+                        std::vector<py::ssize_t>{static_cast<py::ssize_t>(c.size())},
                         std::vector<py::ssize_t>{static_cast<py::ssize_t>(sizeof(lsm::Contact))});
-            if (!c.empty()) std::memcpy(a.mutable_data(), c.data(), c.size() * sizeof(lsm::Contact));
+            if (!c.empty())
+                std::memcpy(a.mutable_data(), c.data(), c.size() * sizeof(lsm::Contact));
             a.attr("flags").attr("writeable") = false;
             contacts_ = a;
             contacts_step_ = s.state().step;
@@ -571,7 +583,8 @@ class PySimulation {
 
     struct Busy {
         explicit Busy(std::atomic<bool>& b) : b_(b) {
-            if (b_.exchange(true)) throw std::runtime_error("the Simulation is stepping in another thread");
+            if (b_.exchange(true))
+                throw std::runtime_error("the Simulation is stepping in another thread");
         }
         ~Busy() { b_ = false; }
         Busy(const Busy&) = delete;
@@ -620,8 +633,9 @@ class PySimulation {
 ScenarioPtr checkpoint_scenario(const lsm::io::CheckpointData& c, const std::string& path) {
     auto s = Scenario::text(c.resolved.dump(2) + "\n", path + " (scenario)", {});
     if (s->loaded.sha256 != c.scenario_sha256)
-        throw lsm::io::CheckpointError(path + ": the scenario in the checkpoint does not hash to "
-                                              "its recorded sha256");
+        throw lsm::io::CheckpointError(path +
+                                       ": the scenario in the checkpoint does not hash to "
+                                       "its recorded sha256");
     return s;
 }
 
@@ -687,7 +701,8 @@ py::dict open_checkpoint(py::handle path_like) {
     py::dict pr;
     py::dict series;
     const auto& cols = lsm::io::Series::columns();
-    for (std::size_t k = 0; k < cols.size(); ++k) series[cols[k].c_str()] = owned(std::move(p.series.data[k]));
+    for (std::size_t k = 0; k < cols.size(); ++k)
+        series[cols[k].c_str()] = owned(std::move(p.series.data[k]));
     pr["series"] = series;
     pr["next_sample"] = p.next_sample;
     py::list events;
@@ -699,11 +714,11 @@ py::dict open_checkpoint(py::handle path_like) {
     py::dict grains;  // the grains' checkpointed memory (runner/grains.hpp)
     grains["turns"] = p.grains.turns;
     const lsm::io::ContactMotion& cm = p.grains.motion;
-    grains["motion"] = py::dict(py::arg("slip") = cm.slip, py::arg("centre") = cm.centre,
-                                py::arg("slip_heat") = cm.slip_heat,
-                                py::arg("centre_heat") = cm.centre_heat,
-                                py::arg("rotation_heat") = cm.rotation_heat,
-                                py::arg("deformation_heat") = cm.deformation_heat);
+    grains["motion"] =
+        py::dict(py::arg("slip") = cm.slip, py::arg("centre") = cm.centre,
+                 py::arg("slip_heat") = cm.slip_heat, py::arg("centre_heat") = cm.centre_heat,
+                 py::arg("rotation_heat") = cm.rotation_heat,
+                 py::arg("deformation_heat") = cm.deformation_heat);
     pr["grains"] = grains;
     out["progress"] = pr;
     return out;
@@ -803,19 +818,24 @@ PYBIND11_MODULE(_lsm, m) {
     m.attr("REGION_UPPER_BLOCK") = static_cast<int>(lsm::Region::upper_block);
     m.attr("SERIES_COLUMNS") = lsm::io::Series::columns();
 
-    py::class_<Scenario, ScenarioPtr>(m, "Scenario",
-                                      "A validated scenario (lsm.load_scenario, lsm.scenario_from_dict)")
+    py::class_<Scenario, ScenarioPtr>(
+        m, "Scenario", "A validated scenario (lsm.load_scenario, lsm.scenario_from_dict)")
         .def_property_readonly("name", [](const Scenario& s) { return s.loaded.run.name; })
-        .def_property_readonly("source", [](const Scenario& s) { return s.loaded.source; },
-                               "The file's path, or the display name of a dict's scenario")
-        .def_property_readonly("text", [](const Scenario& s) { return s.loaded.text; },
-                               "The YAML text the loader read (a dict's, as written for it)")
-        .def_property_readonly("overrides", [](const Scenario& s) { return s.overrides; },
-                               "The --set texts it was loaded with")
-        .def_property_readonly("sha256", [](const Scenario& s) { return s.loaded.sha256; },
-                               "SHA-256 of the resolved document (summary.json's scenario.sha256)")
-        .def_property_readonly("resolved", [](const Scenario& s) { return to_python(s.loaded.resolved); },
-                               "The resolved document: every field, defaults filled in (a new dict)")
+        .def_property_readonly(
+            "source", [](const Scenario& s) { return s.loaded.source; },
+            "The file's path, or the display name of a dict's scenario")
+        .def_property_readonly(
+            "text", [](const Scenario& s) { return s.loaded.text; },
+            "The YAML text the loader read (a dict's, as written for it)")
+        .def_property_readonly(
+            "overrides", [](const Scenario& s) { return s.overrides; },
+            "The --set texts it was loaded with")
+        .def_property_readonly(
+            "sha256", [](const Scenario& s) { return s.loaded.sha256; },
+            "SHA-256 of the resolved document (summary.json's scenario.sha256)")
+        .def_property_readonly(
+            "resolved", [](const Scenario& s) { return to_python(s.loaded.resolved); },
+            "The resolved document: every field, defaults filled in (a new dict)")
         .def_property_readonly("warnings", [](const Scenario& s) { return s.loaded.warnings; })
         .def("__repr__", [](const Scenario& s) {
             return "<lsm.Scenario '" + s.loaded.run.name + "' from " + s.loaded.source + ">";
@@ -836,114 +856,155 @@ PYBIND11_MODULE(_lsm, m) {
                     py::arg("threads") = 1,
                     "Continue from a checkpoint's State (checksum and digests verified first)")
         .def("step", &PySimulation::step, py::arg("n") = 1, "Take n steps (the GIL released)")
-        .def("run",
-             [](py::object self, std::optional<double> until, std::optional<double> every,
-                py::object callback) {
-                 return self.cast<PySimulation&>().run(self, until, every, std::move(callback));
-             },
-             py::arg("until") = py::none(), py::arg("every") = py::none(),
-             py::arg("callback") = py::none(),
-             "Step to model time `until` (default: time.duration) by lsm-runner's stop rule; "
-             "callback(sim) after the first step at or past each multiple of `every` (every step "
-             "if None); a callback returning False (any false value but None) stops. Returns "
-             "whether `until` was reached")
-        .def("state_digest", [](const PySimulation& s) { return lsm::state_digest(s.sim().state()); },
-             "SHA-256 of the State (summary.json's state_digest after the same steps)")
+        .def(
+            "run",
+            [](py::object self, std::optional<double> until, std::optional<double> every,
+               py::object callback) {
+                return self.cast<PySimulation&>().run(self, until, every, std::move(callback));
+            },
+            py::arg("until") = py::none(), py::arg("every") = py::none(),
+            py::arg("callback") = py::none(),
+            "Step to model time `until` (default: time.duration) by lsm-runner's stop rule; "
+            "callback(sim) after the first step at or past each multiple of `every` (every step "
+            "if None); a callback returning False (any false value but None) stops. Returns "
+            "whether `until` was reached")
+        .def(
+            "state_digest",
+            [](const PySimulation& s) { return lsm::state_digest(s.sim().state()); },
+            "SHA-256 of the State (summary.json's state_digest after the same steps)")
         .def_property_readonly("scenario", &PySimulation::scenario)
         .def_property("threads", &PySimulation::threads, &PySimulation::set_threads)
         .def_property_readonly("warnings", &PySimulation::warnings,
                                "The step limit's and the loader's warnings (as a run's summary)")
         .def_property_readonly("time", [](const PySimulation& s) { return s.sim().state().time; })
         .def_property_readonly("steps", [](const PySimulation& s) { return s.sim().state().step; })
-        .def_property_readonly("dt", [](const PySimulation& s) { return s.sim().state().dt.next; },
-                               "The step the next step takes")
+        .def_property_readonly(
+            "dt", [](const PySimulation& s) { return s.sim().state().dt.next; },
+            "The step the next step takes")
         .def_property_readonly("n", [](const PySimulation& s) { return s.sim().model().n; })
         .def_property_readonly("nx", [](const PySimulation& s) { return s.sim().model().nx; })
         .def_property_readonly("nrows", [](const PySimulation& s) { return s.sim().model().nrows; })
-        .def_property_readonly("length_x", [](const PySimulation& s) { return s.sim().model().length_x; })
-        .def_property_readonly("periodic_x", [](const PySimulation& s) { return s.sim().model().periodic_x; })
-        .def_property_readonly("normal_force", [](const PySimulation& s) { return s.sim().model().normal_force; })
-        .def_property_readonly("plate_speed", [](const PySimulation& s) { return s.sim().model().plate_speed; })
-        .def_property_readonly("observables",
-                               [](const PySimulation& s) { return observables_dict(s.sim().observables()); })
-        .def_property_readonly("ledger",
-                               [](const PySimulation& s) { return ledger_dict(s.sim().state().ledger); })
-        .def_property_readonly("friction_counters",
-                               [](const PySimulation& s) { return friction_dict(s.sim().state().friction); })
+        .def_property_readonly("length_x",
+                               [](const PySimulation& s) { return s.sim().model().length_x; })
+        .def_property_readonly("periodic_x",
+                               [](const PySimulation& s) { return s.sim().model().periodic_x; })
+        .def_property_readonly("normal_force",
+                               [](const PySimulation& s) { return s.sim().model().normal_force; })
+        .def_property_readonly("plate_speed",
+                               [](const PySimulation& s) { return s.sim().model().plate_speed; })
+        .def_property_readonly(
+            "observables",
+            [](const PySimulation& s) { return observables_dict(s.sim().observables()); })
+        .def_property_readonly(
+            "ledger", [](const PySimulation& s) { return ledger_dict(s.sim().state().ledger); })
+        .def_property_readonly(
+            "friction_counters",
+            [](const PySimulation& s) { return friction_dict(s.sim().state().friction); })
         // State arrays: views of the State's own buffers (their sizes never change in a run).
-        .def_property_readonly("x", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().state().x, self);
-        })
-        .def_property_readonly("z", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().state().z, self);
-        })
-        .def_property_readonly("vx", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().state().vx, self);
-        })
-        .def_property_readonly("vz", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().state().vz, self);
-        })
-        .def_property_readonly("heat", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().state().heat, self);
-        })
-        .def_property_readonly("broken", [](py::object self) {
-            const auto& b = self.cast<PySimulation&>().sim().state().bond_broken;
-            return view(py::dtype("bool"), {static_cast<py::ssize_t>(b.size())}, {1}, b.data(), self);
-        })
+        .def_property_readonly("x",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().x,
+                                                      self);
+                               })
+        .def_property_readonly("z",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().z,
+                                                      self);
+                               })
+        .def_property_readonly("vx",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().vx,
+                                                      self);
+                               })
+        .def_property_readonly("vz",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().vz,
+                                                      self);
+                               })
+        .def_property_readonly("heat",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().heat,
+                                                      self);
+                               })
+        .def_property_readonly(
+            "broken",
+            [](py::object self) {
+                const auto& b = self.cast<PySimulation&>().sim().state().bond_broken;
+                return view(py::dtype("bool"), {static_cast<py::ssize_t>(b.size())}, {1}, b.data(),
+                            self);
+            })
         // Model arrays: fixed for the life of the Simulation.
-        .def_property_readonly("kind", [](py::object self) {
-            const auto& k = self.cast<PySimulation&>().sim().model().kind;
-            return view(py::dtype::of<std::uint8_t>(), {static_cast<py::ssize_t>(k.size())}, {1},
-                        k.data(), self);
-        })
-        .def_property_readonly("region", [](py::object self) {
-            const auto& r = self.cast<PySimulation&>().sim().model().region;
-            return view(py::dtype::of<std::uint8_t>(), {static_cast<py::ssize_t>(r.size())}, {1},
-                        r.data(), self);
-        })
-        .def_property_readonly("grain", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().model().grain, self);
-        })
-        .def_property_readonly("bonds", [](py::object self) {
-            const auto& b = self.cast<PySimulation&>().sim().model().bonds;
-            return view(py::dtype::of<std::int32_t>(), {static_cast<py::ssize_t>(b.size()), 2},
-                        {static_cast<py::ssize_t>(sizeof(lsm::Bond)), 4},
-                        b.empty() ? nullptr : &b[0].i, self);
-        })
-        .def_property_readonly("bond_class", [](py::object self) {
-            const auto& b = self.cast<PySimulation&>().sim().model().bonds;
-            return view(py::dtype::of<std::uint8_t>(), {static_cast<py::ssize_t>(b.size())},
-                        {static_cast<py::ssize_t>(sizeof(lsm::Bond))},
-                        b.empty() ? nullptr : &b[0].break_class, self);
-        })
-        .def_property_readonly("top_plate", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().model().top_plate, self);
-        })
-        .def_property_readonly("bottom_plate", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().model().bottom_plate, self);
-        })
-        .def_property_readonly("upper_face", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().model().upper_face, self);
-        })
-        .def_property_readonly("lower_face", [](py::object self) {
-            return vector_view(self.cast<PySimulation&>().sim().model().lower_face, self);
-        })
+        .def_property_readonly("kind",
+                               [](py::object self) {
+                                   const auto& k = self.cast<PySimulation&>().sim().model().kind;
+                                   return view(py::dtype::of<std::uint8_t>(),
+                                               {static_cast<py::ssize_t>(k.size())}, {1}, k.data(),
+                                               self);
+                               })
+        .def_property_readonly("region",
+                               [](py::object self) {
+                                   const auto& r = self.cast<PySimulation&>().sim().model().region;
+                                   return view(py::dtype::of<std::uint8_t>(),
+                                               {static_cast<py::ssize_t>(r.size())}, {1}, r.data(),
+                                               self);
+                               })
+        .def_property_readonly("grain",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().grain, self);
+                               })
+        .def_property_readonly("bonds",
+                               [](py::object self) {
+                                   const auto& b = self.cast<PySimulation&>().sim().model().bonds;
+                                   return view(py::dtype::of<std::int32_t>(),
+                                               {static_cast<py::ssize_t>(b.size()), 2},
+                                               {static_cast<py::ssize_t>(sizeof(lsm::Bond)), 4},
+                                               b.empty() ? nullptr : &b[0].i, self);
+                               })
+        .def_property_readonly("bond_class",
+                               [](py::object self) {
+                                   const auto& b = self.cast<PySimulation&>().sim().model().bonds;
+                                   return view(py::dtype::of<std::uint8_t>(),
+                                               {static_cast<py::ssize_t>(b.size())},
+                                               {static_cast<py::ssize_t>(sizeof(lsm::Bond))},
+                                               b.empty() ? nullptr : &b[0].break_class, self);
+                               })
+        .def_property_readonly("top_plate",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().top_plate, self);
+                               })
+        .def_property_readonly("bottom_plate",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().bottom_plate, self);
+                               })
+        .def_property_readonly("upper_face",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().upper_face, self);
+                               })
+        .def_property_readonly("lower_face",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().lower_face, self);
+                               })
         .def_property_readonly("contacts", &PySimulation::contacts,
                                "Touching unbonded pairs at the current positions (found by the "
                                "last step; empty before the first), a structured array")
         .def("__repr__", [](const PySimulation& s) {
             const auto& st = s.sim().state();
-            return "<lsm.Simulation '" + s.scenario()->loaded.run.name + "': " +
-                   std::to_string(s.sim().model().n) + " particles, step " +
+            return "<lsm.Simulation '" + s.scenario()->loaded.run.name +
+                   "': " + std::to_string(s.sim().model().n) + " particles, step " +
                    std::to_string(st.step) + ", t = " + std::to_string(st.time) + ">";
         });
 
     m.def("open_checkpoint", &open_checkpoint, py::arg("path"),
           "A checkpoint's State, scenario and progress (checksum, versions and digests verified "
           "first, as lsm-runner --resume does)");
-    m.def("run", &run, py::arg("scenario"), py::arg("out") = py::none(),
-          py::arg("resume") = false, py::arg("threads") = 1, py::arg("overrides") = py::none(),
-          py::arg("quiet") = true, py::arg("sweep_case") = py::none(),
+    m.def("run", &run, py::arg("scenario"), py::arg("out") = py::none(), py::arg("resume") = false,
+          py::arg("threads") = 1, py::arg("overrides") = py::none(), py::arg("quiet") = true,
+          py::arg("sweep_case") = py::none(),
           "lsm-runner's run: writes what it writes into `out` (default runs/<name>) and returns "
           "the summary as a dict");
 }

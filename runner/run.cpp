@@ -162,8 +162,7 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     checkpoints.write(sim, prog, Clock::now());  // the end: a finished run can be extended
     return write_final_outputs(
         sc, opt, dir, sim, prog,
-        Invocation{wall, sim.state().step - step0, opt.threads, grains.seconds()},
-        grains.bodies());
+        Invocation{wall, sim.state().step - step0, opt.threads, grains.seconds()}, grains.bodies());
 }
 
 }  // namespace lsm::io

@@ -325,8 +325,8 @@ void check_schedule(const json& r, const std::map<std::string, Location>& locati
         const std::string key = "loading.schedule[" + std::to_string(k) + "].duration";
         errors.emplace_back(nearest_location(locations, source, key), key,
                             "segment " + std::to_string(k) + " lasts " + format_number(d) +
-                                ", not longer than loading.schedule_ramp = " +
-                                format_number(ramp) + ": it would end before reaching its values");
+                                ", not longer than loading.schedule_ramp = " + format_number(ramp) +
+                                ": it would end before reaching its values");
     }
 }
 
@@ -518,7 +518,8 @@ Binding schedule_binding() {
         for (const json& g : v) {
             LoadSegment seg;
             seg.duration = g.at("duration").get<double>();
-            if (g.contains("plate_speed_vp")) seg.plate_speed_vp = g["plate_speed_vp"].get<double>();
+            if (g.contains("plate_speed_vp"))
+                seg.plate_speed_vp = g["plate_speed_vp"].get<double>();
             if (g.contains("sigma_n_mpa")) seg.sigma_n_mpa = g["sigma_n_mpa"].get<double>();
             out.push_back(seg);
         }
@@ -659,7 +660,8 @@ std::vector<Binding> make_bindings() {
                              [](auto& v) -> auto& { return v.params.time.adaptive.rule; },
                              {DtRule::paper, DtRule::predictive}));
     t.push_back(number_binding(
-        "time.adaptive.dt_stick", [](auto& v) -> auto& { return v.params.time.adaptive.dt_stick; }));
+        "time.adaptive.dt_stick",
+        [](auto& v) -> auto& { return v.params.time.adaptive.dt_stick; }));
     t.push_back(number_binding(
         "time.adaptive.redo_fraction",
         [](auto& v) -> auto& { return v.params.time.adaptive.redo_fraction; }));

@@ -66,8 +66,10 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
         check("time.dt", p.time.dt);
     } else {
         const bool stick = p.time.adaptive.rule == DtRule::predictive;
-        if (stick) check("time.adaptive.dt_stick", p.time.adaptive.dt_stick);
-        else check("time.adaptive.dt_max", p.time.adaptive.dt_max);
+        if (stick)
+            check("time.adaptive.dt_stick", p.time.adaptive.dt_stick);
+        else
+            check("time.adaptive.dt_max", p.time.adaptive.dt_max);
         const double largest = stick ? p.time.adaptive.dt_stick : p.time.adaptive.dt_max;
         if (p.time.dt > largest) check("time.dt", p.time.dt);
     }
@@ -90,9 +92,10 @@ std::string check_step_limit_now(const ScenarioValues& v, const Model& m, const 
     const std::string kind = above ? "is above the step limit measured at t = "
                                    : "is within time.step_limit_margin of the step limit "
                                      "measured at t = ";
-    const std::string key =
-        std::string(fixed ? "time.dt" : stick ? "time.adaptive.dt_stick" : "time.adaptive.dt_max") +
-        " = " + number(dt) + " " + kind;
+    const std::string key = std::string(fixed   ? "time.dt"
+                                        : stick ? "time.adaptive.dt_stick"
+                                                : "time.adaptive.dt_max") +
+                            " = " + number(dt) + " " + kind;
     for (const std::string& w : warnings)
         if (w.rfind(key, 0) == 0) return "";
     return key + number(s.time, 10) + " (step " + std::to_string(s.step) +

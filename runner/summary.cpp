@@ -193,10 +193,10 @@ std::vector<SeriesPoint> heat_samples(const Model& m, const Series& S) {
 // The loading schedule segment by segment (loading.schedule), from the sampled series: the
 // segment's own values; its steady mu_f (Eq. 95; mean of the loaded samples over the segment's
 // last half, the samples being evenly spaced in time); its peak mu_f and when (after a hold: the
-// healed strength on reloading), and the peak over its last half (its steady cycles'); the fault slip (Ledger::fault_slip, in the sense of the drive)
-// and the heat E_h (Eqs. 75-77) from the last sample at or before its start to the last sample
-// before its end. Segments the run did not reach are left out. Figures depend on
-// output.sample_interval (one sample interval at each end).
+// healed strength on reloading), and the peak over its last half (its steady cycles'); the fault
+// slip (Ledger::fault_slip, in the sense of the drive) and the heat E_h (Eqs. 75-77) from the last
+// sample at or before its start to the last sample before its end. Segments the run did not reach
+// are left out. Figures depend on output.sample_interval (one sample interval at each end).
 nlohmann::json schedule_section(const Model& m, const Series& S, double t_run) {
     const LoadingParams& l = m.params.loading;
     const auto &t = S.column("t"), &mu = S.column("mu_f"), &slip = S.column("fault_slip"),
@@ -242,7 +242,8 @@ nlohmann::json schedule_section(const Model& m, const Series& S, double t_run) {
                                         : nlohmann::json();
         g["mu_f_peak"] = std::isfinite(peak) ? nlohmann::json(peak) : nlohmann::json();
         g["t_peak"] = std::isfinite(peak) ? nlohmann::json(t_peak) : nlohmann::json();
-        g["mu_f_peak_late"] = std::isfinite(peak_late) ? nlohmann::json(peak_late) : nlohmann::json();
+        g["mu_f_peak_late"] =
+            std::isfinite(peak_late) ? nlohmann::json(peak_late) : nlohmann::json();
         g["slip"] = have_last ? v.direction * (slip[last] - slip[first]) : 0.0;
         g["heat"] = have_last ? eh[last] - eh[first] : 0.0;
         segs.push_back(g);
@@ -434,8 +435,8 @@ std::vector<std::string> end_of_run_warnings(const LoadedScenario& sc,
         std::snprintf(buf, sizeof buf, "%.4g", v);
         return std::string(buf);
     };
-    const bool loaded = std::any_of(samples.begin(), samples.end(),
-                                    [](const SeriesPoint& q) { return q.loaded; });
+    const bool loaded =
+        std::any_of(samples.begin(), samples.end(), [](const SeriesPoint& q) { return q.loaded; });
     if (!loaded) {
         w.push_back("the fault never reached its normal load in this run (t = " +
                     short_number(samples.back().t) +

@@ -196,9 +196,8 @@ void Simulation::observe_and_book(double dt) {
         obs_.loaded = normal_load_reached(m, obs_.plate_normal);
         // Measured in the sense the plates drive (LoadAt::direction: -1 under reversed
         // shear, so that mu_f stays the friction resisting the sliding; exactly 1 otherwise).
-        const double sense = m.params.loading.schedule.empty()
-                                 ? 1.0
-                                 : load_at(m.params.loading, s.time).direction;
+        const double sense =
+            m.params.loading.schedule.empty() ? 1.0 : load_at(m.params.loading, s.time).direction;
         obs_.plate_shear *= sense;
         if (f1z - f2z != 0.0) obs_.mu_f = -(f1x - f2x) / (f1z - f2z) * sense;
         if (obs_.loaded) {  // time-weighted statistics of mu_f (rectangle rule, weight dt)

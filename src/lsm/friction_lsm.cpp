@@ -347,8 +347,8 @@ class LsmFriction final : public FrictionSolver {
         }
         parts_.clear();
         for (const int p : moved)
-            for (const int k : {g_.pi[static_cast<std::size_t>(p)],
-                                g_.pj[static_cast<std::size_t>(p)]}) {
+            for (const int k :
+                 {g_.pi[static_cast<std::size_t>(p)], g_.pj[static_cast<std::size_t>(p)]}) {
                 const auto uk = static_cast<std::size_t>(k);
                 if (g_.c[uk] == 0.0 || part_mark_[uk] == part_tick_) continue;  // dv stays 0
                 part_mark_[uk] = part_tick_;

@@ -61,9 +61,8 @@ void set_material(Model& m, const Params& p) {
     m.normal_force =
         normal_force_from_mpa(start.sigma_n_mpa, p.loading.rho_kg_m3, p.loading.vp_km_s);
     m.plate_speed = start.plate_speed_vp * model_vp();
-    m.smallest_load_ratio = p.loading.schedule.empty()
-                                ? 1.0
-                                : smallest_sigma_n_mpa(p.loading) / start.sigma_n_mpa;
+    m.smallest_load_ratio =
+        p.loading.schedule.empty() ? 1.0 : smallest_sigma_n_mpa(p.loading) / start.sigma_n_mpa;
     const BreakClasses& rb = p.material.r_break;
     m.r_break_of_class = {rb.block, rb.grain, rb.between_grains, rb.gouge_block};
 }

@@ -82,7 +82,8 @@ LoadAt segment_load(const LoadingParams& l, std::size_t k) {
 double largest_speed_vp(const LoadingParams& l) {
     double v = std::abs(l.plate_speed_vp);
     if (!l.schedule.empty()) v = 0.0;
-    for (std::size_t k = 0; k < l.schedule.size(); ++k) v = std::max(v, std::abs(values_of(l, k).v));
+    for (std::size_t k = 0; k < l.schedule.size(); ++k)
+        v = std::max(v, std::abs(values_of(l, k).v));
     return v;
 }
 

@@ -85,7 +85,7 @@ struct MaterialParams {
 // segment's: loading.plate_speed_vp and loading.sigma_n_mpa).
 inline constexpr double kInherit = std::numeric_limits<double>::quiet_NaN();
 struct LoadSegment {
-    double duration = 0.0;            // model time the segment lasts (sqrt(M/k))
+    double duration = 0.0;             // model time the segment lasts (sqrt(M/k))
     double plate_speed_vp = kInherit;  // V as a fraction of model Vp, either sign (negative:
                                        // reversed shear); 0 holds the plates (Fig. 6)
     double sigma_n_mpa = kInherit;     // normal stress on the plates (Eq. 92), MPa
@@ -110,7 +110,7 @@ struct LoadingParams {
 struct LoadAt {
     double plate_speed_vp = 0.0;
     double sigma_n_mpa = 0.0;
-    int segment = 0;        // index of the segment t lies in (0 without a schedule)
+    int segment = 0;         // index of the segment t lies in (0 without a schedule)
     double direction = 1.0;  // sign of the last non-zero speed so far (+1 before any): the
                              // sense in which mu_f, slip and events are measured
 };
@@ -148,27 +148,27 @@ struct FrictionParams {
 
 // Adaptive time step (Eqs. 98-100), model units.
 struct AdaptiveParams {
-    double dt0 = 0.2;       // Delta t_0: the "normal" step (Eq. 99)
-    double dt_min = 0.04;   // lower bound, used in violent events (Eq. 98)
-    double dt_max = 0.5;    // used while |v|max <= K (Eq. 98)
-    double K = 5e-4;        // |v|max at or below which dt = dt_max (Eq. 98), r0 per time unit
-    double K_prime = 1e-3;  // scale K' of Eq. 99: dt -> dt0 K'/|v|max, r0 per time unit
-    double gamma1 = 0.1;    // memory when |v|max grows (Eq. 100): adapts fast
-    double gamma2 = 0.9;    // memory when |v|max falls: recovers slowly
+    double dt0 = 0.2;             // Delta t_0: the "normal" step (Eq. 99)
+    double dt_min = 0.04;         // lower bound, used in violent events (Eq. 98)
+    double dt_max = 0.5;          // used while |v|max <= K (Eq. 98)
+    double K = 5e-4;              // |v|max at or below which dt = dt_max (Eq. 98), r0 per time unit
+    double K_prime = 1e-3;        // scale K' of Eq. 99: dt -> dt0 K'/|v|max, r0 per time unit
+    double gamma1 = 0.1;          // memory when |v|max grows (Eq. 100): adapts fast
+    double gamma2 = 0.9;          // memory when |v|max falls: recovers slowly
     DtRule rule = DtRule::paper;  // paper: Eqs. 98-100 as printed; predictive: see below
     // predictive rule only (stepper.cpp): the step of Eqs. 98-100 divided by the growth of
     // |v|max the last step's trend predicts over the next step (Eq. 99's dt ~ 1/|v|max), a
     // step redone only if its end asks for less than redo_fraction of it (then redone with
     // the step asked for), and dt_stick while |v|max <= K and no touching pair slid.
-    double dt_stick = 0.75;       // stick-phase step, model time; below the measured step limit
-                                  // 2/omega_max of the loaded lattice (lsm-runner checks it)
-    double redo_fraction = 0.5;   // redo when the end's step < redo_fraction x the step used
-    double rise_factor = 0.5;     // while |v|max grows, the step is this fraction of the
-                                  // predicted one: the paper's rule halves and redoes nearly
-                                  // every such step; this takes the halved step at once
-    double stick_after = 100.0;   // dt_stick only after this much quiet model time (|v|max <= K,
-                                  // nothing slid): ~6.4 M/nu, an arrest's ringing has given
-                                  // 99.8 % of its energy to viscosity (Eq. 9) by then
+    double dt_stick = 0.75;      // stick-phase step, model time; below the measured step limit
+                                 // 2/omega_max of the loaded lattice (lsm-runner checks it)
+    double redo_fraction = 0.5;  // redo when the end's step < redo_fraction x the step used
+    double rise_factor = 0.5;    // while |v|max grows, the step is this fraction of the
+                                 // predicted one: the paper's rule halves and redoes nearly
+                                 // every such step; this takes the halved step at once
+    double stick_after = 100.0;  // dt_stick only after this much quiet model time (|v|max <= K,
+                                 // nothing slid): ~6.4 M/nu, an arrest's ringing has given
+                                 // 99.8 % of its energy to viscosity (Eq. 9) by then
 };
 
 struct TimeParams {
@@ -181,8 +181,8 @@ struct TimeParams {
 // Blow-up detection (the run stops with a NumericalFailure).
 struct LimitParams {
     double max_energy_error =
-        0.5;  // energy error (docs/MODEL.md, "Energy ledger") treated as runaway
-    double max_speed = 10.0;        // particle speed treated as blow-up, r0 per model time
+        0.5;                  // energy error (docs/MODEL.md, "Energy ledger") treated as runaway
+    double max_speed = 10.0;  // particle speed treated as blow-up, r0 per model time
 };
 
 struct Params {

@@ -1,15 +1,15 @@
 // The factorizations of the lsm friction solve (friction_lsm.cpp): the pairs as a graph over
 // their particles (PairGraph), its Newton system by the components of its free pairs (BlockSpd:
-// dense Cholesky or CHOLMOD's LDL' per component), and KLU's pivoted LU as the fallback. Header-only
-// so that the unit tests can check them directly (tests/unit/test_friction.cpp).
+// dense Cholesky or CHOLMOD's LDL' per component), and KLU's pivoted LU as the fallback.
+// Header-only so that the unit tests can check them directly (tests/unit/test_friction.cpp).
 #pragma once
 
 #include <cholmod.h>
 #include <klu.h>
 
 #include <algorithm>
-#include <cmath>
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -431,7 +431,8 @@ class BlockSpd {
         }
         std::vector<double>& v = blk.how == How::dense ? dense_x_ : sparse(blk).x;
         v.resize(static_cast<std::size_t>(k));
-        for (int a = 0; a < k; ++a) v[static_cast<std::size_t>(a)] = x[static_cast<std::size_t>(m[a])];
+        for (int a = 0; a < k; ++a)
+            v[static_cast<std::size_t>(a)] = x[static_cast<std::size_t>(m[a])];
         if (blk.how == How::dense) {
             small_cholesky_solve(values_.data() + blk.values, k, v.data());
         } else if (blk.how == How::sparse) {
@@ -439,7 +440,8 @@ class BlockSpd {
         } else {
             sparse(blk).klu.solve(v);
         }
-        for (int a = 0; a < k; ++a) x[static_cast<std::size_t>(m[a])] = v[static_cast<std::size_t>(a)];
+        for (int a = 0; a < k; ++a)
+            x[static_cast<std::size_t>(m[a])] = v[static_cast<std::size_t>(a)];
     }
     // solve() for many blocks, on the threads when they hold many pairs (each block reads and
     // writes only its own pairs' rows of x, so the result is the same).
@@ -496,7 +498,7 @@ class BlockSpd {
   private:
     enum class How : std::uint8_t { scalar, dense, sparse, lu };
     struct Block {
-        int begin = 0;    // its pairs: members_[begin, begin + size), ascending
+        int begin = 0;  // its pairs: members_[begin, begin + size), ascending
         int size = 0;
         int values = 0;   // scalar: the diagonal, dense: the Cholesky factor (k x k, column
                           // major) at values_[values]
@@ -644,23 +646,23 @@ class BlockSpd {
         return sb.klu.factor(sb.ax, cnt);
     }
 
-    std::vector<Block> blocks_;     // this solve's blocks (dissolved ones not live)
-    std::vector<int> members_;      // the blocks' pairs
-    std::vector<double> values_;    // the scalar and dense blocks' factors
+    std::vector<Block> blocks_;   // this solve's blocks (dissolved ones not live)
+    std::vector<int> members_;    // the blocks' pairs
+    std::vector<double> values_;  // the scalar and dense blocks' factors
     std::vector<std::unique_ptr<SparseBlock>> sparse_;  // the large blocks' factors
-    int sparse_used_ = 0;           // ... slots taken in this solve
+    int sparse_used_ = 0;                               // ... slots taken in this solve
     std::int64_t live_count_ = 0;
-    std::vector<int> fresh_;        // blocks factored by the last factor()
-    std::vector<int> comp_;         // per pair: its block, -1 if none
-    std::vector<std::uint8_t> in_;  // per pair: free in the current factor
-    std::vector<int> local_;        // per pair: its index within its block
-    std::vector<int> seeds_;        // factor(): pairs set loose
-    std::vector<int> stale_;        // begin_solve(): carried blocks, to be factored again
+    std::vector<int> fresh_;          // blocks factored by the last factor()
+    std::vector<int> comp_;           // per pair: its block, -1 if none
+    std::vector<std::uint8_t> in_;    // per pair: free in the current factor
+    std::vector<int> local_;          // per pair: its index within its block
+    std::vector<int> seeds_;          // factor(): pairs set loose
+    std::vector<int> stale_;          // begin_solve(): carried blocks, to be factored again
     std::vector<Block> next_blocks_;  // begin_solve() scratch: the compacted arenas
     std::vector<int> next_members_, next_comp_;
     std::vector<double> next_values_;
     std::vector<std::uint8_t> next_in_;
-    std::vector<double> dense_x_;   // solve(): a dense block's right side
+    std::vector<double> dense_x_;  // solve(): a dense block's right side
     std::int64_t analyses_ = 0;
 };
 

@@ -35,11 +35,11 @@ struct FrictionPairs {
 // the work done ON the system by the plates (energy added); E_v, E_h and E_f are energy removed
 // from the mechanical budget. Balance: E_ke + E_p + E_f + E_v + E_h - W_ext = E0.
 struct Ledger {
-    double E0 = 0.0;                 // total mechanical energy of the initial state
-    double E_f = 0.0;                // fracture energy (Eq. 70)
-    double E_v = 0.0;                // work done against viscosity (Eqs. 71-73)
-    double E_h = 0.0;                // heat: work done against intrinsic friction (Eqs. 75-77)
-    double E_h_neg = 0.0;            // summed negative heat increments (Eq. 94)
+    double E0 = 0.0;       // total mechanical energy of the initial state
+    double E_f = 0.0;      // fracture energy (Eq. 70)
+    double E_v = 0.0;      // work done against viscosity (Eqs. 71-73)
+    double E_h = 0.0;      // heat: work done against intrinsic friction (Eqs. 75-77)
+    double E_h_neg = 0.0;  // summed negative heat increments (Eq. 94)
     double E_th =
         0.0;  // theoretical heat mu * N * 2V integrated (docs/MODEL.md, "Observables", Eq. 96)
     double W_H = 0.0;                // horizontal plate work (Eq. 79)
@@ -109,7 +109,7 @@ struct DtRecord {
     double max_precision_factor = 0.0;  // max of |v|max dt / r0 (Eq. 67)
     std::int64_t redone = 0;            // steps redone (paper: with half the step)
     double histogram[kBins] = {};       // model time spent at dt in each bin
-    double quiet_time = 0.0;  // predictive rule: model time since the last step in which
+    double quiet_time = 0.0;            // predictive rule: model time since the last step in which
                               // |v|max > K or a touching pair slid (0 under the paper's rule)
 };
 

@@ -97,10 +97,10 @@ std::string state_mismatch(const Model& m, const State& s) {
     if (tp.policy == DtPolicy::fixed) {
         if (d.next != tp.dt) return "the next time step is not the scenario's fixed dt";
     } else if (!(d.next >= std::min(tp.adaptive.dt_min, tp.dt) &&
-                 d.next <= std::max({tp.adaptive.dt_max, tp.dt,
-                                     tp.adaptive.rule == DtRule::predictive
-                                         ? tp.adaptive.dt_stick
-                                         : tp.adaptive.dt_max}))) {
+                 d.next <=
+                     std::max({tp.adaptive.dt_max, tp.dt,
+                               tp.adaptive.rule == DtRule::predictive ? tp.adaptive.dt_stick
+                                                                      : tp.adaptive.dt_max}))) {
         return "the next time step lies outside [dt_min, dt_max] (dt_stick: predictive rule)";
     }
     if (!std::isfinite(d.gamma_memory) || d.gamma_memory < 0.0 || !std::isfinite(d.vmax_prev) ||

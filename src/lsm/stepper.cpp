@@ -89,13 +89,13 @@ void Simulation::step() {
     const bool scheduled = !model_.params.loading.schedule.empty();
     for (;;) {
         if (scheduled) drive_for_step(state_.time, dt);  // V, F_n of this step
-        book_theoretical_heat(0.5 * dt);       // E_th over [t, t + dt/2] with N(t)
-        kick(0.5 * dt, Viscosity::explicit_);  // v(t + dt/2), Table V second half
-        drift(dt);                             // x(t + dt) = x(t) + dt v(t + dt/2)
-        book_fault_slip(dt);                   // the faces' relative displacement
-        forces_at_current_positions();         // F_I(t + dt-)
-        kick(0.5 * dt, Viscosity::implicit);   // v(t + dt): Tables I, IV
-        break_bonds();                         // Eq. 2 at t + dt: E_f, F_I(t + dt+)
+        book_theoretical_heat(0.5 * dt);                 // E_th over [t, t + dt/2] with N(t)
+        kick(0.5 * dt, Viscosity::explicit_);            // v(t + dt/2), Table V second half
+        drift(dt);                                       // x(t + dt) = x(t) + dt v(t + dt/2)
+        book_fault_slip(dt);                             // the faces' relative displacement
+        forces_at_current_positions();                   // F_I(t + dt-)
+        kick(0.5 * dt, Viscosity::implicit);             // v(t + dt): Tables I, IV
+        break_bonds();                                   // Eq. 2 at t + dt: E_f, F_I(t + dt+)
         state_.time += dt;
         observe_and_book(dt);             // ledger, mu_f, energy error at t + dt
         book_theoretical_heat(0.5 * dt);  // E_th over [t + dt/2, t + dt]

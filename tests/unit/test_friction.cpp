@@ -572,7 +572,8 @@ std::vector<double> dense_coupling(const PairGraph& g) {
         dvx[j] -= g.h * g.c[j] * g.tx[p];
         dvz[j] -= g.h * g.c[j] * g.tz[p];
         for (std::size_t r = 0; r < n; ++r) {
-            const auto ri = static_cast<std::size_t>(g.pi[r]), rj = static_cast<std::size_t>(g.pj[r]);
+            const auto ri = static_cast<std::size_t>(g.pi[r]),
+                       rj = static_cast<std::size_t>(g.pj[r]);
             a[p * n + r] = (dvx[ri] - dvx[rj]) * g.tx[r] + (dvz[ri] - dvz[rj]) * g.tz[r];
         }
     }
@@ -638,7 +639,8 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     BlockSpd fresh;
     fresh.begin_solve(g, nullptr);
     FrictionCounters c1;
-    ASSERT_TRUE(fresh.factor(g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c1));
+    ASSERT_TRUE(fresh.factor(
+        g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c1));
     std::vector<int> all;
     fresh.for_each_block([&](int blk) { all.push_back(blk); });
     std::vector<double> x = b;
@@ -666,8 +668,10 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     BlockSpd kept;
     kept.begin_solve(g, nullptr);
     FrictionCounters c2;
-    ASSERT_TRUE(kept.factor(g, [&](int p) { return f0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
-    ASSERT_TRUE(kept.factor(g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
+    ASSERT_TRUE(kept.factor(
+        g, [&](int p) { return f0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
+    ASSERT_TRUE(kept.factor(
+        g, [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c2));
     EXPECT_GT(c2.components_reused, 0);
     std::vector<int> live;
     kept.for_each_block([&](int blk) { live.push_back(blk); });
@@ -753,8 +757,7 @@ TEST(SparseSpd, CarriedComponentsGiveTheBitsOfAFreshFactor) {
     carried.begin_solve(g, nullptr);
     FrictionCounters c0;
     ASSERT_TRUE(carried.factor(
-        g, [&](int p) { return free0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift,
-        c0));
+        g, [&](int p) { return free0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c0));
     carried.begin_solve(h, &remap);
     FrictionCounters c2;
     ASSERT_TRUE(carried.factor(h, is_free, nullptr, 0, shift, c2));

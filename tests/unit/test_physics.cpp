@@ -550,7 +550,9 @@ TEST(Schedule, LoadAtFollowsSegmentsInheritsAndRamps) {
     l.plate_speed_vp = 1.0;
     l.sigma_n_mpa = 100.0;
     EXPECT_EQ(load_at(l, 5.0).plate_speed_vp, 1.0);  // no schedule: the constant keys
-    l.schedule = {{10.0, kInherit, kInherit}, {10.0, 3.0, kInherit}, {10.0, 0.0, 200.0},
+    l.schedule = {{10.0, kInherit, kInherit},
+                  {10.0, 3.0, kInherit},
+                  {10.0, 0.0, 200.0},
                   {10.0, -2.0, kInherit}};
     l.schedule_ramp = 2.0;
     // Segment 0 inherits both constant keys; segment starts are the durations summed.
@@ -594,7 +596,7 @@ TEST(Schedule, OneSegmentEqualsTheConstantRunBitForBit) {
             a.step();
             b.step();
         }
-        ASSERT_GT(a.state().time, 50.0);  // past the segment's end
+        ASSERT_GT(a.state().time, 50.0);       // past the segment's end
         ASSERT_GT(a.state().ledger.E_h, 0.0);  // the fault slid
         EXPECT_EQ(state_digest(a.state()), state_digest(b.state()));
         EXPECT_EQ(a.observables().mu_f, b.observables().mu_f);
@@ -619,8 +621,8 @@ TEST(Schedule, ReversedShearIsTheMirrorImage) {
         a.step();
         b.step();
         worst_mu = std::max(worst_mu, std::abs(a.observables().mu_f - b.observables().mu_f));
-        worst_slip = std::max(worst_slip, std::abs(a.state().ledger.fault_slip +
-                                                    b.state().ledger.fault_slip));
+        worst_slip = std::max(worst_slip,
+                              std::abs(a.state().ledger.fault_slip + b.state().ledger.fault_slip));
     }
     ASSERT_GT(a.state().ledger.fault_slip, 0.5);  // it slid forward by half a spacing or more
     ASSERT_LT(b.state().ledger.fault_slip, -0.5);
@@ -646,8 +648,8 @@ TEST(Schedule, SpeedStepKeepsTheLedgerClosed) {
         return o.E_ke + o.E_p + L.E_f + L.E_v + L.E_h - L.W_ext() - L.E0;
     };
     double before = 0.0, jump = 0.0;
-    const double plates = static_cast<double>(sim.model().top_plate.size() +
-                                              sim.model().bottom_plate.size());
+    const double plates =
+        static_cast<double>(sim.model().top_plate.size() + sim.model().bottom_plate.size());
     while (sim.state().time < 20.0) {
         sim.step();
         before = imbalance();

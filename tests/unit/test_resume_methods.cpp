@@ -13,9 +13,9 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
-#include <tuple>
 #include <set>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "checkpoint.hpp"
@@ -36,10 +36,14 @@ struct Combo {
 };
 
 const Combo kCombos[] = {
-    {FrictionMethod::lsm, DtPolicy::fixed},       {FrictionMethod::lsm, DtPolicy::adaptive},
-    {FrictionMethod::cundall, DtPolicy::fixed},   {FrictionMethod::cundall, DtPolicy::adaptive},
-    {FrictionMethod::iterative, DtPolicy::fixed}, {FrictionMethod::iterative, DtPolicy::adaptive},
-    {FrictionMethod::none, DtPolicy::fixed},      {FrictionMethod::none, DtPolicy::adaptive},
+    {FrictionMethod::lsm, DtPolicy::fixed},
+    {FrictionMethod::lsm, DtPolicy::adaptive},
+    {FrictionMethod::cundall, DtPolicy::fixed},
+    {FrictionMethod::cundall, DtPolicy::adaptive},
+    {FrictionMethod::iterative, DtPolicy::fixed},
+    {FrictionMethod::iterative, DtPolicy::adaptive},
+    {FrictionMethod::none, DtPolicy::fixed},
+    {FrictionMethod::none, DtPolicy::adaptive},
     // The predictive rule's memory (quiet_time beside the paper's) through a checkpoint.
     {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::predictive},
     {FrictionMethod::none, DtPolicy::adaptive, DtRule::predictive},
