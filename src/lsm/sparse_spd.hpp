@@ -476,9 +476,6 @@ class BlockSpd {
         const Block& blk = blocks_[static_cast<std::size_t>(b)];
         return members_.data() + blk.begin + blk.size;
     }
-    int block_size(int b) const {
-        return blocks_[static_cast<std::size_t>(b)].size;
-    }
     // Every block of the current factor, in no particular order (results do not depend on it).
     template <class F>
     void for_each_block(F&& f) const {
