@@ -179,11 +179,16 @@ GOUGE = ["geometry.nx=24", "geometry.block_rows=5", "geometry.gouge.rows=6", "ge
          "output.snapshot_interval=100"]
 
 
-def gouge(out, *extra):
+def flat_fault_with(sets, out, *extra):
+    """lsm-runner on the flat fault with `sets` applied (--set each), quietly, to completion."""
     args = [RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out, "--quiet"]
-    for s in GOUGE:
+    for s in sets:
         args += ["--set", s]
     return subprocess.run(args + list(extra), capture_output=True, text=True, timeout=600)
+
+
+def gouge(out, *extra):
+    return flat_fault_with(GOUGE, out, *extra)
 
 
 class GougeResume(unittest.TestCase):
@@ -233,10 +238,7 @@ SCHEDULE = ["geometry.nx=16", "geometry.block_rows=6", "loading.plate_speed_vp=0
 
 
 def scheduled(out, *extra):
-    args = [RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out, "--quiet"]
-    for s in SCHEDULE:
-        args += ["--set", s]
-    return subprocess.run(args + list(extra), capture_output=True, text=True, timeout=600)
+    return flat_fault_with(SCHEDULE, out, *extra)
 
 
 class ScheduleResume(unittest.TestCase):

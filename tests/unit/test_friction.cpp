@@ -514,6 +514,26 @@ TEST(SparseSpd, LdlReportsASingularMatrix) {
 
 namespace {
 
+// Each particle's pairs, ascending, with their signs (the CSR of PairGraph) from pi and pj.
+void fill_adjacency(PairGraph& g) {
+    g.first.assign(static_cast<std::size_t>(g.particles) + 1, 0);
+    for (std::size_t p = 0; p < g.pi.size(); ++p) {
+        ++g.first[static_cast<std::size_t>(g.pi[p]) + 1];
+        ++g.first[static_cast<std::size_t>(g.pj[p]) + 1];
+    }
+    for (std::size_t k = 0; k + 1 < g.first.size(); ++k) g.first[k + 1] += g.first[k];
+    std::vector<int> fill(g.first.begin(), g.first.end() - 1);
+    g.adj.resize(2 * g.pi.size());
+    g.adj_sign.resize(2 * g.pi.size());
+    for (int p = 0; p < g.pairs; ++p)
+        for (const auto& [k, s] : {std::pair{g.pi[static_cast<std::size_t>(p)], 1.0},
+                                   std::pair{g.pj[static_cast<std::size_t>(p)], -1.0}}) {
+            const auto q = static_cast<std::size_t>(fill[static_cast<std::size_t>(k)]++);
+            g.adj[q] = p;
+            g.adj_sign[q] = s;
+        }
+}
+
 // Pairs between neighbours of an m x m grid of particles (right, up, and every 7th diagonal),
 // numbered in random order as contact lists are, with random unit tangents and responses; one
 // particle in 9 immovable to friction (c = 0, a plate's), which must decouple its pairs.
@@ -535,27 +555,14 @@ PairGraph grid_pairs(int m, std::uint32_t seed) {
     std::uniform_real_distribution<double> angle(0.0, 6.283185307179586), resp(0.5, 1.0);
     g.c.resize(static_cast<std::size_t>(g.particles));
     for (std::size_t k = 0; k < g.c.size(); ++k) g.c[k] = k % 9 == 4 ? 0.0 : resp(rng);
-    g.first.assign(static_cast<std::size_t>(g.particles) + 1, 0);
     for (const auto& [i, j] : ends) {
         g.pi.push_back(i);
         g.pj.push_back(j);
         const double a = angle(rng);
         g.tx.push_back(std::cos(a));
         g.tz.push_back(std::sin(a));
-        ++g.first[static_cast<std::size_t>(i) + 1];
-        ++g.first[static_cast<std::size_t>(j) + 1];
     }
-    for (std::size_t k = 0; k + 1 < g.first.size(); ++k) g.first[k + 1] += g.first[k];
-    std::vector<int> fill(g.first.begin(), g.first.end() - 1);
-    g.adj.resize(2 * ends.size());
-    g.adj_sign.resize(2 * ends.size());
-    for (int p = 0; p < g.pairs; ++p)
-        for (const auto& [k, s] : {std::pair{g.pi[static_cast<std::size_t>(p)], 1.0},
-                                   std::pair{g.pj[static_cast<std::size_t>(p)], -1.0}}) {
-            const auto q = static_cast<std::size_t>(fill[static_cast<std::size_t>(k)]++);
-            g.adj[q] = p;
-            g.adj_sign[q] = s;
-        }
+    fill_adjacency(g);
     return g;
 }
 
@@ -699,22 +706,7 @@ PairGraph sub_graph(const PairGraph& g, const std::vector<std::uint8_t>& keep,
         s.tx.push_back(g.tx[p]);
         s.tz.push_back(g.tz[p]);
     }
-    s.first.assign(static_cast<std::size_t>(s.particles) + 1, 0);
-    for (std::size_t p = 0; p < s.pi.size(); ++p) {
-        ++s.first[static_cast<std::size_t>(s.pi[p]) + 1];
-        ++s.first[static_cast<std::size_t>(s.pj[p]) + 1];
-    }
-    for (std::size_t k = 0; k + 1 < s.first.size(); ++k) s.first[k + 1] += s.first[k];
-    std::vector<int> fill(s.first.begin(), s.first.end() - 1);
-    s.adj.resize(2 * s.pi.size());
-    s.adj_sign.resize(2 * s.pi.size());
-    for (int p = 0; p < s.pairs; ++p)
-        for (const auto& [k, sg] : {std::pair{s.pi[static_cast<std::size_t>(p)], 1.0},
-                                    std::pair{s.pj[static_cast<std::size_t>(p)], -1.0}}) {
-            const auto q = static_cast<std::size_t>(fill[static_cast<std::size_t>(k)]++);
-            s.adj[q] = p;
-            s.adj_sign[q] = sg;
-        }
+    fill_adjacency(s);
     return s;
 }
 
