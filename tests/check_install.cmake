@@ -22,14 +22,9 @@ if(NOT rc EQUAL 0)
 endif()
 # The Python module (when built): the installed package, not the build tree's, loads the
 # installed flat fault.
+include("${CMAKE_CURRENT_LIST_DIR}/check_python_module.cmake")
 if(PYTHON)
-  execute_process(COMMAND ${CMAKE_COMMAND} -E env "PYTHONPATH=${PREFIX}/${PYTHON_DIR}"
-                          "${PYTHON}" -c "import lsm, sys; assert lsm.__file__.startswith(sys.argv[1]), lsm.__file__; print(lsm.load_scenario(sys.argv[2]).name)"
-                          "${PREFIX}" "${PREFIX}/share/lsm/scenarios/flat_fault.yaml"
-                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT rc EQUAL 0 OR NOT out MATCHES "flat_fault")
-    message(FATAL_ERROR "the installed Python module lsm failed (${rc}): ${out} ${err}")
-  endif()
+  check_python_module("${PREFIX}" installed)
 endif()
 file(REMOVE_RECURSE "${PREFIX}")
 message(STATUS "installed tree complete; the installed runner checks the installed flat fault")

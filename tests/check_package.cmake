@@ -49,14 +49,9 @@ if(NOT status STREQUAL "completed" OR t LESS 199.5)
   message(FATAL_ERROR "the packaged run did not complete: status ${status}, t = ${t}")
 endif()
 # The packaged Python module (when built), not the build tree's, loads the packaged flat fault.
+include("${CMAKE_CURRENT_LIST_DIR}/check_python_module.cmake")
 if(PYTHON)
-  execute_process(COMMAND ${CMAKE_COMMAND} -E env "PYTHONPATH=${root}/${PYTHON_DIR}"
-                          "${PYTHON}" -c "import lsm, sys; assert lsm.__file__.startswith(sys.argv[1]), lsm.__file__; print(lsm.load_scenario(sys.argv[2]).name)"
-                          "${root}" "${root}/share/lsm/scenarios/flat_fault.yaml"
-                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT rc EQUAL 0 OR NOT out MATCHES "flat_fault")
-    message(FATAL_ERROR "the packaged Python module lsm failed (${rc}): ${out} ${err}")
-  endif()
+  check_python_module("${root}" packaged)
 endif()
 file(REMOVE_RECURSE "${WORK}")
 message(STATUS "lsm .deb built, unpacked, and its runner ran the flat fault to t = ${t}")
