@@ -148,24 +148,21 @@ void Simulation::observe_and_book(double dt) {
     const State& s = state_;
     Ledger& L = state_.ledger;
     double* e = ws_.scratch.data();
-    double vmax2 = 0.0;
-    // Free particles' |v|^2 max: the others enter as 0 (v2 >= 0), so the loop is branch-free.
+    // Free particles' |v|^2 for the max (the others enter as 0, v2 >= 0), then the max over
+    // them: two branch-free loops, each vectorised (g++ 12 left the fused simd max-reduction,
+    // and a select on the byte-sized kinds, scalar: 7 % of a flat-fault step). Max is exact in any
+    // order, so the lanes change no bit.
     const double* vx = s.vx.data();
     const double* vz = s.vz.data();
-    const ParticleKind* kind = m.kind.data();
+    const double* is_free = ws_.is_free.data();  // 1 for free particles, 0 for plates
+    double* v2_free = ws_.v2_free.data();
     const double half_m = 0.5 * m.mass;
-    auto body = [&](std::int32_t p, double& vm) {
+    parallel_simd_for(m.n, [=](std::int32_t p) {
         const double v2 = vx[p] * vx[p] + vz[p] * vz[p];
         e[p] = half_m * v2;
-        vm = std::max(vm, kind[p] == ParticleKind::free ? v2 : 0.0);
-    };
-    if (m.n >= kParallelMinItems) {
-#pragma omp parallel for simd schedule(static) reduction(max : vmax2)
-        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
-    } else {
-#pragma omp simd reduction(max : vmax2)
-        for (std::int32_t p = 0; p < m.n; ++p) body(p, vmax2);
-    }
+        v2_free[p] = is_free[p] != 0.0 ? v2 : 0.0;
+    });
+    const double vmax2 = max_of(m.n, v2_free);
     obs_.time = s.time;
     obs_.dt = dt;
     obs_.E_ke = deterministic_sum(ws_, m.n, e);

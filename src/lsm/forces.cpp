@@ -154,6 +154,16 @@ double deterministic_sum(Workspace& ws, std::int32_t n, const double* values) {
     return total;
 }
 
+double max_of(std::int32_t n, const double* values) {
+    double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    std::int32_t p = 0;
+    for (; p + 8 <= n; p += 8)
+        for (int l = 0; l < 8; ++l) acc[l] = std::max(acc[l], values[p + l]);
+    for (int l = 0; p < n; ++p, ++l) acc[l] = std::max(acc[l], values[p]);
+    return std::max(std::max(std::max(acc[0], acc[1]), std::max(acc[2], acc[3])),
+                    std::max(std::max(acc[4], acc[5]), std::max(acc[6], acc[7])));
+}
+
 void refresh_bond_mask(const Model& m, const State& s, Workspace& ws) {
     const std::size_t nb = m.bonds.size();
     ws.bond_on.resize(nb);

@@ -37,4 +37,8 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
 // (forces.cpp).
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values);
 
+// Largest of values[p] >= 0 over p in [0, n) (0 for n = 0), in eight lanes (vectorised; a max
+// is exact, so the result does not depend on the order).
+double max_of(std::int32_t n, const double* values);
+
 }  // namespace lsm

@@ -163,9 +163,10 @@ struct AdaptiveParams {
     double dt_stick = 0.75;      // stick-phase step, model time; below the measured step limit
                                  // 2/omega_max of the loaded lattice (lsm-runner checks it)
     double redo_fraction = 0.5;  // redo when the end's step < redo_fraction x the step used
-    double rise_factor = 0.5;    // while |v|max grows, the step is this fraction of the
-                                 // predicted one: the paper's rule halves and redoes nearly
-                                 // every such step; this takes the halved step at once
+    double rise_factor = 0.35;   // while |v|max grows, the step is this fraction of the
+                                 // predicted one (the paper's rule halves and redoes nearly
+                                 // every such step); 0.35 keeps the default flat fault's
+                                 // energy error at the paper rule's (docs/VALIDATION.md §7)
     double stick_after = 100.0;  // dt_stick only after this much quiet model time (|v|max <= K,
                                  // nothing slid): ~6.4 M/nu, an arrest's ringing has given
                                  // 99.8 % of its energy to viscosity (Eq. 9) by then

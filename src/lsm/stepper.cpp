@@ -50,12 +50,18 @@ void Simulation::set_state(State s) {
         throw InvalidState("the State does not fit the model: " + why);
     state_ = std::move(s);
     const auto n = static_cast<std::size_t>(model_.n);
-    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch})
+    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch,
+                    &ws_.v2_free})
         v->assign(n, 0.0);
+    ws_.is_free.resize(n);
+    for (std::size_t p = 0; p < n; ++p)
+        ws_.is_free[p] = model_.kind[p] == ParticleKind::free ? 1.0 : 0.0;
     ws_.surface_dirty = true;
     ws_.candidates_valid = false;
     refresh_bond_mask(model_, state_, ws_);
     forces_valid_ = false;
+    saved_step_ = -1;  // a redo never returns to before a State set from outside
+    rewind_interval_ = 1;
 }
 
 // Contacts, friction memory alignment and elastic forces at the current positions.
@@ -85,7 +91,7 @@ void Simulation::step() {
     const bool adaptive = model_.params.time.policy == DtPolicy::adaptive;
     double dt = state_.dt.next;
     int redos = 0;
-    if (adaptive) saved_ = state_;
+    if (adaptive) take_return_point();
     const bool scheduled = !model_.params.loading.schedule.empty();
     for (;;) {
         if (scheduled) drive_for_step(state_.time, dt);  // V, F_n of this step
@@ -125,8 +131,8 @@ Simulation::StepChoice Simulation::choose_next_step(double dt, int redos) {
         return {next, next < dt && 0.5 * dt >= ap.dt_min ? 0.5 * dt : 0.0};
     }
     constexpr int kMaxRedos = 4;  // redos of one step at most
-    const bool slid = state_.friction.sliding_pairs != saved_.friction.sliding_pairs ||
-                      state_.friction.bouncing_pairs != saved_.friction.bouncing_pairs;
+    const bool slid = state_.friction.sliding_pairs != start_friction_.sliding_pairs ||
+                      state_.friction.bouncing_pairs != start_friction_.bouncing_pairs;
     const double asked = adaptive_dt(dt);  // Eqs. 98-100 at the end of this step
     const double next = predictive_dt(dt, asked, slid);
     // Redone only if far too large, and then with the step the end asked for (at most
@@ -135,15 +141,47 @@ Simulation::StepChoice Simulation::choose_next_step(double dt, int redos) {
     return {next, redo ? asked : 0.0};
 }
 
-// Back to the State at the start of the step (saved_), exactly: ledger, friction memory,
-// counters, all; only the count of redone steps goes on.
+// The start of an adaptive step: what its rules read of it, and the return point of a redo
+// (saved_, stepper.hpp): every step under the paper's rule; under the predictive rule every
+// rewind_interval_ steps, the interval doubling up to kMaxRewindInterval while no step is
+// redone (redone steps cluster, in the onset of a slip: then the copy is taken every step).
+void Simulation::take_return_point() {
+    constexpr std::int64_t kMaxRewindInterval = 64;
+    start_dt_ = state_.dt;
+    start_friction_ = state_.friction;
+    if (replaying_) return;
+    const bool every_step = model_.params.time.adaptive.rule == DtRule::paper;
+    if (every_step || saved_step_ < 0 || state_.step - saved_step_ >= rewind_interval_) {
+        if (!every_step && saved_step_ >= 0)
+            rewind_interval_ = std::min(2 * rewind_interval_, kMaxRewindInterval);
+        saved_ = state_;
+        saved_step_ = state_.step;
+    }
+}
+
+// Back to the State at the start of the step under way, exactly: ledger, friction memory,
+// counters, all; only the count of redone steps goes on. From an older return point the steps
+// since are replayed (each with the step its predecessor chose, as they were taken: none of
+// them was redone, since a redo moves the return point to its own step); the step's start
+// then becomes the return point, and the interval starts again from one step.
 void Simulation::roll_back_step() {
     const std::int64_t redone = state_.dt.redone + 1;
+    const std::int64_t this_step = state_.step;
     state_ = saved_;
-    state_.dt.redone = redone;
-    ws_.surface_dirty = true;  // bonds broken in the undone step are intact again
+    ws_.surface_dirty = true;  // bonds broken in the undone steps are intact again
     refresh_bond_mask(model_, state_, ws_);
     forces_at_current_positions();
+    if (state_.step != this_step) {
+        replaying_ = true;
+        while (state_.step < this_step) step();
+        replaying_ = false;
+        saved_ = state_;
+        saved_step_ = this_step;
+    }
+    rewind_interval_ = 1;
+    state_.dt.redone = redone;
+    start_dt_ = state_.dt;
+    start_friction_ = state_.friction;
 }
 
 void Simulation::compute_forces() {
@@ -359,9 +397,9 @@ double Simulation::predictive_dt(double dt_used, double asked, bool slid) {
     const AdaptiveParams& a = model_.params.time.adaptive;
     const double v = obs_.vmax;
     DtRecord& r = state_.dt;
-    r.quiet_time = v <= a.K && !slid ? saved_.dt.quiet_time + dt_used : 0.0;
+    r.quiet_time = v <= a.K && !slid ? start_dt_.quiet_time + dt_used : 0.0;
     if (v <= a.K) return r.quiet_time >= a.stick_after ? a.dt_stick : a.dt_max;
-    const double v_prev = saved_.dt.vmax_prev;  // the rule's memory at the start of the step
+    const double v_prev = start_dt_.vmax_prev;  // the rule's memory at the start of the step
     if (!(v_prev > 0.0) || v <= v_prev) return asked;
     const double rate = std::log(v / v_prev) / dt_used;  // growth of ln |v|max per unit time
     const double target = std::log(asked);

@@ -102,7 +102,8 @@ class Simulation {
         double retry = 0.0;  // > 0: redo this step with it
     };
     StepChoice choose_next_step(double dt, int redos);
-    void roll_back_step();  // an adaptive step to be redone with half the step
+    void take_return_point();  // saved_ for an adaptive step that may be redone
+    void roll_back_step();     // back to the start of the step under way, to redo it
     void record_dt(double dt);
     void drift(double dt);
     void check_limits() const;  // NaN/Inf, runaway energy, speed: NumericalFailure
@@ -122,7 +123,20 @@ class Simulation {
     FrictionOutput friction_out_;
     FrictionPairs pair_scratch_;
     Observables obs_;
-    State saved_;                // start of the current step (adaptive redo)
+    // The adaptive redo's return point (roll_back_step). The paper's rule redoes ~15 % of its
+    // steps, so saved_ is the start of every step. The predictive rule redoes about one step
+    // in 300,000 (docs/VALIDATION.md §7): saved_ is then taken only every rewind_interval_
+    // steps and a redo replays the steps since then (stepping is deterministic: the replay
+    // repeats them bit for bit), which saves the State copy of every step (~5 % of a
+    // flat-fault step). Neither choice changes a result: the interval is not State.
+    State saved_;
+    std::int64_t saved_step_ = -1;  // State::step of saved_ (-1: none usable)
+    std::int64_t rewind_interval_ = 1;
+    bool replaying_ = false;  // inside a redo's replay: take no return point
+    // What the step's rules read of its start (the adaptive memory, the friction counters):
+    // small copies taken at every step in both modes.
+    DtRecord start_dt_;
+    FrictionCounters start_friction_;
     bool forces_valid_ = false;  // Workspace forces/contacts belong to the current State
     double E_p_ = 0.0;           // potential energy at the current positions (bonds as of now)
     // The drive of the step under way, all functions of the model time (drive_for_step):

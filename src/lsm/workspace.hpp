@@ -64,6 +64,8 @@ struct Workspace {
     std::vector<double> response;
     // Per-particle scratch values for deterministic reductions (energies).
     std::vector<double> scratch;
+    std::vector<double> v2_free;  // |v|^2 of free particles, 0 elsewhere (the |v|max of Eq. 98)
+    std::vector<double> is_free;  // 1.0 where Model::kind is free, 0.0 on the plates
 
     // Block partial sums for deterministic reductions.
     std::vector<double> partial;

@@ -189,6 +189,9 @@ const Reference& reference(const Combo& c) {
     if (c.policy == DtPolicy::adaptive) {
         const AdaptiveParams& ap = r.params.time.adaptive;
         std::int64_t redo = -1, fall = -1, quiet = -1;
+        // quiet: a step half way into a quiet spell that goes on to reach stick_after (so that
+        // losing quiet_time there delays the stick step); half_quiet: the candidate
+        std::int64_t half_quiet = -1;
         const bool predictive = c.rule == DtRule::predictive;
         Simulation probe(build_two_blocks(r.params));
         for (int k = 0; k < 2 * kBefore && (redo < 0 || fall < 0 || (predictive && quiet < 0));
@@ -197,7 +200,14 @@ const Reference& reference(const Combo& c) {
             probe.step();
             const DtRecord& after = probe.state().dt;
             const double v = probe.observables().vmax;
-            if (predictive && quiet < 0 && after.quiet_time > 0.0) quiet = k + 1;
+            if (predictive && quiet < 0) {
+                if (after.quiet_time == 0.0)
+                    half_quiet = -1;
+                else if (half_quiet < 0 && after.quiet_time >= 0.5 * ap.stick_after)
+                    half_quiet = k + 1;
+                else if (half_quiet >= 0 && after.quiet_time >= ap.stick_after)
+                    quiet = half_quiet;
+            }
             if (after.redone != before.redone) {
                 if (redo < 0) redo = k;
             } else if (fall < 0 && v < before.vmax_prev && v > ap.K && after.next > ap.dt_min &&
@@ -480,4 +490,35 @@ TEST(ResumeSchedule, AcrossSegmentBoundariesBitExact) {
         ASSERT_GT(a.state().time, t_cp + 6.5);  // every boundary and ramp crossed
         EXPECT_EQ(load_at(p.loading, a.state().time).segment, 3);
     }
+}
+
+// The predictive rule's redo (stepper.cpp, roll_back_step) returns to an older State and replays
+// the steps since (stepper.hpp: the return point is taken every few steps only). The replay must
+// leave no trace: a run set to its own State before every step (set_state forgets the return
+// point, so each step's start is copied and no redo replays) must stay on the same digests,
+// step for step. redo_fraction 1 redoes whenever the end asks for less than the step used, as
+// the paper's rule, so this busy scene redoes often and at varied spacings.
+TEST(ResumePredictiveRedo, ReplayFromAnOlderReturnPointIsBitExact) {
+    Params p = busy({FrictionMethod::lsm, DtPolicy::adaptive, DtRule::predictive});
+    p.time.adaptive.redo_fraction = 1.0;
+    Simulation a(build_two_blocks(p));
+    Simulation b(build_two_blocks(p));
+    int redone = 0, replayed = 0;  // replayed: redone at least 2 steps after the last redo
+    std::int64_t last_redo = -100;
+    for (int k = 0; k < 3000; ++k) {
+        const std::int64_t before = a.state().dt.redone;
+        a.step();
+        b.set_state(State(b.state()));
+        b.step();
+        ASSERT_EQ(state_digest(a.state()), state_digest(b.state())) << "diverged at step " << k;
+        if (a.state().dt.redone != before) {
+            ++redone;
+            if (k - last_redo >= 2) ++replayed;
+            last_redo = k;
+        }
+    }
+    // Checks that the scene exercised the replay (not a physical bound): redos at spacings
+    // of 2 steps and more go back past the step's start.
+    EXPECT_GT(redone, 10);
+    EXPECT_GT(replayed, 5);
 }
