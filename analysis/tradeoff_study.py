@@ -43,14 +43,46 @@ def cases():
 
 
 def dt_cases():
-    """The step controllers of issue 21 on the flat fault (lsm): fixed steps, the paper's rule
-    (Eqs. 98-100, halve and redo) and the predictive rule (time.adaptive.rule)."""
+    """The step controllers of issue 21 (lsm friction): fixed steps, the paper's rule (Eqs. 98-100,
+    halve and redo) and the predictive rule (time.adaptive.rule) at its default rise_factor 0.35
+    and at 0.5 and dt_stick 0.8, for the frontier of docs/VALIDATION.md section 7."""
     out = [(f"DT_fixed{dt}", {"time.policy": "fixed", "time.dt": dt}) for dt in (0.1, 0.2, 0.5)]
     out.append(("DT_paper", {"time.policy": "adaptive", "time.adaptive.rule": "paper"}))
     out.append(("DT_predictive", {"time.policy": "adaptive", "time.adaptive.rule": "predictive"}))
+    out.append(("DT_predictive_rise0.5", {"time.policy": "adaptive", "time.adaptive.rule": "predictive",
+                                          "time.adaptive.rise_factor": 0.5}))
     out.append(("DT_predictive_stick0.8", {"time.policy": "adaptive", "time.adaptive.rule": "predictive",
                                            "time.adaptive.dt_stick": 0.8}))
     return out
+
+
+def run_timed(runner, scenario, out, name, sets, duration):
+    """One case in its own process; its user CPU time (os.wait4) goes to OUT/NAME/cpu_seconds."""
+    d = os.path.join(out, name)
+    if os.path.exists(os.path.join(d, "summary.json")):
+        return name, 0
+    cmd = [runner, scenario, "--out", d, "--quiet", "--set", f"time.duration={duration}",
+           "--set", "checkpoint.every_model_time=0", "--set", "output.snapshot_interval=0"]
+    for k, v in sets.items():
+        cmd += ["--set", f"{k}={v}"]
+    p = subprocess.Popen(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    _, status, usage = os.wait4(p.pid, 0)
+    rc = os.waitstatus_to_exitcode(status)
+    if rc == 0:
+        with open(os.path.join(d, "cpu_seconds"), "w") as f:
+            f.write(f"{usage.ru_utime}\n")
+    return name, rc
+
+
+def event_shift(s, ref):
+    """Largest |t_start| difference and largest relative drop difference of the events of s
+    against those of ref, paired in order (None if the counts differ)."""
+    a, b = s["events"]["list"], ref["events"]["list"]
+    if len(a) != len(b) or not a:
+        return None, None
+    dt = max(abs(x["t_start"] - y["t_start"]) for x, y in zip(a, b))
+    dd = max(abs((x["mu_peak"] - x["mu_trough"]) / (y["mu_peak"] - y["mu_trough"]) - 1) for x, y in zip(a, b))
+    return dt, dd
 
 
 def main():
@@ -68,13 +100,14 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     todo = cases() if a.study == "methods" else dt_cases()
     import concurrent.futures as cf
+    run = ffv.run_case if a.study == "methods" else run_timed
     with cf.ThreadPoolExecutor(max_workers=a.j) as ex:
-        futs = [ex.submit(ffv.run_case, a.runner, a.scenario, a.out, n, s,
+        futs = [ex.submit(run, a.runner, a.scenario, a.out, n, s,
                           a.e8_duration if n.startswith("E8_") else a.duration) for n, s in todo]
         for f in cf.as_completed(futs):
             name, rc = f.result()
             print(f"{name}: {'ok' if rc == 0 else f'exit {rc}'}", flush=True)
-    rows = []
+    rows, summaries = [], {}
     for name, sets in todo:
         p = os.path.join(a.out, name, "summary.json")
         if not os.path.exists(p):
@@ -86,8 +119,16 @@ def main():
         r["redone_steps"] = s["dt"]["redone_steps"]
         r["ks"] = sets.get("friction.cundall.ks", "")
         r["cpu_s"] = s["run"]["wall_seconds"]
+        cpu = os.path.join(a.out, name, "cpu_seconds")
+        if os.path.exists(cpu):  # the dt study: user CPU time of the run's process
+            r["cpu_s"] = float(open(cpu).read())
         r["mu_h_error"] = abs(r["mu_h"] - r["mu"])
+        summaries[name] = s
         rows.append(r)
+    fine = summaries.get("DT_fixed0.1")  # the reference of the event times and drops
+    for r in rows:
+        if fine and r["case"].startswith("DT_"):
+            r["event_time_shift"], r["event_drop_rel_diff"] = event_shift(summaries[r["case"]], fine)
     ref = next((r for r in rows if r["case"] == "E9_lsm_dt0.02"), None)
     for r in rows:
         if ref and r["case"].startswith("E9_"):
@@ -107,7 +148,8 @@ def main():
         w.writeheader()
         w.writerows(rows)
     for r in rows:
-        print(r["case"], " ".join(f"{k}={r[k]:.3g}" for k in ("cpu_s", "steps", "energy_max_error", "eps_h", "mu_h_error",
+        print(r["case"], " ".join(f"{k}={r[k]:.3g}" for k in ("cpu_s", "steps", "redone_steps", "energy_max_error", "eps_h", "mu_h_error",
+                                                             "event_time_shift", "event_drop_rel_diff",
                                                              "mu_f_mean", "stress_drop_mean") if isinstance(r.get(k), (int, float))),
               f"P_f={r['P_f']:.3g} P_f(paper ref)={r['P_f_paper_ref']:.3g} cpu/lsm={r['cpu_vs_lsm']:.3g}" if "P_f" in r else "")
     import matplotlib
@@ -126,16 +168,19 @@ def main():
     fig.tight_layout()
     fig.savefig(os.path.join(a.out, "accuracy_vs_cpu.png"), dpi=110)
     dt_rows = [r for r in rows if r["case"].startswith("DT_")]
-    if dt_rows:  # the step controllers: energy error and |mu_h - mu| against time
-        fig, axs = plt.subplots(1, 2, figsize=(9, 3.8))
+    if dt_rows:  # the step controllers: energy error, |mu_h - mu|, event times against CPU
+        fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
         for ax, key, label in ((axs[0], "energy_max_error", "energy error"),
-                               (axs[1], "mu_h_error", "|mu_h - mu|")):
+                               (axs[1], "mu_h_error", "|mu_h - mu|"),
+                               (axs[2], "event_time_shift", "largest event-time shift vs fixed 0.1")):
             for r in dt_rows:
+                if not isinstance(r.get(key), (int, float)):
+                    continue
                 ax.loglog(r["cpu_s"], max(r[key], 1e-12), "o")
                 ax.annotate(r["case"][3:], (r["cpu_s"], max(r[key], 1e-12)), fontsize=7)
-            ax.set_xlabel("run time (s, one core)")
+            ax.set_xlabel("CPU time (s, one core)")
             ax.set_ylabel(label)
-        fig.suptitle("Step controllers on the flat fault")
+        fig.suptitle(f"Step controllers: {os.path.basename(a.scenario)}, {a.duration:g} time units")
         fig.tight_layout()
         fig.savefig(os.path.join(a.out, "dt_controllers.png"), dpi=110)
     e8 = [r for r in rows if r["case"].startswith("E8_cundall")]

@@ -30,7 +30,7 @@ void Simulation::book_friction_heat(double h) {
     Ledger& L = s.ledger;
     const double* vx = s.vx.data();
     const double* vz = s.vz.data();
-    const double* response = ws_.response.data();
+    const double* response = response_;
     for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
         const Contact& c = ws_.contacts[k];
         const double f = friction_out_.f[k];
@@ -78,19 +78,18 @@ void Simulation::book_viscous_work(double h, Viscosity viscosity) {
     const double* vz = state_.vz.data();
     const double* vxs = ws_.vx_start.data();
     const double* vzs = ws_.vz_start.data();
-    double* e = ws_.scratch.data();
     const bool implicit = viscosity == Viscosity::implicit;
     const double* vtx = implicit ? vx : vxs;
     const double* vtz = implicit ? vz : vzs;
+    // Plates are driven, not damped (their velocity is prescribed or load-controlled): they
+    // enter the sum as 0.
+    const double* is_free = ws_.is_free.data();
     // nu * h * (...) is (nu * h) * (...): nuh gives the same bits.
     const double nuh = nu * h;
-    parallel_simd_for(m.n, [=](std::int32_t p) {
-        e[p] = nuh * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
+    state_.ledger.E_v += deterministic_sum_of(ws_, m.n, [=](std::int32_t p) {
+        const double e = nuh * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
+        return is_free[p] != 0.0 ? e : 0.0;
     });
-    // Plates are driven, not damped (their velocity is prescribed or load-controlled).
-    for (const auto* plate : {&m.top_plate, &m.bottom_plate})
-        for (std::int32_t p : *plate) e[static_cast<std::size_t>(p)] = 0.0;
-    state_.ledger.E_v += deterministic_sum(ws_, m.n, e);
 }
 
 // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it

@@ -9,7 +9,6 @@
 namespace lsm {
 
 namespace {
-constexpr std::int32_t kBlock = 1024;  // reduction block: fixed, independent of threads
 // Particles with more bonds than this use the plain CSR gather instead of the padded layout
 // (padding every particle to a rare high degree would cost more than it saves).
 constexpr int kMaxPaddedDegree = 8;
@@ -129,29 +128,7 @@ void build_slot_layout(const Model& m, Workspace& ws) {
 }  // namespace
 
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values) {
-    const std::int32_t nblocks = (n + kBlock - 1) / kBlock;
-    ws.partial.resize(static_cast<std::size_t>(nblocks));
-    auto block_sum = [&](std::int32_t b) {
-        // Eight interleaved accumulators: a fixed summation order (same bits for any thread
-        // count) without one long dependency chain.
-        double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-        const std::int32_t begin = b * kBlock, end = std::min(n, (b + 1) * kBlock);
-        std::int32_t p = begin;
-        for (; p + 8 <= end; p += 8)
-            for (int l = 0; l < 8; ++l) acc[l] += values[p + l];
-        for (int l = 0; p < end; ++p, ++l) acc[l] += values[p];
-        ws.partial[static_cast<std::size_t>(b)] =
-            ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
-    };
-    if (n >= kParallelMinItems) {
-#pragma omp parallel for schedule(static)
-        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
-    } else {
-        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
-    }
-    double total = 0.0;
-    for (double v : ws.partial) total += v;
-    return total;
+    return deterministic_sum_of(ws, n, [=](std::int32_t p) { return values[p]; });
 }
 
 double max_of(std::int32_t n, const double* values) {

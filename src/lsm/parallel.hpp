@@ -2,6 +2,7 @@
 // and a sum whose bits do not depend on the thread count.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 
 #include "lsm/workspace.hpp"
@@ -33,9 +34,40 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
     }
 }
 
-// Sum of values[p] over p in [0, n) in fixed blocks: the same bits for any thread count
-// (forces.cpp).
+// Sum of value(p) over p in [0, n) in fixed blocks of kSumBlock, each summed in eight
+// interleaved accumulators: a fixed summation order (the same bits for any thread count)
+// without one long dependency chain. `value` is computed where it is summed (no array
+// written and read back); it must be a pure function of p.
+inline constexpr std::int32_t kSumBlock = 1024;
+template <class Value>
+double deterministic_sum_of(Workspace& ws, std::int32_t n, Value value);
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values);
+
+template <class Value>
+double deterministic_sum_of(Workspace& ws, std::int32_t n, Value value) {
+    const std::int32_t nblocks = (n + kSumBlock - 1) / kSumBlock;
+    ws.partial.resize(static_cast<std::size_t>(nblocks));
+    double* partial = ws.partial.data();
+    auto block_sum = [=](std::int32_t b) {
+        double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+        const std::int32_t begin = b * kSumBlock, end = std::min(n, (b + 1) * kSumBlock);
+        std::int32_t p = begin;
+        for (; p + 8 <= end; p += 8)
+            for (int l = 0; l < 8; ++l) acc[l] += value(p + l);
+        for (int l = 0; p < end; ++p, ++l) acc[l] += value(p);
+        partial[b] =
+            ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+    };
+    if (n >= kParallelMinItems) {
+#pragma omp parallel for schedule(static)
+        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
+    } else {
+        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
+    }
+    double total = 0.0;
+    for (std::int32_t b = 0; b < nblocks; ++b) total += partial[b];
+    return total;
+}
 
 // Largest of values[p] >= 0 over p in [0, n) (0 for n = 0), in eight lanes (vectorised; a max
 // is exact, so the result does not depend on the order).

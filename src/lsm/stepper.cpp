@@ -1,6 +1,7 @@
 #include "lsm/stepper.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -53,6 +54,7 @@ void Simulation::set_state(State s) {
     for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch,
                     &ws_.v2_free})
         v->assign(n, 0.0);
+    ws_.response_damp = std::numeric_limits<double>::quiet_NaN();  // response to be written
     ws_.is_free.resize(n);
     for (std::size_t p = 0; p < n; ++p)
         ws_.is_free[p] = model_.kind[p] == ParticleKind::free ? 1.0 : 0.0;
@@ -264,14 +266,27 @@ void Simulation::free_kick(double h, Viscosity viscosity) {
     const double nu = m.viscosity();
     const double* fx = ws_.fx.data();
     const double* fz = ws_.fz.data();
-    double* response = ws_.response.data();  // dv per unit impulse: damp, 0 on plates
+    // The response (dv per unit impulse: damp, 0 on plates) of this half kick: the free-particle
+    // mask itself when damp is 1 (the explicit half), else an array rewritten only when damp
+    // changes (the implicit half of a step as long as the previous: most steps).
+    if (!implicit) {
+        response_ = ws_.is_free.data();
+    } else {
+        if (!(std::bit_cast<std::uint64_t>(damp) ==
+              std::bit_cast<std::uint64_t>(ws_.response_damp))) {
+            const double* is_free = ws_.is_free.data();
+            double* r = ws_.response.data();
+            parallel_simd_for(m.n, [=](std::int32_t p) { r[p] = is_free[p] != 0.0 ? damp : 0.0; });
+            ws_.response_damp = damp;
+        }
+        response_ = ws_.response.data();
+    }
     if (implicit) {
         parallel_simd_for(m.n, [&](std::int32_t p) {
             vxs_w[p] = vx[p];
             vzs_w[p] = vz[p];
             vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
             vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
-            response[p] = damp;
         });
     } else {
         parallel_simd_for(m.n, [&](std::int32_t p) {
@@ -279,7 +294,6 @@ void Simulation::free_kick(double h, Viscosity viscosity) {
             vzs_w[p] = vz[p];
             vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
             vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
-            response[p] = damp;
         });
     }
 }
@@ -293,8 +307,7 @@ void Simulation::plate_kick(double h, double a_top, double a_bottom) {
         for (std::int32_t p : plate) {
             const auto q = static_cast<std::size_t>(p);
             vx[q] = ws_.vx_start[q];
-            vz[q] = ws_.vz_start[q] + h * a;
-            ws_.response[q] = 0.0;
+            vz[q] = ws_.vz_start[q] + h * a;  // (response 0 here: free_kick's response_)
         }
     };
     kick_plate(model_.top_plate, a_top);
@@ -311,7 +324,7 @@ void Simulation::solve_friction(double h) {
     hs.vz_start = ws_.vz_start.data();
     hs.vx_free = s.vx.data();
     hs.vz_free = s.vz.data();
-    hs.response = ws_.response.data();
+    hs.response = response_;
     const auto t0 = std::chrono::steady_clock::now();
     friction_->solve(model_, ws_.contacts, hs, s.pairs, s.friction, friction_out_);
     ws_.friction_seconds +=
@@ -327,7 +340,7 @@ void Simulation::solve_friction(double h) {
 void Simulation::apply_friction(double h) {
     double* vx = state_.vx.data();
     double* vz = state_.vz.data();
-    const double* response = ws_.response.data();
+    const double* response = response_;
     for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
         const Contact& c = ws_.contacts[k];
         const double f = friction_out_.f[k];

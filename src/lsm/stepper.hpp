@@ -137,8 +137,9 @@ class Simulation {
     // small copies taken at every step in both modes.
     DtRecord start_dt_;
     FrictionCounters start_friction_;
-    bool forces_valid_ = false;  // Workspace forces/contacts belong to the current State
-    double E_p_ = 0.0;           // potential energy at the current positions (bonds as of now)
+    bool forces_valid_ = false;         // Workspace forces/contacts belong to the current State
+    const double* response_ = nullptr;  // the response c of the half kick under way (free_kick)
+    double E_p_ = 0.0;  // potential energy at the current positions (bonds as of now)
     // The drive of the step under way, all functions of the model time (drive_for_step):
     // F_n at the step's start and end (Eq. 92), |V| (model units) for E_th (Eq. 96).
     double fn_start_ = 0.0, fn_end_ = 0.0, drive_speed_ = 0.0;

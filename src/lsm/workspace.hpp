@@ -61,7 +61,9 @@ struct Workspace {
     std::vector<Contact> contacts;  // sorted by (i, j)
 
     // Friction of the current half step: response c per particle.
-    std::vector<double> response;
+    std::vector<double>
+        response;                // of the implicit half kick (damp on free particles, 0 on plates)
+    double response_damp = 0.0;  // the damp `response` holds (NaN: not written yet)
     // Per-particle scratch values for deterministic reductions (energies).
     std::vector<double> scratch;
     std::vector<double> v2_free;  // |v|^2 of free particles, 0 elsewhere (the |v|max of Eq. 98)
