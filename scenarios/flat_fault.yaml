@@ -1,7 +1,8 @@
 # The paper's flat-fault experiment (Place & Mora 1999, Figs. 8-10; docs/MODEL.md, E1): two elastic
 # blocks of 64 x 32 particles, flat fault (a row boundary), periodic along x, rigid plates
 # pressed with 300 MPa and dragged at +-0.00024 Vp, intrinsic friction mu = 0.8 solved with
-# the paper's lsm method, with the paper's adaptive time step. The default duration runs in
+# the paper's lsm method, with an adaptive time step (Eqs. 98-100, the predictive rule: see
+# time.adaptive below). The default duration runs in
 # about a minute on one core and covers the elastic loading and about 50 stick-slip cycles
 # (one per ~2000 time units).
 # Longer runs: --set time.duration=250000 (the paper's run length).
@@ -35,6 +36,10 @@ time:
     K_prime: 0.001   # 4 V: the step tends to dt0 K'/|v|max
     gamma1: 0.1
     gamma2: 0.9
+    # Eqs. 98-100 with the step predicted from the trend of |v|max instead of halved and redone
+    # (docs/MODEL.md, "Adaptive time step"): the paper's energy error at ~35 % less CPU, the
+    # same events (docs/VALIDATION.md section 7). The paper's own rule: rule: paper.
+    rule: predictive
 output:
   sample_interval: 10
   snapshot_interval: 2000   # ParaView: open snapshots.xdmf

@@ -2,7 +2,8 @@
 # particles, two unbreakable elastic blocks with a gouge layer of grains between them. Grains
 # of 3, 4, 7 and 10 particles, their numbers inversely proportional to their sizes, bonded
 # strongly inside (r_break 1.5). Normal stress 150 MPa, plates dragged at +-0.00024 Vp,
-# mu = 0.42 solved with the lsm method and the paper's adaptive step.
+# mu = 0.42 solved with the lsm method and an adaptive step (the predictive rule: the paper's
+# Eqs. 98-100 without its redone steps, docs/VALIDATION.md section 7; rule: paper for the paper's).
 # Between grains the paper says both "grains which are not bonded mutually" (set-up) and
 # "r_break = 1.04 between grains" (Fig. 14). We take the first: bonded at 1.04 the layer is an
 # intact solid that loads to mu_f ~ 16 over 19,000 time units before it first breaks
@@ -36,6 +37,7 @@ friction:
 time:
   policy: adaptive
   dt: 0.2
+  adaptive: {rule: predictive}
   duration: 20000     # ~6 minutes on one core
 output:
   sample_interval: 10

@@ -15,7 +15,7 @@ material:
   r_break: {block: unbreakable, grain: 1.5, between_grains: unbonded, gouge_block: unbonded}
 loading: {sigma_n_mpa: 150, plate_speed_vp: 0.00024}
 friction: {method: lsm}
-time: {policy: adaptive, dt: 0.2, duration: 10000}
+time: {policy: adaptive, dt: 0.2, duration: 10000, adaptive: {rule: predictive}}  # as gouge.yaml
 output: {sample_interval: 10}
 sweep:
   mode: cartesian

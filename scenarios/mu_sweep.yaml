@@ -8,7 +8,7 @@ geometry: {nx: 64, block_rows: 32}
 material: {viscosity: 0.064, r_break: {block: 1.1}}
 loading: {sigma_n_mpa: 300, plate_speed_vp: 0.00024}
 friction: {method: lsm}
-time: {policy: adaptive, dt: 0.2, duration: 20000}
+time: {policy: adaptive, dt: 0.2, duration: 20000, adaptive: {rule: predictive}}  # as flat_fault.yaml
 output: {sample_interval: 10}
 sweep:
   mode: cartesian

@@ -123,12 +123,28 @@ class StepLimit(unittest.TestCase):
         self.assertTrue(any("step_limit_margin = 0.02" in x for x in self.warnings(out)))
 
     def test_adaptive_dt_max_is_checked_too(self):
-        rc, err, out = self.run_case("adaptive_within", "time.adaptive.dt_max=0.812")
+        # The paper's rule, whose largest step is dt_max (the predictive rule's is dt_stick,
+        # which must be >= dt_max: checked the same way, below).
+        rc, err, out = self.run_case("adaptive_within", "time.adaptive.rule=paper",
+                                     "time.adaptive.dt_max=0.812")
         self.assertEqual(rc, 0, err)
         self.assertTrue(any(x.startswith("time.adaptive.dt_max = 0.812 ") for x in self.warnings(out)))
-        rc, err, out = self.run_case("adaptive_above", "time.adaptive.dt_max=0.81645")
+        rc, err, out = self.run_case("adaptive_above", "time.adaptive.rule=paper",
+                                     "time.adaptive.dt_max=0.81645")
         self.assertEqual(rc, 2, err)
         self.assertIn("time.adaptive.dt_max", err)
+        self.assertFalse(os.path.exists(out))
+
+    def test_predictive_dt_stick_is_checked_too(self):
+        # The predictive rule's stick step (the largest it takes) against the same limit.
+        rc, err, out = self.run_case("stick_within", "time.adaptive.rule=predictive",
+                                     "time.adaptive.dt_stick=0.812")
+        self.assertEqual(rc, 0, err)
+        self.assertTrue(any(x.startswith("time.adaptive.dt_stick = 0.812 ") for x in self.warnings(out)))
+        rc, err, out = self.run_case("stick_above", "time.adaptive.rule=predictive",
+                                     "time.adaptive.dt_stick=0.81645")
+        self.assertEqual(rc, 2, err)
+        self.assertIn("time.adaptive.dt_stick", err)
         self.assertFalse(os.path.exists(out))
 
     def test_allow_unstable_dt_turns_the_refusal_into_a_warning(self):
