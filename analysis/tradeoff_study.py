@@ -17,6 +17,7 @@ import csv
 import json
 import math
 import os
+import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -67,7 +68,7 @@ def run_timed(runner, scenario, out, name, sets, duration):
         cmd += ["--set", f"{k}={v}"]
     p = subprocess.Popen(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"))
     _, status, usage = os.wait4(p.pid, 0)
-    rc = os.waitstatus_to_exitcode(status)
+    rc = p.returncode = os.waitstatus_to_exitcode(status)
     if rc == 0:
         with open(os.path.join(d, "cpu_seconds"), "w") as f:
             f.write(f"{usage.ru_utime}\n")
