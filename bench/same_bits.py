@@ -8,6 +8,12 @@ Runs both on a set of short scenarios that reach every code path a speed change 
 bonds, nu = 0, 1 and 2 threads) and compares the final state digest (SHA-256 of every State
 field) of each. The golden tests allow 1e-9 relative; this check allows nothing.
 Exit code 0 when every digest agrees.
+
+    /usr/bin/python3 bench/same_bits.py --common-fields REFERENCE_RUNNER [NEW_RUNNER]
+
+For a change of the State layout (a field added: every digest differs): compares instead the
+final checkpoints' /state fields that both runners write, byte for byte, and lists the fields
+only one of them has.
 """
 import json
 import os
@@ -50,20 +56,48 @@ def digest(runner, sets, threads, out):
         return json.load(f)["state_digest"]
 
 
+def state_fields(out):
+    """The /state datasets of the run's last checkpoint, as bytes by name."""
+    import glob
+    import h5py
+    last = sorted(glob.glob(os.path.join(out, "checkpoints", "ckpt_*.h5")))[-1]
+    with h5py.File(last, "r") as f:
+        return {name: f["state"][name][()].tobytes() for name in f["state"]}
+
+
+def common_fields(ref_out, new_out):
+    """'same' when every /state field both checkpoints hold agrees byte for byte."""
+    a, b = state_fields(ref_out), state_fields(new_out)
+    differ = sorted(k for k in a.keys() & b.keys() if a[k] != b[k])
+    only = sorted(a.keys() ^ b.keys())
+    note = " (only in one: %s)" % ", ".join(only) if only else ""
+    return ("same" if not differ else "DIFFERENT: " + ", ".join(differ)) + note, bool(differ)
+
+
 def main():
-    ref = sys.argv[1]
-    new = sys.argv[2] if len(sys.argv) > 2 else os.path.join(ROOT, "build", "lsm-runner")
+    args = sys.argv[1:]
+    fields = "--common-fields" in args
+    args = [a for a in args if a != "--common-fields"]
+    ref = args[0]
+    new = args[1] if len(args) > 1 else os.path.join(ROOT, "build", "lsm-runner")
     bad = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name, sets in CASES.items():
             a = digest(ref, sets, 1, os.path.join(tmp, name + ".ref"))
             row = [name, a[:16]]
             for threads in (1, 2):
-                b = digest(new, sets, threads, os.path.join(tmp, "%s.%d" % (name, threads)))
-                row.append("same" if a == b else "DIFFERENT")
-                bad += a != b
+                out = os.path.join(tmp, "%s.%d" % (name, threads))
+                b = digest(new, sets, threads, out)
+                if fields:
+                    verdict, differs = common_fields(os.path.join(tmp, name + ".ref"), out)
+                    row.append(verdict)
+                    bad += differs
+                else:
+                    row.append("same" if a == b else "DIFFERENT")
+                    bad += a != b
             print("%-28s %s  1 thread: %-9s 2 threads: %s" % tuple(row))
-    print("all digests agree" if not bad else "%d digests differ" % bad)
+    what = "common State fields" if fields else "digests"
+    print(("all %s agree" % what) if not bad else "%d runs differ (%s)" % (bad, what))
     return 1 if bad else 0
 
 

@@ -38,7 +38,7 @@ namespace py = pybind11;
 namespace {
 
 // The dictionaries below name every field of these structs; a new field must be added here.
-static_assert(lsm::kStateLayoutVersion == 8, "State changed: update the Python bindings' fields");
+static_assert(lsm::kStateLayoutVersion == 9, "State changed: update the Python bindings' fields");
 static_assert(lsm::io::kCheckpointFormatVersion == 3, "checkpoint changed: update the bindings");
 
 // lsm-runner's --threads range.
@@ -695,6 +695,7 @@ py::dict open_checkpoint(py::handle path_like) {
     st["friction"] = friction_dict(s.friction);
     st["dt"] = dt_dict(s.dt);
     st["ledger"] = ledger_dict(s.ledger);
+    st["top_plate_shift"] = s.top_plate_shift;
     out["state"] = st;
 
     lsm::io::RunProgress& p = c.progress;

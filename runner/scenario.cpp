@@ -4,6 +4,7 @@
 #include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
@@ -330,6 +331,39 @@ void check_schedule(const json& r, const std::map<std::string, Location>& locati
     }
 }
 
+// The machine spring (loading.machine_stiffness_mpa_per_r0) adds K (model units, Eq. 92) to the
+// stiffness each top plate particle feels: the plate row's highest frequency is at most
+// sqrt(6 + K) (the lattice's sqrt(6), docs/MODEL.md "Units and interactions", plus the
+// spring), so velocity Verlet needs every step below 2/sqrt(6 + K).
+void check_machine(const json& r, const std::map<std::string, Location>& locations,
+                   const std::string& source, std::vector<ScenarioError>& errors) {
+    const json& l = r["loading"];
+    const json& k = l["machine_stiffness_mpa_per_r0"];
+    if (!k.is_number() || r["time"]["allow_unstable_dt"].get<bool>()) return;
+    const double K = lsm::normal_force_from_mpa(k.get<double>(), l["rho_kg_m3"].get<double>(),
+                                                l["vp_km_s"].get<double>());
+    const json& t = r["time"];
+    const json& a = t["adaptive"];
+    double largest = t["dt"].get<double>();
+    if (t["policy"] == "adaptive") {
+        largest = std::max(largest, a["dt_max"].get<double>());
+        if (a["rule"] == "predictive") largest = std::max(largest, a["dt_stick"].get<double>());
+    }
+    const double limit = 2.0 / std::sqrt(6.0 + K);
+    if (largest < limit) return;
+    const std::string key = "loading.machine_stiffness_mpa_per_r0";
+    errors.emplace_back(nearest_location(locations, source, key), key,
+                        format_number(k.get<double>()) + " MPa/r0 (" + format_number(K) +
+                            " in model units, Eq. 92) makes the top plate vibrate too fast for "
+                            "the largest step " +
+                            format_number(largest) +
+                            ": velocity Verlet needs a step below "
+                            "2/sqrt(6 + K) = " +
+                            format_number(limit) +
+                            "; use a softer spring or a smaller step, or set "
+                            "time.allow_unstable_dt to run it anyway");
+}
+
 // Appends every error it finds to `errors`.
 void check_semantics(const json& r, const std::map<std::string, Location>& locations,
                      const std::string& source, std::vector<ScenarioError>& errors) {
@@ -384,6 +418,7 @@ void check_semantics(const json& r, const std::map<std::string, Location>& locat
                 "Verlet is unstable above it), got " +
                     format_number(dt) + "; set time.allow_unstable_dt to run it anyway");
     }
+    check_machine(r, locations, source, errors);
     // The adaptive step's bounds must be ordered (Eq. 98): dt_min <= dt0 <= dt_max.
     const json& a = r["time"]["adaptive"];
     const double dt_min = a["dt_min"].get<double>(), dt0 = a["dt0"].get<double>(),
@@ -508,6 +543,22 @@ Binding break_binding(std::string path, Access access) {
     return b;
 }
 
+// loading.machine_stiffness_mpa_per_r0: a number of MPa/r0, or "rigid" for kRigidMachine (no
+// spring: the prescribed plate motion).
+Binding machine_binding() {
+    Binding b;
+    b.path = "loading.machine_stiffness_mpa_per_r0";
+    b.set = [](ScenarioValues& p, const json& v) {
+        p.params.loading.machine_stiffness_mpa_per_r0 =
+            v.is_string() ? lsm::kRigidMachine : v.get<double>();
+    };
+    b.get = [](const ScenarioValues& p) {
+        const double k = p.params.loading.machine_stiffness_mpa_per_r0;
+        return std::isinf(k) ? json("rigid") : json(k);
+    };
+    return b;
+}
+
 // loading.schedule: segments as objects, a key left out (kInherit, NaN) absent both ways.
 Binding schedule_binding() {
     Binding b;
@@ -601,6 +652,7 @@ std::vector<Binding> make_bindings() {
     t.push_back(schedule_binding());
     t.push_back(number_binding(
         "loading.schedule_ramp", [](auto& v) -> auto& { return v.params.loading.schedule_ramp; }));
+    t.push_back(machine_binding());
     t.push_back(enum_binding("loading.normal_load_mode",
                              [](auto& v) -> auto& { return v.params.loading.mode; },
                              {LoadMode::independent, LoadMode::symmetric}));

@@ -20,6 +20,7 @@ void Simulation::book_initial_energy() {
             0.5 * model_.mass * (state_.vx[q] * state_.vx[q] + state_.vz[q] * state_.vz[q]);
     }
     state_.ledger.E0 = deterministic_sum(ws_, model_.n, ws_.scratch.data()) + E_p_;
+    if (model_.compliant_machine()) state_.ledger.E0 += spring_energy();
 }
 
 // Heat of each touching pair over the half step (Eq. 76 in mid-point form), where it is made
@@ -95,25 +96,30 @@ void Simulation::book_viscous_work(double h, Viscosity viscosity) {
 
 // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it
 // cancels the horizontal force to hold +-V and leaves the load-controlled vertical motion).
-void Simulation::book_plate_work(double h, double a_top, double a_bottom) {
+// With a machine spring nothing holds the top plate in x (the block's force and the spring's
+// move it, and the spring's energy is potential): the drive's work there is the load point's,
+// the spring force K e on each particle times the load point's speed (docs/MODEL.md,
+// "Machine stiffness").
+void Simulation::book_plate_work(double h, const PlateAccel& a) {
     const Model& m = model_;
     Ledger& L = state_.ledger;
     const double* vx = state_.vx.data();
     const double* vz = state_.vz.data();
     const double* vxs = ws_.vx_start.data();
     const double* vzs = ws_.vz_start.data();
-    auto plate_work = [&](const std::vector<std::int32_t>& plate, double a, double& W_normal) {
+    auto plate_work = [&](const std::vector<std::int32_t>& plate, double az, bool spring,
+                          double& W_normal) {
         double wh = 0.0, wn = 0.0;
         for (std::int32_t p : plate) {
             const auto q = static_cast<std::size_t>(p);
-            wh += -ws_.fx[q] * 0.5 * (vxs[q] + vx[q]);
-            wn += (m.mass * a - ws_.fz[q]) * 0.5 * (vzs[q] + vz[q]);
+            wh += spring ? a.spring * a.load_speed : -ws_.fx[q] * 0.5 * (vxs[q] + vx[q]);
+            wn += (m.mass * az - ws_.fz[q]) * 0.5 * (vzs[q] + vz[q]);
         }
         L.W_H += h * wh;
         W_normal += h * wn;
     };
-    plate_work(m.top_plate, a_top, L.W_top);
-    plate_work(m.bottom_plate, a_bottom, L.W_bottom);
+    plate_work(m.top_plate, a.top, m.compliant_machine(), L.W_top);
+    plate_work(m.bottom_plate, a.bottom, false, L.W_bottom);
 }
 
 // E_th = integral of mu N v_rel dt, N = n_x * (mean normal force per plate particle),
@@ -166,7 +172,8 @@ void Simulation::observe_and_book(double dt) {
     obs_.time = s.time;
     obs_.dt = dt;
     obs_.E_ke = deterministic_sum(ws_, m.n, e);
-    obs_.E_p = E_p_;
+    obs_.E_p = E_p_;                                         // Eq. 69
+    if (m.compliant_machine()) obs_.E_p += spring_energy();  // and the spring's 1/2 K e^2
     obs_.vmax = std::sqrt(vmax2);
     obs_.contacts = static_cast<std::int32_t>(ws_.contacts.size());
 

@@ -63,6 +63,10 @@ void set_material(Model& m, const Params& p) {
     m.plate_speed = start.plate_speed_vp * model_vp();
     m.smallest_load_ratio =
         p.loading.schedule.empty() ? 1.0 : smallest_sigma_n_mpa(p.loading) / start.sigma_n_mpa;
+    m.machine_stiffness = p.loading.machine_stiffness_mpa_per_r0 < kRigidMachine
+                              ? normal_force_from_mpa(p.loading.machine_stiffness_mpa_per_r0,
+                                                      p.loading.rho_kg_m3, p.loading.vp_km_s)
+                              : kRigidMachine;
     const BreakClasses& rb = p.material.r_break;
     m.r_break_of_class = {rb.block, rb.grain, rb.between_grains, rb.gouge_block};
 }

@@ -76,6 +76,11 @@ struct Model {
     // Smallest sigma_n of the loading schedule over its first (exactly 1 without one): scales
     // the loaded rule's threshold (normal_load_reached).
     double smallest_load_ratio = 1.0;
+    // Machine spring (docs/MODEL.md, "Machine stiffness"): force per top plate particle per r0
+    // of extension, model units (loading.machine_stiffness_mpa_per_r0 by Eq. 92); +infinity:
+    // none, the top plate's x motion is prescribed.
+    double machine_stiffness = kRigidMachine;
+    bool compliant_machine() const { return machine_stiffness < kRigidMachine; }
 
     // Material, model units (k = M = r0 = 1).
     double k = 1.0;

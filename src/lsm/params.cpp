@@ -66,6 +66,30 @@ LoadAt load_at(const LoadingParams& l, double t) {
     return a;
 }
 
+double load_point_displacement(const LoadingParams& l, double t) {
+    if (l.schedule.empty()) return l.plate_speed_vp * t;
+    // Segment by segment (as load_at walks them): within segment i >= 1, V goes linearly from
+    // the previous values to its own over the ramp, then holds; the last one lasts for ever.
+    SegmentValues cur{l.plate_speed_vp, l.sigma_n_mpa}, prev = cur;
+    double u = 0.0, start = 0.0;
+    for (std::size_t i = 0; i < l.schedule.size() && start < t; ++i) {
+        prev = cur;
+        const LoadSegment& g = l.schedule[i];
+        if (!std::isnan(g.plate_speed_vp)) cur.v = g.plate_speed_vp;
+        const bool last = i + 1 == l.schedule.size();
+        const double end = last ? t : std::min(t, start + g.duration);
+        double len = end - start;  // of this segment before t
+        if (i > 0 && l.schedule_ramp > 0.0) {
+            const double a = std::min(len, l.schedule_ramp);  // the part of the ramp before t
+            u += a * prev.v + (cur.v - prev.v) * a * a / (2.0 * l.schedule_ramp);
+            len -= a;
+        }
+        u += len * cur.v;
+        start += g.duration;
+    }
+    return u;
+}
+
 LoadAt segment_load(const LoadingParams& l, std::size_t k) {
     const SegmentValues v = values_of(l, k);
     LoadAt a{v.v, v.sigma, static_cast<int>(k), 1.0};

@@ -103,7 +103,17 @@ struct LoadingParams {
     std::vector<LoadSegment> schedule;
     double schedule_ramp = 0.0;  // model time over which V and sigma_n go linearly from one
                                  // segment's values to the next's, from the boundary on
+    // Machine stiffness (docs/MODEL.md, "Machine stiffness"): the top plate driven horizontally
+    // through a spring from a load point moving at the plate speed V(t), instead of moving at
+    // V itself. Shear stress on the plate per unit extension of the spring, MPa per r0,
+    // converted like sigma_n by Eq. 92 into force per plate particle per r0; comparable with
+    // the spring-slider critical stiffness k_c = sigma_n (b - a) / D_c. kRigidMachine
+    // (+infinity, "rigid"): no spring, the plate moves at the prescribed V (Fig. 6).
+    double machine_stiffness_mpa_per_r0 = std::numeric_limits<double>::infinity();
 };
+
+// machine_stiffness_mpa_per_r0 meaning "no spring": the top plate's x motion is prescribed.
+inline constexpr double kRigidMachine = std::numeric_limits<double>::infinity();
 
 // The loading at model time t (a pure function of t and the schedule, so nothing of it needs
 // checkpointing): the plate speed V (fraction of model Vp, signed) and sigma_n (MPa).
@@ -115,6 +125,10 @@ struct LoadAt {
                              // sense in which mu_f, slip and events are measured
 };
 LoadAt load_at(const LoadingParams& l, double t);
+// Displacement of the load point at model time t: the integral of V from 0 to t, exact for the
+// piecewise-linear V(t) of load_at (fraction of model Vp times model time; times model_vp():
+// r0). A pure function of t, like load_at.
+double load_point_displacement(const LoadingParams& l, double t);
 // Start time of segment k of the schedule (k = size(): its end), model time; the durations
 // summed in order.
 double segment_start(const LoadingParams& l, std::size_t k);

@@ -125,10 +125,14 @@ struct State {
     FrictionCounters friction;
     DtRecord dt;
     Ledger ledger;
+    // The top plate's x displacement since t = 0, not wrapped (the sum of the drift's dt v_x),
+    // r0: with a machine spring, its extension is the load point's displacement minus this
+    // (docs/MODEL.md, "Machine stiffness"); x alone, wrapped into [0, length_x), cannot tell.
+    double top_plate_shift = 0.0;
 };
 
 // Bump when a field is added, removed or changes meaning (checkpoint format version).
-inline constexpr int kStateLayoutVersion = 8;  // 8: DtRecord::quiet_time
+inline constexpr int kStateLayoutVersion = 9;  // 9: State::top_plate_shift
 static_assert(sizeof(Ledger) == 18 * 8, "Ledger changed: bump kStateLayoutVersion");
 static_assert(sizeof(FrictionCounters) == (24 + FrictionCounters::kComponentBins) * 8,
               "FrictionCounters changed: bump kStateLayoutVersion");
@@ -157,6 +161,7 @@ void for_each_state_field(State& s, V&& v) {
     v.scalar("friction_counters", s.friction);
     v.scalar("dt_record", s.dt);
     v.scalar("ledger", s.ledger);
+    v.scalar("top_plate_shift", s.top_plate_shift);
 }
 
 }  // namespace lsm

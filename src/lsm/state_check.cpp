@@ -106,6 +106,7 @@ std::string state_mismatch(const Model& m, const State& s) {
     if (!std::isfinite(d.gamma_memory) || d.gamma_memory < 0.0 || !std::isfinite(d.vmax_prev) ||
         d.vmax_prev < 0.0 || !std::isfinite(d.quiet_time) || d.quiet_time < 0.0)
         return "the adaptive time-step memory is negative or not finite";
+    if (!std::isfinite(s.top_plate_shift)) return "the top plate's displacement is not finite";
     const Ledger& L = s.ledger;
     for (double e :
          {L.E0, L.E_f, L.E_v, L.E_h, L.E_h_neg, L.E_th, L.W_H, L.W_top, L.W_bottom, L.max_abs_W,

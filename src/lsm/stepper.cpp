@@ -40,9 +40,28 @@ void Simulation::drive_for_step(double t, double dt) {
             vx = speed;
         }
     };
-    set_row(model_.top_plate, v);
+    if (!model_.compliant_machine()) set_row(model_.top_plate, v);  // else: the spring drives it
     set_row(model_.bottom_plate, -v);
     if (dE != 0.0) state_.ledger.W_H += dE;
+}
+
+// The machine spring over [t, t + dt]: the load point's displacement and speed at both ends
+// (pure functions of t, lsm::load_point_displacement and load_at), for the two half kicks.
+void Simulation::machine_for_step(double t, double dt) {
+    const LoadingParams& l = model_.params.loading;
+    load_start_ = load_point_displacement(l, t) * model_vp();
+    load_end_ = load_point_displacement(l, t + dt) * model_vp();
+    load_speed_start_ = load_at(l, t).plate_speed_vp * model_vp();
+    load_speed_end_ = load_at(l, t + dt).plate_speed_vp * model_vp();
+}
+
+// 1/2 K e^2 over the top plate row: n_x particles, each pulled by K e (docs/MODEL.md,
+// "Machine stiffness"); 0 without a spring.
+double Simulation::spring_energy() const {
+    if (!model_.compliant_machine() || model_.top_plate.empty()) return 0.0;
+    const double u = load_point_displacement(model_.params.loading, state_.time) * model_vp();
+    const double e = spring_extension(u);
+    return 0.5 * static_cast<double>(model_.top_plate.size()) * model_.machine_stiffness * e * e;
 }
 
 void Simulation::set_state(State s) {
@@ -93,15 +112,17 @@ void Simulation::step() {
     int redos = 0;
     if (adaptive) take_return_point();
     const bool scheduled = !model_.params.loading.schedule.empty();
+    const bool compliant = model_.compliant_machine();
     for (;;) {
-        if (scheduled) drive_for_step(state_.time, dt);  // V, F_n of this step
-        book_theoretical_heat(0.5 * dt);                 // E_th over [t, t + dt/2] with N(t)
-        kick(0.5 * dt, Viscosity::explicit_);            // v(t + dt/2), Table V second half
-        drift(dt);                                       // x(t + dt) = x(t) + dt v(t + dt/2)
-        book_fault_slip(dt);                             // the faces' relative displacement
-        forces_at_current_positions();                   // F_I(t + dt-)
-        kick(0.5 * dt, Viscosity::implicit);             // v(t + dt): Tables I, IV
-        break_bonds();                                   // Eq. 2 at t + dt: E_f, F_I(t + dt+)
+        if (scheduled) drive_for_step(state_.time, dt);    // V, F_n of this step
+        if (compliant) machine_for_step(state_.time, dt);  // the load point's motion
+        book_theoretical_heat(0.5 * dt);                   // E_th over [t, t + dt/2] with N(t)
+        kick(0.5 * dt, Viscosity::explicit_);              // v(t + dt/2), Table V second half
+        drift(dt);                                         // x(t + dt) = x(t) + dt v(t + dt/2)
+        book_fault_slip(dt);                               // the faces' relative displacement
+        forces_at_current_positions();                     // F_I(t + dt-)
+        kick(0.5 * dt, Viscosity::implicit);               // v(t + dt): Tables I, IV
+        break_bonds();                                     // Eq. 2 at t + dt: E_f, F_I(t + dt+)
         state_.time += dt;
         observe_and_book(dt);             // ledger, mu_f, energy error at t + dt
         book_theoretical_heat(0.5 * dt);  // E_th over [t + dt/2, t + dt]
@@ -211,19 +232,29 @@ Simulation::PlateForces Simulation::plate_forces() const {
     return f;
 }
 
-void Simulation::plate_accelerations(double fn, double& a_top, double& a_bottom) const {
-    a_top = a_bottom = 0.0;
-    if (model_.top_plate.empty() || model_.bottom_plate.empty()) return;
+// With a machine spring the top plate row is also one rigid body in x: M a = F_bar1.x + K e,
+// e the spring's extension at the kick's instant (the load point at t for the half step
+// leaving t, at t + dt for the one arriving there; the plate at the current positions).
+Simulation::PlateAccel Simulation::plate_accelerations(double fn, Viscosity viscosity) const {
+    PlateAccel a;
+    if (model_.top_plate.empty() || model_.bottom_plate.empty()) return a;
     const PlateForces pf = plate_forces();
     const double f1 = pf.z1, f2 = pf.z2;
     if (model_.params.loading.mode == LoadMode::independent) {
-        a_top = (f1 - fn) / model_.mass;
-        a_bottom = (f2 + fn) / model_.mass;
+        a.top = (f1 - fn) / model_.mass;
+        a.bottom = (f2 + fn) / model_.mass;
     } else {
         const double dF = fn - 0.5 * (f1 - f2);
-        a_top = -dF / model_.mass;
-        a_bottom = dF / model_.mass;
+        a.top = -dF / model_.mass;
+        a.bottom = dF / model_.mass;
     }
+    if (model_.compliant_machine()) {
+        const bool leaving = viscosity == Viscosity::explicit_;
+        a.spring = model_.machine_stiffness * spring_extension(leaving ? load_start_ : load_end_);
+        a.load_speed = leaving ? load_speed_start_ : load_speed_end_;
+        a.top_x = (pf.x1 + a.spring) / model_.mass;
+    }
+    return a;
 }
 
 // One half kick of length h (Table V): frictionless velocities, the plates, then friction on
@@ -233,19 +264,19 @@ void Simulation::plate_accelerations(double fn, double& a_top, double& a_bottom)
 // exactly, so the energy error measures only the integrator's potential-energy quadrature
 // (Eqs. 72-73, 76-77, 79-80 in this form).
 void Simulation::kick(double h, Viscosity viscosity) {
-    double a_top = 0.0, a_bottom = 0.0;
     // F_n (Eq. 92) at the kick's instant: t for the half step leaving t, t + dt for the other.
-    plate_accelerations(viscosity == Viscosity::explicit_ ? fn_start_ : fn_end_, a_top, a_bottom);
-    free_kick(h, viscosity);         // v_end without friction, v_start kept
-    plate_kick(h, a_top, a_bottom);  // plates: x prescribed, z load-controlled
+    const PlateAccel a =
+        plate_accelerations(viscosity == Viscosity::explicit_ ? fn_start_ : fn_end_, viscosity);
+    free_kick(h, viscosity);  // v_end without friction, v_start kept
+    plate_kick(h, a);         // plates: x prescribed (or spring-driven), z load-controlled
     // Friction (docs/MODEL.md, "Friction"): only touching unbonded pairs, and only when mu > 0.
     if (friction_->method() != FrictionMethod::none && model_.mu() > 0.0 && !ws_.contacts.empty()) {
         solve_friction(h);      // f of every touching pair (Tables II-IV)
         apply_friction(h);      // v_end += h C f t: each pair along its tangent
         book_friction_heat(h);  // Eq. 76 (and what plates absorb, into W_ext)
     }
-    book_viscous_work(h, viscosity);      // Eqs. 72-73
-    book_plate_work(h, a_top, a_bottom);  // Eqs. 79-80
+    book_viscous_work(h, viscosity);  // Eqs. 72-73
+    book_plate_work(h, a);            // Eqs. 79-80 (and the load point's work)
 }
 
 // Frictionless end-of-half-step velocities of every particle, start velocities kept. With
@@ -284,21 +315,23 @@ void Simulation::free_kick(double h, Viscosity viscosity) {
     }
 }
 
-// Plates: x velocity prescribed (kept from the start), z from the plate's acceleration; rigid
-// to friction (response 0).
-void Simulation::plate_kick(double h, double a_top, double a_bottom) {
+// Plates: x velocity prescribed (kept from the start; the top plate's from its acceleration
+// with a machine spring), z from the plate's acceleration; rigid to friction (response 0).
+void Simulation::plate_kick(double h, const PlateAccel& a) {
     double* vx = state_.vx.data();
     double* vz = state_.vz.data();
-    auto kick_plate = [&](const std::vector<std::int32_t>& plate, double a) {
+    const bool spring = model_.compliant_machine();
+    auto kick_plate = [&](const std::vector<std::int32_t>& plate, bool driven, double ax,
+                          double az) {
         for (std::int32_t p : plate) {
             const auto q = static_cast<std::size_t>(p);
-            vx[q] = ws_.vx_start[q];
-            vz[q] = ws_.vz_start[q] + h * a;
+            vx[q] = driven ? ws_.vx_start[q] + h * ax : ws_.vx_start[q];
+            vz[q] = ws_.vz_start[q] + h * az;
             ws_.response[q] = 0.0;
         }
     };
-    kick_plate(model_.top_plate, a_top);
-    kick_plate(model_.bottom_plate, a_bottom);
+    kick_plate(model_.top_plate, spring, a.top_x, a.top);
+    kick_plate(model_.bottom_plate, false, 0.0, a.bottom);
 }
 
 // The friction solver's f for every touching pair, from the start and frictionless end
@@ -436,6 +469,8 @@ void Simulation::drift(double dt) {
         x[p] = !periodic ? xn : (xn >= L ? xn - L : (xn < 0.0 ? xn + L : xn));
         z[p] += dt * vz[p];
     });
+    // The top plate's unwrapped displacement (its row is rigid: one velocity).
+    if (!m.top_plate.empty()) s.top_plate_shift += dt * vx[m.top_plate.front()];
 }
 
 // Blow-up detection after every step: NaN/Inf, runaway energy, particles faster than any

@@ -74,6 +74,9 @@ class Simulation {
     void restore_observables(const Observables& o) { obs_ = o; }
 
   private:
+    // Which instant the viscous force of a half kick is taken at: v(t) known (the half step
+    // leaving t) or v(t + dt) solved for (the half step arriving at t + dt).
+    enum class Viscosity { explicit_, implicit };
     // Mean force of the block on one particle of the top (1) and bottom (2) plate (Eq. 83).
     struct PlateForces {
         double x1 = 0.0, z1 = 0.0, x2 = 0.0, z2 = 0.0;
@@ -81,17 +84,27 @@ class Simulation {
     PlateForces plate_forces() const;
     void compute_forces();
     void forces_at_current_positions();
-    void plate_accelerations(double fn, double& a_top, double& a_bottom) const;
+    // The plates' accelerations: z of both (Eqs. 81-82), and x of the top plate driven by the
+    // machine spring (0 when rigid), at the kick's instant.
+    struct PlateAccel {
+        double top = 0.0, bottom = 0.0;  // z
+        double top_x = 0.0;              // x, machine spring only
+        double spring = 0.0;             // spring force per top plate particle, model units
+        double load_speed = 0.0;         // the load point's speed, model units
+    };
+    PlateAccel plate_accelerations(double fn, Viscosity viscosity) const;
     // The loading schedule over the step [t, t + dt] (loading.schedule): the plates'
     // horizontal speed set to V(t + dt/2), the normal force of each half kick's instant.
     void drive_for_step(double t, double dt);
-    // Which instant the viscous force of a half kick is taken at: v(t) known (the half step
-    // leaving t) or v(t + dt) solved for (the half step arriving at t + dt).
-    enum class Viscosity { explicit_, implicit };
     // The half kick and its stages (stepper.cpp).
     void kick(double h, Viscosity viscosity);
     void free_kick(double h, Viscosity viscosity);
-    void plate_kick(double h, double a_top, double a_bottom);
+    void plate_kick(double h, const PlateAccel& a);
+    // The machine spring (docs/MODEL.md, "Machine stiffness"): its extension at the current
+    // positions and a load point displacement u (r0), its stored energy now.
+    double spring_extension(double u) const { return u - state_.top_plate_shift; }
+    double spring_energy() const;
+    void machine_for_step(double t, double dt);
     void solve_friction(double h);
     void apply_friction(double h);
     void break_bonds();
@@ -111,7 +124,7 @@ class Simulation {
     void book_initial_energy();
     void book_friction_heat(double h);
     void book_viscous_work(double h, Viscosity viscosity);
-    void book_plate_work(double h, double a_top, double a_bottom);
+    void book_plate_work(double h, const PlateAccel& a);
     void book_theoretical_heat(double h);
     void book_fault_slip(double dt);
     void observe_and_book(double dt);
@@ -142,6 +155,9 @@ class Simulation {
     // The drive of the step under way, all functions of the model time (drive_for_step):
     // F_n at the step's start and end (Eq. 92), |V| (model units) for E_th (Eq. 96).
     double fn_start_ = 0.0, fn_end_ = 0.0, drive_speed_ = 0.0;
+    // With a machine spring (machine_for_step): the load point's displacement (r0) and speed
+    // (model units) at the step's start and end.
+    double load_start_ = 0.0, load_end_ = 0.0, load_speed_start_ = 0.0, load_speed_end_ = 0.0;
 };
 
 }  // namespace lsm

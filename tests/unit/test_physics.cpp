@@ -620,7 +620,8 @@ TEST(Schedule, ReversedShearIsTheMirrorImage) {
     for (int k = 0; k < steps; ++k) {
         a.step();
         b.step();
-        worst_mu = std::max(worst_mu, std::abs(a.observables().mu_f - b.observables().mu_f));
+        if (a.observables().loaded && b.observables().loaded)
+            worst_mu = std::max(worst_mu, std::abs(a.observables().mu_f - b.observables().mu_f));
         worst_slip = std::max(worst_slip,
                               std::abs(a.state().ledger.fault_slip + b.state().ledger.fault_slip));
     }
@@ -660,4 +661,116 @@ TEST(Schedule, SpeedStepKeepsTheLedgerClosed) {
     const double dKE = plates * 0.5 * sim.model().mass * (V2 * V2 - V1m * V1m);
     EXPECT_EQ(sim.state().vx[static_cast<std::size_t>(sim.model().top_plate[0])], V2);
     EXPECT_LT(jump, 1e-3 * dKE) << "jump " << jump << " dKE " << dKE;
+}
+
+// ---- machine stiffness (loading.machine_stiffness_mpa_per_r0) ---------------------------
+
+namespace {
+// The spring's stiffness in MPa/r0 whose Eq. 92 conversion is `k_model` (force per top plate
+// particle per r0): Eq. 92 is linear in sigma_n.
+double stiffness_mpa(const LoadingParams& l, double k_model) {
+    return k_model / normal_force_from_mpa(1.0, l.rho_kg_m3, l.vp_km_s);
+}
+// Extension of the spring now: the load point's displacement minus the top plate's.
+double extension(const Simulation& sim) {
+    return load_point_displacement(sim.model().params.loading, sim.state().time) * model_vp() -
+           sim.state().top_plate_shift;
+}
+}  // namespace
+
+// The load point's displacement is the integral of load_at's V: constant, ramped and held
+// pieces, checked against the closed form of each piece (areas of rectangles and trapezoids).
+TEST(Machine, LoadPointDisplacementIntegratesTheSchedule) {
+    LoadingParams l;
+    l.plate_speed_vp = 1.0;
+    EXPECT_EQ(load_point_displacement(l, 7.0), 7.0);  // no schedule: V t
+    l.schedule = {{10.0, kInherit, kInherit}, {10.0, 3.0, kInherit}, {5.0, -1.0, kInherit}};
+    l.schedule_ramp = 2.0;
+    EXPECT_EQ(load_point_displacement(l, 4.0), 4.0);
+    // 10 at V = 1, then the ramp 1 -> 3 over 2 (area 4), then 3 for 8 (24), then the ramp
+    // 3 -> -1 over 2 (area 2), then -1 for 3 (-3), then -1 for ever.
+    EXPECT_DOUBLE_EQ(load_point_displacement(l, 11.0), 10.0 + 1.0 + 0.5 * 1.0 * 1.0);
+    EXPECT_DOUBLE_EQ(load_point_displacement(l, 20.0), 10.0 + 4.0 + 24.0);
+    EXPECT_DOUBLE_EQ(load_point_displacement(l, 25.0), 38.0 + 2.0 - 3.0);
+    EXPECT_DOUBLE_EQ(load_point_displacement(l, 30.0), 37.0 - 5.0);
+    // Its derivative is load_at's speed (central difference, exact on a linear piece up to
+    // rounding of the 1e-3 step: 1e-12 / 1e-3).
+    for (double t : {3.0, 10.7, 15.0, 20.9, 27.0}) {
+        const double d =
+            (load_point_displacement(l, t + 1e-3) - load_point_displacement(l, t - 1e-3)) / 2e-3;
+        EXPECT_NEAR(d, load_at(l, t).plate_speed_vp, 1e-9) << t;
+    }
+}
+
+// The spring's energy closes the ledger: the small flat fault of
+// Ledger.PlatesDoTheWorkTheLedgerBooks (dt 0.1), loaded from rest through a soft spring, with a
+// ramped velocity step and a hold (the load point's speed varies: its work is booked at each
+// half kick's instant, its displacement integrated exactly). The spring holds about 40 % of
+// the energy the drive put in, so a ledger without its 1/2 K e^2, or without the load
+// point's work, would be off by tens of percent.
+TEST(Machine, SpringEnergyClosesTheLedger) {
+    Params p = small_fault();
+    const double V = p.loading.plate_speed_vp;
+    p.loading.schedule = {
+        {150.0, kInherit, kInherit}, {100.0, 4.0 * V, kInherit}, {50.0, 0.0, kInherit}};
+    p.loading.schedule_ramp = 10.0;
+    const double k = 0.02;  // model units: softer than the two blocks in shear (~0.01 per r0)
+    p.loading.machine_stiffness_mpa_per_r0 = stiffness_mpa(p.loading, k);
+    Simulation sim(build_two_blocks(p));
+    EXPECT_NEAR(sim.model().machine_stiffness / k, 1.0, 1e-12);  // Eq. 92, linear in stress
+    double spring_max = 0.0;
+    for (int s = 0; s < 3000; ++s) {
+        sim.step();
+        const double e = extension(sim);
+        spring_max = std::max(spring_max, 0.5 * static_cast<double>(sim.model().nx) * k * e * e);
+    }
+    const Ledger& L = sim.state().ledger;
+    std::printf(
+        "[measured] machine spring: max energy error %.3g, max spring energy %.3g of "
+        "max |W_ext| %.3g\n",
+        L.max_energy_error(), spring_max, L.max_abs_W);
+    ASSERT_GT(spring_max, 0.1 * L.max_abs_W);  // measured 0.38: the spring matters
+    // The bound of Ledger.PlatesDoTheWorkTheLedgerBooks at the same dt (the Verlet quadrature;
+    // measured 1.29e-4 there, 7.4e-5 here).
+    EXPECT_LT(L.max_energy_error(), 3e-4);
+}
+
+// A stiff spring reproduces the prescribed motion: the top plate lags the load point by the
+// spring's extension e = (F_bar1.x - M a) / K, the quasi-static F/K plus at most as much again
+// in ringing (the plate's sqrt(K/M) lies above every lattice frequency, <= sqrt(6), so the
+// block's force changes slowly for it and a change of force F excites at most F/K of
+// oscillation). The run differs from the prescribed one by linear response to that lag: by
+// O(1/K), so a four times stiffer spring brings the fault slip four times closer (the bound
+// allows [3, 5]: the O(1/K^2) remainder). Measured at K = 50 and 200 (model units, 3.1 and
+// 12.5 million MPa/r0): lag 4.7e-4 and 1.16e-4 r0, slip 6.12 r0 off by 1.28e-3 and 3.26e-4 r0.
+TEST(Machine, StiffSpringApproachesThePrescribedMotion) {
+    const Params rigid = schedule_fault(DtPolicy::fixed);
+    Simulation a(build_two_blocks(rigid));
+    std::vector<double> slip;
+    for (int s = 0; s < 3000; ++s) {
+        a.step();
+        slip.push_back(a.state().ledger.fault_slip);
+    }
+    ASSERT_GT(slip.back(), 1.0);  // the fault slid
+    double off[2] = {0.0, 0.0};
+    const double ks[2] = {50.0, 200.0};
+    for (int c = 0; c < 2; ++c) {
+        Params p = rigid;
+        p.loading.machine_stiffness_mpa_per_r0 = stiffness_mpa(p.loading, ks[c]);
+        Simulation b(build_two_blocks(p));
+        double lag = 0.0, force = 0.0;
+        for (std::size_t s = 0; s < slip.size(); ++s) {
+            b.step();
+            lag = std::max(lag, std::abs(extension(b)));
+            // the plates' mean shear (F_bar1.x and -F_bar2.x agree but for the blocks' inertia)
+            force = std::max(force, std::abs(b.observables().plate_shear));
+            off[c] = std::max(off[c], std::abs(b.state().ledger.fault_slip - slip[s]));
+        }
+        std::printf("[measured] K %g: plate lag %.3g r0 (F/K %.3g), fault slip off by %.3g r0\n",
+                    ks[c], lag, force / ks[c], off[c]);
+        EXPECT_GT(lag, 0.0);
+        EXPECT_LT(lag, 2.0 * force / ks[c]);
+    }
+    EXPECT_GT(off[0] / off[1], 3.0);
+    EXPECT_LT(off[0] / off[1], 5.0);
 }

@@ -33,6 +33,7 @@ struct Combo {
     FrictionMethod method;
     DtPolicy policy;
     DtRule rule = DtRule::paper;  // adaptive only
+    bool spring = false;          // the top plate driven through a machine spring
 };
 
 const Combo kCombos[] = {
@@ -47,11 +48,16 @@ const Combo kCombos[] = {
     // The predictive rule's memory (quiet_time beside the paper's) through a checkpoint.
     {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::predictive},
     {FrictionMethod::none, DtPolicy::adaptive, DtRule::predictive},
+    // The machine spring's memory (the top plate's unwrapped displacement) through a
+    // checkpoint, with the step fixed and varying.
+    {FrictionMethod::lsm, DtPolicy::fixed, DtRule::paper, true},
+    {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::paper, true},
 };
 
 std::string combo_name(const Combo& c) {
     return std::string(to_string(c.method)) + "/" + to_string(c.policy) +
-           (c.rule == DtRule::paper ? "" : std::string("/") + to_string(c.rule));
+           (c.rule == DtRule::paper ? "" : std::string("/") + to_string(c.rule)) +
+           (c.spring ? "/spring" : "");
 }
 
 // A small fault that is busy from the first steps: weak bonds break (bond_broken, E_f, new
@@ -68,6 +74,9 @@ Params busy(const Combo& c) {
     p.friction.method = c.method;
     p.time.policy = c.policy;
     p.time.dt = 0.1;
+    // A spring of 0.048 per plate particle (Eq. 92): stretched by ~1 r0 under the sliding
+    // fault's shear, so the plate's motion differs from the load point's by that much.
+    if (c.spring) p.loading.machine_stiffness_mpa_per_r0 = 3000.0;
     if (c.policy == DtPolicy::adaptive) {
         const double V = p.loading.plate_speed_vp * model_vp();
         p.time.adaptive.K = 2.0 * V;
@@ -178,9 +187,9 @@ struct Reference {
 };
 
 const Reference& reference(const Combo& c) {
-    static std::map<std::tuple<int, int, int>, Reference> cache;
+    static std::map<std::tuple<int, int, int, bool>, Reference> cache;
     const auto key = std::make_tuple(static_cast<int>(c.method), static_cast<int>(c.policy),
-                                     static_cast<int>(c.rule));
+                                     static_cast<int>(c.rule), c.spring);
     auto it = cache.find(key);
     if (it != cache.end()) return it->second;
     Reference r;
@@ -307,7 +316,8 @@ INSTANTIATE_TEST_SUITE_P(AllMethodsAndPolicies, ResumeEveryMethod, ::testing::Va
                                     to_string(i.param.policy) +
                                     (i.param.rule == DtRule::paper
                                          ? std::string()
-                                         : std::string("_") + to_string(i.param.rule));
+                                         : std::string("_") + to_string(i.param.rule)) +
+                                    (i.param.spring ? "_spring" : "");
                          });
 
 namespace {
@@ -459,36 +469,66 @@ TEST(ResumeFields, DroppingAnyArrayAtWriteTimeIsRefused) {
 
 // A loading schedule is a function of the model time alone (lsm::load_at), so a run resumed
 // before a segment boundary crosses it, and the ramp after it, exactly as the uninterrupted run
-// does: a speed step up, a hold, reversed shear and a normal-stress step, for both policies.
+// does: a speed step up, a hold, reversed shear and a normal-stress step, for both policies,
+// with the plates prescribed and with the top plate on a machine spring (whose load point's
+// displacement, lsm::load_point_displacement, is a function of the model time too).
 TEST(ResumeSchedule, AcrossSegmentBoundariesBitExact) {
-    for (DtPolicy policy : {DtPolicy::fixed, DtPolicy::adaptive}) {
-        SCOPED_TRACE(to_string(policy));
-        Params p = busy({FrictionMethod::lsm, policy});
-        const double V = p.loading.plate_speed_vp;
-        // Where the run is at the checkpoint: the same before the first boundary whatever
-        // follows it (a one-segment schedule there is the constant run).
-        Simulation probe(build_two_blocks(p));
-        for (int k = 0; k < kBefore; ++k) probe.step();
-        const double t_cp = probe.state().time;
-        p.loading.schedule = {{t_cp + 2.0, V, kInherit},  // boundaries 2, 4, 6 after the cut
-                              {2.0, 2.0 * V, kInherit},
-                              {2.0, 0.0, 0.5 * p.loading.sigma_n_mpa},
-                              {50.0, -V, kInherit}};
-        p.loading.schedule_ramp = 0.5;
-        Simulation a(build_two_blocks(p));
-        for (int k = 0; k < kBefore; ++k) a.step();
-        ASSERT_EQ(a.state().time, t_cp);
-        State restored = through_file(a.state(), a.observables(), "schedule");
-        Simulation b(build_two_blocks(p));
-        b.set_state(std::move(restored));
-        const int after = 4 * kAfter;  // > 8 time units even at dt_min = 0.04 (adaptive)
-        for (int k = 0; k < after; ++k) {
-            a.step();
-            b.step();
-            ASSERT_EQ(state_digest(a.state()), state_digest(b.state())) << "step " << k;
+    for (bool spring : {false, true})
+        for (DtPolicy policy : {DtPolicy::fixed, DtPolicy::adaptive}) {
+            SCOPED_TRACE(std::string(to_string(policy)) + (spring ? " spring" : ""));
+            Params p = busy({FrictionMethod::lsm, policy, DtRule::paper, spring});
+            const double V = p.loading.plate_speed_vp;
+            // Where the run is at the checkpoint: the same before the first boundary whatever
+            // follows it (a one-segment schedule there is the constant run).
+            Simulation probe(build_two_blocks(p));
+            for (int k = 0; k < kBefore; ++k) probe.step();
+            const double t_cp = probe.state().time;
+            p.loading.schedule = {{t_cp + 2.0, V, kInherit},  // boundaries 2, 4, 6 after the cut
+                                  {2.0, 2.0 * V, kInherit},
+                                  {2.0, 0.0, 0.5 * p.loading.sigma_n_mpa},
+                                  {50.0, -V, kInherit}};
+            p.loading.schedule_ramp = 0.5;
+            Simulation a(build_two_blocks(p));
+            for (int k = 0; k < kBefore; ++k) a.step();
+            ASSERT_EQ(a.state().time, t_cp);
+            State restored = through_file(a.state(), a.observables(), "schedule");
+            Simulation b(build_two_blocks(p));
+            b.set_state(std::move(restored));
+            const int after = 4 * kAfter;  // > 8 time units even at dt_min = 0.04 (adaptive)
+            for (int k = 0; k < after; ++k) {
+                a.step();
+                b.step();
+                ASSERT_EQ(state_digest(a.state()), state_digest(b.state())) << "step " << k;
+            }
+            ASSERT_GT(a.state().time, t_cp + 6.5);  // every boundary and ramp crossed
+            EXPECT_EQ(load_at(p.loading, a.state().time).segment, 3);
         }
-        ASSERT_GT(a.state().time, t_cp + 6.5);  // every boundary and ramp crossed
-        EXPECT_EQ(load_at(p.loading, a.state().time).segment, 3);
+}
+
+// The top plate's unwrapped displacement is what the machine spring reads (its extension is the
+// load point's displacement minus it): moved by 1e-6 r0 at write time, the resumed spring run
+// moves its particles elsewhere (zeroed, the spring would snap by the plate's whole travel and
+// the run blow up); without a spring it is a record only, and the particles move the same.
+// (ZeroingAnyFieldAtWriteTimeIsNoticed sees its loss in the digest in every scene: this test
+// says which scenes depend on it.)
+TEST(ResumeFields, TopPlateShiftDrivesTheSpringOnly) {
+    for (bool spring : {false, true}) {
+        SCOPED_TRACE(spring ? "spring" : "prescribed");
+        const Reference& r =
+            reference({FrictionMethod::lsm, DtPolicy::fixed, DtRule::paper, spring});
+        const Checkpoint& cp = r.checkpoints.front();
+        ASSERT_GT(std::abs(cp.state.top_plate_shift), 1.0);  // the plate moved by > r0
+        auto run_from = [&](double shift) {
+            State s = through_file(cp.state, cp.obs, "shift");
+            s.top_plate_shift = shift;
+            Simulation b(build_two_blocks(r.params));
+            b.set_state(std::move(s));
+            for (int k = 0; k < kAfter; ++k) b.step();
+            return b.state().x;
+        };
+        const bool same =
+            run_from(cp.state.top_plate_shift) == run_from(cp.state.top_plate_shift + 1e-6);
+        EXPECT_EQ(same, !spring);
     }
 }
 

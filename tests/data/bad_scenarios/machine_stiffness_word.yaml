@@ -1,0 +1,6 @@
+# expect: 'stiff' is not one of: rigid
+# at: 6:33
+# key: loading.machine_stiffness_mpa_per_r0
+name: x
+loading:
+  machine_stiffness_mpa_per_r0: stiff
