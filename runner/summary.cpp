@@ -115,6 +115,23 @@ nlohmann::json model_section(const Model& m) {
     };
 }
 
+// The machine spring at the end of the run (loading.machine_stiffness_mpa_per_r0; docs/MODEL.md,
+// "Machine stiffness"): its stiffness, the load point's and the top plate's displacements, the
+// extension between them, and what the spring pulls with, per plate particle and over F_n.
+nlohmann::json machine_section(const Model& m, const State& s) {
+    const double u = load_point_displacement(m.params.loading, s.time) * model_vp();
+    const double e = u - s.top_plate_shift;
+    const double force = m.machine_stiffness * e;
+    return {{"stiffness_mpa_per_r0", m.params.loading.machine_stiffness_mpa_per_r0},
+            {"stiffness", m.machine_stiffness},
+            {"load_point_displacement", u},
+            {"top_plate_displacement", s.top_plate_shift},
+            {"extension", e},
+            {"force_per_plate_particle", force},
+            {"force_over_normal_force", force / m.normal_force},
+            {"energy", 0.5 * static_cast<double>(m.top_plate.size()) * force * e}};
+}
+
 nlohmann::json dt_section(const Params& p, const State& s) {
     const DtRecord& dr = s.dt;
     nlohmann::json hist = nlohmann::json::array();
@@ -510,6 +527,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     j["events"] = events_section(m, prog.events, sc.run.output.event_min_drop);
     j["bonds"] = bonds_section(m, s);
     if (!p.loading.schedule.empty()) j["schedule"] = schedule_section(m, prog.series, s.time);
+    if (m.compliant_machine()) j["machine"] = machine_section(m, s);
     if (grains.size() > 0) j["grains"] = grains_section(sim, prog, grains);
     j["contacts"] = {{"final", sim.observables().contacts}};
     j["state_digest"] = state_digest(s);
