@@ -15,8 +15,8 @@ From the summary's schedule.segments:
     mu)/d(log10 hold) by least squares (two holds or more).
 With --fit K: the mu_f series of velocity step K (the K-th boundary between sliding segments,
 0-based) from timeseries.csv, fitted with scipy's curve_fit by the rate-and-state law of a rigid
-machine (the model has no machine spring yet: V jumps to V2 and stays), in terms of the
-plates' relative displacement delta = 2 |V2| (t - t_step) (r0):
+machine (V jumps to V2 and stays; a machine spring, loading.machine_stiffness_mpa_per_r0, is not
+in the fit), in terms of the plates' relative displacement delta = 2 |V2| (t - t_step) (r0):
   aging law (Dieterich): mu = mu_ss2 + b ln(1 + (r - 1) exp(-delta / D_c)),
   slip law (Ruina):      mu = mu_ss2 + b ln(r) exp(-delta / D_c),
 with r = V2/V1, mu_ss2 = mu_ss1 + (a - b) ln r and mu_ss1 the steady mu_f of the segment before

@@ -581,5 +581,45 @@ class EventStats(unittest.TestCase):
         self.assertAlmostEqual(r["rolling_share_mean"], 0.2, places=12)
 
 
+class StiffnessSweep(unittest.TestCase):
+    """analysis/stiffness_sweep.py: the blocks' stiffness, the springs in series, the drops."""
+
+    MODEL = {"rows": 64, "normal_force": 0.004811252243246881, "sigma_n_mpa": 300.0}
+
+    def test_block_stiffness_of_the_flat_fault(self):
+        import stiffness_sweep
+        # Two blocks of 32 rows: 2 x 31 row spacings sqrt(3)/2 of lattice of shear modulus
+        # sqrt(3)/4 (2D triangular lattice, k = r0 = 1): 1/124 per plate particle per r0.
+        self.assertAlmostEqual(stiffness_sweep.block_stiffness(self.MODEL), 1 / 124, places=15)
+        # In MPa/r0 by Eq. 92 (300 MPa -> 0.004811 per edge particle, MODEL.md's check value).
+        kb = stiffness_sweep.block_stiffness(self.MODEL) / stiffness_sweep.per_mpa(self.MODEL)
+        self.assertAlmostEqual(kb, 502.9, delta=0.1)
+
+    def summary(self, machine):
+        ev = [{"t_start": t, "t_end": t + 100, "slip": 1.0, "stress_drop_mpa": 400.0,
+               "mu_peak": 2.5} for t in (1000.0, 3000.0, 5000.0)]
+        s = {"model": self.MODEL, "events": {"list": ev}, "mu_f": {"mean": 1.8, "std": 0.5},
+             "energy": {"max_error": 1e-5}}
+        if machine is not None:
+            s["machine"] = {"stiffness_mpa_per_r0": machine}
+        return s
+
+    def test_springs_in_series_and_the_static_drop(self):
+        import stiffness_sweep
+        kb = stiffness_sweep.block_stiffness(self.MODEL) / stiffness_sweep.per_mpa(self.MODEL)
+        # mu_f 2.4 before each event, 1.9 after it: a static drop of 0.5 sigma_n = 150 MPa.
+        t = [0.0, 999.0, 1101.0, 2999.0, 3101.0, 4999.0, 5101.0]
+        mu = [0.0, 2.4, 1.9, 2.4, 1.9, 2.4, 1.9]
+        r = stiffness_sweep.case_row(self.summary(kb), (t, mu))  # K = k_block: half of each
+        self.assertAlmostEqual(r["k_eff_mpa_per_r0"], kb / 2, places=9)
+        self.assertAlmostEqual(r["predicted_drop_mpa"], kb / 2, places=9)  # slip 1 r0
+        self.assertAlmostEqual(r["static_drop_mpa"], 150.0, places=9)
+        self.assertEqual(r["events"], 3)
+        self.assertAlmostEqual(r["recurrence"], 2000.0, places=9)  # the events after the first
+        rigid = stiffness_sweep.case_row(self.summary(None), (t, mu))
+        self.assertEqual(rigid["K_mpa_per_r0"], "rigid")
+        self.assertAlmostEqual(rigid["k_eff_mpa_per_r0"], kb, places=9)
+
+
 if __name__ == "__main__":
     unittest.main(verbosity=2)
