@@ -266,6 +266,33 @@ class ScheduleResume(unittest.TestCase):
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
+    def test_with_a_machine_spring_resumed_inside_the_hold_is_bit_exact(self):
+        # The same schedule with the top plate on a spring (loading.machine_stiffness_mpa_per_r0,
+        # 1250 MPa/r0 = 0.02 per plate particle per r0: stretched by ~0.5 r0 by the fault's
+        # shear): the spring's memory, the plate's unwrapped displacement, is in the checkpoint.
+        tmp = tempfile.mkdtemp(prefix="lsm-resume-spring-")
+        spring = ["--set", "loading.machine_stiffness_mpa_per_r0=1250"]
+        try:
+            ref, res = os.path.join(tmp, "ref"), os.path.join(tmp, "res")
+            r = scheduled(ref, *spring)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            r = scheduled(res, *spring, "--set", "time.duration=150")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            r = scheduled(res, *spring, "--resume")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            a, b = summary(ref), summary(res)
+            self.assertEqual(b["run"]["resumes"], 1)
+            self.assertEqual(a["state_digest"], b["state_digest"])
+            self.assertEqual(a["machine"], b["machine"])
+            self.assertGreater(abs(a["machine"]["extension"]), 0.01)  # the spring is loaded
+            # The stiffness is part of the run: another one is refused on resume.
+            r = scheduled(res, "--resume", "--set", "time.duration=400",
+                          "--set", "loading.machine_stiffness_mpa_per_r0=2500")
+            self.assertNotEqual(r.returncode, 0)
+            self.assertIn("loading.machine_stiffness_mpa_per_r0", r.stderr)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
 
 if __name__ == "__main__":
     RUNNER, SRC = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
