@@ -49,9 +49,10 @@ const Combo kCombos[] = {
     {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::predictive},
     {FrictionMethod::none, DtPolicy::adaptive, DtRule::predictive},
     // The machine spring's memory (the top plate's unwrapped displacement) through a
-    // checkpoint, with the step fixed and varying.
+    // checkpoint, with the step fixed and varying (the predictive rule's redo replays steps).
     {FrictionMethod::lsm, DtPolicy::fixed, DtRule::paper, true},
     {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::paper, true},
+    {FrictionMethod::lsm, DtPolicy::adaptive, DtRule::predictive, true},
 };
 
 std::string combo_name(const Combo& c) {
