@@ -3,7 +3,8 @@
 # moving at 0.00024 Vp, K from soft (100 MPa/r0, about a fifth of the two blocks' own shear
 # stiffness, ~500 MPa/r0) to stiff (100,000 MPa/r0) and the rigid machine (the prescribed plate).
 # The summary gives each case's events (count, slip, stress drop) and its machine section;
-# docs/VALIDATION.md section 8 has the figures. About 2 minutes with -j 1 (130 s measured):
+# docs/VALIDATION.md section 8 has the figures. 2 to 4 minutes with -j 1 (130 and 240 s
+# measured on a shared machine):
 #   lsm-runner scenarios/stiffness_sweep.yaml -j 1     # runs/stiffness_sweep/case_000 ... 006
 #   /usr/bin/python3 analysis/stiffness_sweep.py runs/stiffness_sweep
 name: stiffness_sweep
