@@ -175,8 +175,8 @@ def main():
                                (axs[1], "mu_h_error", "|mu_h - mu|"),
                                (axs[2], "event_time_shift", "largest event-time shift vs fixed 0.1")):
             for r in dt_rows:
-                if not isinstance(r.get(key), (int, float)):
-                    continue
+                if not isinstance(r.get(key), (int, float)) or (key == "event_time_shift" and r["case"] == "DT_fixed0.1"):
+                    continue  # (the reference of the event times has none)
                 ax.loglog(r["cpu_s"], max(r[key], 1e-12), "o")
                 ax.annotate(r["case"][3:], (r["cpu_s"], max(r[key], 1e-12)), fontsize=7)
             ax.set_xlabel("CPU time (s, one core)")
