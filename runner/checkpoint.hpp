@@ -21,7 +21,8 @@ namespace lsm::io {
 
 // 2: the progress holds the event detector (/progress/events).
 // 3: and the grains (/progress/grains: whole turns, contact split); events carry the split.
-inline constexpr int kCheckpointFormatVersion = 3;
+// 4: the event detector's tracker holds the slip excess's running maximum.
+inline constexpr int kCheckpointFormatVersion = 4;
 
 // A checkpoint that cannot be used: missing, truncated, damaged, or from another format.
 struct CheckpointError : std::runtime_error {

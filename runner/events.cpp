@@ -1,6 +1,7 @@
 #include "events.hpp"
 
 #include <algorithm>
+#include <limits>
 
 namespace lsm::io {
 
@@ -15,6 +16,10 @@ EventRule EventRule::of(const Model& m) {
     r.onset_rate = v_load;
     r.end_rate = 0.5 * v_load;
     r.quiet_speed = v_load;
+    // 2V tau, tau = 12.8 M/nu (events.hpp).
+    const double nu = m.viscosity();
+    r.settle_excess =
+        nu > 0.0 ? v_load * 12.8 * m.mass / nu : std::numeric_limits<double>::infinity();
     r.min_slip = kMinSlipFraction;  // r0 = 1 in model units
     r.heat_required = m.params.friction.method != FrictionMethod::none && m.mu() > 0.0;
     return r;
@@ -38,6 +43,8 @@ void EventDetector::observe(const EventRule& rule, const StepRecord& r) {
     const double h = r.t - k.prev.t;
     const double rate =
         k.primed && k.prev.loaded && h > 0.0 ? rule.sense(r.t) * ((r.slip - k.prev.slip) / h) : 0.0;
+    // The slip excess over the loading (events.hpp), in the sense of the drive.
+    const double excess = rule.sense(r.t) * r.slip - rule.onset_rate * r.t;
     if (!k.have_peak || r.mu_f > k.mu_peak) {  // the peak before the slip (and its rise in it)
         k.mu_peak = r.mu_f;
         k.t_peak = r.t;
@@ -53,6 +60,7 @@ void EventDetector::observe(const EventRule& rule, const StepRecord& r) {
             k.t_trough = r.t;
             k.kinetic_max = std::max(k.prev.E_ke, r.E_ke);
             k.vmax = std::max(k.prev.vmax, r.vmax);
+            k.excess_max = excess;
         }
     } else {
         if (r.mu_f < k.mu_trough) {
@@ -61,7 +69,10 @@ void EventDetector::observe(const EventRule& rule, const StepRecord& r) {
         }
         k.kinetic_max = std::max(k.kinetic_max, r.E_ke);
         k.vmax = std::max(k.vmax, r.vmax);
-        if (rate < rule.end_rate && r.vmax <= rule.quiet_speed) finish(rule, r);
+        k.excess_max = std::max(k.excess_max, excess);
+        const bool locked = rate < rule.end_rate && r.vmax <= rule.quiet_speed;
+        const bool fell_behind = k.excess_max - excess >= rule.settle_excess;
+        if (locked || fell_behind) finish(rule, r);
     }
     k.prev = r;
     k.primed = 1;

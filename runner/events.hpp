@@ -12,6 +12,14 @@
 //     has locked and the waves the slip radiated have died down, so that the locking's own
 //     back-and-forth (the ringing of mu_f after a slip) belongs to the slip and makes no event of
 //     its own;
+//   - or end, for a fault that never locks (a sheared gouge sliding on at about the plates' rate,
+//     docs/VALIDATION.md, E4): the fault has fallen behind its loading by the loading's
+//     displacement over a settling time tau, i.e. the slip excess e = slip - 2V t has dropped by
+//     2V tau below its largest value since the onset. A running maximum, so that the jostle of
+//     a gouge's slip rate about 2V does not restart the count. tau = 12.8 M/nu (200 time units
+//     at the paper's nu = 0.064): by then an arrest's ringing has decayed by e^-6.4 in amplitude
+//     (its velocity e-folds every 2M/nu), so on a fault that locks the first rule has ended the
+//     event before (none without viscosity: tau infinite);
 //   - kept when the slip over the event is at least kMinSlipFraction r0 and, on a fault with
 //     friction, the heat E_h released over it is > 0 (a slip slides contacts; a vibration with
 //     the contacts stuck makes no heat and no net slip).
@@ -20,6 +28,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "grains.hpp"
@@ -35,9 +44,12 @@ namespace lsm::io {
 inline constexpr double kMinSlipFraction = 0.01;
 
 struct EventRule {
-    double onset_rate = 0.0;    // slip rate that starts an event, r0 per time unit (2V)
-    double end_rate = 0.0;      // slip rate below which it may end (V)
-    double quiet_speed = 0.0;   // |v|max at or below which it may end (2V)
+    double onset_rate = 0.0;   // slip rate that starts an event, r0 per time unit (2V)
+    double end_rate = 0.0;     // slip rate below which it may end (V)
+    double quiet_speed = 0.0;  // |v|max at or below which it may end (2V)
+    // fall of the slip excess below its maximum that ends it (2V tau), r0; infinite (the
+    // clause off) without viscosity
+    double settle_excess = std::numeric_limits<double>::infinity();
     double min_slip = 0.0;      // kept events slip at least this far, r0
     bool heat_required = true;  // kept events release heat (not on a frictionless fault)
     // The loading, for the sense slip is measured in at time t (LoadAt::direction: +1 for a
@@ -89,8 +101,9 @@ struct EventTracker {
     StepRecord start;  // the record before the onset's step
     double mu_peak = 0.0, t_peak = 0.0, mu_trough = 0.0, t_trough = 0.0;
     double kinetic_max = 0.0, vmax = 0.0;
+    double excess_max = 0.0;  // largest slip excess (slip - 2V t, r0) since the onset
 };
-static_assert(sizeof(EventTracker) == 2 * sizeof(StepRecord) + 9 * 8, "EventTracker has padding");
+static_assert(sizeof(EventTracker) == 2 * sizeof(StepRecord) + 10 * 8, "EventTracker has padding");
 
 class EventDetector {
   public:

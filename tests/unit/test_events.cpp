@@ -180,3 +180,44 @@ TEST(Events, SlipStraddlingACheckpointIsCataloguedAlike) {
     EXPECT_EQ(std::memcmp(whole.data(), c2.progress.events.events().data(), 2 * sizeof(SlipEvent)),
               0);
 }
+
+// A fault that never locks (the gouge sheared with bonds at 1.04, docs/VALIDATION.md E4): between
+// its slips it slides on at 0.6 and 0.9 times the loading rate in turn with |v|max three times
+// the quiet speed, so the lock rule (rate < V and |v|max <= 2V) never holds. The settle rule
+// ends each slip once the fault has fallen behind its loading by 2V tau: here tau = 20 steps,
+// and the fault falls behind by 0.5 x 2V every second step, so 80 steps after the slip's end.
+TEST(Events, AFaultThatNeverLocksEndsEachSlipWhenItFallsBehindItsLoading) {
+    EventRule r = rule();
+    r.settle_excess = r.onset_rate * 20.0;
+    Stream s;
+    auto slide = [&](int n) {  // mu_f rises by the part of the loading not taken up by slip
+        for (int k = 0; k < n; ++k) {
+            const double rate = (k % 2 ? 0.9 : 0.6) * r.onset_rate;
+            s.step(rate, 0.01 * (1.0 - rate / r.onset_rate), 1e-4, 0.01, 0.03);
+        }
+    };
+    slide(100);
+    std::vector<double> slip_end;
+    for (int c = 0; c < 3; ++c) {
+        s.slip();
+        slip_end.push_back(s.cur.t);
+        slide(300);
+    }
+    EventDetector d, without;
+    for (const StepRecord& x : s.rec) {
+        d.observe(r, x);
+        without.observe(rule(), x);  // the settle rule off (infinite): one event, never ended
+    }
+    ASSERT_EQ(d.events().size(), 3u);
+    for (std::size_t c = 0; c < 3; ++c) {
+        const SlipEvent& e = d.events()[c];
+        EXPECT_DOUBLE_EQ(e.t_start, slip_end[c] - 10.0);
+        // 80 steps after the slip's end, to the step (the fall comes in pairs of steps)
+        EXPECT_GE(e.t_end, slip_end[c] + 79.0);
+        EXPECT_LE(e.t_end, slip_end[c] + 81.0);
+        EXPECT_NEAR(e.drop(), 1.5, 0.01);  // the slip's fall of mu_f (Stream::slip)
+    }
+    EXPECT_EQ(d.tracker().in_event, 0);
+    EXPECT_TRUE(without.events().empty());
+    EXPECT_EQ(without.tracker().in_event, 1);
+}
