@@ -515,6 +515,95 @@ class RateState(unittest.TestCase):
                 self.assertLess(abs(val[name] - true), 5 * err[name], (which, name, val, err))
                 self.assertLess(err[name], 0.1 * true, (which, name, val, err))
 
+    def test_fit_recovers_a_b_dc_through_a_machine_spring(self):
+        import rate_state
+        rng = np.random.default_rng(1919)
+        a, b, dc, mu1, r = 0.012, 0.016, 0.5, 0.6, 10.0
+        # k = K / sigma_n per r0: 12.5 times the critical k_c = (b - a) / D_c = 0.008 (stable
+        # sliding, a damped transient); the spring stretches a ln r / k = 0.28 r0 before the
+        # fault reaches V2, comparable to D_c, so the series is far from the rigid law's.
+        k = 0.1
+        ramp = 0.05  # the load point's ramp, r0 (a schedule_ramp)
+        delta = np.linspace(0.0, 10.0, 2000)
+        noise = 5e-4
+        for which in ("aging", "slip"):
+            clean = rate_state.law_spring(delta, mu1, a, b, dc, r, which, k, ramp)
+            # The spring makes mu continuous at the step (no jump of a ln r = 0.028): it starts
+            # at mu_ss1 and ends at the new steady state mu_ss1 + (a - b) ln r.
+            self.assertAlmostEqual(clean[0], mu1, delta=1e-12)
+            self.assertAlmostEqual(clean[-1], mu1 + (a - b) * math.log(r), delta=1e-6)
+            mu = clean + rng.normal(0, noise, delta.size)
+            val, err = rate_state.fit_step(delta, mu, r, which, mu1, k, ramp)
+            # Gaussian noise of s.d. noise: to first order the least-squares estimates are
+            # normal about the truth with the covariance noise^2 (J^T J)^-1 that curve_fit
+            # reports (noise estimated from the residuals), so 5 standard errors fail with a
+            # probability ~6e-7 per parameter; the errors are below a tenth of the values
+            # (2000 points, noise 1/8 of a ln r: the data determine the three).
+            for name, true in (("a", a), ("b", b), ("D_c", dc)):
+                self.assertLess(abs(val[name] - true), 5 * err[name], (which, name, val, err))
+                self.assertLess(err[name], 0.1 * true, (which, name, val, err))
+            # The rigid law cannot stand in: fitted to the same series it misses a by more than
+            # 5 of its own errors (it needs the jump of a ln r the spring smooths out).
+            rv, re = rate_state.fit_step(delta, mu, r, which, mu1)
+            self.assertGreater(abs(rv["a"] - a), 5 * re["a"], (which, rv, re))
+
+    def test_cycle_means_of_a_stick_slip_series(self):
+        import rate_state
+        # Two segments of a stick-slip run: mu_f = m + A sin(2 pi t / P) with P the time of
+        # 2 r0 of relative travel (3,929 t.u. at 0.00024 Vp, 393 at 0.0024), sampled every 10,
+        # and a transient (+1) in each segment's first cycle that the means must leave out.
+        A, m1, m2, c = 0.1, 1.0, 1.5, 2.0
+        p1, p2 = (c / (2 * v * rate_state.VP_MODEL) for v in (0.00024, 0.0024))
+        segs = [{"t_start": 0.0, "t_end": 14000.0, "plate_speed_vp": 0.00024, "mu_f_steady": 0},
+                {"t_start": 14000.0, "t_end": 17200.0, "plate_speed_vp": 0.0024,
+                 "mu_f_steady": 0}]
+        rows = []
+        for t in np.arange(0.0, 17200.0, 10.0):
+            g, m, p = (segs[0], m1, p1) if t < 14000 else (segs[1], m2, p2)
+            first = t < g["t_start"] + (g["t_end"] - g["t_start"]) % p + p
+            rows.append({"t": t, "mu_f": m + A * math.sin(2 * math.pi * t / p) + first})
+        cm = rate_state.cycle_means(rows, segs, c)
+        self.assertEqual([cm[0.0][2], cm[14000.0][2]], [2, 7])  # floor(T / P) - 1 cycles
+        # A whole cycle of the sine averages to 0; sampled at 10 t.u. its window's mean is off
+        # by at most A x 10 / P (one sample's share), 2.5e-3 at the fast P.
+        for t0, m, p in ((0.0, m1, p1), (14000.0, m2, p2)):
+            self.assertAlmostEqual(cm[t0][0], m, delta=A * 10 / p)
+        s = {"model": {"rows": 64, "viscosity": 0.0, "normal_force": 1.0}, "schedule": {
+            "segments": segs}}
+        st = rate_state.velocity_steps(s, cm)[0]
+        self.assertAlmostEqual(st["a_minus_b"], (m2 - m1) / math.log(10),
+                               delta=2 * A * 10 / p2 / math.log(10))
+
+    def test_stiff_spring_approaches_the_rigid_law(self):
+        import rate_state
+        a, b, dc, mu1, r = 0.012, 0.016, 0.5, 0.6, 10.0
+        delta = np.linspace(0.0, 10.0, 2001)
+        for which in ("aging", "slip"):
+            rigid = rate_state.law(delta, mu1, a, b, dc, r, which)
+            stiff = rate_state.law_spring(delta, mu1, a, b, dc, r, which, 1e4)
+            # k = 1e4 per r0: the spring lags the load point by at most a ln r / k = 2.8e-6 r0,
+            # and mu's slope is at most b ln r / D_c = 0.074 per r0, so from delta = 0.005 on
+            # (past the spring's rise) the two differ by ~2e-7; bound 1e-5.
+            late = delta >= 0.005
+            self.assertLess(float(np.max(np.abs(stiff[late] - rigid[late]))), 1e-5, which)
+            self.assertAlmostEqual(stiff[0], mu1, delta=1e-12)  # no jump, however stiff
+
+    def test_stiffness_from_the_summary(self):
+        import rate_state
+        model = {"rows": 64, "normal_force": 0.004811252243246881, "sigma_n_mpa": 300.0,
+                 "gouge": {"rows": 0}}
+        k, K = rate_state.machine_stiffness({"model": model}, 300.0)
+        self.assertEqual((k, K), (math.inf, math.inf))  # no machine section: rigid
+        s = {"model": model, "machine": {"stiffness_mpa_per_r0": 600.0}}
+        k, K = rate_state.machine_stiffness(s, 300.0)
+        self.assertEqual((k, K), (2.0, 600.0))  # K / sigma_n, per r0
+        # In series with the blocks (502.9 MPa/r0: 1/124 per plate particle per r0, Eq. 92).
+        kb = (1 / 124) * 300.0 / model["normal_force"]
+        k, K = rate_state.machine_stiffness(s, 300.0, with_blocks=True)
+        self.assertAlmostEqual(K, 1 / (1 / 600.0 + 1 / kb), places=9)
+        k, K = rate_state.machine_stiffness(s, 300.0, override="rigid")
+        self.assertEqual(K, math.inf)
+
     def test_steps_and_holds_from_the_summary(self):
         import rate_state
         # A synthetic schedule section: mu_ss = mu0 + (a-b) ln V + drag(V), peaks after holds
