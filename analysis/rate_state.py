@@ -70,30 +70,49 @@ def drag_per_speed(model, gouge_share=0.5):
     return free_rows * model["viscosity"] * VP_MODEL / model["normal_force"]
 
 
-def cycle_means(rows, segs, cycle):
+def cycle_means(rows, segs, cycle, model=None):
     """Steady mu_f of each sliding segment of a stick-slip run: the mean over the last n whole
     cycles, a cycle being `cycle` r0 of relative plate travel (cycle / (2 |V| Vp) time units)
     and n = floor(duration / cycle time) - 1 (the first cycle is the transient), with the
     standard error of the mean from the scatter of the n cycles' means (None if n < 2).
-    Returns {t_start: (mean, stderr, n)}; segments with no whole cycle after the first are left
-    out."""
+    With the model (nx, normal_force) and E_h, E_v in the series, the same cycles also split
+    the plates' work into the contacts' heat and the viscous loss, each per unit of relative
+    plate travel and of normal force: mu_h = dE_h / (n_x F_n d(2Vt)) (Eq. 96's ratio) and
+    mu_v = dE_v / (...), mu_f ~ mu_h + mu_v over whole cycles (the elastic energy returns).
+    Returns {t_start: {"mu": (mean, stderr, n), "mu_h": (...), "mu_v": (...)}}; segments
+    with no whole cycle after the first are left out."""
     out = {}
     t = np.array([r["t"] for r in rows])
-    mu = np.array([r["mu_f"] for r in rows])
+    col = lambda c: np.array([r[c] for r in rows])  # noqa: E731
+    mu = col("mu_f")
+    parts = model is not None and rows and "E_h" in rows[0] and "E_v" in rows[0]
+    if parts:
+        e_h, e_v = col("E_h"), col("E_v")
     for g in segs:
         if not sliding(g):
             continue
-        period = cycle / (2 * abs(g["plate_speed_vp"]) * VP_MODEL)
+        rel = 2 * abs(g["plate_speed_vp"]) * VP_MODEL  # relative plate speed, r0 per t.u.
+        period = cycle / rel
         n = int(math.floor((g["t_end"] - g["t_start"]) / period)) - 1
         if n < 1:
             continue
         t0 = g["t_end"] - n * period
-        means = []
+        means, hs, vs = [], [], []
         for i in range(n):
             m = (t >= t0 + i * period) & (t < t0 + (i + 1) * period)
             means.append(float(np.mean(mu[m])))
-        se = float(np.std(means, ddof=1) / math.sqrt(n)) if n >= 2 else None
-        out[g["t_start"]] = (float(np.mean(means)), se, n)
+            if parts:  # increments between the cycle's first and last samples
+                j0, j1 = np.flatnonzero(m)[[0, -1]]
+                w = model["nx"] * model["normal_force"] * rel * (t[j1] - t[j0])
+                hs.append(float(e_h[j1] - e_h[j0]) / w)
+                vs.append(float(e_v[j1] - e_v[j0]) / w)
+
+        def stat(x):
+            se = float(np.std(x, ddof=1) / math.sqrt(n)) if n >= 2 else None
+            return (float(np.mean(x)), se, n)
+        out[g["t_start"]] = {"mu": stat(means)}
+        if parts:
+            out[g["t_start"]].update(mu_h=stat(hs), mu_v=stat(vs))
     return out
 
 
@@ -117,13 +136,21 @@ def velocity_steps(s, steady=None):
         if steady is not None:
             if g1["t_start"] not in steady or g2["t_start"] not in steady:
                 continue
-            (m1, e1, _), (m2, e2, _) = steady[g1["t_start"]], steady[g2["t_start"]]
+            c1, c2 = steady[g1["t_start"]], steady[g2["t_start"]]
+            (m1, e1, _), (m2, e2, _) = c1["mu"], c2["mu"]
         dmu = m2 - m1
         drag = k_drag * (v2 - v1)
         st = {"t_step": g2["t_start"], "v1": v1, "v2": v2, "mu_ss1": m1, "mu_ss2": m2,
               "a_minus_b": dmu / ln, "drag": drag, "a_minus_b_without_drag": (dmu - drag) / ln}
         if e1 is not None and e2 is not None:
             st["a_minus_b_err"] = math.hypot(e1, e2) / abs(ln)
+        if steady is not None and "mu_h" in c1 and "mu_h" in c2:
+            # The contacts' heat alone: the fault's dissipation without any viscous loss.
+            (h1, he1, _), (h2, he2, _) = c1["mu_h"], c2["mu_h"]
+            st["mu_h1"], st["mu_h2"] = h1, h2
+            st["a_minus_b_heat"] = (h2 - h1) / ln
+            if he1 is not None and he2 is not None:
+                st["a_minus_b_heat_err"] = math.hypot(he1, he2) / abs(ln)
         if gouge:  # the layer slipping on one plane: its rows dragged with the blocks
             st["drag_localised"] = k_loc * (v2 - v1)
             st["a_minus_b_without_drag_localised"] = (dmu - k_loc * (v2 - v1)) / ln
@@ -308,13 +335,15 @@ def main(argv=None):
                   file=sys.stderr)
             return 2
         rows = read_series(a.run)
-    steady = cycle_means(rows, s["schedule"]["segments"], a.cycle) if a.cycle else None
+    steady = (cycle_means(rows, s["schedule"]["segments"], a.cycle, s["model"]) if a.cycle
+              else None)
     vs, hs = velocity_steps(s, steady), holds(s)
     beta, beta_err = healing_rate(hs)
     result = {"velocity_steps": vs, "holds": hs, "beta": beta, "beta_err": beta_err}
     if steady is not None:
-        result["cycle_means"] = [{"t_start": t, "mu_ss": m, "stderr": e, "cycles": n}
-                                 for t, (m, e, n) in sorted(steady.items())]
+        result["cycle_means"] = [
+            dict({"t_start": t}, **{q: {"mean": v[0], "stderr": v[1], "cycles": v[2]}
+                                    for q, v in c.items()}) for t, c in sorted(steady.items())]
     if a.fit is not None:
         if not 0 <= a.fit < len(vs):
             print(f"rate_state.py: --fit {a.fit}: the run has {len(vs)} velocity step(s)",
@@ -357,10 +386,17 @@ def main(argv=None):
               (f" (layer slipping on one plane: drag {v['drag_localised']:+.4f}, a-b "
                f"{v['a_minus_b_without_drag_localised']:+.4f})" if "drag_localised" in v else ""))
     if steady is not None:
+        for v in vs:
+            if "a_minus_b_heat" in v:
+                pm = (f" +- {v['a_minus_b_heat_err']:.4f}" if "a_minus_b_heat_err" in v else "")
+                print(f"  t {v['t_step']:.0f}: contacts' heat per travel mu_h {v['mu_h1']:.4f} -> "
+                      f"{v['mu_h2']:.4f}, a-b of the heat {v['a_minus_b_heat']:+.4f}{pm}")
+        fmt = lambda x: f"{x['mean']:.4f}" + (  # noqa: E731
+            f" +- {x['stderr']:.4f}" if x["stderr"] is not None else "")
         for c in result["cycle_means"]:
-            e = f" +- {c['stderr']:.4f}" if c["stderr"] is not None else ""
-            print(f"  segment from t {c['t_start']:.0f}: mu_ss {c['mu_ss']:.4f}{e} "
-                  f"({c['cycles']} cycles)")
+            print(f"  segment from t {c['t_start']:.0f} ({c['mu']['cycles']} cycles): mu_f "
+                  f"{fmt(c['mu'])}" + (f", mu_h {fmt(c['mu_h'])}, mu_v {fmt(c['mu_v'])}"
+                                       if "mu_h" in c else ""))
     print("holds (peak mu_f of the slide after minus the slide before):")
     for h in hs:
         print(f"  hold {h['hold']:g}: peak {h['peak_before']:.5f} -> {h['peak_after']:.5f}, "

@@ -553,7 +553,9 @@ class RateState(unittest.TestCase):
         # 2 r0 of relative travel (3,929 t.u. at 0.00024 Vp, 393 at 0.0024), sampled every 10,
         # and a transient (+1) in each segment's first cycle that the means must leave out.
         A, m1, m2, c = 0.1, 1.0, 1.5, 2.0
-        p1, p2 = (c / (2 * v * rate_state.VP_MODEL) for v in (0.00024, 0.0024))
+        v1, v2 = (v * rate_state.VP_MODEL for v in (0.00024, 0.0024))
+        p1, p2 = c / (2 * v1), c / (2 * v2)
+        nx, fn = 128, 0.0024
         segs = [{"t_start": 0.0, "t_end": 14000.0, "plate_speed_vp": 0.00024, "mu_f_steady": 0},
                 {"t_start": 14000.0, "t_end": 17200.0, "plate_speed_vp": 0.0024,
                  "mu_f_steady": 0}]
@@ -561,18 +563,29 @@ class RateState(unittest.TestCase):
         for t in np.arange(0.0, 17200.0, 10.0):
             g, m, p = (segs[0], m1, p1) if t < 14000 else (segs[1], m2, p2)
             first = t < g["t_start"] + (g["t_end"] - g["t_start"]) % p + p
-            rows.append({"t": t, "mu_f": m + A * math.sin(2 * math.pi * t / p) + first})
-        cm = rate_state.cycle_means(rows, segs, c)
-        self.assertEqual([cm[0.0][2], cm[14000.0][2]], [2, 7])  # floor(T / P) - 1 cycles
+            # The contacts' heat: h (0.55 slow, 0.45 fast) per unit of relative travel and of
+            # the normal force on the nx plate particles, at the segment's speed (a heat rate
+            # constant in the segment), plus a wobble of the cycle that whole cycles cancel.
+            h = 0.55 if t < 14000 else 0.45
+            e_h = h * nx * fn * 2 * v1 * (min(t, 14000.0)) + (
+                0.45 * nx * fn * 2 * v2 * (t - 14000.0) if t >= 14000 else 0.0)
+            rows.append({"t": t, "mu_f": m + A * math.sin(2 * math.pi * t / p) + first,
+                         "E_h": e_h, "E_v": 0.5 * e_h})
+        model = {"rows": 64, "viscosity": 0.0, "normal_force": fn, "nx": nx}
+        cm = rate_state.cycle_means(rows, segs, c, model)
+        self.assertEqual([cm[0.0]["mu"][2], cm[14000.0]["mu"][2]], [2, 7])  # floor(T/P) - 1
         # A whole cycle of the sine averages to 0; sampled at 10 t.u. its window's mean is off
         # by at most A x 10 / P (one sample's share), 2.5e-3 at the fast P.
-        for t0, m, p in ((0.0, m1, p1), (14000.0, m2, p2)):
-            self.assertAlmostEqual(cm[t0][0], m, delta=A * 10 / p)
-        s = {"model": {"rows": 64, "viscosity": 0.0, "normal_force": 1.0}, "schedule": {
-            "segments": segs}}
+        for t0, m, p, h in ((0.0, m1, p1, 0.55), (14000.0, m2, p2, 0.45)):
+            self.assertAlmostEqual(cm[t0]["mu"][0], m, delta=A * 10 / p)
+            # A linear heat gives h in every cycle: rounding only (E_h of order 1).
+            self.assertAlmostEqual(cm[t0]["mu_h"][0], h, delta=1e-9)
+            self.assertAlmostEqual(cm[t0]["mu_v"][0], 0.5 * h, delta=1e-9)
+        s = {"model": model, "schedule": {"segments": segs}}
         st = rate_state.velocity_steps(s, cm)[0]
         self.assertAlmostEqual(st["a_minus_b"], (m2 - m1) / math.log(10),
                                delta=2 * A * 10 / p2 / math.log(10))
+        self.assertAlmostEqual(st["a_minus_b_heat"], -0.1 / math.log(10), delta=1e-9)
 
     def test_stiff_spring_approaches_the_rigid_law(self):
         import rate_state
