@@ -101,8 +101,11 @@ def cycle_means(rows, segs, cycle, model=None):
         for i in range(n):
             m = (t >= t0 + i * period) & (t < t0 + (i + 1) * period)
             means.append(float(np.mean(mu[m])))
-            if parts:  # increments between the cycle's first and last samples
-                j0, j1 = np.flatnonzero(m)[[0, -1]]
+            if parts:  # increments from the cycle's first sample to the next cycle's first:
+                # the cycles tile the window (a gap between them, at the same phase of every
+                # cycle, would miss or weight the slips it held)
+                j0, j1 = (min(int(np.searchsorted(t, t0 + q * period)), len(t) - 1)
+                          for q in (i, i + 1))
                 w = model["nx"] * model["normal_force"] * rel * (t[j1] - t[j0])
                 hs.append(float(e_h[j1] - e_h[j0]) / w)
                 vs.append(float(e_v[j1] - e_v[j0]) / w)

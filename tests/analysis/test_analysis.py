@@ -556,6 +556,7 @@ class RateState(unittest.TestCase):
         v1, v2 = (v * rate_state.VP_MODEL for v in (0.00024, 0.0024))
         p1, p2 = c / (2 * v1), c / (2 * v2)
         nx, fn = 128, 0.0024
+        J = 0.2 * nx * fn * 2 * v1 * p1
         segs = [{"t_start": 0.0, "t_end": 14000.0, "plate_speed_vp": 0.00024, "mu_f_steady": 0},
                 {"t_start": 14000.0, "t_end": 17200.0, "plate_speed_vp": 0.0024,
                  "mu_f_steady": 0}]
@@ -565,14 +566,21 @@ class RateState(unittest.TestCase):
             first = t < g["t_start"] + (g["t_end"] - g["t_start"]) % p + p
             # The contacts' heat: h (0.55 slow, 0.45 fast) per unit of relative travel and of
             # the normal force on the nx plate particles, at the segment's speed (a heat rate
-            # constant in the segment), plus a wobble of the cycle that whole cycles cancel.
-            h = 0.55 if t < 14000 else 0.45
-            e_h = h * nx * fn * 2 * v1 * (min(t, 14000.0)) + (
+            # constant in each segment, continuous at the step).
+            e_h = 0.55 * nx * fn * 2 * v1 * (min(t, 14000.0)) + (
                 0.45 * nx * fn * 2 * v2 * (t - 14000.0) if t >= 14000 else 0.0)
+            # The viscous loss: half the heat, and in the slow segment a burst of J per cycle 3
+            # t.u. before each cycle's end (the slips' ringing, at the same phase of every
+            # cycle: between two samples that end one cycle and start the next), worth 0.2 per
+            # travel.
+            bursts = sum(1 for q in range(4) if t >= 14000.0 - q * p1 - 3.0)
             rows.append({"t": t, "mu_f": m + A * math.sin(2 * math.pi * t / p) + first,
-                         "E_h": e_h, "E_v": 0.5 * e_h})
+                         "E_h": e_h, "E_v": 0.5 * e_h + J * bursts})
         model = {"rows": 64, "viscosity": 0.0, "normal_force": fn, "nx": nx}
         cm = rate_state.cycle_means(rows, segs, c, model)
+        # The cycles tile the window, so each holds one burst: 0.2 per travel over a cycle
+        # measured between samples, P to within one sample interval (10 / P relative).
+        self.assertAlmostEqual(cm[0.0]["mu_v"][0], 0.5 * 0.55 + 0.2, delta=0.2 * 10 / p1 + 1e-9)
         self.assertEqual([cm[0.0]["mu"][2], cm[14000.0]["mu"][2]], [2, 7])  # floor(T/P) - 1
         # A whole cycle of the sine averages to 0; sampled at 10 t.u. its window's mean is off
         # by at most A x 10 / P (one sample's share), 2.5e-3 at the fast P.
@@ -580,7 +588,8 @@ class RateState(unittest.TestCase):
             self.assertAlmostEqual(cm[t0]["mu"][0], m, delta=A * 10 / p)
             # A linear heat gives h in every cycle: rounding only (E_h of order 1).
             self.assertAlmostEqual(cm[t0]["mu_h"][0], h, delta=1e-9)
-            self.assertAlmostEqual(cm[t0]["mu_v"][0], 0.5 * h, delta=1e-9)
+            if t0 > 0:
+                self.assertAlmostEqual(cm[t0]["mu_v"][0], 0.5 * h, delta=1e-9)
         s = {"model": model, "schedule": {"segments": segs}}
         st = rate_state.velocity_steps(s, cm)[0]
         self.assertAlmostEqual(st["a_minus_b"], (m2 - m1) / math.log(10),
