@@ -3,6 +3,8 @@
 
     /usr/bin/python3 analysis/rate_state.py RUN_DIR            # tables from summary.json
     /usr/bin/python3 analysis/rate_state.py RUN_DIR --fit 1 --law aging --plot step.png
+    /usr/bin/python3 analysis/rate_state.py RUN_DIR --cycle 2   # a periodic mu_f: whole cycles
+    /usr/bin/python3 analysis/rate_state.py RUN_DIR --fit 0 --with-blocks --stiffness 300
 
 From the summary's schedule.segments:
   - velocity steps (consecutive sliding segments of different |V|): the steady-state step
@@ -13,13 +15,14 @@ From the summary's schedule.segments:
     after the hold minus the peak before it (from the event catalogue's slips on both sides
     where there are, else from the samples), and the healing rate beta = d(delta
     mu)/d(log10 hold) by least squares (two holds or more).
-    /usr/bin/python3 analysis/rate_state.py RUN_DIR --cycle 2   # stick-slip: whole cycles
 
 The drag of a gouge layer's rows depends on how the layer shears: the figures take it sheared
 uniformly (mean |v| of a row V/2) and give the bound of a layer slipping on one plane beside.
-With --cycle C (r0 of relative plate travel; a stick-slip run's limit cycle is its steady
-state): the steady mu_f of each sliding segment is the mean over its last whole cycles (the
-first cycle left out as the transient), a - b with the standard error from the cycles' scatter.
+With --cycle C (r0 of relative plate travel; a run whose mu_f is periodic has that limit
+cycle as its steady state): the steady mu_f of each sliding segment is the mean over its last
+whole cycles (the first cycle left out as the transient), a - b with the standard error from the cycles' scatter;
+the same cycles give the contacts' heat and the viscous loss per unit travel and normal force
+(mu_h, mu_v) and a - b of the heat, which no viscous drag enters.
 With --fit K: the mu_f series of velocity step K (the K-th boundary between sliding segments,
 0-based) from timeseries.csv, fitted with scipy's curve_fit, in terms of the load point's
 relative displacement delta = 2 |V2| (t - t_step) (r0). A rigid machine (no machine section
@@ -327,6 +330,18 @@ def main(argv=None):
     ap.add_argument("--plot", help="PNG of the fitted step (with --fit)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     a = ap.parse_args(argv)
+    if a.stiffness is not None and a.stiffness != "rigid":
+        try:
+            ok = float(a.stiffness) > 0 and math.isfinite(float(a.stiffness))
+        except ValueError:
+            ok = False
+        if not ok:
+            print(f"rate_state.py: --stiffness {a.stiffness}: a stiffness > 0 in MPa/r0 or "
+                  "'rigid'", file=sys.stderr)
+            return 2
+    if a.cycle is not None and not (a.cycle > 0 and math.isfinite(a.cycle)):
+        print(f"rate_state.py: --cycle {a.cycle}: r0 of travel > 0", file=sys.stderr)
+        return 2
     s = load_summary(a.run)
     if "schedule" not in s:
         print("rate_state.py: the run has no loading.schedule (summary.schedule)", file=sys.stderr)

@@ -596,6 +596,50 @@ class RateState(unittest.TestCase):
                                delta=2 * A * 10 / p2 / math.log(10))
         self.assertAlmostEqual(st["a_minus_b_heat"], -0.1 / math.log(10), delta=1e-9)
 
+    def test_command_line_fit_takes_the_machine_from_the_summary(self):
+        import rate_state
+        # A run directory as lsm-runner writes it: a step 0.00024 -> 0.0024 Vp at t 4000 behind
+        # a machine of K = 30 MPa/r0 at 150 MPa (k = 0.2 per r0), mu_f made by the aging law
+        # through that spring without noise, sampled every 10 t.u.
+        a, b, dc, mu1, K, sigma = 0.012, 0.016, 1.0, 0.6, 30.0, 150.0
+        v2 = 0.0024 * rate_state.VP_MODEL
+        t = np.arange(0.0, 8000.0, 10.0)
+        late = t >= 4000
+        mu = np.full(t.shape, mu1)
+        mu[late] = rate_state.law_spring(2 * v2 * (t[late] - 4000), mu1, a, b, dc, 10.0,
+                                         "aging", K / sigma)
+        seg = lambda i, t0, t1, v: {"index": i, "t_start": t0, "t_end": t1,  # noqa: E731
+                                    "plate_speed_vp": v, "sigma_n_mpa": sigma,
+                                    "mu_f_steady": mu1, "mu_f_peak": mu1,
+                                    "mu_f_peak_late": mu1}
+        summary = {"model": {"rows": 128, "nx": 128, "viscosity": 0.0, "sigma_n_mpa": sigma,
+                             "normal_force": 0.0024, "gouge": {"rows": 32}},
+                   "machine": {"stiffness_mpa_per_r0": K},
+                   "schedule": {"ramp": 0.0, "segments": [seg(0, 0.0, 4000.0, 0.00024),
+                                                          seg(1, 4000.0, 8000.0, 0.0024)]}}
+        d = tempfile.mkdtemp(prefix="lsm-rsf-")
+        self.addCleanup(shutil.rmtree, d)
+        write_json(os.path.join(d, "summary.json"), summary)
+        write_csv(os.path.join(d, "timeseries.csv"), {"t": t, "mu_f": mu})
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            self.assertEqual(rate_state.main([d, "--fit", "0", "--json"]), 0)
+        f = json.loads(out.getvalue())["fit"]
+        self.assertEqual(f["K_mpa_per_r0"], K)
+        self.assertAlmostEqual(f["k_per_r0"], K / sigma, delta=1e-15)
+        # No noise: the fit returns the law's parameters to the integration's tolerance
+        # (rtol 1e-9 on a transient of 20 D_c; 1e-5 relative leaves room for curve_fit's stop).
+        for name, true in (("a", a), ("b", b), ("D_c", dc)):
+            self.assertAlmostEqual(f["values"][name], true, delta=1e-5 * true, msg=name)
+        # Told the machine is rigid, the fit takes the closed form and misses a by far more
+        # than the spring fit's tolerance (100 times it; measured: ~1e4 times).
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            rate_state.main([d, "--fit", "0", "--json", "--stiffness", "rigid"])
+        f = json.loads(out.getvalue())["fit"]
+        self.assertEqual(f["K_mpa_per_r0"], "rigid")
+        self.assertGreater(abs(f["values"]["a"] - a), 100 * 1e-5 * a)
+
     def test_stiff_spring_approaches_the_rigid_law(self):
         import rate_state
         a, b, dc, mu1, r = 0.012, 0.016, 0.5, 0.6, 10.0
