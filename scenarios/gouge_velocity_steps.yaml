@@ -1,9 +1,9 @@
 # A velocity-step test (the laboratory protocol of Dieterich and Ruina) on the paper's gouge
 # (Place & Mora 1999, Figs. 13-14; scenarios/gouge.yaml, E4): the plates' speed steps from
 # 0.00024 Vp up tenfold and back, each change ramped over 100 time units (loading.schedule).
-# The layer stick-slips at both speeds, one pair of events per 2 r0 of relative plate travel
-# (3,928 time units at 0.00024 Vp, 393 at 0.0024 Vp; docs/VALIDATION.md section 5), so its
-# steady state is that limit cycle: each segment is long enough for one cycle of transient and
+# The layer's mu_f is periodic at both speeds, a pair of slow slips per 2 r0 of relative plate
+# travel (3,928 time units at 0.00024 Vp, 393 at 0.0024 Vp; docs/VALIDATION.md sections 5
+# and 8), so its steady state is that limit cycle: each segment is long enough for one cycle of transient and
 # two whole cycles after it at the slow speed (seven at the fast one), over which
 # analysis/rate_state.py --cycle 2 averages mu_f. docs/VALIDATION.md section 8 has the figures.
 # About 4 minutes of CPU on one core:
