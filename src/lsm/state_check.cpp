@@ -35,6 +35,9 @@ bool rigid_row(const std::vector<std::int32_t>& row, const State& s) {
 std::string state_mismatch(const Model& m, const State& s) {
     const auto n = static_cast<std::size_t>(m.n);
     if (s.step < 0) return "negative step count";
+    // No run takes 2^62 steps (a century of steps at 1 ns each); beyond it the step counter
+    // (and the replay's step arithmetic) could overflow.
+    if (s.step > (std::int64_t{1} << 62)) return "step count beyond any run (over 2^62)";
     if (!std::isfinite(s.time) || s.time < 0.0) return "time is negative or not finite";
     for (const auto* v : {&s.x, &s.z, &s.vx, &s.vz, &s.heat})
         if (v->size() != n)

@@ -491,7 +491,8 @@ void Simulation::drift(double dt) {
 void Simulation::check_limits() const {
     const LimitParams& lim = model_.params.limits;
     std::ostringstream msg;
-    msg << "numerical failure at step " << state_.step + 1 << ", t = " << state_.time << ": ";
+    msg << "numerical failure at step " << static_cast<std::uint64_t>(state_.step) + 1
+        << ", t = " << state_.time << ": ";
     if (!std::isfinite(obs_.E_ke))
         msg << "non-finite kinetic energy (velocities)";
     else if (!std::isfinite(obs_.E_p))

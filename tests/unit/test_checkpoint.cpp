@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "checkpoint.hpp"
 #include "files.hpp"
@@ -180,6 +181,9 @@ TEST(Checkpoint, StateThatDoesNotFitTheModelIsRefused) {
     };
     const Edit edits[] = {
         {"one entry per particle", [](State& s, const Model&) { s.x.pop_back(); }},
+        // (found by fuzz_state: a step count of 2^63 - 1 overflowed the next step's number)
+        {"beyond any run",
+         [](State& s, const Model&) { s.step = std::numeric_limits<std::int64_t>::max(); }},
         {"one entry per bond", [](State& s, const Model&) { s.bond_broken.push_back(0); }},
         {"not finite", [](State& s, const Model&) { s.vz[3] = std::nan(""); }},
         {"outside [0, length_x)", [](State& s, const Model& mm) { s.x[0] = mm.length_x; }},
