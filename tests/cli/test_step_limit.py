@@ -122,30 +122,23 @@ class StepLimit(unittest.TestCase):
         self.assertEqual(rc, 0, err)
         self.assertTrue(any("step_limit_margin = 0.02" in x for x in self.warnings(out)))
 
-    def test_adaptive_dt_max_is_checked_too(self):
-        # The paper's rule, whose largest step is dt_max (the predictive rule's is dt_stick,
-        # which must be >= dt_max: checked the same way, below).
-        rc, err, out = self.run_case("adaptive_within", "time.adaptive.rule=paper",
-                                     "time.adaptive.dt_max=0.812")
+    def largest_adaptive_step_is_checked(self, rule, key):
+        # Within the margin below the limit (0.816434 here): a warning; above it: refused.
+        rc, err, out = self.run_case(rule + "_within", "time.adaptive.rule=" + rule, key + "=0.812")
         self.assertEqual(rc, 0, err)
-        self.assertTrue(any(x.startswith("time.adaptive.dt_max = 0.812 ") for x in self.warnings(out)))
-        rc, err, out = self.run_case("adaptive_above", "time.adaptive.rule=paper",
-                                     "time.adaptive.dt_max=0.81645")
+        self.assertTrue(any(x.startswith(key + " = 0.812 ") for x in self.warnings(out)))
+        rc, err, out = self.run_case(rule + "_above", "time.adaptive.rule=" + rule, key + "=0.81645")
         self.assertEqual(rc, 2, err)
-        self.assertIn("time.adaptive.dt_max", err)
+        self.assertIn(key, err)
         self.assertFalse(os.path.exists(out))
 
+    def test_adaptive_dt_max_is_checked_too(self):
+        # The paper's rule, whose largest step is dt_max.
+        self.largest_adaptive_step_is_checked("paper", "time.adaptive.dt_max")
+
     def test_predictive_dt_stick_is_checked_too(self):
-        # The predictive rule's stick step (the largest it takes) against the same limit.
-        rc, err, out = self.run_case("stick_within", "time.adaptive.rule=predictive",
-                                     "time.adaptive.dt_stick=0.812")
-        self.assertEqual(rc, 0, err)
-        self.assertTrue(any(x.startswith("time.adaptive.dt_stick = 0.812 ") for x in self.warnings(out)))
-        rc, err, out = self.run_case("stick_above", "time.adaptive.rule=predictive",
-                                     "time.adaptive.dt_stick=0.81645")
-        self.assertEqual(rc, 2, err)
-        self.assertIn("time.adaptive.dt_stick", err)
-        self.assertFalse(os.path.exists(out))
+        # The predictive rule's largest step is its stick step (dt_stick >= dt_max).
+        self.largest_adaptive_step_is_checked("predictive", "time.adaptive.dt_stick")
 
     def test_allow_unstable_dt_turns_the_refusal_into_a_warning(self):
         rc, err, out = self.run_case("allowed", "time.policy=fixed", "time.dt=0.81645",
