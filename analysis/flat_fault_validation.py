@@ -33,14 +33,24 @@ CASES = {
 }
 
 
-def run_case(runner, scenario, out, name, sets, duration):
+def run_case(runner, scenario, out, name, sets, duration, extra=(), record_cpu=False):
+    """One case in its own process (skipped if its summary exists). extra: more lsm-runner
+    arguments; record_cpu: the process's user CPU time (os.wait4) goes to OUT/NAME/cpu_seconds,
+    with one OpenMP thread."""
     d = os.path.join(out, name)
     if os.path.exists(os.path.join(d, "summary.json")):
         return name, 0
-    cmd = [runner, scenario, "--out", d, "--quiet", "--set", f"time.duration={duration}"]
+    cmd = [runner, scenario, "--out", d, "--quiet", "--set", f"time.duration={duration}", *extra]
     for k, v in sets.items():
         cmd += ["--set", f"{k}={v}"]
-    rc = subprocess.call(cmd)
+    if not record_cpu:
+        return name, subprocess.call(cmd)
+    p = subprocess.Popen(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    _, status, usage = os.wait4(p.pid, 0)
+    rc = p.returncode = os.waitstatus_to_exitcode(status)
+    if rc == 0:
+        with open(os.path.join(d, "cpu_seconds"), "w") as f:
+            f.write(f"{usage.ru_utime}\n")
     return name, rc
 
 

@@ -17,7 +17,6 @@ import csv
 import json
 import math
 import os
-import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -58,21 +57,10 @@ def dt_cases():
 
 
 def run_timed(runner, scenario, out, name, sets, duration):
-    """One case in its own process; its user CPU time (os.wait4) goes to OUT/NAME/cpu_seconds."""
-    d = os.path.join(out, name)
-    if os.path.exists(os.path.join(d, "summary.json")):
-        return name, 0
-    cmd = [runner, scenario, "--out", d, "--quiet", "--set", f"time.duration={duration}",
-           "--set", "checkpoint.every_model_time=0", "--set", "output.snapshot_interval=0"]
-    for k, v in sets.items():
-        cmd += ["--set", f"{k}={v}"]
-    p = subprocess.Popen(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"))
-    _, status, usage = os.wait4(p.pid, 0)
-    rc = p.returncode = os.waitstatus_to_exitcode(status)
-    if rc == 0:
-        with open(os.path.join(d, "cpu_seconds"), "w") as f:
-            f.write(f"{usage.ru_utime}\n")
-    return name, rc
+    """One case of the dt study: no checkpoints or snapshots, its user CPU time recorded."""
+    return ffv.run_case(runner, scenario, out, name, sets, duration, record_cpu=True,
+                        extra=("--set", "checkpoint.every_model_time=0",
+                               "--set", "output.snapshot_interval=0"))
 
 
 def event_shift(s, ref):
