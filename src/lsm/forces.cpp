@@ -9,120 +9,199 @@
 namespace lsm {
 
 namespace {
-// Particles with more bonds than this use the plain CSR gather instead of the padded layout
-// (padding every particle to a rare high degree would cost more than it saves).
-constexpr int kMaxPaddedDegree = 8;
 
-// Eq. 6 for every bond once, branch-free so the loop vectorises (gathers of x[i], x[j]):
-// force on the bond's first particle along e_r = (x_i - x_j)/r, its length, its energy
-// (Eq. 1 without V0). With kBreakTest it also counts bonds past their break threshold, so
-// that the break test (Eq. 2) is skipped in the steps where none is.
+// Eq. 6 for every bond once, branch-free so the loop vectorises, run by run of the lattice
+// order (workspace.hpp): the particles of a run's bonds are consecutive, so x[i], x[j] are
+// contiguous loads. Force on the bond's first particle along e_r = (x_i - x_j)/r, its length,
+// its energy (Eq. 1 without V0), each at the bond's position. With kBreakTest it also counts
+// bonds past their break threshold, so that the break test (Eq. 2) is skipped in the steps
+// where none is.
 template <bool kBreakTest>
 std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const BondLaw bond{m.k, m.r0};
     const double* x = s.x.data();
     const double* z = s.z.data();
-    const std::int32_t* bi = m.bond_i.data();
-    const std::int32_t* bj = m.bond_j.data();
     const double* on = ws.bond_on.data();
     const double* rb = ws.bond_rbreak.data();
     double* bfx = ws.bond_fx.data();
     double* bfz = ws.bond_fz.data();
     double* br = ws.bond_r.data();
     double* be = ws.bond_e.data();
+    const Workspace::BondRun* runs = ws.bond_runs.data();
+    const auto nruns = static_cast<std::int32_t>(ws.bond_runs.size());
     const auto nb = static_cast<std::int32_t>(m.bonds.size());
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     std::int64_t over = 0;
-    // (one loop with an `if` clause, not the serial/parallel pair of parallel_simd_for: GCC 12
-    // does not vectorise a simd reduction through a lambda's reference parameter)
-#pragma omp parallel for simd schedule(static) reduction(+ : over) if (parallel : nb >= kParallelMinItems)
-    for (std::int32_t b = 0; b < nb; ++b) {
-        double dx = x[bi[b]] - x[bj[b]];
-        dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
-        const double dz = z[bi[b]] - z[bj[b]];
-        const double r = std::sqrt(dx * dx + dz * dz);
-        const double f = on[b] * bond.force_along_er(r) / r;
-        bfx[b] = f * dx;
-        bfz[b] = f * dz;
-        br[b] = r;
-        be[b] = on[b] * bond.energy(r);
-        if constexpr (kBreakTest) over += !(r <= rb[b]);  // NaN counts: the test decides
+#pragma omp parallel for schedule(static) reduction(+ : over) if (parallel : nb >= kParallelMinItems)
+    for (std::int32_t k = 0; k < nruns; ++k) {
+        const Workspace::BondRun run = runs[k];
+        const double* xi = x + run.i;
+        const double* xj = x + run.j;
+        const double* zi = z + run.i;
+        const double* zj = z + run.j;
+        const std::int32_t q0 = run.pos;
+        std::int64_t run_over = 0;
+#pragma omp simd reduction(+ : run_over)
+        for (std::int32_t t = 0; t < run.len; ++t) {
+            const std::int32_t q = q0 + t;
+            double dx = xi[t] - xj[t];
+            dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
+            const double dz = zi[t] - zj[t];
+            const double r = std::sqrt(dx * dx + dz * dz);
+            const double f = on[q] * bond.force_along_er(r) / r;
+            bfx[q] = f * dx;
+            bfz[q] = f * dz;
+            br[q] = r;
+            be[q] = on[q] * bond.energy(r);
+            if constexpr (kBreakTest) run_over += !(r <= rb[q]);  // NaN counts: the test decides
+        }
+        over += run_over;
     }
     return over;
 }
 
-// Per-particle sums over the padded slots, D slots per particle known at compile time so the
-// slot loop unrolls and the particle loop runs in SIMD lanes. Each particle adds its bonds
-// in slot order, +f for its first-particle bonds, -f (an exact negation) for the others:
-// the sums do not depend on the thread count, and Newton's third law holds bit for bit.
-template <int D>
-void gather_padded(std::int32_t n, const std::int32_t* sb, const double* sg, const double* bfx,
-                   const double* bfz, double* fx, double* fz) {
-    const auto stride = static_cast<std::size_t>(n);
-#pragma omp parallel for simd schedule(static) if (parallel : n >= kParallelMinItems)
-    for (std::int32_t p = 0; p < n; ++p) {
+// The per-particle sums of one slot run (workspace.hpp), D slots known at compile time so the
+// slot loop unrolls and the particles run in SIMD lanes. Each particle adds its bonds in slot
+// order, +f for its first-particle bonds, -f (an exact negation) for the others: the sums do
+// not depend on the thread count, and Newton's third law holds bit for bit.
+template <std::size_t D>
+void gather_run(std::int32_t len, const std::int32_t* pos, const double* sign,
+                const double* __restrict bfx, const double* __restrict bfz,
+                double* __restrict fx, double* __restrict fz) {
+    std::array<const double*, D> px{}, pz{};
+    std::array<double, D> sg{};
+    for (std::size_t d = 0; d < D; ++d) {
+        px[d] = bfx + pos[d];
+        pz[d] = bfz + pos[d];
+        sg[d] = sign[d];
+    }
+#pragma omp simd
+    for (std::int32_t t = 0; t < len; ++t) {
         double sx = 0.0, sz = 0.0;
-        for (int d = 0; d < D; ++d) {
-            const std::size_t q =
-                static_cast<std::size_t>(d) * stride + static_cast<std::size_t>(p);
-            sx += sg[q] * bfx[sb[q]];
-            sz += sg[q] * bfz[sb[q]];
+        for (std::size_t d = 0; d < D; ++d) {
+            sx += sg[d] * px[d][t];
+            sz += sg[d] * pz[d][t];
         }
-        fx[p] = sx;
-        fz[p] = sz;
+        fx[t] = sx;
+        fz[t] = sz;
     }
 }
 
-// gather_padded<1> ... gather_padded<kMaxPaddedDegree>, indexed by degree - 1.
-template <std::size_t... I>
-constexpr auto padded_gathers(std::index_sequence<I...>) {
-    return std::array{&gather_padded<static_cast<int>(I) + 1>...};
-}
-constexpr auto kPaddedGathers =
-    padded_gathers(std::make_index_sequence<static_cast<std::size_t>(kMaxPaddedDegree)>{});
-
-// The same sums from the Model's CSR slots, for any degree.
-void gather_csr(const Model& m, const double* bfx, const double* bfz, double* fx, double* fz) {
-    const BondSlot* slots = m.slots.data();
-    const std::int32_t* begin = m.slot_begin.data();
-#pragma omp parallel for schedule(static) if (parallel : m.n >= kParallelMinItems)
-    for (std::int32_t p = 0; p < m.n; ++p) {
+// The same for any degree (rare: more slots than kMaxUnrolledDegree).
+void gather_run_any(std::int32_t len, std::int32_t degree, const std::int32_t* pos,
+                    const double* sign, const double* bfx, const double* bfz, double* fx,
+                    double* fz) {
+    for (std::int32_t t = 0; t < len; ++t) {
         double sx = 0.0, sz = 0.0;
-        for (std::int32_t q = begin[p]; q < begin[p + 1]; ++q) {
-            const BondSlot sl = slots[q];
-            if (sl.other > p) {  // p is the bond's first particle
-                sx += bfx[sl.bond];
-                sz += bfz[sl.bond];
-            } else {
-                sx -= bfx[sl.bond];
-                sz -= bfz[sl.bond];
+        for (std::int32_t d = 0; d < degree; ++d) {
+            sx += sign[d] * bfx[pos[d] + t];
+            sz += sign[d] * bfz[pos[d] + t];
+        }
+        fx[t] = sx;
+        fz[t] = sz;
+    }
+}
+
+constexpr int kMaxUnrolledDegree = 8;
+using GatherRun = void (*)(std::int32_t, const std::int32_t*, const double*, const double*,
+                           const double*, double*, double*);
+// gather_run<0> ... gather_run<kMaxUnrolledDegree>, indexed by degree.
+template <std::size_t... I>
+constexpr auto unrolled_gathers(std::index_sequence<I...>) {
+    return std::array<GatherRun, sizeof...(I)>{&gather_run<I>...};
+}
+constexpr auto kGatherRuns = unrolled_gathers(
+    std::make_index_sequence<static_cast<std::size_t>(kMaxUnrolledDegree) + 1>{});
+
+void gather_forces(const Model& m, const Workspace& ws, double* fx, double* fz) {
+    const Workspace::SlotRun* runs = ws.slot_runs.data();
+    const auto nruns = static_cast<std::int32_t>(ws.slot_runs.size());
+    const std::int32_t* pos = ws.slot_run_pos.data();
+    const double* sign = ws.slot_run_sign.data();
+    const double* bfx = ws.bond_fx.data();
+    const double* bfz = ws.bond_fz.data();
+#pragma omp parallel for schedule(static) if (parallel : m.n >= kParallelMinItems)
+    for (std::int32_t k = 0; k < nruns; ++k) {
+        const Workspace::SlotRun run = runs[k];
+        const std::int32_t* rp = pos + run.first;
+        const double* rs = sign + run.first;
+        if (run.degree <= kMaxUnrolledDegree)
+            kGatherRuns[static_cast<std::size_t>(run.degree)](run.len, rp, rs, bfx, bfz,
+                                                              fx + run.p, fz + run.p);
+        else
+            gather_run_any(run.len, run.degree, rp, rs, bfx, bfz, fx + run.p, fz + run.p);
+    }
+}
+
+// The lattice order (workspace.hpp) and its runs, from the Model's bonds and slots.
+void build_bond_layout(const Model& m, Workspace& ws) {
+    const std::size_t nb = m.bonds.size();
+    const auto n = static_cast<std::size_t>(m.n);
+    // Rank of each bond among its first particle's bonds (in bond order).
+    std::vector<std::int32_t> rank(nb), seen(n, 0);
+    for (std::size_t b = 0; b < nb; ++b)
+        rank[b] = seen[static_cast<std::size_t>(m.bond_i[b])]++;
+    std::vector<std::int32_t> order(nb);
+    for (std::size_t b = 0; b < nb; ++b) order[b] = static_cast<std::int32_t>(b);
+    std::sort(order.begin(), order.end(), [&](std::int32_t a, std::int32_t b) {
+        const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b);
+        if (rank[ua] != rank[ub]) return rank[ua] < rank[ub];
+        return m.bond_i[ua] < m.bond_i[ub];  // (rank, first particle) is unique
+    });
+    ws.bond_pos.assign(nb, 0);
+    ws.bond_runs.clear();
+    for (std::size_t q = 0; q < nb; ++q) {
+        const auto b = static_cast<std::size_t>(order[q]);
+        ws.bond_pos[b] = static_cast<std::int32_t>(q);
+        const std::int32_t i = m.bond_i[b], j = m.bond_j[b];
+        if (!ws.bond_runs.empty()) {
+            Workspace::BondRun& run = ws.bond_runs.back();
+            if (i == run.i + run.len && j == run.j + run.len) {
+                ++run.len;
+                continue;
             }
         }
-        fx[p] = sx;
-        fz[p] = sz;
+        ws.bond_runs.push_back({static_cast<std::int32_t>(q), i, j, 1});
     }
-}
-
-void build_slot_layout(const Model& m, Workspace& ws) {
-    const auto n = static_cast<std::size_t>(m.n);
-    int degree = 0;
-    for (std::size_t p = 0; p < n; ++p)
-        degree = std::max(degree, m.slot_begin[p + 1] - m.slot_begin[p]);
-    ws.slot_layout_n = m.n;
-    ws.slot_degree = degree <= kMaxPaddedDegree ? degree : 0;
-    const auto D = static_cast<std::size_t>(ws.slot_degree);
-    const auto pad = static_cast<std::int32_t>(m.bonds.size());  // the zero entry
-    ws.slot_bond.assign(D * n, pad);
-    ws.slot_sign.assign(D * n, 1.0);
-    for (std::size_t p = 0; p < n && D > 0; ++p) {
-        std::size_t d = 0;
-        for (std::int32_t q = m.slot_begin[p]; q < m.slot_begin[p + 1]; ++q, ++d) {
-            const BondSlot sl = m.slots[static_cast<std::size_t>(q)];
-            ws.slot_bond[d * n + p] = sl.bond;
-            ws.slot_sign[d * n + p] = sl.other > static_cast<std::int32_t>(p) ? 1.0 : -1.0;
+    ws.slot_runs.clear();
+    ws.slot_run_pos.clear();
+    ws.slot_run_sign.clear();
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        const std::int32_t begin = m.slot_begin[static_cast<std::size_t>(p)];
+        const std::int32_t degree = m.slot_begin[static_cast<std::size_t>(p) + 1] - begin;
+        auto slot_pos = [&](std::int32_t d) {
+            return ws.bond_pos[static_cast<std::size_t>(
+                m.slots[static_cast<std::size_t>(begin + d)].bond)];
+        };
+        auto slot_sign = [&](std::int32_t d) {
+            return m.slots[static_cast<std::size_t>(begin + d)].other > p ? 1.0 : -1.0;
+        };
+        bool extends = false;
+        if (!ws.slot_runs.empty()) {
+            const Workspace::SlotRun& run = ws.slot_runs.back();
+            extends = run.degree == degree;
+            for (std::int32_t d = 0; extends && d < degree; ++d) {
+                const auto r = static_cast<std::size_t>(run.first + d);
+                extends = slot_pos(d) == ws.slot_run_pos[r] + run.len &&
+                          slot_sign(d) == ws.slot_run_sign[r];
+            }
+        }
+        if (extends) {
+            ++ws.slot_runs.back().len;
+            continue;
+        }
+        ws.slot_runs.push_back({p, 1, degree, static_cast<std::int32_t>(ws.slot_run_pos.size())});
+        for (std::int32_t d = 0; d < degree; ++d) {
+            ws.slot_run_pos.push_back(slot_pos(d));
+            ws.slot_run_sign.push_back(slot_sign(d));
         }
     }
+    ws.bond_layout_n = m.n;
+}
+
+bool bond_layout_current(const Model& m, const Workspace& ws) {
+    return ws.bond_layout_n == m.n && ws.bond_pos.size() == m.bonds.size();
 }
 
 }  // namespace
@@ -142,38 +221,38 @@ double max_of(std::int32_t n, const double* values) {
 }
 
 void refresh_bond_mask(const Model& m, const State& s, Workspace& ws) {
+    if (!bond_layout_current(m, ws)) build_bond_layout(m, ws);
     const std::size_t nb = m.bonds.size();
+    const std::int32_t* pos = ws.bond_pos.data();
     ws.bond_on.resize(nb);
-    for (std::size_t b = 0; b < nb; ++b) ws.bond_on[b] = s.bond_broken[b] ? 0.0 : 1.0;
+    for (std::size_t b = 0; b < nb; ++b)
+        ws.bond_on[static_cast<std::size_t>(pos[b])] = s.bond_broken[b] ? 0.0 : 1.0;
     ws.bond_rbreak.assign(nb, std::numeric_limits<double>::infinity());
     for (std::int32_t b : m.breakable_bonds) {
         const auto q = static_cast<std::size_t>(b);
-        if (!s.bond_broken[q]) ws.bond_rbreak[q] = m.r_break_of_class[m.bonds[q].break_class];
+        if (!s.bond_broken[q])
+            ws.bond_rbreak[static_cast<std::size_t>(pos[q])] =
+                m.r_break_of_class[m.bonds[q].break_class];
     }
-    // One entry more than there are bonds: the zero force the padded slots point at.
-    for (auto* v : {&ws.bond_fx, &ws.bond_fz}) v->assign(nb + 1, 0.0);
-    for (auto* v : {&ws.bond_r, &ws.bond_e}) v->resize(nb);
-    if (ws.slot_layout_n != m.n) build_slot_layout(m, ws);
+    for (auto* v : {&ws.bond_fx, &ws.bond_fz, &ws.bond_r, &ws.bond_e}) v->resize(nb);
 }
 
 double compute_elastic_forces(const Model& m, const State& s, Workspace& ws) {
     const RepulsionLaw repulsion{m.k, m.r0};
-    if (ws.bond_on.size() != m.bonds.size() || ws.slot_layout_n != m.n) refresh_bond_mask(m, s, ws);
+    if (ws.bond_on.size() != m.bonds.size() || !bond_layout_current(m, ws))
+        refresh_bond_mask(m, s, ws);
     // Unbreakable scenes never run the break test: no threshold compare in the pass either.
     ws.bonds_over_rbreak =
         m.breakable_bonds.empty() ? bond_pass<false>(m, s, ws) : bond_pass<true>(m, s, ws);
 
-    const double* bfx = ws.bond_fx.data();
-    const double* bfz = ws.bond_fz.data();
     double* fx = ws.fx.data();
     double* fz = ws.fz.data();
-    const std::int32_t* sb = ws.slot_bond.data();
-    const double* sg = ws.slot_sign.data();
-    if (ws.slot_degree >= 1)
-        kPaddedGathers[static_cast<std::size_t>(ws.slot_degree - 1)](m.n, sb, sg, bfx, bfz, fx, fz);
-    else
-        gather_csr(m, bfx, bfz, fx, fz);
-    double ep = deterministic_sum(ws, static_cast<std::int32_t>(m.bonds.size()), ws.bond_e.data());
+    gather_forces(m, ws, fx, fz);
+    // E_p in bond order (the order of the sum, not of memory, fixes its rounding).
+    const double* be = ws.bond_e.data();
+    const std::int32_t* pos = ws.bond_pos.data();
+    double ep = deterministic_sum_of(ws, static_cast<std::int32_t>(m.bonds.size()),
+                                     [=](std::int32_t b) { return be[pos[b]]; });
 
     // Unbonded repulsion: few pairs, applied serially in sorted pair order (deterministic).
     for (const Contact& c : ws.contacts) {

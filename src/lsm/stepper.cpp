@@ -392,15 +392,16 @@ void Simulation::break_bonds() {
     // Bond lengths at x(t) come from the force pass; only breakable bonds are tested.
     // The force pass counted bonds past their threshold: none, no test (the common step).
     if (ws_.bonds_over_rbreak == 0) return;
-    const double* r = ws_.bond_r.data();
+    const double* r = ws_.bond_r.data();  // per-bond arrays at ws_.bond_pos[b] (workspace.hpp)
     bool any = false;
     for (std::int32_t b : m.breakable_bonds) {  // in bond order: deterministic E_f
         const auto q = static_cast<std::size_t>(b);
-        if (s.bond_broken[q] || r[q] <= m.r_break_of_class[m.bonds[q].break_class]) continue;
+        const auto at = static_cast<std::size_t>(ws_.bond_pos[q]);
+        if (s.bond_broken[q] || r[at] <= m.r_break_of_class[m.bonds[q].break_class]) continue;
         s.bond_broken[q] = 1;
-        ws_.bond_on[q] = 0.0;
-        ws_.bond_rbreak[q] = std::numeric_limits<double>::infinity();
-        s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r[q]);
+        ws_.bond_on[at] = 0.0;
+        ws_.bond_rbreak[at] = std::numeric_limits<double>::infinity();
+        s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r[at]);
         s.ledger.bonds_broken += 1;
         any = true;
     }

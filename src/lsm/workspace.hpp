@@ -25,22 +25,42 @@ struct Workspace {
     std::vector<double> fx, fz;
     // Velocities at the start of the current half step (for the ledger's mid-point rule).
     std::vector<double> vx_start, vz_start;
-    // Per-bond results of the force pass at x(t): force on the bond's first particle, length
-    // (reused by the break test, Eq. 2), energy; bond_on is 1 for intact bonds, 0 for broken.
+    // Per-bond results of the force pass at x(t), in the lattice order of bond_pos (forces.cpp):
+    // force on the bond's first particle, length (reused by the break test, Eq. 2), energy;
+    // bond_on is 1 for intact bonds, 0 for broken. Bond b's entries are at bond_pos[b].
     std::vector<double> bond_fx, bond_fz, bond_r, bond_e, bond_on;
     // The break test's threshold per bond: r_break while the bond is intact and breakable,
     // +inf otherwise, so the force pass can tell in passing whether any bond may break.
     std::vector<double> bond_rbreak;
     std::int64_t bonds_over_rbreak = 0;  // bonds with !(r <= bond_rbreak) in the last pass
 
-    // Per-particle bond slots padded to a fixed degree, slot-major (slot d of particle p at
-    // d * n + p): the per-particle sums run across particles in SIMD lanes, each lane adding
-    // its slots in the Model's slot order. Padding points at a zero entry past the last bond
-    // (bond_fx[nb] = 0), and adding +0 leaves a sum unchanged (a sum started at +0 is never -0).
-    int slot_degree = 0;
-    std::int32_t slot_layout_n = -1;      // particles the layout was built for
-    std::vector<std::int32_t> slot_bond;  // bond index per padded slot
-    std::vector<double> slot_sign;        // +1: p is the bond's first particle, -1 otherwise
+    // The lattice order of the per-bond arrays (built once per Model): bonds sorted by their
+    // rank among their first particle's bonds, then by that particle, so that a row of the
+    // lattice is a run of bonds whose two particles are both consecutive. The force pass reads
+    // x[i], x[j] of a run as contiguous loads, not gathers; only the order in memory changes,
+    // not any bond's value.
+    struct BondRun {
+        std::int32_t pos = 0;  // first position in the per-bond arrays
+        std::int32_t i = 0;    // first particle of the first bond (then i + 1, i + 2, ...)
+        std::int32_t j = 0;    // second particle of the first bond (then j + 1, ...)
+        std::int32_t len = 0;
+    };
+    std::int32_t bond_layout_n = -1;      // particles the layout was built for
+    std::vector<std::int32_t> bond_pos;   // position of bond b in the per-bond arrays
+    std::vector<BondRun> bond_runs;       // cover positions 0 ... nb - 1 in order
+    // Per-particle sums in runs of consecutive particles p ... p + len - 1 with the same
+    // degree whose d-th slots (Model slot order) are consecutive positions with one sign:
+    // particle p + t adds sign[d] * bond_fx[pos[d] + t] over d, in slot order, so the sums
+    // are those of the Model's slots, bit for bit, read with contiguous loads.
+    struct SlotRun {
+        std::int32_t p = 0;
+        std::int32_t len = 0;
+        std::int32_t degree = 0;
+        std::int32_t first = 0;  // index of slot 0 in slot_run_pos / slot_run_sign
+    };
+    std::vector<SlotRun> slot_runs;         // cover particles 0 ... n - 1 in order
+    std::vector<std::int32_t> slot_run_pos;  // per run and slot: position of its first bond
+    std::vector<double> slot_run_sign;       // +1: p is the bond's first particle, -1 otherwise
 
     // Particles that can touch unbonded: open fault faces and particles that lost a bond.
     std::vector<std::int32_t> surface;
