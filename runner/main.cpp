@@ -14,6 +14,7 @@
 
 #include "files.hpp"
 #include "lsm/lattice.hpp"
+#include "lsm/parallel.hpp"
 #include "lsm/stepper.hpp"
 #include "memory.hpp"
 #include "run.hpp"
@@ -39,6 +40,7 @@ struct Command {
     std::string out_dir;
     std::vector<std::string> overrides;
     int threads = 1;
+    lsm::ParallelThresholds parallel;  // lsm/parallel.hpp: speed only, never the results
     bool quiet = false;
     bool resume = false;
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -59,6 +61,14 @@ void describe_options(CLI::App& app, Command& c) {
                    "OpenMP threads for the step (results are identical "
                    "for every thread count)")
         ->check(CLI::Range(1, 256));
+    app.add_option("--parallel-min-items", c.parallel.items,
+                   "Threads: loops over fewer particles or bonds than this run on one thread "
+                   "(default 8192; the results are the same bits for any value)")
+        ->check(CLI::Range(1, 1 << 30));
+    app.add_option("--parallel-min-pairs", c.parallel.pairs,
+                   "Threads: friction passes over fewer touching pairs than this run on one "
+                   "thread (default 1024; the same bits for any value)")
+        ->check(CLI::Range(1, 1 << 30));
     app.add_flag("--quiet", c.quiet, "No progress output");
     app.add_flag("--resume", c.resume,
                  "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
@@ -252,6 +262,7 @@ int main(int argc, char** argv) {
         app.exit(e);
         return kExitInvalidInput;
     }
+    lsm::parallel_thresholds() = command.parallel;
     try {
         return command.check ? check_only(command) : dispatch(command);
     } catch (...) {

@@ -1,7 +1,11 @@
 #include "lsm/contacts.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
+
+#include "lsm/parallel.hpp"
 
 namespace lsm {
 namespace {
@@ -180,16 +184,17 @@ void build_candidates(const Model& m, const State& s, Workspace& ws) {
 void update_contacts(const Model& m, const State& s, Workspace& ws) {
     if (ws.surface_dirty) rebuild_surface(m, s, ws);
     if (!ws.candidates_valid || moved_beyond_skin(m, s, ws)) build_candidates(m, s, ws);
-    ws.contacts.clear();
-    for (std::uint64_t key : ws.candidates) {
+    // A candidate touches while r < r0; its contact frame as Contact describes it.
+    const auto touching = [&](std::uint64_t key, Contact* out) {
         const auto i = static_cast<std::int32_t>(key >> 32);
         const auto j = static_cast<std::int32_t>(key & 0xffffffffu);
         const double dx =
             min_image(m, s.x[static_cast<std::size_t>(i)] - s.x[static_cast<std::size_t>(j)]);
         const double dz = s.z[static_cast<std::size_t>(i)] - s.z[static_cast<std::size_t>(j)];
         const double r2 = dx * dx + dz * dz;
-        if (r2 >= m.r0 * m.r0) continue;
-        Contact c;
+        if (r2 >= m.r0 * m.r0) return false;
+        if (!out) return true;
+        Contact& c = *out;
         c.i = i;
         c.j = j;
         c.r = std::sqrt(r2);
@@ -198,7 +203,39 @@ void update_contacts(const Model& m, const State& s, Workspace& ws) {
         c.tx = -c.ez;
         c.tz = c.ex;
         c.a_dyn = m.mu() * (m.k / m.mass) * (m.r0 - c.r) / m.r0;  // Eq. 10
-        ws.contacts.push_back(c);
+        return true;
+    };
+    const auto nc = static_cast<std::int64_t>(ws.candidates.size());
+    if (nc < parallel_min_pairs()) {
+        ws.contacts.clear();
+        Contact c;
+        for (std::uint64_t key : ws.candidates)
+            if (touching(key, &c)) ws.contacts.push_back(c);
+        return;
+    }
+    // On the threads: each takes one stretch of the candidates, counts its contacts, and then
+    // writes them at its stretch's offset: the list in candidate order, as on one thread.
+    std::vector<std::int64_t>& offset = ws.contact_offsets;
+#pragma omp parallel
+    {
+        const auto nt = static_cast<std::int64_t>(omp_get_num_threads());
+        const auto t = static_cast<std::int64_t>(omp_get_thread_num());
+#pragma omp single
+        offset.assign(static_cast<std::size_t>(nt) + 1, 0);
+        const std::int64_t lo = nc * t / nt, hi = nc * (t + 1) / nt;
+        std::int64_t count = 0;
+        for (std::int64_t k = lo; k < hi; ++k)
+            count += touching(ws.candidates[static_cast<std::size_t>(k)], nullptr) ? 1 : 0;
+        offset[static_cast<std::size_t>(t) + 1] = count;
+#pragma omp barrier
+#pragma omp single
+        {
+            for (std::size_t q = 1; q < offset.size(); ++q) offset[q] += offset[q - 1];
+            ws.contacts.resize(static_cast<std::size_t>(offset.back()));
+        }
+        auto at = static_cast<std::size_t>(offset[static_cast<std::size_t>(t)]);
+        for (std::int64_t k = lo; k < hi; ++k)
+            if (touching(ws.candidates[static_cast<std::size_t>(k)], ws.contacts.data() + at)) ++at;
     }
 }
 

@@ -33,7 +33,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     std::int64_t over = 0;
-#pragma omp parallel for schedule(static) reduction(+ : over) if (parallel : nb >= kParallelMinItems)
+#pragma omp parallel for schedule(static) reduction(+ : over) if (parallel : nb >= parallel_min_items())
     for (std::int32_t k = 0; k < nruns; ++k) {
         const Workspace::BondRun run = runs[k];
         const double* xi = x + run.i;
@@ -121,7 +121,7 @@ void gather_forces(const Model& m, const Workspace& ws, double* fx, double* fz) 
     const double* sign = ws.slot_run_sign.data();
     const double* bfx = ws.bond_fx.data();
     const double* bfz = ws.bond_fz.data();
-#pragma omp parallel for schedule(static) if (parallel : m.n >= kParallelMinItems)
+#pragma omp parallel for schedule(static) if (parallel : m.n >= parallel_min_items())
     for (std::int32_t k = 0; k < nruns; ++k) {
         const Workspace::SlotRun run = runs[k];
         const std::int32_t* rp = pos + run.first;

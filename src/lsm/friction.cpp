@@ -8,6 +8,7 @@
 #include <string>
 
 #include "lsm/contacts.hpp"
+#include "lsm/parallel.hpp"
 
 namespace lsm {
 
@@ -36,7 +37,6 @@ void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memo
 }
 
 namespace {
-constexpr int kCouplingParallelMin = 32768;  // pairs (as BlockSpd::kParallelMinPairs)
 }  // namespace
 
 bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupling& g) {
@@ -128,7 +128,7 @@ void compute_coupling_values(const std::vector<Contact>& contacts, const HalfSte
     };
     // Columns are independent: on the threads for large systems (the same values); below the
     // threshold no OpenMP region is entered.
-    if (g.n >= kCouplingParallelMin) {
+    if (g.n >= parallel_min_pairs()) {
 #pragma omp parallel for schedule(static)
         for (int p = 0; p < g.n; ++p) column(p);
     } else {
@@ -140,13 +140,15 @@ void pair_slips(const std::vector<Contact>& contacts, const HalfStep& hs, std::v
                 std::vector<double>& wfree) {
     w0.resize(contacts.size());
     wfree.resize(contacts.size());
-    for (std::size_t k = 0; k < contacts.size(); ++k) {
+    const auto n = static_cast<std::int64_t>(contacts.size());
+    parallel_for_if(n, parallel_min_pairs(), [&](std::int64_t i) {
+        const auto k = static_cast<std::size_t>(i);
         const Contact& c = contacts[k];
         w0[k] = (hs.vx_start[c.i] - hs.vx_start[c.j]) * c.tx +
                 (hs.vz_start[c.i] - hs.vz_start[c.j]) * c.tz;
         wfree[k] =
             (hs.vx_free[c.i] - hs.vx_free[c.j]) * c.tx + (hs.vz_free[c.i] - hs.vz_free[c.j]) * c.tz;
-    }
+    });
 }
 
 void end_slips(const ContactCoupling& g, const std::vector<double>& wfree,

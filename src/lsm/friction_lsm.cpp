@@ -33,6 +33,7 @@
 
 #include "lsm/contacts.hpp"
 #include "lsm/friction.hpp"
+#include "lsm/parallel.hpp"
 #include "lsm/sparse_spd.hpp"
 
 namespace lsm {
@@ -110,11 +111,11 @@ class LsmFriction final : public FrictionSolver {
         kind_.resize(n);
         out.f.assign(n, 0.0);
         out.tau_reverse.assign(n, std::numeric_limits<double>::quiet_NaN());
-        double gmax = 0.0;
-        for (std::size_t p = 0; p < n; ++p) {
+        // Each pair on its own (on the threads for large systems: the same values).
+        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
+            const auto p = static_cast<std::size_t>(i);
             ad_[p] = contacts[p].a_dyn;
             gpp_[p] = g_.diagonal(static_cast<int>(p));
-            gmax = std::max(gmax, gpp_[p]);
             const auto st = static_cast<PairState>(memory.state[p]);
             const double fm = memory.accel[p];
             if (gpp_[p] <= 0.0) {
@@ -126,7 +127,8 @@ class LsmFriction final : public FrictionSolver {
                 kind_[p] = sgn > 0 ? kUpper : (sgn < 0 ? kLower : kFree);
             }
             out.f[p] = kind_[p] == kUpper ? ad_[p] : (kind_[p] == kLower ? -ad_[p] : 0.0);
-        }
+        });
+        const double gmax = max_of(static_cast<std::int32_t>(n), gpp_.data());  // exact: any order
         shift_ = 1e-12 * gmax;
     }
 
@@ -135,11 +137,20 @@ class LsmFriction final : public FrictionSolver {
     // changed_ (set) and moved_ (f); returns true if the Newton solve must run again.
     bool bouncing_pass(double h, FrictionOutput& out) {
         const double wtol = params_.slip_tolerance;
+        const std::size_t n = out.f.size();
         changed_.clear();
         moved_.clear();
-        bool changed = false;
-        for (std::size_t p = 0; p < out.f.size(); ++p) {
-            if (gpp_[p] <= 0.0) continue;
+        // Each pair on its own (on the threads for large systems), its outcome in a byte:
+        // then the lists in ascending pair order, as one loop over the pairs would make them.
+        constexpr std::uint8_t kSetsChanged = 1, kJoined = 2, kMoved = 4;
+        outcome_.resize(n);
+        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
+            const auto p = static_cast<std::size_t>(i);
+            std::uint8_t o = 0;
+            if (gpp_[p] <= 0.0) {
+                outcome_[p] = o;
+                return;
+            }
             const bool was_bouncing = kind_[p] == kHeld;
             const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
             double fb = std::numeric_limits<double>::quiet_NaN();
@@ -162,18 +173,26 @@ class LsmFriction final : public FrictionSolver {
             if (std::isfinite(fb)) {
                 // Settled when the change would move the end slip by less than the slip
                 // tolerance: the same accuracy the static pairs are held to.
-                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
-                if (!was_bouncing) changed_.push_back(static_cast<int>(p));
-                if (!same_bits(fb, out.f[p])) moved_.push_back(static_cast<int>(p));
+                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) o |= kSetsChanged;
+                if (!was_bouncing) o |= kJoined;
+                if (!same_bits(fb, out.f[p])) o |= kMoved;
                 kind_[p] = kHeld;
                 out.f[p] = fb;
             } else if (was_bouncing) {
                 left_bouncing_[p] = 1;
                 kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                 out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
-                changed = true;
-                changed_.push_back(static_cast<int>(p));
+                o |= kSetsChanged | kJoined;
             }
+            outcome_[p] = o;
+        });
+        bool changed = false;
+        for (std::size_t p = 0; p < n; ++p) {
+            const std::uint8_t o = outcome_[p];
+            if (o == 0) continue;
+            changed = changed || (o & kSetsChanged) != 0;
+            if (o & kJoined) changed_.push_back(static_cast<int>(p));
+            if (o & kMoved) moved_.push_back(static_cast<int>(p));
         }
         return changed;
     }
@@ -181,7 +200,12 @@ class LsmFriction final : public FrictionSolver {
     // States (Eq. 64), the friction memory for the next solve, and the diagnostics.
     void record_states(FrictionPairs& memory, FrictionCounters& cnt, const FrictionOutput& out) {
         const double wtol = params_.slip_tolerance;
-        for (std::size_t p = 0; p < out.f.size(); ++p) {
+        const auto n = static_cast<std::int64_t>(out.f.size());
+        // Counts are sums and residuals maxima: the same for any split over the threads.
+        std::int64_t n_static = 0, n_bouncing = 0, n_sliding = 0;
+        double slip_residual = cnt.max_slip_residual, kkt_residual = cnt.max_kkt_residual;
+        auto one = [&](std::size_t p, std::int64_t& ns, std::int64_t& nb, std::int64_t& nsl,
+                       double& slip, double& kkt) {
             const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
             PairState st;
             if (kind_[p] == kHeld && std::isfinite(out.tau_reverse[p]))
@@ -193,19 +217,34 @@ class LsmFriction final : public FrictionSolver {
             memory.state[p] = static_cast<std::uint8_t>(st);
             memory.accel[p] = out.f[p];
             if (st == PairState::static_ || st == PairState::stopping) {
-                ++cnt.static_pairs;
-                cnt.max_slip_residual = std::max(cnt.max_slip_residual, std::abs(w_[p]));
+                ++ns;
+                slip = std::max(slip, std::abs(w_[p]));
             } else if (st == PairState::bouncing) {
-                ++cnt.bouncing_pairs;
+                ++nb;
             } else {
-                ++cnt.sliding_pairs;
+                ++nsl;
             }
             if (gpp_[p] > 0.0 && st != PairState::bouncing) {
                 const double y = out.f[p] - w_[p] / gpp_[p];
-                cnt.max_kkt_residual =
-                    std::max(cnt.max_kkt_residual, std::abs(out.f[p] - clip(y, ad_[p])));
+                kkt = std::max(kkt, std::abs(out.f[p] - clip(y, ad_[p])));
             }
+        };
+        if (n >= parallel_min_pairs()) {
+#pragma omp parallel for schedule(static) reduction(+ : n_static, n_bouncing, n_sliding) \
+    reduction(max : slip_residual, kkt_residual)
+            for (std::int64_t p = 0; p < n; ++p)
+                one(static_cast<std::size_t>(p), n_static, n_bouncing, n_sliding, slip_residual,
+                    kkt_residual);
+        } else {
+            for (std::int64_t p = 0; p < n; ++p)
+                one(static_cast<std::size_t>(p), n_static, n_bouncing, n_sliding, slip_residual,
+                    kkt_residual);
         }
+        cnt.static_pairs += n_static;
+        cnt.bouncing_pairs += n_bouncing;
+        cnt.sliding_pairs += n_sliding;
+        cnt.max_slip_residual = slip_residual;
+        cnt.max_kkt_residual = kkt_residual;
     }
 
     // The pairs as a graph over their particles (rebuilt when the contact set changed), with
@@ -230,10 +269,11 @@ class LsmFriction final : public FrictionSolver {
         g_.h = hs.h;
         g_.tx.resize(n);
         g_.tz.resize(n);
-        for (std::size_t p = 0; p < n; ++p) {
+        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
+            const auto p = static_cast<std::size_t>(i);
             g_.tx[p] = contacts[p].tx;
             g_.tz[p] = contacts[p].tz;
-        }
+        });
         g_.c.resize(static_cast<std::size_t>(g_.particles));
         for (std::size_t k = 0; k < g_.c.size(); ++k)
             g_.c[k] = hs.response[static_cast<std::size_t>(g_.glob[k])];
@@ -323,7 +363,7 @@ class LsmFriction final : public FrictionSolver {
         const auto np = static_cast<std::int64_t>(g_.particles);
         const auto n = static_cast<std::int64_t>(f.size());
         w_.resize(f.size());
-        if (static_cast<std::size_t>(n) >= BlockSpd::kParallelMinPairs) {
+        if (n >= parallel_min_pairs()) {
 #pragma omp parallel for schedule(static)
             for (std::int64_t k = 0; k < np; ++k) particle_change(static_cast<std::size_t>(k), f);
 #pragma omp parallel for schedule(static)
@@ -394,10 +434,10 @@ class LsmFriction final : public FrictionSolver {
     // newton_step_[p] for their pairs.
     void solve_blocks() {
         newton_step_.resize(kind_.size());
-        for (const int b : solved_)
+        blocks_.solve_all(solved_, newton_step_, [this](int b) {
             for (const int* m = blocks_.members_begin(b); m != blocks_.members_end(b); ++m)
                 newton_step_[static_cast<std::size_t>(*m)] = -w_[static_cast<std::size_t>(*m)];
-        blocks_.solve_all(solved_, newton_step_);
+        });
     }
     // solved_: the blocks formed anew and those of the free pairs in `rows` (their end slip
     // changed), each once.
@@ -419,10 +459,12 @@ class LsmFriction final : public FrictionSolver {
     }
 
     void set_bound_values(std::vector<double>& f) const {
-        for (std::size_t p = 0; p < f.size(); ++p) {
-            if (kind_[p] == kUpper) f[p] = ad_[p];
-            if (kind_[p] == kLower) f[p] = -ad_[p];
-        }
+        parallel_for_if(static_cast<std::int64_t>(f.size()), parallel_min_pairs(),
+                        [&](std::int64_t i) {
+                            const auto p = static_cast<std::size_t>(i);
+                            if (kind_[p] == kUpper) f[p] = ad_[p];
+                            if (kind_[p] == kLower) f[p] = -ad_[p];
+                        });
     }
 
     bool free_pairs_static() const {
@@ -456,8 +498,11 @@ class LsmFriction final : public FrictionSolver {
                 solved_.clear();
                 blocks_.for_each_block([this](int b) { solved_.push_back(b); });
                 solve_blocks();
-                for (std::size_t p = 0; p < n; ++p)
-                    if (kind_[p] == kFree) f[p] += newton_step_[p];
+                parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(),
+                                [&](std::int64_t i) {
+                                    const auto p = static_cast<std::size_t>(i);
+                                    if (kind_[p] == kFree) f[p] += newton_step_[p];
+                                });
                 all_end_slips(f);
                 for (std::size_t p = 0; p < n; ++p) rows_.push_back(static_cast<int>(p));
             } else {
@@ -490,15 +535,7 @@ class LsmFriction final : public FrictionSolver {
                     }
                 end_slips_around(moved_, f);
             }
-            changed_.clear();
-            for (const int r : rows_) {
-                const auto p = static_cast<std::size_t>(r);
-                if (kind_[p] == kHeld) continue;
-                const double y = f[p] - w_[p] / gpp_[p];
-                const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
-                if (k != kind_[p]) changed_.push_back(r);
-                kind_[p] = k;
-            }
+            classify_rows(f);
             if (changed_.empty()) {
                 converged = free_pairs_static();
                 break;
@@ -507,6 +544,27 @@ class LsmFriction final : public FrictionSolver {
         cnt.newton_iterations += it;
         cnt.newton_max = std::max<std::int64_t>(cnt.newton_max, it);
         return converged;
+    }
+
+    // The sets from y = f - w_end/G_pp for the pairs in rows_ (each on its own: on the threads
+    // for many rows), and changed_: those whose set changed, in the order of rows_.
+    void classify_rows(const std::vector<double>& f) {
+        changed_.clear();
+        const auto nrows = static_cast<std::int64_t>(rows_.size());
+        outcome_.resize(rows_.size());
+        parallel_for_if(nrows, parallel_min_pairs(), [&](std::int64_t i) {
+            const auto p = static_cast<std::size_t>(rows_[static_cast<std::size_t>(i)]);
+            std::uint8_t moved = 0;
+            if (kind_[p] != kHeld) {
+                const double y = f[p] - w_[p] / gpp_[p];
+                const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
+                moved = k != kind_[p] ? 1 : 0;
+                kind_[p] = k;
+            }
+            outcome_[static_cast<std::size_t>(i)] = moved;
+        });
+        for (std::size_t i = 0; i < rows_.size(); ++i)
+            if (outcome_[i]) changed_.push_back(rows_[i]);
     }
 
     // The full Newton step on the current sets from f: target f + df for every free pair (in
@@ -632,6 +690,7 @@ class LsmFriction final : public FrictionSolver {
     std::vector<double> newton_step_;  // a Newton step on the solved blocks' pairs
     std::vector<Kind> kind_;
     std::vector<std::uint8_t> left_bouncing_;
+    std::vector<std::uint8_t> outcome_;  // per pair or row: what a pass found (its lists follow)
 };
 
 }  // namespace

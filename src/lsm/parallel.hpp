@@ -9,18 +9,37 @@
 
 namespace lsm {
 
-// Loops over fewer items than this run on one thread. At the flat fault's 4,096 particles a
-// loop takes one to a few microseconds, about what an OpenMP fork-join costs on a quiet
-// machine, and far less than it costs when the other core is busy (a region then waits for a
-// descheduled thread). Results are the same bits either way.
-inline constexpr std::int32_t kParallelMinItems = 32768;
+// Loops over fewer items than parallel_min_items() run on one thread, and the friction solve's
+// component passes over fewer pairs than parallel_min_pairs(). At the flat fault's 4,096
+// particles a loop takes one to a few microseconds, about what an OpenMP fork-join costs on a
+// quiet machine, and far less than it costs when the other core is busy (a region then waits
+// for a descheduled thread). Results are the same bits whatever the thresholds and the thread
+// count, so they are a matter of speed alone: measured values in docs/PERFORMANCE.md
+// ("Threads"), settable for such measurements (lsm-runner --parallel-min-items/-pairs).
+struct ParallelThresholds {
+    // Particles or bonds per loop: the flat fault's 4,096 particles run slower on 2 threads
+    // (fork-joins of microsecond loops), the 128 x 128 gouge's 16,384 faster.
+    std::int32_t items = 8192;
+    // Touching pairs per friction pass (the gouge's ~5,000 pairs per solve pay on 2 threads).
+    std::int64_t pairs = 1024;
+};
+inline ParallelThresholds& parallel_thresholds() {
+    static ParallelThresholds t;
+    return t;
+}
+inline std::int32_t parallel_min_items() {
+    return parallel_thresholds().items;
+}
+inline std::int64_t parallel_min_pairs() {
+    return parallel_thresholds().pairs;
+}
 
 // body(i) for i in [0, n) as one SIMD loop, across the threads when n is large enough. Below
 // the threshold no OpenMP region is entered at all (an `if` clause would still call into the
 // runtime for a team of one). body must not depend on the order of the iterations.
 template <class Body>
 inline void parallel_simd_for(std::int32_t n, Body&& body) {
-    if (n >= kParallelMinItems) {
+    if (n >= parallel_min_items()) {
 #pragma omp parallel for simd schedule(static)
         for (std::int32_t i = 0; i < n; ++i) body(i);
     } else {
@@ -31,6 +50,19 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
         auto local = body;
 #pragma omp simd
         for (std::int32_t i = 0; i < n; ++i) local(i);
+    }
+}
+
+// body(i) for i in [0, n) in contiguous stretches across the threads when n >= min_items
+// (parallel_min_pairs() for the friction solve's passes over pairs), else on this thread. For
+// loops whose iterations write only their own items.
+template <class Body>
+inline void parallel_for_if(std::int64_t n, std::int64_t min_items, Body&& body) {
+    if (n >= min_items) {
+#pragma omp parallel for schedule(static)
+        for (std::int64_t i = 0; i < n; ++i) body(i);
+    } else {
+        for (std::int64_t i = 0; i < n; ++i) body(i);
     }
 }
 
@@ -58,7 +90,7 @@ double deterministic_sum_of(Workspace& ws, std::int32_t n, Value value) {
         partial[b] =
             ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
     };
-    if (n >= kParallelMinItems) {
+    if (n >= parallel_min_items()) {
 #pragma omp parallel for schedule(static)
         for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
     } else {

@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "lsm/parallel.hpp"
 #include "lsm/state.hpp"
 
 namespace lsm {
@@ -257,12 +258,8 @@ inline void small_cholesky_solve(const double* l, int k, double* x) {
 class BlockSpd {
   public:
     static constexpr int kDenseMax = 48;
-    // Pairs to factor or solve at or above which the components are spread over the threads.
-    // Measured with 2,048 on a shared 2-core box (load average 8): BM_GougeFrictionSolve at
-    // 5,708 pairs took 2.8 ms on 1 thread and 49 ms on 2 (each of the ~5 fork-joins per solve
-    // waits for a core), a 300-unit gouge run 11 s against 99 s. So friction stays on one
-    // thread below the step's own threshold (kParallelMinItems, parallel.hpp).
-    static constexpr std::size_t kParallelMinPairs = 32768;
+    // Components are factored and solved on the threads when they hold at least
+    // parallel_min_pairs() pairs (parallel.hpp; measured in docs/PERFORMANCE.md, "Threads").
     static constexpr int kSizeBins = FrictionCounters::kComponentBins;
 
     // A new G (new values, perhaps new pairs). The components of the last factor are carried
@@ -387,7 +384,7 @@ class BlockSpd {
         const auto nfresh = static_cast<std::int64_t>(fresh_.size());
         std::size_t work = 0;
         for (const int b : fresh_) work += static_cast<std::size_t>(block(b).size);
-        if (work >= kParallelMinPairs && nfresh > 1) {
+        if (static_cast<std::int64_t>(work) >= parallel_min_pairs() && nfresh > 1) {
 #pragma omp parallel for schedule(dynamic, 16)
             for (std::int64_t f = 0; f < nfresh; ++f)
                 factor_block(fresh_[static_cast<std::size_t>(f)], g, shift);
@@ -443,22 +440,33 @@ class BlockSpd {
         for (int a = 0; a < k; ++a)
             x[static_cast<std::size_t>(m[a])] = v[static_cast<std::size_t>(a)];
     }
-    // solve() for many blocks, on the threads when they hold many pairs (each block reads and
-    // writes only its own pairs' rows of x, so the result is the same).
+    // solve() for many blocks, each after prepare(b) (which sets its pairs' rows of x), on the
+    // threads when they hold many pairs (each block reads and writes only its own pairs' rows
+    // of x, so the result is the same).
     void solve_all(const std::vector<int>& blocks, std::vector<double>& x) {
+        solve_all(blocks, x, [](int) {});
+    }
+    template <class Prepare>
+    void solve_all(const std::vector<int>& blocks, std::vector<double>& x, Prepare&& prepare) {
         std::size_t work = 0;
         for (const int b : blocks) work += static_cast<std::size_t>(block(b).size);
         const auto nb = static_cast<std::int64_t>(blocks.size());
-        if (work >= kParallelMinPairs) {
+        if (static_cast<std::int64_t>(work) >= parallel_min_pairs()) {
 #pragma omp parallel
             {
                 std::vector<double> local_x;  // the dense blocks' scratch, one per thread
 #pragma omp for schedule(dynamic, 32)
-                for (std::int64_t k = 0; k < nb; ++k)
-                    solve_with(blocks[static_cast<std::size_t>(k)], x, local_x);
+                for (std::int64_t k = 0; k < nb; ++k) {
+                    const int b = blocks[static_cast<std::size_t>(k)];
+                    prepare(b);
+                    solve_with(b, x, local_x);
+                }
             }
         } else {
-            for (const int b : blocks) solve(b, x);
+            for (const int b : blocks) {
+                prepare(b);
+                solve(b, x);
+            }
         }
     }
 

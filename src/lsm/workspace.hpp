@@ -79,6 +79,7 @@ struct Workspace {
     std::vector<std::int32_t> cell_of, cell_start, cell_items;
 
     std::vector<Contact> contacts;  // sorted by (i, j)
+    std::vector<std::int64_t> contact_offsets;  // update_contacts(): per thread, on the threads
 
     // Friction of the current half step: response c per particle.
     std::vector<double>

@@ -97,6 +97,29 @@ class Cli(unittest.TestCase):
                     digests.append(json.load(f)["state_digest"])
             self.assertEqual(len(set(digests)), 1, (policy, digests))
 
+    def test_every_loop_on_the_threads_gives_the_same_bits(self):
+        # Thresholds of 1 put every loop, friction pass and contact search that has a parallel
+        # form on the threads, the gouge's friction solve included: the digest must equal
+        # the one-thread run's (docs/PERFORMANCE.md, "Threads"), and a threshold of 0 is refused.
+        gouge = os.path.join(SRC, "scenarios", "gouge.yaml")
+        small = ["--set", "geometry.nx=32", "--set", "geometry.block_rows=12", "--set",
+                 "geometry.gouge.rows=8", "--set", "time.duration=200", "--set",
+                 "output.snapshot_interval=0", "--set", "checkpoint.every_model_time=0"]
+        digests = []
+        for threads in ("1", "2"):
+            out = os.path.join(self.tmp, f"t{threads}")
+            rc, _, err = run(gouge, "--out", out, "--quiet", "--threads", threads,
+                             "--parallel-min-items", "1", "--parallel-min-pairs", "1", *small)
+            self.assertEqual(rc, 0, err)
+            with open(os.path.join(out, "summary.json")) as f:
+                summary = json.load(f)
+            self.assertGreater(summary["friction"]["pair_solves"], 0)  # the solve really ran
+            digests.append(summary["state_digest"])
+        self.assertEqual(digests[0], digests[1])
+        rc, _, err = run(gouge, "--out", os.path.join(self.tmp, "t0"), "--parallel-min-pairs", "0")
+        self.assertEqual(rc, 2, err)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "t0")))
+
     def test_bad_scenarios_exit_2_with_location_and_write_nothing(self):
         files = sorted(glob.glob(os.path.join(SRC, "tests", "data", "bad_scenarios", "*.yaml")))
         self.assertGreaterEqual(len(files), 25)
