@@ -459,11 +459,13 @@ class LsmFriction final : public FrictionSolver {
     }
 
     void set_bound_values(std::vector<double>& f) const {
+        const Kind* kind = kind_.data();
+        const double* ad = ad_.data();
+        double* fp = f.data();
         parallel_for_if(static_cast<std::int64_t>(f.size()), parallel_min_pairs(),
-                        [&](std::int64_t i) {
-                            const auto p = static_cast<std::size_t>(i);
-                            if (kind_[p] == kUpper) f[p] = ad_[p];
-                            if (kind_[p] == kLower) f[p] = -ad_[p];
+                        [=](std::int64_t p) {
+                            const Kind k = kind[p];
+                            fp[p] = k == kUpper ? ad[p] : (k == kLower ? -ad[p] : fp[p]);
                         });
     }
 
@@ -498,11 +500,15 @@ class LsmFriction final : public FrictionSolver {
                 solved_.clear();
                 blocks_.for_each_block([this](int b) { solved_.push_back(b); });
                 solve_blocks();
-                parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(),
-                                [&](std::int64_t i) {
-                                    const auto p = static_cast<std::size_t>(i);
-                                    if (kind_[p] == kFree) f[p] += newton_step_[p];
-                                });
+                {
+                    const Kind* kind = kind_.data();
+                    const double* step = newton_step_.data();
+                    double* fp = f.data();
+                    parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(),
+                                    [=](std::int64_t p) {
+                                        fp[p] = kind[p] == kFree ? fp[p] + step[p] : fp[p];
+                                    });
+                }
                 all_end_slips(f);
                 for (std::size_t p = 0; p < n; ++p) rows_.push_back(static_cast<int>(p));
             } else {
@@ -552,16 +558,23 @@ class LsmFriction final : public FrictionSolver {
         changed_.clear();
         const auto nrows = static_cast<std::int64_t>(rows_.size());
         outcome_.resize(rows_.size());
-        parallel_for_if(nrows, parallel_min_pairs(), [&](std::int64_t i) {
-            const auto p = static_cast<std::size_t>(rows_[static_cast<std::size_t>(i)]);
-            std::uint8_t moved = 0;
-            if (kind_[p] != kHeld) {
-                const double y = f[p] - w_[p] / gpp_[p];
-                const Kind k = y > ad_[p] ? kUpper : (y < -ad_[p] ? kLower : kFree);
-                moved = k != kind_[p] ? 1 : 0;
-                kind_[p] = k;
-            }
-            outcome_[static_cast<std::size_t>(i)] = moved;
+        const int* rows = rows_.data();
+        Kind* kind = kind_.data();
+        const double* fp = f.data();
+        const double* w = w_.data();
+        const double* gpp = gpp_.data();
+        const double* ad = ad_.data();
+        std::uint8_t* outcome = outcome_.data();
+        // Branch-free (a SIMD loop on one thread); a held pair keeps its kind (its quotient,
+        // perhaps 0/0, is not used).
+        parallel_for_if(nrows, parallel_min_pairs(), [=](std::int64_t i) {
+            const int p = rows[i];
+            const Kind old = kind[p];
+            const double y = fp[p] - w[p] / gpp[p];
+            const Kind k = y > ad[p] ? kUpper : (y < -ad[p] ? kLower : kFree);
+            const bool held = old == kHeld;
+            kind[p] = held ? old : k;
+            outcome[i] = !held && k != old ? 1 : 0;
         });
         for (std::size_t i = 0; i < rows_.size(); ++i)
             if (outcome_[i]) changed_.push_back(rows_[i]);

@@ -55,7 +55,7 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
 
 // body(i) for i in [0, n) in contiguous stretches across the threads when n >= min_items
 // (parallel_min_pairs() for the friction solve's passes over pairs), else on this thread. For
-// loops whose iterations write only their own items.
+// loops whose iterations are independent: each writes only its own items.
 template <class Body>
 inline void parallel_for_if(std::int64_t n, std::int64_t min_items, Body&& body) {
     if (n >= min_items) {
