@@ -110,8 +110,17 @@ class LdlOnce {
     // a: both triangles, rows sorted (the upper one is read). Returns false if the factor is
     // not usable: D not safely positive (min D <= 1e-13 max D).
     bool factor(int n, std::vector<int>& ap, std::vector<int>& ai, std::vector<double>& ax) {
-        release();
-        n_ = n;
+        // The pattern of the last analysis (a component carried into the next half step with
+        // the same pairs: the flat fault's chain through a stick phase): its ordering and
+        // symbolic factor hold (AMD reads the pattern alone), and only the numeric
+        // factorization is done again, into the same factor.
+        const bool same_pattern = l_ && n == n_ && ap == pattern_ap_ && ai == pattern_ai_;
+        if (!same_pattern) {
+            release();
+            n_ = n;
+            pattern_ap_ = ap;
+            pattern_ai_ = ai;
+        }
         cholmod_sparse a{};
         a.nrow = a.ncol = static_cast<std::size_t>(n);
         a.nzmax = ai.size();
@@ -124,8 +133,11 @@ class LdlOnce {
         a.dtype = CHOLMOD_DOUBLE;
         a.sorted = 1;
         a.packed = 1;
-        l_ = cholmod_analyze(&a, &common_);
-        if (!l_) throw std::runtime_error("CHOLMOD analysis failed");
+        if (!same_pattern) {
+            l_ = cholmod_analyze(&a, &common_);
+            if (!l_) throw std::runtime_error("CHOLMOD analysis failed");
+            ++analyses_;
+        }
         if (!cholmod_factorize(&a, l_, &common_) || common_.status != CHOLMOD_OK || l_->is_ll)
             return false;
         const auto* lp = static_cast<const int*>(l_->p);
@@ -151,12 +163,19 @@ class LdlOnce {
         std::copy(x, x + n_, b.begin());
     }
 
+    // cholmod_analyze calls so far.
+    std::int64_t analyses() const {
+        return analyses_;
+    }
+
   private:
     void release() {
         if (l_) cholmod_free_factor(&l_, &common_);
     }
     cholmod_common common_{};
     cholmod_factor* l_ = nullptr;
+    std::vector<int> pattern_ap_, pattern_ai_;  // of the analysis in l_
+    std::int64_t analyses_ = 0;
     cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
     int n_ = 0;
 };
@@ -407,7 +426,6 @@ class BlockSpd {
             cnt.largest_component = std::max(cnt.largest_component, k);
             if (k > kDenseMax) {
                 ++cnt.component_factorizations_sparse;
-                ++analyses_;
             } else {
                 ++cnt.component_factorizations_dense;
             }
@@ -494,10 +512,12 @@ class BlockSpd {
         return blocks_.size();
     }
 
-    // CHOLMOD analyses of components (each component above kDenseMax pairs is analysed when
-    // factored).
+    // CHOLMOD analyses of components above kDenseMax pairs: one where a factored component's
+    // pattern differs from the last one its solver slot analysed.
     std::int64_t analyses() const {
-        return analyses_;
+        std::int64_t total = 0;
+        for (const auto& sb : sparse_) total += sb->ldl.analyses();
+        return total;
     }
 
   private:
@@ -668,7 +688,6 @@ class BlockSpd {
     std::vector<double> next_values_;
     std::vector<std::uint8_t> next_in_;
     std::vector<double> dense_x_;  // solve(): a dense block's right side
-    std::int64_t analyses_ = 0;
 };
 
 }  // namespace lsm
