@@ -75,7 +75,8 @@ class LsmFriction final : public FrictionSolver {
             ++cnt.state_iterations;
             // After a converged Newton solve the sets and end slips hold for every pair the
             // bouncing pass did not touch: the next Newton solve starts from what it changed.
-            ok = active_set_newton(out.f, cnt, newton_converged);
+            // (warm_start() has set every bound pair's value: the first call need not)
+            ok = active_set_newton(out.f, cnt, newton_converged, /*at_bounds=*/outer == 1);
             newton_converged = ok;
             if (!ok) {
                 ok = primal_active_set(out.f, cnt);
@@ -485,7 +486,9 @@ class LsmFriction final : public FrictionSolver {
     // After the first step only what changed is redone: the pairs that changed set, the
     // components they touch or whose end slips moved, and the end slips next to a pair whose f
     // changed.
-    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt, bool resume) {
+    // `at_bounds`: every bound pair's f is already its bound value.
+    bool active_set_newton(std::vector<double>& f, FrictionCounters& cnt, bool resume,
+                           bool at_bounds) {
         const std::size_t n = f.size();
         int it = 0;
         bool converged = false;
@@ -494,7 +497,7 @@ class LsmFriction final : public FrictionSolver {
             ++it;
             start_rows();
             if (it == 1 && !resume) {
-                set_bound_values(f);
+                if (!at_bounds) set_bound_values(f);
                 all_end_slips(f);
                 if (!factor_on_sets(cnt, nullptr)) break;
                 solved_.clear();
