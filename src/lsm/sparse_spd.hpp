@@ -208,6 +208,25 @@ struct PairGraph {
     // of p's first particle, then those of its second, each ascending.
     template <class F>
     void for_each_coupled(int p, F&& fn) const {
+        for_each_coupled_if(p, [](int) { return true; }, fn);
+    }
+    // fn(r) for the same pairs r, in the same order, without G's values (graph searches).
+    template <class F>
+    void for_each_neighbour(int p, F&& fn) const {
+        const auto up = static_cast<std::size_t>(p);
+        for (const int k : {pi[up], pj[up]}) {
+            const auto uk = static_cast<std::size_t>(k);
+            if (c[uk] == 0.0) continue;
+            for (int q = first[uk]; q < first[uk + 1]; ++q) {
+                const int r = adj[static_cast<std::size_t>(q)];
+                if (r != p) fn(r);
+            }
+        }
+    }
+    // The same for the pairs r with keep(r) only: G_rp is computed for those alone (the same
+    // expression, so the same bits).
+    template <class Keep, class F>
+    void for_each_coupled_if(int p, Keep&& keep, F&& fn) const {
         const auto up = static_cast<std::size_t>(p);
         for (const int k : {pi[up], pj[up]}) {
             const auto uk = static_cast<std::size_t>(k);
@@ -216,7 +235,7 @@ struct PairGraph {
             const double hc = h * c[uk];
             for (int q = first[uk]; q < first[uk + 1]; ++q) {
                 const int r = adj[static_cast<std::size_t>(q)];
-                if (r == p) continue;
+                if (r == p || !keep(r)) continue;
                 const auto ur = static_cast<std::size_t>(r);
                 fn(r, hc * sp * adj_sign[static_cast<std::size_t>(q)] *
                           (tx[up] * tx[ur] + tz[up] * tz[ur]));
@@ -361,7 +380,7 @@ class BlockSpd {
             } else {
                 seeds_.push_back(p);
                 if (live_count_ > 0)  // else nothing to dissolve (a solve's first factor)
-                    g.for_each_coupled(p, [&](int r, double) {
+                    g.for_each_neighbour(p, [&](int r) {
                         const auto ur = static_cast<std::size_t>(r);
                         if (comp_[ur] >= 0) dissolve(comp_[ur]);
                     });
@@ -379,7 +398,7 @@ class BlockSpd {
             members_.push_back(s);
             comp_[us] = b;
             for (std::size_t k = static_cast<std::size_t>(blk.begin); k < members_.size(); ++k)
-                g.for_each_coupled(members_[k], [&](int r, double) {
+                g.for_each_neighbour(members_[k], [&](int r) {
                     const auto ur = static_cast<std::size_t>(r);
                     if (!in_[ur] || comp_[ur] >= 0) return;
                     comp_[ur] = b;
@@ -615,12 +634,17 @@ class BlockSpd {
             for (int a = 0; a < k; ++a) {
                 const auto ua = static_cast<std::size_t>(a);
                 l[ua * uk + ua] = g.diagonal(m[a]) + shift;
-                g.for_each_coupled(m[a], [&](int r, double v) {
-                    const auto ur = static_cast<std::size_t>(r);
-                    if (comp_[ur] != b) return;
-                    const auto row = static_cast<std::size_t>(local_[ur]);
-                    if (row > ua) l[ua * uk + row] = v;  // the lower triangle is read
-                });
+                // The lower triangle is read: only its entries are computed.
+                g.for_each_coupled_if(
+                    m[a],
+                    [&](int r) {
+                        const auto ur = static_cast<std::size_t>(r);
+                        return comp_[ur] == b && local_[ur] > a;
+                    },
+                    [&](int r, double v) {
+                        l[ua * uk + static_cast<std::size_t>(local_[static_cast<std::size_t>(r)])] =
+                            v;
+                    });
             }
             blk.how = How::lu;
             if (small_cholesky(l, k)) {
@@ -649,10 +673,11 @@ class BlockSpd {
         sb.ax.clear();
         for (int a = 0; a < k; ++a) {
             sb.column.assign(1, {a, g.diagonal(m[a]) + shift});
-            g.for_each_coupled(m[a], [&](int r, double v) {
-                const auto ur = static_cast<std::size_t>(r);
-                if (comp_[ur] == b) sb.column.emplace_back(local_[ur], v);
-            });
+            g.for_each_coupled_if(
+                m[a], [&](int r) { return comp_[static_cast<std::size_t>(r)] == b; },
+                [&](int r, double v) {
+                    sb.column.emplace_back(local_[static_cast<std::size_t>(r)], v);
+                });
             std::sort(sb.column.begin(), sb.column.end(),
                       [](const auto& x, const auto& y) { return x.first < y.first; });
             for (const auto& [row, v] : sb.column) {
