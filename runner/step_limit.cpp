@@ -23,7 +23,6 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     // and have their own bound (Eq. 38), warned about or refused in run.cpp.
     StabilityOptions opt;
     opt.cundall_springs = false;
-    c.limit_initial = estimate_stability(m, s, opt).dt_limit;
     // The normal load F_n per plate particle compresses the lattice uniaxially (x is periodic):
     // strain F_n / (C11 r0), C11 = 3 sqrt(3) k / 4 the lattice's P-wave modulus, the inverse of
     // Eq. 92 (sigma_n / (rho Vp^2)). Compression along z stiffens the lattice (the inclined
@@ -34,10 +33,19 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
         fn = std::max(fn, normal_force_from_mpa(segment_load(p.loading, k).sigma_n_mpa,
                                                 p.loading.rho_kg_m3, p.loading.vp_km_s));
     const double strain = 4.0 * fn / (3.0 * std::sqrt(3.0) * m.k);
-    c.limit_loaded =
-        m.top_plate.empty() || m.bottom_plate.empty() || !(strain > 0.0)
-            ? c.limit_initial
-            : estimate_stability(m, strained_state(m, s, 0.0, -strain, 0.0), opt).dt_limit;
+    const bool loaded = !m.top_plate.empty() && !m.bottom_plate.empty() && strain > 0.0;
+    // The two estimates are independent (each its own fixed-seed Lanczos run): on two threads
+    // at once when there are (the same values either way).
+#pragma omp parallel sections if (loaded)
+    {
+#pragma omp section
+        c.limit_initial = estimate_stability(m, s, opt).dt_limit;
+#pragma omp section
+        if (loaded)
+            c.limit_loaded =
+                estimate_stability(m, strained_state(m, s, 0.0, -strain, 0.0), opt).dt_limit;
+    }
+    if (!loaded) c.limit_loaded = c.limit_initial;
     c.limit = std::min(c.limit_initial, c.limit_loaded);
     if (!(c.limit > 0.0)) return c;  // nothing can vibrate
 
