@@ -119,15 +119,17 @@ class LsmFriction final : public FrictionSolver {
             gpp_[p] = g_.diagonal(static_cast<int>(p));
             const auto st = static_cast<PairState>(memory.state[p]);
             const double fm = memory.accel[p];
-            if (gpp_[p] <= 0.0) {
-                kind_[p] = kHeld;  // both ends immovable to friction: nothing to solve
-            } else if (st == PairState::static_ || st == PairState::stopping) {
-                kind_[p] = kFree;
-            } else {
-                const double sgn = fm != 0.0 ? sign_of(fm) : -sign_of(wfree_[p]);
-                kind_[p] = sgn > 0 ? kUpper : (sgn < 0 ? kLower : kFree);
-            }
-            out.f[p] = kind_[p] == kUpper ? ad_[p] : (kind_[p] == kLower ? -ad_[p] : 0.0);
+            // Held if both ends are immovable to friction (nothing to solve); free if it was
+            // static or stopping; else bound on the side of its last f (or against its free
+            // slip). Selects, not branches: the states are too mixed to predict.
+            const bool held = !(gpp_[p] > 0.0);
+            const bool was_static = (st == PairState::static_) | (st == PairState::stopping);
+            const double sgn = fm != 0.0 ? sign_of(fm) : -sign_of(wfree_[p]);
+            const auto bound = static_cast<Kind>(static_cast<int>(sgn > 0.0) * kUpper +
+                                                 static_cast<int>(sgn < 0.0) * kLower);
+            const Kind k = held ? kHeld : (was_static ? kFree : bound);
+            kind_[p] = k;
+            out.f[p] = k == kUpper ? ad_[p] : (k == kLower ? -ad_[p] : 0.0);
         });
         const double gmax = max_of(static_cast<std::int32_t>(n), gpp_.data());  // exact: any order
         shift_ = 1e-12 * gmax;
@@ -153,12 +155,13 @@ class LsmFriction final : public FrictionSolver {
                 return;
             }
             const bool was_bouncing = kind_[p] == kHeld;
-            const bool on_bound = was_bouncing || std::abs(out.f[p]) >= ad_[p];
+            const bool on_bound = was_bouncing | (std::abs(out.f[p]) >= ad_[p]);
             double fb = std::numeric_limits<double>::quiet_NaN();
             // A bouncing pair is re-examined by its reversal instant alone; a pair that left
-            // the bouncing set may not re-enter it in this solve (no set cycling).
-            if (on_bound && std::abs(w0_[p]) > wtol && !left_bouncing_[p] &&
-                (was_bouncing || w0_[p] * w_[p] < 0.0)) {
+            // the bouncing set may not re-enter it in this solve (no set cycling). (The test
+            // without short circuits: one branch, rarely taken.)
+            if (on_bound & (std::abs(w0_[p]) > wtol) & !left_bouncing_[p] &
+                (was_bouncing | (w0_[p] * w_[p] < 0.0))) {
                 const double s0 = sign_of(w0_[p]);
                 const double k = gpp_[p] / h;  // slip acceleration per unit f
                 const double a_ext = (w_[p] - w0_[p]) / h - k * out.f[p];
@@ -207,28 +210,25 @@ class LsmFriction final : public FrictionSolver {
         double slip_residual = cnt.max_slip_residual, kkt_residual = cnt.max_kkt_residual;
         auto one = [&](std::size_t p, std::int64_t& ns, std::int64_t& nb, std::int64_t& nsl,
                        double& slip, double& kkt) {
+            // Selects, not branches (the states are too mixed to predict); a residual that
+            // does not count enters its maximum as 0, which changes no maximum (both >= 0).
             const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
-            PairState st;
-            if (kind_[p] == kHeld && std::isfinite(out.tau_reverse[p]))
-                st = PairState::bouncing;
-            else if (std::abs(out.f[p]) < ad_[p])
-                st = moving ? PairState::stopping : PairState::static_;
-            else
-                st = moving ? PairState::dynamic : PairState::starting;
+            const bool bouncing = (kind_[p] == kHeld) & std::isfinite(out.tau_reverse[p]);
+            const bool inside = std::abs(out.f[p]) < ad_[p];
+            const PairState st =
+                bouncing ? PairState::bouncing
+                         : (inside ? (moving ? PairState::stopping : PairState::static_)
+                                   : (moving ? PairState::dynamic : PairState::starting));
             memory.state[p] = static_cast<std::uint8_t>(st);
             memory.accel[p] = out.f[p];
-            if (st == PairState::static_ || st == PairState::stopping) {
-                ++ns;
-                slip = std::max(slip, std::abs(w_[p]));
-            } else if (st == PairState::bouncing) {
-                ++nb;
-            } else {
-                ++nsl;
-            }
-            if (gpp_[p] > 0.0 && st != PairState::bouncing) {
-                const double y = out.f[p] - w_[p] / gpp_[p];
-                kkt = std::max(kkt, std::abs(out.f[p] - clip(y, ad_[p])));
-            }
+            const bool held_static = !bouncing & inside;  // static or stopping
+            ns += held_static;
+            nb += bouncing;
+            nsl += !bouncing & !inside;
+            slip = std::max(slip, held_static ? std::abs(w_[p]) : 0.0);
+            const bool kkt_counts = (gpp_[p] > 0.0) & !bouncing;
+            const double y = out.f[p] - w_[p] / gpp_[p];  // (unused where G_pp is 0)
+            kkt = std::max(kkt, kkt_counts ? std::abs(out.f[p] - clip(y, ad_[p])) : 0.0);
         };
         if (n >= parallel_min_pairs()) {
 #pragma omp parallel for schedule(static) reduction(+ : n_static, n_bouncing, n_sliding) \
@@ -574,7 +574,9 @@ class LsmFriction final : public FrictionSolver {
             const int p = rows[i];
             const Kind old = kind[p];
             const double y = fp[p] - w[p] / gpp[p];
-            const Kind k = y > ad[p] ? kUpper : (y < -ad[p] ? kLower : kFree);
+            // kUpper if y > a_d, kLower if y < -a_d, else kFree, without branches
+            const auto k = static_cast<Kind>(static_cast<int>(y > ad[p]) * kUpper +
+                                             static_cast<int>(y < -ad[p]) * kLower);
             const bool held = old == kHeld;
             kind[p] = held ? old : k;
             outcome[i] = !held && k != old ? 1 : 0;
