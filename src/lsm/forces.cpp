@@ -67,8 +67,8 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
 // not depend on the thread count, and Newton's third law holds bit for bit.
 template <std::size_t D>
 void gather_run(std::int32_t len, const std::int32_t* pos, const double* sign,
-                const double* __restrict bfx, const double* __restrict bfz,
-                double* __restrict fx, double* __restrict fz) {
+                const double* __restrict bfx, const double* __restrict bfz, double* __restrict fx,
+                double* __restrict fz) {
     std::array<const double*, D> px{}, pz{};
     std::array<double, D> sg{};
     for (std::size_t d = 0; d < D; ++d) {
@@ -111,8 +111,8 @@ template <std::size_t... I>
 constexpr auto unrolled_gathers(std::index_sequence<I...>) {
     return std::array<GatherRun, sizeof...(I)>{&gather_run<I>...};
 }
-constexpr auto kGatherRuns = unrolled_gathers(
-    std::make_index_sequence<static_cast<std::size_t>(kMaxUnrolledDegree) + 1>{});
+constexpr auto kGatherRuns =
+    unrolled_gathers(std::make_index_sequence<static_cast<std::size_t>(kMaxUnrolledDegree) + 1>{});
 
 void gather_forces(const Model& m, const Workspace& ws, double* fx, double* fz) {
     const Workspace::SlotRun* runs = ws.slot_runs.data();
@@ -127,8 +127,8 @@ void gather_forces(const Model& m, const Workspace& ws, double* fx, double* fz) 
         const std::int32_t* rp = pos + run.first;
         const double* rs = sign + run.first;
         if (run.degree <= kMaxUnrolledDegree)
-            kGatherRuns[static_cast<std::size_t>(run.degree)](run.len, rp, rs, bfx, bfz,
-                                                              fx + run.p, fz + run.p);
+            kGatherRuns[static_cast<std::size_t>(run.degree)](run.len, rp, rs, bfx, bfz, fx + run.p,
+                                                              fz + run.p);
         else
             gather_run_any(run.len, run.degree, rp, rs, bfx, bfz, fx + run.p, fz + run.p);
     }
@@ -140,8 +140,7 @@ void build_bond_layout(const Model& m, Workspace& ws) {
     const auto n = static_cast<std::size_t>(m.n);
     // Rank of each bond among its first particle's bonds (in bond order).
     std::vector<std::int32_t> rank(nb), seen(n, 0);
-    for (std::size_t b = 0; b < nb; ++b)
-        rank[b] = seen[static_cast<std::size_t>(m.bond_i[b])]++;
+    for (std::size_t b = 0; b < nb; ++b) rank[b] = seen[static_cast<std::size_t>(m.bond_i[b])]++;
     std::vector<std::int32_t> order(nb);
     for (std::size_t b = 0; b < nb; ++b) order[b] = static_cast<std::int32_t>(b);
     std::sort(order.begin(), order.end(), [&](std::int32_t a, std::int32_t b) {

@@ -36,9 +36,6 @@ void align_pair_memory(const std::vector<Contact>& contacts, FrictionPairs& memo
     std::swap(memory, scratch);
 }
 
-namespace {
-}  // namespace
-
 bool update_coupling_pattern(const std::vector<Contact>& contacts, ContactCoupling& g) {
     const std::size_t n = contacts.size();
     bool same = g.pattern_keys.size() == n;

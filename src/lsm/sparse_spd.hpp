@@ -164,9 +164,7 @@ class LdlOnce {
     }
 
     // cholmod_analyze calls so far.
-    std::int64_t analyses() const {
-        return analyses_;
-    }
+    std::int64_t analyses() const { return analyses_; }
 
   private:
     void release() {
@@ -208,7 +206,8 @@ struct PairGraph {
     // of p's first particle, then those of its second, each ascending.
     template <class F>
     void for_each_coupled(int p, F&& fn) const {
-        for_each_coupled_if(p, [](int) { return true; }, fn);
+        for_each_coupled_if(
+            p, [](int) { return true; }, fn);
     }
     // fn(r) for the same pairs r, in the same order, without G's values (graph searches).
     template <class F>

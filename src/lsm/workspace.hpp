@@ -45,9 +45,9 @@ struct Workspace {
         std::int32_t j = 0;    // second particle of the first bond (then j + 1, ...)
         std::int32_t len = 0;
     };
-    std::int32_t bond_layout_n = -1;      // particles the layout was built for
-    std::vector<std::int32_t> bond_pos;   // position of bond b in the per-bond arrays
-    std::vector<BondRun> bond_runs;       // cover positions 0 ... nb - 1 in order
+    std::int32_t bond_layout_n = -1;     // particles the layout was built for
+    std::vector<std::int32_t> bond_pos;  // position of bond b in the per-bond arrays
+    std::vector<BondRun> bond_runs;      // cover positions 0 ... nb - 1 in order
     // Per-particle sums in runs of consecutive particles p ... p + len - 1 with the same
     // degree whose d-th slots (Model slot order) are consecutive positions with one sign:
     // particle p + t adds sign[d] * bond_fx[pos[d] + t] over d, in slot order, so the sums
@@ -58,7 +58,7 @@ struct Workspace {
         std::int32_t degree = 0;
         std::int32_t first = 0;  // index of slot 0 in slot_run_pos / slot_run_sign
     };
-    std::vector<SlotRun> slot_runs;         // cover particles 0 ... n - 1 in order
+    std::vector<SlotRun> slot_runs;          // cover particles 0 ... n - 1 in order
     std::vector<std::int32_t> slot_run_pos;  // per run and slot: position of its first bond
     std::vector<double> slot_run_sign;       // +1: p is the bond's first particle, -1 otherwise
 
@@ -78,7 +78,7 @@ struct Workspace {
     // Cell binning scratch for building the list.
     std::vector<std::int32_t> cell_of, cell_start, cell_items;
 
-    std::vector<Contact> contacts;  // sorted by (i, j)
+    std::vector<Contact> contacts;              // sorted by (i, j)
     std::vector<std::int64_t> contact_offsets;  // update_contacts(): per thread, on the threads
 
     // Friction of the current half step: response c per particle.

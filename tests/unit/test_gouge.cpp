@@ -4,11 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <map>
 #include <set>
 #include <vector>
 
+#include "lsm/forces.hpp"
 #include "lsm/lattice.hpp"
 #include "lsm/stepper.hpp"
 
@@ -313,4 +315,71 @@ TEST(Gouge, JitterShiftsWholeGrainsReproducibly) {
         }
     }
     EXPECT_TRUE(moved);
+}
+
+// The elastic pass keeps its per-bond arrays in lattice order and sums each particle's bonds
+// run by run (workspace.hpp, forces.cpp). Whatever the layout, the result must be Eq. 6 summed
+// over the Model's slots in slot order, bit for bit, and E_p the sum in bond order: checked
+// against that plain loop on the gouge (grains make short, irregular runs and degrees 0 to 6),
+// with the positions jittered and every third bond broken, periodic wrap included. A bond
+// mapped to the wrong position, sign or particle changes some particle's force.
+TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
+    Scene sc = build_two_blocks(gouge_params());
+    const Model& m = sc.model;
+    State& s = sc.state;
+    std::uint64_t rng = 12345;
+    auto jitter = [&] {  // in [-0.02, 0.02) r0
+        rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
+        return (static_cast<double>(rng >> 11) * 0x1.0p-53 - 0.5) * 0.04 * m.r0;
+    };
+    for (std::size_t q = 0; q < s.x.size(); ++q) {
+        s.x[q] += jitter();
+        s.z[q] += jitter();
+        s.x[q] = s.x[q] < 0.0 ? s.x[q] + m.length_x : s.x[q];  // inside [0, L) as drift keeps it
+        s.x[q] = s.x[q] >= m.length_x ? s.x[q] - m.length_x : s.x[q];
+    }
+    for (std::size_t b = 0; b < m.bonds.size(); b += 3) s.bond_broken[b] = 1;
+    Workspace ws;
+    for (auto* v : {&ws.fx, &ws.fz}) v->assign(s.x.size(), 0.0);
+    const double ep = compute_elastic_forces(m, s, ws);
+
+    const BondLaw law{m.k, m.r0};
+    const double L = m.length_x, half_L = 0.5 * m.length_x;
+    std::vector<double> bfx(m.bonds.size()), bfz(m.bonds.size()), be(m.bonds.size());
+    for (std::size_t b = 0; b < m.bonds.size(); ++b) {
+        const auto i = static_cast<std::size_t>(m.bond_i[b]),
+                   j = static_cast<std::size_t>(m.bond_j[b]);
+        double dx = s.x[i] - s.x[j];
+        dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);
+        const double dz = s.z[i] - s.z[j];
+        const double r = std::sqrt(dx * dx + dz * dz);
+        const double on = s.bond_broken[b] ? 0.0 : 1.0;
+        const double f = on * law.force_along_er(r) / r;
+        bfx[b] = f * dx;
+        bfz[b] = f * dz;
+        be[b] = on * law.energy(r);
+    }
+    int degree_max = 0, mismatches = 0;
+    for (std::int32_t p = 0; p < m.n; ++p) {
+        const auto up = static_cast<std::size_t>(p);
+        double sx = 0.0, sz = 0.0;
+        for (std::int32_t q = m.slot_begin[up]; q < m.slot_begin[up + 1]; ++q) {
+            const BondSlot sl = m.slots[static_cast<std::size_t>(q)];
+            const double sign = sl.other > p ? 1.0 : -1.0;
+            sx += sign * bfx[static_cast<std::size_t>(sl.bond)];
+            sz += sign * bfz[static_cast<std::size_t>(sl.bond)];
+        }
+        degree_max = std::max(degree_max, m.slot_begin[up + 1] - m.slot_begin[up]);
+        mismatches +=
+            !(std::bit_cast<std::uint64_t>(sx) == std::bit_cast<std::uint64_t>(ws.fx[up]) &&
+              std::bit_cast<std::uint64_t>(sz) == std::bit_cast<std::uint64_t>(ws.fz[up]));
+    }
+    EXPECT_EQ(mismatches, 0);
+    EXPECT_EQ(degree_max, 6);  // the lattice's coordination: the test saw full-degree particles
+    Workspace sum_ws;
+    const double ep_bond_order =
+        deterministic_sum(sum_ws, static_cast<std::int32_t>(be.size()), be.data());
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(ep), std::bit_cast<std::uint64_t>(ep_bond_order));
+    // Lattice order made runs: far fewer than bonds (else the layout did nothing).
+    EXPECT_LT(ws.bond_runs.size() * 4, m.bonds.size());
 }
