@@ -39,16 +39,21 @@ CASES = {
     "full_lsm_fixed": FULL + ["time.policy=fixed", "time.dt=0.1"],
     "full_lsm_adaptive_breaking": FULL + ["material.r_break.block=1.02",
                                           "loading.sigma_n_mpa=1470"],
-    # above kParallelMinItems (src/lsm/forces.hpp): the loops really run on 2 threads
+    # above parallel_min_items() (src/lsm/parallel.hpp): the loops really run on 2 threads
     "large_lsm_fixed": ["geometry.nx=256", "geometry.block_rows=128", "time.duration=30",
                         "time.policy=fixed", "time.dt=0.1", "output.snapshot_interval=0",
                         "checkpoint.every_model_time=0", "material.r_break.block=1.0001"],
+    # the 128 x 128 gouge: ~5,000 touching pairs, above parallel_min_pairs(), so the friction
+    # solve's passes and the contact list run on 2 threads too
+    "gouge_lsm": ["time.duration=100", "output.snapshot_interval=0",
+                  "checkpoint.every_model_time=0"],
 }
+SCENARIO = {"gouge_lsm": "gouge.yaml"}  # the others: flat_fault.yaml
 
 
-def digest(runner, sets, threads, out):
-    cmd = [runner, os.path.join(ROOT, "scenarios", "flat_fault.yaml"), "--quiet",
-           "--threads", str(threads), "--out", out]
+def digest(runner, name, sets, threads, out):
+    scenario = os.path.join(ROOT, "scenarios", SCENARIO.get(name, "flat_fault.yaml"))
+    cmd = [runner, scenario, "--quiet", "--threads", str(threads), "--out", out]
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -83,11 +88,11 @@ def main():
     bad = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name, sets in CASES.items():
-            a = digest(ref, sets, 1, os.path.join(tmp, name + ".ref"))
+            a = digest(ref, name, sets, 1, os.path.join(tmp, name + ".ref"))
             row = [name, a[:16]]
             for threads in (1, 2):
                 out = os.path.join(tmp, "%s.%d" % (name, threads))
-                b = digest(new, sets, threads, out)
+                b = digest(new, name, sets, threads, out)
                 if fields:
                     verdict, differs = common_fields(os.path.join(tmp, name + ".ref"), out)
                     row.append(verdict)
