@@ -145,7 +145,8 @@ class LsmFriction final : public FrictionSolver {
         moved_.clear();
         // Each pair on its own (on the threads for large systems), its outcome in a byte:
         // then the lists in ascending pair order, as one loop over the pairs would make them.
-        constexpr std::uint8_t kSetsChanged = 1, kJoined = 2, kMoved = 4;
+        // kRerun: the Newton solve must run again; kSetChanged: into changed_; kMoved: into moved_.
+        constexpr std::uint8_t kRerun = 1, kSetChanged = 2, kMoved = 4;
         outcome_.resize(n);
         parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
             const auto p = static_cast<std::size_t>(i);
@@ -177,8 +178,8 @@ class LsmFriction final : public FrictionSolver {
             if (std::isfinite(fb)) {
                 // Settled when the change would move the end slip by less than the slip
                 // tolerance: the same accuracy the static pairs are held to.
-                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) o |= kSetsChanged;
-                if (!was_bouncing) o |= kJoined;
+                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) o |= kRerun;
+                if (!was_bouncing) o |= kSetChanged;
                 if (!same_bits(fb, out.f[p])) o |= kMoved;
                 kind_[p] = kHeld;
                 out.f[p] = fb;
@@ -186,7 +187,7 @@ class LsmFriction final : public FrictionSolver {
                 left_bouncing_[p] = 1;
                 kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                 out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
-                o |= kSetsChanged | kJoined;
+                o |= kRerun | kSetChanged;
             }
             outcome_[p] = o;
         });
@@ -194,8 +195,8 @@ class LsmFriction final : public FrictionSolver {
         for (std::size_t p = 0; p < n; ++p) {
             const std::uint8_t o = outcome_[p];
             if (o == 0) continue;
-            changed = changed || (o & kSetsChanged) != 0;
-            if (o & kJoined) changed_.push_back(static_cast<int>(p));
+            changed = changed || (o & kRerun) != 0;
+            if (o & kSetChanged) changed_.push_back(static_cast<int>(p));
             if (o & kMoved) moved_.push_back(static_cast<int>(p));
         }
         return changed;
