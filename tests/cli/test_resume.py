@@ -242,6 +242,12 @@ def scheduled(out, *extra):
 
 
 class ScheduleResume(unittest.TestCase):
+    def assert_refused_on_resume(self, out, key, value):
+        """A resume of `out` (extended to 400 units) with `key` changed fails, naming the key."""
+        r = scheduled(out, "--resume", "--set", "time.duration=400", "--set", f"{key}={value}")
+        self.assertNotEqual(r.returncode, 0)
+        self.assertIn(key, r.stderr)
+
     def test_resumed_inside_a_hold_crosses_the_next_boundary_bit_exact(self):
         tmp = tempfile.mkdtemp(prefix="lsm-resume-schedule-")
         try:
@@ -259,10 +265,7 @@ class ScheduleResume(unittest.TestCase):
             self.assertEqual(a["schedule"], b["schedule"])  # JSON doubles: 17 digits
             self.assertEqual(a["events"], b["events"])
             # The schedule is part of the run: a changed one is refused on resume.
-            r = scheduled(res, "--resume", "--set", "time.duration=400",
-                          "--set", "loading.schedule=[{duration: 100}]")
-            self.assertNotEqual(r.returncode, 0)
-            self.assertIn("loading.schedule", r.stderr)
+            self.assert_refused_on_resume(res, "loading.schedule", "[{duration: 100}]")
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
@@ -286,10 +289,7 @@ class ScheduleResume(unittest.TestCase):
             self.assertEqual(a["machine"], b["machine"])
             self.assertGreater(abs(a["machine"]["extension"]), 0.01)  # the spring is loaded
             # The stiffness is part of the run: another one is refused on resume.
-            r = scheduled(res, "--resume", "--set", "time.duration=400",
-                          "--set", "loading.machine_stiffness_mpa_per_r0=2500")
-            self.assertNotEqual(r.returncode, 0)
-            self.assertIn("loading.machine_stiffness_mpa_per_r0", r.stderr)
+            self.assert_refused_on_resume(res, "loading.machine_stiffness_mpa_per_r0", "2500")
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
 
