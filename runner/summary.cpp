@@ -510,6 +510,7 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
     // never stopped, like the wall time).
     j["process"] = {{"wall_seconds", wall},
                     {"symbolic_analyses", sim.friction_solver().pattern_analyses()},
+                    {"components_kept", sim.friction_solver().factors_kept()},
                     {"candidate_list_builds", sim.workspace().candidate_builds},
                     // Share of this invocation's wall time spent solving friction (the paper:
                     // up to 40 % in gouge runs).

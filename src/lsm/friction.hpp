@@ -42,6 +42,9 @@ class FrictionSolver {
     // Symbolic analyses of the sparse system done by this process: a Workspace matter (a
     // resumed run analyses its first pattern anew), so not part of the State.
     virtual std::int64_t pattern_analyses() const { return 0; }
+    // lsm: components whose factor a half kick kept from the one before it at the same instant
+    // (this process's work, not State: a resumed run starts without them).
+    virtual std::int64_t factors_kept() const { return 0; }
 };
 
 // Throws std::invalid_argument for an unknown method.

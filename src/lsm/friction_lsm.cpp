@@ -58,13 +58,15 @@ class LsmFriction final : public FrictionSolver {
     explicit LsmFriction(const LsmParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::lsm; }
     std::int64_t pattern_analyses() const override { return blocks_.analyses(); }
+    std::int64_t factors_kept() const override { return blocks_.kept_total(); }
 
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
         update_graph(contacts, hs);
         pair_slips(contacts, hs, w0_, wfree_);
-        blocks_.begin_solve(g_, graph_same_ ? nullptr : &remap_);  // G changed: refactor all
+        // G changed: refactor every component, unless the factored matrix did not
+        blocks_.begin_solve(g_, graph_same_ ? nullptr : &remap_, factor_same_);
         warm_start(contacts, memory, out);
 
         // Table III: the Newton solve of the QP, then the bouncing pairs, until they settle.
@@ -131,8 +133,17 @@ class LsmFriction final : public FrictionSolver {
             kind_[p] = k;
             out.f[p] = k == kUpper ? ad_[p] : (k == kLower ? -ad_[p] : 0.0);
         });
-        const double gmax = max_of(static_cast<std::int32_t>(n), gpp_.data());  // exact: any order
-        shift_ = 1e-12 * gmax;
+        // The shift, 1e-12 of the factored matrix's largest diagonal entry: G's, or K's (2 if
+        // some pair has both ends movable, else 1; PairGraph::unit_factor), which is the same
+        // relative to G and depends on the pairs alone.
+        double dmax = 0.0;
+        if (g_.unit_factor) {
+            for (std::size_t p = 0; p < n && dmax < 2.0; ++p)
+                dmax = std::max(dmax, g_.factor_diagonal(static_cast<int>(p)));
+        } else {
+            dmax = max_of(static_cast<std::int32_t>(n), gpp_.data());  // exact: any order
+        }
+        shift_ = 1e-12 * dmax;
     }
 
     // Bouncing pairs (Eqs. 39-48, 66): on the dynamic bound with the slip reversed during the
@@ -269,6 +280,11 @@ class LsmFriction final : public FrictionSolver {
             build_graph(contacts);
         }
         g_.h = hs.h;
+        // The same pairs with the same tangents and the same movable particles: the second
+        // half kick at one instant. Then K (PairGraph::unit_factor) is the last solve's.
+        bool same_k = same && g_.unit_factor;
+        for (std::size_t p = 0; same_k && p < n; ++p)
+            same_k = same_bits(g_.tx[p], contacts[p].tx) && same_bits(g_.tz[p], contacts[p].tz);
         g_.tx.resize(n);
         g_.tz.resize(n);
         parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
@@ -276,9 +292,21 @@ class LsmFriction final : public FrictionSolver {
             g_.tx[p] = contacts[p].tx;
             g_.tz[p] = contacts[p].tz;
         });
+        // One response d for every movable particle (a half kick's: the mask, or the mask
+        // times the implicit half's damping): the factor is of K and G = h d K.
         g_.c.resize(static_cast<std::size_t>(g_.particles));
-        for (std::size_t k = 0; k < g_.c.size(); ++k)
-            g_.c[k] = hs.response[static_cast<std::size_t>(g_.glob[k])];
+        double d = 0.0;
+        bool uniform = true;
+        for (std::size_t k = 0; k < g_.c.size(); ++k) {
+            const double ck = hs.response[static_cast<std::size_t>(g_.glob[k])];
+            same_k = same_k && ((g_.c[k] != 0.0) == (ck != 0.0));
+            if (d == 0.0) d = ck;
+            uniform = uniform && (ck == 0.0 || same_bits(ck, d));
+            g_.c[k] = ck;
+        }
+        g_.unit_factor = uniform && d > 0.0;
+        g_.factor_scale = g_.unit_factor ? hs.h * d : 1.0;
+        factor_same_ = same_k && g_.unit_factor;
         dvx_.resize(g_.c.size());
         dvz_.resize(g_.c.size());
     }
@@ -429,7 +457,7 @@ class LsmFriction final : public FrictionSolver {
         const bool ok = blocks_.factor(
             g_, [this](int p) { return kind_[static_cast<std::size_t>(p)] == kFree; },
             changed ? changed->data() : nullptr, changed ? changed->size() : 0, shift_, cnt);
-        if (!blocks_.fresh().empty()) ++cnt.factorizations;
+        if (blocks_.factored_any()) ++cnt.factorizations;
         return ok;
     }
     // The Newton step on the blocks in solved_: G_CC df_C = -w_C (every other f held), in
@@ -693,6 +721,7 @@ class LsmFriction final : public FrictionSolver {
     PairGraph g_;
     std::vector<std::uint64_t> graph_keys_;  // contact keys the graph was built for
     bool graph_same_ = false;                // update_graph(): the pairs of the last solve
+    bool factor_same_ = false;               // ... and the matrix the last solve factored
     std::vector<int> remap_;                 // ... else: old pair -> new pair (-1: gone)
     std::vector<int> compact_, fill_;        // build_graph() scratch
     std::vector<double> dvx_, dvz_;          // per particle: velocity change from friction

@@ -197,6 +197,16 @@ struct PairGraph {
     std::vector<double> adj_sign;    // s_p,k of each entry of adj
     std::vector<double> c;           // per particle: response c (0: immovable to friction)
     std::vector<std::int32_t> glob;  // per particle: its index in the model
+    // What BlockSpd factors. A half kick gives every movable particle one response d (c is 0
+    // or d: the free-particle mask, times the implicit half's damping), so G = h d K with
+    //     K_rp = s_r,k s_p,k (t_r . t_p)  (k shared, c_k != 0),   K_pp = [c_i != 0] + [c_j != 0],
+    // which depends on the pairs and their tangents alone. With unit_factor the factor is of K
+    // (plus its own shift) and a solve divides by factor_scale = h d: the two half kicks at
+    // one instant (the implicit one ending a step and the explicit one starting the next: the
+    // same contacts) then have the same factor, which the second keeps. Without it (responses
+    // that differ between particles) the factor is of G itself and factor_scale is 1.
+    bool unit_factor = false;
+    double factor_scale = 1.0;
 
     double diagonal(int p) const {
         const auto up = static_cast<std::size_t>(p);
@@ -226,12 +236,32 @@ struct PairGraph {
     // expression, so the same bits).
     template <class Keep, class F>
     void for_each_coupled_if(int p, Keep&& keep, F&& fn) const {
+        coupled_if<false>(p, keep, fn);
+    }
+    // The factored matrix's diagonal and off-diagonal entries (K's with unit_factor, else G's).
+    double factor_diagonal(int p) const {
+        if (!unit_factor) return diagonal(p);
+        const auto up = static_cast<std::size_t>(p);
+        return (c[static_cast<std::size_t>(pi[up])] != 0.0 ? 1.0 : 0.0) +
+               (c[static_cast<std::size_t>(pj[up])] != 0.0 ? 1.0 : 0.0);
+    }
+    template <class Keep, class F>
+    void for_each_factor_coupled_if(int p, Keep&& keep, F&& fn) const {
+        if (unit_factor)
+            coupled_if<true>(p, keep, fn);
+        else
+            coupled_if<false>(p, keep, fn);
+    }
+
+  private:
+    template <bool Unit, class Keep, class F>
+    void coupled_if(int p, Keep&& keep, F&& fn) const {
         const auto up = static_cast<std::size_t>(p);
         for (const int k : {pi[up], pj[up]}) {
             const auto uk = static_cast<std::size_t>(k);
             if (c[uk] == 0.0) continue;
             const double sp = k == pi[up] ? 1.0 : -1.0;
-            const double hc = h * c[uk];
+            const double hc = Unit ? 1.0 : h * c[uk];
             for (int q = first[uk]; q < first[uk + 1]; ++q) {
                 const int r = adj[static_cast<std::size_t>(q)];
                 if (r == p || !keep(r)) continue;
@@ -309,8 +339,15 @@ class BlockSpd {
     // particles with c != 0, which stay so), in the same ascending order, so its factor is the
     // one a fresh factorization computes, bit for bit; factor() reconciles the free set with
     // the next is_free() over every pair. The arenas are rebuilt compactly here.
-    void begin_solve(const PairGraph& g, const std::vector<int>* remap) {
+    // `keep_factors` (only with remap nullptr): the factored matrix is the last solve's, bit for
+    // bit (the caller checked: PairGraph::unit_factor, the same pairs, tangents and movable
+    // particles, the same shift), so a carried component keeps its factor too; it is the one a
+    // fresh factorization computes, for the same reason. (KLU's are factored again: its
+    // refactorization reuses pivots.)
+    void begin_solve(const PairGraph& g, const std::vector<int>* remap, bool keep_factors = false) {
         const auto n = static_cast<std::size_t>(g.pairs);
+        scale_ = g.factor_scale;
+        keep_factors = keep_factors && remap == nullptr;
         next_comp_.assign(n, -1);
         next_in_.assign(n, 0);
         next_blocks_.clear();
@@ -318,7 +355,8 @@ class BlockSpd {
         next_values_.clear();
         seeds_.clear();
         stale_.clear();
-        sparse_used_ = 0;
+        kept_.clear();
+        next_sparse_.clear();
         const auto mapped = [&](int p) {
             return remap ? (*remap)[static_cast<std::size_t>(p)] : p;
         };
@@ -347,10 +385,29 @@ class BlockSpd {
                 next_comp_[static_cast<std::size_t>(q)] = nb;
                 next_in_[static_cast<std::size_t>(q)] = 1;
             }
-            reserve_factor(blk, next_values_);
+            // Its factor's storage: the dense values' next stretch, or its own solver slot
+            // (a CHOLMOD factor whose pattern holds keeps its analysis).
+            const bool keep = keep_factors && old.how != How::lu;
+            blk.values = static_cast<int>(next_values_.size());
+            if (old.size > kDenseMax) {
+                blk.solver = static_cast<int>(next_sparse_.size());
+                next_sparse_.push_back(std::move(sparse_[static_cast<std::size_t>(old.solver)]));
+            } else if (keep) {
+                const double* v = values_.data() + old.values;
+                next_values_.insert(next_values_.end(), v, v + old.size * old.size);
+            } else {
+                next_values_.resize(next_values_.size() + static_cast<std::size_t>(old.size) *
+                                                              static_cast<std::size_t>(old.size));
+            }
+            if (keep) blk.how = old.how;
             next_blocks_.push_back(blk);
-            stale_.push_back(nb);
+            (keep ? kept_ : stale_).push_back(nb);
         }
+        // The solver slots no carried component holds, for the components to come.
+        sparse_used_ = static_cast<int>(next_sparse_.size());
+        for (auto& sb : sparse_)
+            if (sb) next_sparse_.push_back(std::move(sb));
+        std::swap(sparse_, next_sparse_);
         std::swap(blocks_, next_blocks_);
         std::swap(members_, next_members_);
         std::swap(values_, next_values_);
@@ -431,14 +488,7 @@ class BlockSpd {
         // Components whose Cholesky factor is not safely positive: KLU (one thread; none in
         // any run so far). Counts are added up in component order.
         bool ok = true;
-        for (const int b : fresh_) {
-            Block& blk = block(b);
-            if (blk.how == How::lu) {
-                blk.solver = sparse_slot();
-                FrictionCounters lu;
-                ok = factor_lu(blk, g, shift, lu) && ok;
-                cnt.klu_factorizations += lu.klu_factorizations;
-            }
+        const auto count = [&](const Block& blk) {
             const auto k = static_cast<std::int64_t>(blk.size);
             ++cnt.component_sizes[size_bin(blk.size)];
             cnt.largest_component = std::max(cnt.largest_component, k);
@@ -447,8 +497,29 @@ class BlockSpd {
             } else {
                 ++cnt.component_factorizations_dense;
             }
+        };
+        for (const int b : fresh_) {
+            Block& blk = block(b);
+            if (blk.how == How::lu) {
+                blk.solver = sparse_slot();
+                FrictionCounters lu;
+                ok = factor_lu(blk, g, shift, lu) && ok;
+                cnt.klu_factorizations += lu.klu_factorizations;
+            }
+            count(blk);
         }
-        cnt.components_reused += live_count_ - nfresh;
+        // The components that kept the last solve's factor (begin_solve's keep_factors) are
+        // counted as factored: the counters are State, and a resumed run, which starts with no
+        // factor to keep, factors them; what was kept is this process's (kept_total()).
+        kept_live_ = 0;
+        for (const int b : kept_)
+            if (block(b).live) {
+                count(block(b));
+                ++kept_live_;
+            }
+        kept_total_ += kept_live_;
+        kept_.clear();
+        cnt.components_reused += live_count_ - nfresh - kept_live_;
         return ok;
     }
 
@@ -459,7 +530,7 @@ class BlockSpd {
         const int k = blk.size;
         if (blk.how == How::scalar) {
             const auto p = static_cast<std::size_t>(m[0]);
-            x[p] = x[p] / values_[static_cast<std::size_t>(blk.values)];
+            x[p] = x[p] / values_[static_cast<std::size_t>(blk.values)] / scale_;
             return;
         }
         std::vector<double>& v = blk.how == How::dense ? dense_x_ : sparse(blk).x;
@@ -474,7 +545,7 @@ class BlockSpd {
             sparse(blk).klu.solve(v);
         }
         for (int a = 0; a < k; ++a)
-            x[static_cast<std::size_t>(m[a])] = v[static_cast<std::size_t>(a)];
+            x[static_cast<std::size_t>(m[a])] = v[static_cast<std::size_t>(a)] / scale_;
     }
     // solve() for many blocks, each after prepare(b) (which sets its pairs' rows of x), on the
     // threads when they hold many pairs (each block reads and writes only its own pairs' rows
@@ -508,6 +579,14 @@ class BlockSpd {
 
     const std::vector<int>& fresh() const {
         return fresh_;
+    }
+    // Whether the last factor() factored or kept (from the last solve) some component.
+    bool factored_any() const {
+        return !fresh_.empty() || kept_live_ > 0;
+    }
+    // Components that kept the last solve's factor, over this object's life (not State).
+    std::int64_t kept_total() const {
+        return kept_total_;
     }
     int block_of(int p) const {
         return comp_[static_cast<std::size_t>(p)];
@@ -610,7 +689,7 @@ class BlockSpd {
             scratch[static_cast<std::size_t>(a)] = x[static_cast<std::size_t>(m[a])];
         small_cholesky_solve(values_.data() + blk.values, k, scratch.data());
         for (int a = 0; a < k; ++a)
-            x[static_cast<std::size_t>(m[a])] = scratch[static_cast<std::size_t>(a)];
+            x[static_cast<std::size_t>(m[a])] = scratch[static_cast<std::size_t>(a)] / scale_;
     }
 
     // Factors block b; a factor that is not safely positive is left as How::lu for
@@ -622,7 +701,7 @@ class BlockSpd {
         double* l = values_.data() + blk.values;
         if (k == 1) {  // the diagonal alone
             blk.how = How::scalar;
-            l[0] = g.diagonal(m[0]) + shift;
+            l[0] = g.factor_diagonal(m[0]) + shift;
             if (!(l[0] > 0.0)) blk.how = How::lu;
             return;
         }
@@ -632,9 +711,9 @@ class BlockSpd {
             std::fill(l, l + uk * uk, 0.0);
             for (int a = 0; a < k; ++a) {
                 const auto ua = static_cast<std::size_t>(a);
-                l[ua * uk + ua] = g.diagonal(m[a]) + shift;
+                l[ua * uk + ua] = g.factor_diagonal(m[a]) + shift;
                 // The lower triangle is read: only its entries are computed.
-                g.for_each_coupled_if(
+                g.for_each_factor_coupled_if(
                     m[a],
                     [&](int r) {
                         const auto ur = static_cast<std::size_t>(r);
@@ -671,8 +750,8 @@ class BlockSpd {
         sb.ai.clear();
         sb.ax.clear();
         for (int a = 0; a < k; ++a) {
-            sb.column.assign(1, {a, g.diagonal(m[a]) + shift});
-            g.for_each_coupled_if(
+            sb.column.assign(1, {a, g.factor_diagonal(m[a]) + shift});
+            g.for_each_factor_coupled_if(
                 m[a], [&](int r) { return comp_[static_cast<std::size_t>(r)] == b; },
                 [&](int r, double v) {
                     sb.column.emplace_back(local_[static_cast<std::size_t>(r)], v);
@@ -698,15 +777,20 @@ class BlockSpd {
     std::vector<Block> blocks_;   // this solve's blocks (dissolved ones not live)
     std::vector<int> members_;    // the blocks' pairs
     std::vector<double> values_;  // the scalar and dense blocks' factors
-    std::vector<std::unique_ptr<SparseBlock>> sparse_;  // the large blocks' factors
-    int sparse_used_ = 0;                               // ... slots taken in this solve
+    std::vector<std::unique_ptr<SparseBlock>> sparse_;       // the large blocks' factors
+    std::vector<std::unique_ptr<SparseBlock>> next_sparse_;  // begin_solve() scratch
+    int sparse_used_ = 0;                                    // ... slots taken in this solve
+    double scale_ = 1.0;  // PairGraph::factor_scale: A = scale_ x the factored matrix
     std::int64_t live_count_ = 0;
-    std::vector<int> fresh_;          // blocks factored by the last factor()
-    std::vector<int> comp_;           // per pair: its block, -1 if none
-    std::vector<std::uint8_t> in_;    // per pair: free in the current factor
-    std::vector<int> local_;          // per pair: its index within its block
-    std::vector<int> seeds_;          // factor(): pairs set loose
-    std::vector<int> stale_;          // begin_solve(): carried blocks, to be factored again
+    std::vector<int> fresh_;        // blocks factored by the last factor()
+    std::vector<int> comp_;         // per pair: its block, -1 if none
+    std::vector<std::uint8_t> in_;  // per pair: free in the current factor
+    std::vector<int> local_;        // per pair: its index within its block
+    std::vector<int> seeds_;        // factor(): pairs set loose
+    std::vector<int> stale_;        // begin_solve(): carried blocks, to be factored again
+    std::vector<int> kept_;         // ... carried blocks that keep their factor
+    std::int64_t kept_live_ = 0;    // factor(): of those, still whole
+    std::int64_t kept_total_ = 0;
     std::vector<Block> next_blocks_;  // begin_solve() scratch: the compacted arenas
     std::vector<int> next_members_, next_comp_;
     std::vector<double> next_values_;

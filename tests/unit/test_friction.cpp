@@ -765,3 +765,78 @@ TEST(SparseSpd, CarriedComponentsGiveTheBitsOfAFreshFactor) {
               c1.component_factorizations_dense + c1.component_factorizations_sparse);
     EXPECT_GT(c1.component_factorizations_sparse, 0);  // a CHOLMOD block among them
 }
+
+// The factor of K (PairGraph::unit_factor: every movable particle with the one response d, so
+// G = h d K) solves G: the Newton matrix G_FF + h d shift I to the residual of a direct solve
+// (the tolerance of BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits, whose bound it shares).
+// A factor kept from the last solve (begin_solve's keep_factors: the same K, another free set
+// with 30 pairs flipped) solves the new free set bit for bit as a fresh factor, and the State's
+// counters are those of the fresh factor: a resumed run, which has nothing to keep, counts the
+// same.
+TEST(SparseSpd, UnitFactorSolvesGAndAKeptFactorGivesAFreshFactorsBitsAndCounts) {
+    PairGraph g = grid_pairs(30, 31);
+    const double d = 0.8125;  // the implicit half's damping, say
+    for (double& c : g.c) c = c == 0.0 ? 0.0 : d;
+    g.unit_factor = true;
+    g.factor_scale = g.h * d;
+    const auto n = static_cast<std::size_t>(g.pairs);
+    const double shift = 1e-3;  // in K's units: G's shift is h d times it
+    std::mt19937 rng(37);
+    std::bernoulli_distribution coin(0.45);
+    std::vector<std::uint8_t> f0(n), f1;
+    for (auto& v : f0) v = coin(rng) ? 1 : 0;
+    f1 = f0;
+    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+    for (int k = 0; k < 30; ++k) {
+        const std::size_t r = pick(rng);
+        f1[r] = f1[r] ? 0 : 1;
+    }
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    std::vector<double> b(n);
+    for (double& v : b) v = u(rng);
+    const auto free1 = [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; };
+
+    BlockSpd fresh;
+    fresh.begin_solve(g, nullptr);
+    FrictionCounters c1;
+    ASSERT_TRUE(fresh.factor(g, free1, nullptr, 0, shift, c1));
+    std::vector<int> all;
+    fresh.for_each_block([&](int blk) { all.push_back(blk); });
+    std::vector<double> x = b;
+    fresh.solve_all(all, x);
+    const std::vector<double> a = dense_coupling(g);  // G itself, from its definition
+    double rn = 0.0, bn = 0.0;
+    for (std::size_t r = 0; r < n; ++r) {
+        if (!f1[r]) continue;
+        double v = g.factor_scale * shift * x[r];
+        for (std::size_t p = 0; p < n; ++p)
+            if (f1[p]) v += a[p * n + r] * x[p];
+        rn = std::max(rn, std::abs(v - b[r]));
+        bn = std::max(bn, std::abs(b[r]));
+    }
+    EXPECT_LT(rn / bn, 1e-11);
+    EXPECT_GT(c1.component_factorizations_sparse, 0);  // a CHOLMOD block among them
+
+    BlockSpd kept;
+    kept.begin_solve(g, nullptr);
+    FrictionCounters c0;
+    ASSERT_TRUE(kept.factor(
+        g, [&](int p) { return f0[static_cast<std::size_t>(p)] != 0; }, nullptr, 0, shift, c0));
+    kept.begin_solve(g, nullptr, /*keep_factors=*/true);
+    FrictionCounters c2;
+    ASSERT_TRUE(kept.factor(g, free1, nullptr, 0, shift, c2));
+    EXPECT_GT(kept.kept_total(), 0);
+    std::vector<int> live;
+    kept.for_each_block([&](int blk) { live.push_back(blk); });
+    EXPECT_EQ(live.size(), all.size());
+    std::vector<double> y = b;
+    kept.solve_all(live, y);
+    for (std::size_t k = 0; k < n; ++k)
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(x[k]), std::bit_cast<std::uint64_t>(y[k])) << k;
+    EXPECT_EQ(c2.component_factorizations_dense, c1.component_factorizations_dense);
+    EXPECT_EQ(c2.component_factorizations_sparse, c1.component_factorizations_sparse);
+    EXPECT_EQ(c2.components_reused, c1.components_reused);
+    EXPECT_EQ(c2.largest_component, c1.largest_component);
+    for (int k = 0; k < FrictionCounters::kComponentBins; ++k)
+        EXPECT_EQ(c2.component_sizes[k], c1.component_sizes[k]) << k;
+}
