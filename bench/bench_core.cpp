@@ -9,6 +9,7 @@
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
+#include <cmath>
 #include <map>
 #include <memory>
 #include <string>
@@ -234,7 +235,10 @@ const Simulation& loaded_gouge(int nx) {
 
 // One lsm friction solve of a real gouge half step: the State's velocities as the start, the
 // frictionless end of the first (implicit) half kick from the Workspace's elastic forces and
-// responses, the State's friction memory; the solve repeated from that memory.
+// responses, the State's friction memory; the solve repeated from that memory. kept:1 repeats
+// it on the same contacts, so each solve keeps the last one's factors (the second half kick
+// at an instant); kept:0 alternates with the contacts' tangents moved by one ulp, so each
+// solve factors anew (the first half kick, at new positions).
 void BM_GougeFrictionSolve(benchmark::State& st) {
     omp_set_num_threads(static_cast<int>(st.range(1)));
     const Simulation& sim = loaded_gouge(static_cast<int>(st.range(0)));
@@ -254,13 +258,17 @@ void BM_GougeFrictionSolve(benchmark::State& st) {
     hs.vx_free = vfx.data();
     hs.vz_free = vfz.data();
     hs.response = ws.response.data();
+    std::vector<Contact> moved = ws.contacts;
+    for (Contact& c : moved) c.tx = std::nextafter(c.tx, 2.0);
+    const bool kept = st.range(2) != 0;
     auto solver = make_friction_solver(m);
     FrictionCounters counters;
     FrictionOutput out;
     FrictionPairs memory;
+    std::int64_t k = 0;
     for (auto _ : st) {
         memory = s.pairs;
-        solver->solve(m, ws.contacts, hs, memory, counters, out);
+        solver->solve(m, kept || (k++ & 1) == 0 ? ws.contacts : moved, hs, memory, counters, out);
     }
     st.SetItemsProcessed(st.iterations() * static_cast<std::int64_t>(ws.contacts.size()));
     st.counters["pairs"] = static_cast<double>(ws.contacts.size());
@@ -277,9 +285,10 @@ void BM_GougeFrictionSolve(benchmark::State& st) {
                                           counters.component_factorizations_sparse);
 }
 BENCHMARK(BM_GougeFrictionSolve)
-    ->ArgsProduct({{32, 64, 128}, {1}})
-    ->Args({128, 2})
-    ->ArgNames({"nx", "threads"})
+    ->ArgsProduct({{32, 64, 128}, {1}, {0}})
+    ->Args({128, 1, 1})
+    ->Args({128, 2, 0})
+    ->ArgNames({"nx", "threads", "kept"})
     ->Unit(benchmark::kMicrosecond);
 
 // A whole gouge step (adaptive dt, lsm friction) from the loaded nx = 128 gouge.

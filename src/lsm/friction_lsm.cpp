@@ -220,38 +220,44 @@ class LsmFriction final : public FrictionSolver {
         // Counts are sums and residuals maxima: the same for any split over the threads.
         std::int64_t n_static = 0, n_bouncing = 0, n_sliding = 0;
         double slip_residual = cnt.max_slip_residual, kkt_residual = cnt.max_kkt_residual;
-        auto one = [&](std::size_t p, std::int64_t& ns, std::int64_t& nb, std::int64_t& nsl,
-                       double& slip, double& kkt) {
-            // Selects, not branches (the states are too mixed to predict); a residual that
-            // does not count enters its maximum as 0, which changes no maximum (both >= 0).
-            const bool moving = std::abs(w0_[p]) > 10.0 * wtol;
-            const bool bouncing = (kind_[p] == kHeld) & std::isfinite(out.tau_reverse[p]);
-            const bool inside = std::abs(out.f[p]) < ad_[p];
-            const PairState st =
-                bouncing ? PairState::bouncing
-                         : (inside ? (moving ? PairState::stopping : PairState::static_)
-                                   : (moving ? PairState::dynamic : PairState::starting));
-            memory.state[p] = static_cast<std::uint8_t>(st);
-            memory.accel[p] = out.f[p];
+        // Raw pointers, so that the loop is one branch-free (SIMD) pass: the states are too
+        // mixed to predict, and a residual that does not count enters its maximum as 0, which
+        // changes no maximum (both >= 0).
+        const double* w0 = w0_.data();
+        const double* w = w_.data();
+        const double* f = out.f.data();
+        const double* tau = out.tau_reverse.data();
+        const double* ad = ad_.data();
+        const double* gpp = gpp_.data();
+        const Kind* kind = kind_.data();
+        std::uint8_t* state = memory.state.data();
+        double* accel = memory.accel.data();
+        constexpr auto kStatic = static_cast<std::uint8_t>(PairState::static_);
+        constexpr auto kStopping = static_cast<std::uint8_t>(PairState::stopping);
+        constexpr auto kDynamic = static_cast<std::uint8_t>(PairState::dynamic);
+        constexpr auto kStarting = static_cast<std::uint8_t>(PairState::starting);
+        constexpr auto kBouncing = static_cast<std::uint8_t>(PairState::bouncing);
+#pragma omp parallel for simd schedule(static) if (n >= parallel_min_pairs()) \
+    reduction(+ : n_static, n_bouncing, n_sliding) reduction(max : slip_residual, kkt_residual)
+        for (std::int64_t p = 0; p < n; ++p) {
+            const bool moving = std::abs(w0[p]) > 10.0 * wtol;
+            // isfinite(tau) without the call: a NaN or infinity fails tau - tau == 0
+            const bool bouncing = (kind[p] == kHeld) & (tau[p] - tau[p] == 0.0);
+            const bool inside = std::abs(f[p]) < ad[p];
+            const std::uint8_t st = bouncing ? kBouncing
+                                             : (inside ? (moving ? kStopping : kStatic)
+                                                       : (moving ? kDynamic : kStarting));
+            state[p] = st;
+            accel[p] = f[p];
             const bool held_static = !bouncing & inside;  // static or stopping
-            ns += held_static;
-            nb += bouncing;
-            nsl += !bouncing & !inside;
-            slip = std::max(slip, held_static ? std::abs(w_[p]) : 0.0);
-            const bool kkt_counts = (gpp_[p] > 0.0) & !bouncing;
-            const double y = out.f[p] - w_[p] / gpp_[p];  // (unused where G_pp is 0)
-            kkt = std::max(kkt, kkt_counts ? std::abs(out.f[p] - clip(y, ad_[p])) : 0.0);
-        };
-        if (n >= parallel_min_pairs()) {
-#pragma omp parallel for schedule(static) reduction(+ : n_static, n_bouncing, n_sliding) \
-    reduction(max : slip_residual, kkt_residual)
-            for (std::int64_t p = 0; p < n; ++p)
-                one(static_cast<std::size_t>(p), n_static, n_bouncing, n_sliding, slip_residual,
-                    kkt_residual);
-        } else {
-            for (std::int64_t p = 0; p < n; ++p)
-                one(static_cast<std::size_t>(p), n_static, n_bouncing, n_sliding, slip_residual,
-                    kkt_residual);
+            n_static += held_static;
+            n_bouncing += bouncing;
+            n_sliding += !bouncing & !inside;
+            slip_residual = std::max(slip_residual, held_static ? std::abs(w[p]) : 0.0);
+            const bool kkt_counts = (gpp[p] > 0.0) & !bouncing;
+            const double y = f[p] - w[p] / gpp[p];  // (unused where G_pp is 0)
+            const double clipped = std::max(-ad[p], std::min(ad[p], y));
+            kkt_residual = std::max(kkt_residual, kkt_counts ? std::abs(f[p] - clipped) : 0.0);
         }
         cnt.static_pairs += n_static;
         cnt.bouncing_pairs += n_bouncing;
