@@ -587,6 +587,47 @@ std::vector<double> dense_coupling(const PairGraph& g) {
     return a;
 }
 
+// Two free sets of n pairs, f0 (each pair free with probability 0.45) and f1 (f0 with 30 pairs
+// flipped), and a right side b in [-1, 1]^n, all drawn from one generator seeded with `seed`.
+struct FlippedFreeSets {
+    std::vector<std::uint8_t> f0, f1;
+    std::vector<double> b;
+};
+FlippedFreeSets flipped_free_sets(std::size_t n, std::uint32_t seed) {
+    FlippedFreeSets s;
+    std::mt19937 rng(seed);
+    std::bernoulli_distribution coin(0.45);
+    s.f0.resize(n);
+    for (auto& v : s.f0) v = coin(rng) ? 1 : 0;
+    s.f1 = s.f0;
+    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+    for (int k = 0; k < 30; ++k) {
+        const std::size_t r = pick(rng);
+        s.f1[r] = s.f1[r] ? 0 : 1;
+    }
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    s.b.resize(n);
+    for (double& v : s.b) v = u(rng);
+    return s;
+}
+
+// max over the rows free in `f` of |((A_FF + shift I) x - b)_r| / max |b_r|, A dense n x n.
+double free_rows_residual(const std::vector<double>& a, const std::vector<std::uint8_t>& f,
+                          const std::vector<double>& x, const std::vector<double>& b,
+                          double shift) {
+    const std::size_t n = f.size();
+    double rn = 0.0, bn = 0.0;
+    for (std::size_t r = 0; r < n; ++r) {
+        if (!f[r]) continue;
+        double v = shift * x[r];
+        for (std::size_t p = 0; p < n; ++p)
+            if (f[p]) v += a[p * n + r] * x[p];
+        rn = std::max(rn, std::abs(v - b[r]));
+        bn = std::max(bn, std::abs(b[r]));
+    }
+    return rn / bn;
+}
+
 }  // namespace
 
 // The graph's entries are G's: the diagonal and every coupled entry equal the matrix built
@@ -629,19 +670,7 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     const PairGraph g = grid_pairs(30, 9);
     const auto n = static_cast<std::size_t>(g.pairs);
     const double shift = 1e-3;
-    std::mt19937 rng(11);
-    std::bernoulli_distribution coin(0.45);
-    std::vector<std::uint8_t> f0(n), f1;
-    for (auto& v : f0) v = coin(rng) ? 1 : 0;
-    f1 = f0;
-    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
-    for (int k = 0; k < 30; ++k) {
-        const std::size_t r = pick(rng);
-        f1[r] = f1[r] ? 0 : 1;
-    }
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    std::vector<double> b(n);
-    for (double& v : b) v = u(rng);
+    const auto [f0, f1, b] = flipped_free_sets(n, 11);
 
     BlockSpd fresh;
     fresh.begin_solve(g, nullptr);
@@ -653,20 +682,12 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     std::vector<double> x = b;
     fresh.solve_all(all, x);
     // Residual of (G_FF + shift I) x_F = b_F; the other rows untouched.
-    const std::vector<double> a = dense_coupling(g);
-    double rn = 0.0, bn = 0.0;
     for (std::size_t r = 0; r < n; ++r) {
         if (!f1[r]) {
             EXPECT_EQ(std::bit_cast<std::uint64_t>(x[r]), std::bit_cast<std::uint64_t>(b[r]));
-            continue;
         }
-        double v = shift * x[r];
-        for (std::size_t p = 0; p < n; ++p)
-            if (f1[p]) v += a[p * n + r] * x[p];
-        rn = std::max(rn, std::abs(v - b[r]));
-        bn = std::max(bn, std::abs(b[r]));
     }
-    EXPECT_LT(rn / bn, 1e-11);
+    EXPECT_LT(free_rows_residual(dense_coupling(g), f1, x, b, shift), 1e-11);
     EXPECT_GT(c1.component_sizes[0], 0);                   // single pairs
     EXPECT_GT(c1.largest_component, BlockSpd::kDenseMax);  // and a CHOLMOD block
     EXPECT_GT(c1.component_factorizations_sparse, 0);
@@ -781,19 +802,7 @@ TEST(SparseSpd, UnitFactorSolvesGAndAKeptFactorGivesAFreshFactorsBitsAndCounts) 
     g.factor_scale = g.h * d;
     const auto n = static_cast<std::size_t>(g.pairs);
     const double shift = 1e-3;  // in K's units: G's shift is h d times it
-    std::mt19937 rng(37);
-    std::bernoulli_distribution coin(0.45);
-    std::vector<std::uint8_t> f0(n), f1;
-    for (auto& v : f0) v = coin(rng) ? 1 : 0;
-    f1 = f0;
-    std::uniform_int_distribution<std::size_t> pick(0, n - 1);
-    for (int k = 0; k < 30; ++k) {
-        const std::size_t r = pick(rng);
-        f1[r] = f1[r] ? 0 : 1;
-    }
-    std::uniform_real_distribution<double> u(-1.0, 1.0);
-    std::vector<double> b(n);
-    for (double& v : b) v = u(rng);
+    const auto [f0, f1, b] = flipped_free_sets(n, 37);
     const auto free1 = [&](int p) { return f1[static_cast<std::size_t>(p)] != 0; };
 
     BlockSpd fresh;
@@ -804,17 +813,8 @@ TEST(SparseSpd, UnitFactorSolvesGAndAKeptFactorGivesAFreshFactorsBitsAndCounts) 
     fresh.for_each_block([&](int blk) { all.push_back(blk); });
     std::vector<double> x = b;
     fresh.solve_all(all, x);
-    const std::vector<double> a = dense_coupling(g);  // G itself, from its definition
-    double rn = 0.0, bn = 0.0;
-    for (std::size_t r = 0; r < n; ++r) {
-        if (!f1[r]) continue;
-        double v = g.factor_scale * shift * x[r];
-        for (std::size_t p = 0; p < n; ++p)
-            if (f1[p]) v += a[p * n + r] * x[p];
-        rn = std::max(rn, std::abs(v - b[r]));
-        bn = std::max(bn, std::abs(b[r]));
-    }
-    EXPECT_LT(rn / bn, 1e-11);
+    // G itself, from its definition, with G's shift
+    EXPECT_LT(free_rows_residual(dense_coupling(g), f1, x, b, g.factor_scale * shift), 1e-11);
     EXPECT_GT(c1.component_factorizations_sparse, 0);  // a CHOLMOD block among them
 
     BlockSpd kept;
