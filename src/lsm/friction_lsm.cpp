@@ -220,9 +220,9 @@ class LsmFriction final : public FrictionSolver {
         // Counts are sums and residuals maxima: the same for any split over the threads.
         std::int64_t n_static = 0, n_bouncing = 0, n_sliding = 0;
         double slip_residual = cnt.max_slip_residual, kkt_residual = cnt.max_kkt_residual;
-        // Raw pointers, so that the loop is one branch-free (SIMD) pass: the states are too
-        // mixed to predict, and a residual that does not count enters its maximum as 0, which
-        // changes no maximum (both >= 0).
+        // Raw pointers (nothing reloaded through the vectors in the loop); selects where the
+        // states are too mixed to predict. A residual that does not count enters its maximum
+        // as 0, which changes no maximum (both >= 0).
         const double* w0 = w0_.data();
         const double* w = w_.data();
         const double* f = out.f.data();
@@ -256,8 +256,8 @@ class LsmFriction final : public FrictionSolver {
             slip_residual = std::max(slip_residual, held_static ? std::abs(w[p]) : 0.0);
             const bool kkt_counts = (gpp[p] > 0.0) & !bouncing;
             const double y = f[p] - w[p] / gpp[p];  // (unused where G_pp is 0)
-            const double clipped = std::max(-ad[p], std::min(ad[p], y));
-            kkt_residual = std::max(kkt_residual, kkt_counts ? std::abs(f[p] - clipped) : 0.0);
+            kkt_residual =
+                std::max(kkt_residual, kkt_counts ? std::abs(f[p] - clip(y, ad[p])) : 0.0);
         }
         cnt.static_pairs += n_static;
         cnt.bouncing_pairs += n_bouncing;
@@ -291,13 +291,16 @@ class LsmFriction final : public FrictionSolver {
         bool same_k = same && g_.unit_factor;
         for (std::size_t p = 0; same_k && p < n; ++p)
             same_k = same_bits(g_.tx[p], contacts[p].tx) && same_bits(g_.tz[p], contacts[p].tz);
-        g_.tx.resize(n);
-        g_.tz.resize(n);
-        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
-            const auto p = static_cast<std::size_t>(i);
-            g_.tx[p] = contacts[p].tx;
-            g_.tz[p] = contacts[p].tz;
-        });
+        if (!same_k) {  // (else the tangents are these bits already)
+            g_.tx.resize(n);
+            g_.tz.resize(n);
+            parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(),
+                            [&](std::int64_t i) {
+                                const auto p = static_cast<std::size_t>(i);
+                                g_.tx[p] = contacts[p].tx;
+                                g_.tz[p] = contacts[p].tz;
+                            });
+        }
         // One response d for every movable particle (a half kick's: the mask, or the mask
         // times the implicit half's damping): the factor is of K and G = h d K.
         g_.c.resize(static_cast<std::size_t>(g_.particles));

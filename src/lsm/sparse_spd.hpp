@@ -396,8 +396,7 @@ class BlockSpd {
                 const double* v = values_.data() + old.values;
                 next_values_.insert(next_values_.end(), v, v + old.size * old.size);
             } else {
-                next_values_.resize(next_values_.size() + static_cast<std::size_t>(old.size) *
-                                                              static_cast<std::size_t>(old.size));
+                reserve_factor(blk, next_values_);  // a dense stretch (no solver slot)
             }
             if (keep) blk.how = old.how;
             next_blocks_.push_back(blk);
