@@ -31,6 +31,11 @@ add_compile_options(-ffp-contract=off -fno-fast-math)
 # sqrt without errno: one correctly rounded instruction instead of a libm call the vectoriser
 # must keep (the same bits; nothing here reads errno after a math function).
 add_compile_options(-fno-math-errno)
+# Floating-point operations assumed not to trap (clang's default): a select between two
+# computed values may then compute both, so that branch-free passes with a division or
+# subtraction on one side vectorise. IEEE results are unchanged (no reassociation, no change
+# of rounding; nothing here reads the floating-point exception flags).
+add_compile_options(-fno-trapping-math)
 if(LSM_NATIVE)
   add_compile_options(-march=native)
 endif()
