@@ -63,7 +63,7 @@ void describe_options(CLI::App& app, Command& c) {
         ->check(CLI::Range(1, 256));
     app.add_option("--parallel-min-items", c.parallel.items,
                    "Threads: loops over fewer particles or bonds than this run on one thread "
-                   "(default 8192; the results are the same bits for any value)")
+                   "(default 8192; with one thread every loop does; the same bits for any value)")
         ->check(CLI::Range(1, 1 << 30));
     app.add_option("--parallel-min-pairs", c.parallel.pairs,
                    "Threads: friction passes over fewer touching pairs than this run on one "

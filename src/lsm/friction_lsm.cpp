@@ -112,26 +112,44 @@ class LsmFriction final : public FrictionSolver {
         ad_.resize(n);
         gpp_.resize(n);
         kind_.resize(n);
-        out.f.assign(n, 0.0);
+        out.f.resize(n);  // (every value set below)
         out.tau_reverse.assign(n, std::numeric_limits<double>::quiet_NaN());
-        // Each pair on its own (on the threads for large systems: the same values).
-        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
-            const auto p = static_cast<std::size_t>(i);
-            ad_[p] = contacts[p].a_dyn;
-            gpp_[p] = g_.diagonal(static_cast<int>(p));
-            const auto st = static_cast<PairState>(memory.state[p]);
-            const double fm = memory.accel[p];
+        // Each pair on its own (on the threads for large systems: the same values), through
+        // raw pointers and selects, not branches (the states are too mixed to predict).
+        const Contact* con = contacts.data();
+        const std::uint8_t* state = memory.state.data();
+        const double* accel = memory.accel.data();
+        const double* wfree = wfree_.data();
+        const double* c = g_.c.data();
+        const int* pi = g_.pi.data();
+        const int* pj = g_.pj.data();
+        const double h = g_.h;
+        double* ad = ad_.data();
+        double* gpp = gpp_.data();
+        Kind* kind = kind_.data();
+        double* f = out.f.data();
+        constexpr auto kStatic = static_cast<std::uint8_t>(PairState::static_);
+        constexpr auto kStopping = static_cast<std::uint8_t>(PairState::stopping);
+        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [=](std::int64_t p) {
+            const double a = con[p].a_dyn;
+            const double g = h * (c[pi[p]] + c[pj[p]]);  // PairGraph::diagonal
+            ad[p] = a;
+            gpp[p] = g;
+            const std::uint8_t st = state[p];
+            const double fm = accel[p];
+            const double wf = wfree[p];
             // Held if both ends are immovable to friction (nothing to solve); free if it was
             // static or stopping; else bound on the side of its last f (or against its free
-            // slip). Selects, not branches: the states are too mixed to predict.
-            const bool held = !(gpp_[p] > 0.0);
-            const bool was_static = (st == PairState::static_) | (st == PairState::stopping);
-            const double sgn = fm != 0.0 ? sign_of(fm) : -sign_of(wfree_[p]);
-            const auto bound = static_cast<Kind>(static_cast<int>(sgn > 0.0) * kUpper +
-                                                 static_cast<int>(sgn < 0.0) * kLower);
-            const Kind k = held ? kHeld : (was_static ? kFree : bound);
-            kind_[p] = k;
-            out.f[p] = k == kUpper ? ad_[p] : (k == kLower ? -ad_[p] : 0.0);
+            // slip).
+            const int held = !(g > 0.0);
+            const int was_static = (st == kStatic) | (st == kStopping);
+            // the side: sign_of(fm), or -sign_of(wf) where fm is 0
+            const int up = (fm > 0.0) | ((fm == 0.0) & (wf < 0.0));
+            const int down = (fm < 0.0) | ((fm == 0.0) & (wf > 0.0));
+            const int bound = up * kUpper + down * kLower;
+            const int k = held * kHeld + (1 - held) * (1 - was_static) * bound;
+            kind[p] = static_cast<Kind>(k);
+            f[p] = k == kUpper ? a : (k == kLower ? -a : 0.0);
         });
         // The shift, 1e-12 of the factored matrix's largest diagonal entry: G's, or K's (2 if
         // some pair has both ends movable, else 1; PairGraph::unit_factor), which is the same
@@ -154,26 +172,39 @@ class LsmFriction final : public FrictionSolver {
         const std::size_t n = out.f.size();
         changed_.clear();
         moved_.clear();
-        // Each pair on its own (on the threads for large systems), its outcome in a byte:
-        // then the lists in ascending pair order, as one loop over the pairs would make them.
-        // kRerun: the Newton solve must run again; kSetChanged: into changed_; kMoved: into moved_.
-        constexpr std::uint8_t kRerun = 1, kSetChanged = 2, kMoved = 4;
+        // First, branch-free (a SIMD loop; on the threads for large systems), the pairs the
+        // pass may change: those bouncing already and those on the bound whose slip reversed
+        // (few); then each of them in ascending pair order, which makes the lists as one loop
+        // over the pairs would make them.
         outcome_.resize(n);
-        parallel_for_if(static_cast<std::int64_t>(n), parallel_min_pairs(), [&](std::int64_t i) {
-            const auto p = static_cast<std::size_t>(i);
-            std::uint8_t o = 0;
-            if (gpp_[p] <= 0.0) {
-                outcome_[p] = o;
-                return;
-            }
+        {
+            const double* gpp = gpp_.data();
+            const double* f = out.f.data();
+            const double* ad = ad_.data();
+            const double* w0 = w0_.data();
+            const double* w = w_.data();
+            const Kind* kind = kind_.data();
+            const std::uint8_t* left = left_bouncing_.data();
+            std::uint8_t* examine = outcome_.data();
+            parallel_for_if(
+                static_cast<std::int64_t>(n), parallel_min_pairs(), [=](std::int64_t p) {
+                    const int was_bouncing = kind[p] == kHeld;
+                    const int on_bound = was_bouncing | (std::abs(f[p]) >= ad[p]);
+                    const int reversed =
+                        (std::abs(w0[p]) > wtol) & !left[p] & (was_bouncing | (w0[p] * w[p] < 0.0));
+                    examine[p] = static_cast<std::uint8_t>((gpp[p] > 0.0) &
+                                                           (was_bouncing | (on_bound & reversed)));
+                });
+        }
+        bool changed = false;
+        for (std::size_t p = 0; p < n; ++p) {
+            if (!outcome_[p]) continue;
             const bool was_bouncing = kind_[p] == kHeld;
-            const bool on_bound = was_bouncing | (std::abs(out.f[p]) >= ad_[p]);
             double fb = std::numeric_limits<double>::quiet_NaN();
             // A bouncing pair is re-examined by its reversal instant alone; a pair that left
-            // the bouncing set may not re-enter it in this solve (no set cycling). (The test
-            // without short circuits: one branch, rarely taken.)
-            if (on_bound & (std::abs(w0_[p]) > wtol) & !left_bouncing_[p] &
-                (was_bouncing | (w0_[p] * w_[p] < 0.0))) {
+            // the bouncing set may not re-enter it in this solve (no set cycling).
+            if ((std::abs(w0_[p]) > wtol) && !left_bouncing_[p] &&
+                (was_bouncing || w0_[p] * w_[p] < 0.0)) {
                 const double s0 = sign_of(w0_[p]);
                 const double k = gpp_[p] / h;  // slip acceleration per unit f
                 const double a_ext = (w_[p] - w0_[p]) / h - k * out.f[p];
@@ -186,29 +217,22 @@ class LsmFriction final : public FrictionSolver {
                     }
                 }
             }
+            const int pair = static_cast<int>(p);
             if (std::isfinite(fb)) {
                 // Settled when the change would move the end slip by less than the slip
                 // tolerance: the same accuracy the static pairs are held to.
-                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) o |= kRerun;
-                if (!was_bouncing) o |= kSetChanged;
-                if (!same_bits(fb, out.f[p])) o |= kMoved;
+                if (!was_bouncing || std::abs(fb - out.f[p]) * gpp_[p] > wtol) changed = true;
+                if (!was_bouncing) changed_.push_back(pair);
+                if (!same_bits(fb, out.f[p])) moved_.push_back(pair);
                 kind_[p] = kHeld;
                 out.f[p] = fb;
             } else if (was_bouncing) {
                 left_bouncing_[p] = 1;
                 kind_[p] = std::abs(out.f[p]) < ad_[p] ? kFree : (out.f[p] > 0 ? kUpper : kLower);
                 out.tau_reverse[p] = std::numeric_limits<double>::quiet_NaN();
-                o |= kRerun | kSetChanged;
+                changed = true;
+                changed_.push_back(pair);
             }
-            outcome_[p] = o;
-        });
-        bool changed = false;
-        for (std::size_t p = 0; p < n; ++p) {
-            const std::uint8_t o = outcome_[p];
-            if (o == 0) continue;
-            changed = changed || (o & kRerun) != 0;
-            if (o & kSetChanged) changed_.push_back(static_cast<int>(p));
-            if (o & kMoved) moved_.push_back(static_cast<int>(p));
         }
         return changed;
     }
@@ -217,12 +241,9 @@ class LsmFriction final : public FrictionSolver {
     void record_states(FrictionPairs& memory, FrictionCounters& cnt, const FrictionOutput& out) {
         const double wtol = params_.slip_tolerance;
         const auto n = static_cast<std::int64_t>(out.f.size());
-        // Counts are sums and residuals maxima: the same for any split over the threads.
-        std::int64_t n_static = 0, n_bouncing = 0, n_sliding = 0;
-        double slip_residual = cnt.max_slip_residual, kkt_residual = cnt.max_kkt_residual;
-        // Raw pointers (nothing reloaded through the vectors in the loop); selects where the
-        // states are too mixed to predict. A residual that does not count enters its maximum
-        // as 0, which changes no maximum (both >= 0).
+        // Raw pointers (nothing reloaded through the vectors in the loop); every value computed
+        // and then selected, so that the loop vectorises (a NaN or infinity of an unused side,
+        // G_pp = 0's quotient, is discarded by its select).
         const double* w0 = w0_.data();
         const double* w = w_.data();
         const double* f = out.f.data();
@@ -232,32 +253,60 @@ class LsmFriction final : public FrictionSolver {
         const Kind* kind = kind_.data();
         std::uint8_t* state = memory.state.data();
         double* accel = memory.accel.data();
-        constexpr auto kStatic = static_cast<std::uint8_t>(PairState::static_);
-        constexpr auto kStopping = static_cast<std::uint8_t>(PairState::stopping);
-        constexpr auto kDynamic = static_cast<std::uint8_t>(PairState::dynamic);
-        constexpr auto kStarting = static_cast<std::uint8_t>(PairState::starting);
-        constexpr auto kBouncing = static_cast<std::uint8_t>(PairState::bouncing);
-#pragma omp parallel for simd schedule(static) if (n >= parallel_min_pairs()) \
-    reduction(+ : n_static, n_bouncing, n_sliding) reduction(max : slip_residual, kkt_residual)
-        for (std::int64_t p = 0; p < n; ++p) {
-            const bool moving = std::abs(w0[p]) > 10.0 * wtol;
+        static_assert(static_cast<int>(PairState::dynamic) == 0 &&
+                      static_cast<int>(PairState::static_) == 1 &&
+                      static_cast<int>(PairState::stopping) == 2 &&
+                      static_cast<int>(PairState::starting) == 3 &&
+                      static_cast<int>(PairState::bouncing) == 4);
+        const auto one = [=](std::int64_t p) {
+            const double a = ad[p], fp = f[p], wp = w[p];
+            const int moving = std::abs(w0[p]) > 10.0 * wtol;
             // isfinite(tau) without the call: a NaN or infinity fails tau - tau == 0
-            const bool bouncing = (kind[p] == kHeld) & (tau[p] - tau[p] == 0.0);
-            const bool inside = std::abs(f[p]) < ad[p];
-            const std::uint8_t st = bouncing ? kBouncing
-                                             : (inside ? (moving ? kStopping : kStatic)
-                                                       : (moving ? kDynamic : kStarting));
-            state[p] = st;
-            accel[p] = f[p];
-            const bool held_static = !bouncing & inside;  // static or stopping
-            n_static += held_static;
-            n_bouncing += bouncing;
-            n_sliding += !bouncing & !inside;
-            slip_residual = std::max(slip_residual, held_static ? std::abs(w[p]) : 0.0);
-            const bool kkt_counts = (gpp[p] > 0.0) & !bouncing;
-            const double y = f[p] - w[p] / gpp[p];  // (unused where G_pp is 0)
-            kkt_residual =
-                std::max(kkt_residual, kkt_counts ? std::abs(f[p] - clip(y, ad[p])) : 0.0);
+            const int bouncing = (kind[p] == kHeld) & (tau[p] - tau[p] == 0.0);
+            const int inside = std::abs(fp) < a;
+            const int other = 1 - bouncing;
+            // bouncing 4; inside: stopping 2 if moving, else static 1; on the bound: dynamic 0
+            // if moving, else starting 3
+            state[p] = static_cast<std::uint8_t>(
+                4 * bouncing + other * (inside * (1 + moving) + (1 - inside) * 3 * (1 - moving)));
+            accel[p] = fp;
+            const int held_static = other & inside;  // static or stopping
+            const int kkt_counts = (gpp[p] > 0.0) & other;
+            const double y = fp - wp / gpp[p];
+            const double y_hi = y < a ? y : a;  // clip(y, a) as selects
+            const double y_clip = y_hi > -a ? y_hi : -a;
+            // A residual that does not count is 0, which changes no maximum (both >= 0).
+            return PairRecord{held_static, bouncing, other & (1 - inside),
+                              held_static ? std::abs(wp) : 0.0,
+                              kkt_counts ? std::abs(fp - y_clip) : 0.0};
+        };
+        // Counts are sums and residuals maxima: the same for any split over the threads.
+        std::int64_t n_static = 0, n_bouncing = 0, n_sliding = 0;
+        double slip_residual = cnt.max_slip_residual, kkt_residual = cnt.max_kkt_residual;
+        if (n >= parallel_min_pairs()) {
+#pragma omp parallel for simd schedule(static) reduction(+ : n_static, n_bouncing, n_sliding) \
+    reduction(max : slip_residual, kkt_residual)
+            for (std::int64_t p = 0; p < n; ++p) {
+                const PairRecord r = one(p);
+                n_static += r.held_static;
+                n_bouncing += r.bouncing;
+                n_sliding += r.sliding;
+                slip_residual = slip_residual < r.slip ? r.slip : slip_residual;
+                kkt_residual = kkt_residual < r.kkt ? r.kkt : kkt_residual;
+            }
+        } else {
+            // (the loop of an OpenMP region, even one not forked, ran several times slower)
+            auto local = one;
+#pragma omp simd reduction(+ : n_static, n_bouncing, n_sliding) \
+    reduction(max : slip_residual, kkt_residual)
+            for (std::int64_t p = 0; p < n; ++p) {
+                const PairRecord r = local(p);
+                n_static += r.held_static;
+                n_bouncing += r.bouncing;
+                n_sliding += r.sliding;
+                slip_residual = slip_residual < r.slip ? r.slip : slip_residual;
+                kkt_residual = kkt_residual < r.kkt ? r.kkt : kkt_residual;
+            }
         }
         cnt.static_pairs += n_static;
         cnt.bouncing_pairs += n_bouncing;
@@ -265,6 +314,10 @@ class LsmFriction final : public FrictionSolver {
         cnt.max_slip_residual = slip_residual;
         cnt.max_kkt_residual = kkt_residual;
     }
+    struct PairRecord {
+        int held_static, bouncing, sliding;
+        double slip, kkt;
+    };
 
     // The pairs as a graph over their particles (rebuilt when the contact set changed), with
     // this half step's tangents and responses.
@@ -551,7 +604,7 @@ class LsmFriction final : public FrictionSolver {
                                     });
                 }
                 all_end_slips(f);
-                for (std::size_t p = 0; p < n; ++p) rows_.push_back(static_cast<int>(p));
+                classify_all(f);
             } else {
                 // The pairs that changed set take their bound value; the end slips around them
                 // follow; the blocks that changed or whose end slips moved take a Newton step.
@@ -581,8 +634,8 @@ class LsmFriction final : public FrictionSolver {
                         moved_.push_back(p);
                     }
                 end_slips_around(moved_, f);
+                classify_rows(f);
             }
-            classify_rows(f);
             if (changed_.empty()) {
                 converged = free_pairs_static();
                 break;
@@ -621,6 +674,31 @@ class LsmFriction final : public FrictionSolver {
         });
         for (std::size_t i = 0; i < rows_.size(); ++i)
             if (outcome_[i]) changed_.push_back(rows_[i]);
+    }
+
+    // classify_rows() for every pair, in pair order (a SIMD loop over the pairs themselves:
+    // the first Newton step's).
+    void classify_all(const std::vector<double>& f) {
+        changed_.clear();
+        const auto n = static_cast<std::int64_t>(f.size());
+        outcome_.resize(f.size());
+        Kind* kind = kind_.data();
+        const double* fp = f.data();
+        const double* w = w_.data();
+        const double* gpp = gpp_.data();
+        const double* ad = ad_.data();
+        std::uint8_t* outcome = outcome_.data();
+        parallel_for_if(n, parallel_min_pairs(), [=](std::int64_t p) {
+            const int old = kind[p];
+            const double y = fp[p] - w[p] / gpp[p];
+            const int k =
+                static_cast<int>(y > ad[p]) * kUpper + static_cast<int>(y < -ad[p]) * kLower;
+            const int held = old == kHeld;
+            kind[p] = static_cast<Kind>(held * old + (1 - held) * k);
+            outcome[p] = static_cast<std::uint8_t>((1 - held) & (k != old));
+        });
+        for (std::int64_t p = 0; p < n; ++p)
+            if (outcome[p]) changed_.push_back(static_cast<int>(p));
     }
 
     // The full Newton step on the current sets from f: target f + df for every free pair (in

@@ -2,8 +2,11 @@
 // and a sum whose bits do not depend on the thread count.
 #pragma once
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 
 #include "lsm/workspace.hpp"
 
@@ -27,11 +30,17 @@ inline ParallelThresholds& parallel_thresholds() {
     static ParallelThresholds t;
     return t;
 }
+// With one thread no loop enters an OpenMP region: a region of one thread still calls into the
+// runtime, and its loop is compiled apart from the caller (the states' pass of the friction
+// solve ran ~3x slower in one; the contact list counted its pairs, then wrote them).
+inline bool one_thread() {
+    return omp_get_max_threads() == 1;
+}
 inline std::int32_t parallel_min_items() {
-    return parallel_thresholds().items;
+    return one_thread() ? std::numeric_limits<std::int32_t>::max() : parallel_thresholds().items;
 }
 inline std::int64_t parallel_min_pairs() {
-    return parallel_thresholds().pairs;
+    return one_thread() ? std::numeric_limits<std::int64_t>::max() : parallel_thresholds().pairs;
 }
 
 // body(i) for i in [0, n) as one SIMD loop, across the threads when n is large enough. Below
@@ -62,7 +71,9 @@ inline void parallel_for_if(std::int64_t n, std::int64_t min_items, Body&& body)
 #pragma omp parallel for schedule(static)
         for (std::int64_t i = 0; i < n; ++i) body(i);
     } else {
-        for (std::int64_t i = 0; i < n; ++i) body(i);
+        auto local = body;  // (as in parallel_simd_for: else the loop reloads the captures)
+#pragma omp simd
+        for (std::int64_t i = 0; i < n; ++i) local(i);
     }
 }
 

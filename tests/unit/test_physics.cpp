@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -15,6 +16,7 @@
 #include "lsm/contacts.hpp"
 #include "lsm/digest.hpp"
 #include "lsm/forces.hpp"
+#include "lsm/parallel.hpp"
 #include "lsm/stepper.hpp"
 
 using namespace lsm;
@@ -419,6 +421,31 @@ TEST(Determinism, SameBitsForAnyThreadCount) {
     omp_set_num_threads(1);
     EXPECT_EQ(digest[0], digest[1]);
     EXPECT_EQ(digest[0].size(), 64u);
+}
+
+TEST(Determinism, OneThreadEntersNoOpenMpRegion) {
+    // parallel.hpp: with one thread every loop takes its one-thread branch, whatever the
+    // thresholds (a region of one thread ran the friction solve's passes ~3x slower); with
+    // two, the thresholds decide. The bits are the same either way (the test above).
+    const ParallelThresholds saved = parallel_thresholds();
+    parallel_thresholds() = ParallelThresholds{1, 1};
+    const auto regions = [] {
+        std::atomic<int> inside{0};
+        parallel_for_if(64, parallel_min_pairs(), [&](std::int64_t) {
+            if (omp_get_level() > 0) inside.store(1);  // inside a region, even of one thread
+        });
+        return inside.load();
+    };
+    omp_set_num_threads(1);
+    EXPECT_EQ(parallel_min_items(), std::numeric_limits<std::int32_t>::max());
+    EXPECT_EQ(parallel_min_pairs(), std::numeric_limits<std::int64_t>::max());
+    EXPECT_EQ(regions(), 0);
+    omp_set_num_threads(2);
+    EXPECT_EQ(parallel_min_items(), 1);
+    EXPECT_EQ(parallel_min_pairs(), 1);
+    EXPECT_EQ(regions(), 1);
+    omp_set_num_threads(1);
+    parallel_thresholds() = saved;
 }
 
 // ---- adaptive time step (Eqs. 98-100) -------------------------------------------------------
