@@ -646,6 +646,14 @@ class LsmFriction final : public FrictionSolver {
         return converged;
     }
 
+    // A pair's set from y = f - w_end/G_pp: kUpper if y > a_d, kLower if y < -a_d, else kFree;
+    // a held pair keeps its kind (its quotient, perhaps 0/0, is not used). Integer selects,
+    // no branches (the callers' loops vectorise on one thread).
+    static int classified(int old, double y, double a_d) {
+        const int k = static_cast<int>(y > a_d) * kUpper + static_cast<int>(y < -a_d) * kLower;
+        const int held = old == kHeld;
+        return held * old + (1 - held) * k;
+    }
     // The sets from y = f - w_end/G_pp for the pairs in rows_ (each on its own: on the threads
     // for many rows), and changed_: those whose set changed, in the order of rows_.
     void classify_rows(const std::vector<double>& f) {
@@ -659,18 +667,12 @@ class LsmFriction final : public FrictionSolver {
         const double* gpp = gpp_.data();
         const double* ad = ad_.data();
         std::uint8_t* outcome = outcome_.data();
-        // Branch-free (a SIMD loop on one thread); a held pair keeps its kind (its quotient,
-        // perhaps 0/0, is not used).
         parallel_for_if(nrows, parallel_min_pairs(), [=](std::int64_t i) {
             const int p = rows[i];
-            const Kind old = kind[p];
-            const double y = fp[p] - w[p] / gpp[p];
-            // kUpper if y > a_d, kLower if y < -a_d, else kFree, without branches
-            const auto k = static_cast<Kind>(static_cast<int>(y > ad[p]) * kUpper +
-                                             static_cast<int>(y < -ad[p]) * kLower);
-            const bool held = old == kHeld;
-            kind[p] = held ? old : k;
-            outcome[i] = !held && k != old ? 1 : 0;
+            const int old = kind[p];
+            const int now = classified(old, fp[p] - w[p] / gpp[p], ad[p]);
+            kind[p] = static_cast<Kind>(now);
+            outcome[i] = static_cast<std::uint8_t>(now != old);
         });
         for (std::size_t i = 0; i < rows_.size(); ++i)
             if (outcome_[i]) changed_.push_back(rows_[i]);
@@ -690,12 +692,9 @@ class LsmFriction final : public FrictionSolver {
         std::uint8_t* outcome = outcome_.data();
         parallel_for_if(n, parallel_min_pairs(), [=](std::int64_t p) {
             const int old = kind[p];
-            const double y = fp[p] - w[p] / gpp[p];
-            const int k =
-                static_cast<int>(y > ad[p]) * kUpper + static_cast<int>(y < -ad[p]) * kLower;
-            const int held = old == kHeld;
-            kind[p] = static_cast<Kind>(held * old + (1 - held) * k);
-            outcome[p] = static_cast<std::uint8_t>((1 - held) & (k != old));
+            const int now = classified(old, fp[p] - w[p] / gpp[p], ad[p]);
+            kind[p] = static_cast<Kind>(now);
+            outcome[p] = static_cast<std::uint8_t>(now != old);
         });
         for (std::int64_t p = 0; p < n; ++p)
             if (outcome[p]) changed_.push_back(static_cast<int>(p));
