@@ -604,7 +604,7 @@ class LsmFriction final : public FrictionSolver {
                                     });
                 }
                 all_end_slips(f);
-                classify_all(f);
+                classify</*AllPairs=*/true>(f);
             } else {
                 // The pairs that changed set take their bound value; the end slips around them
                 // follow; the blocks that changed or whose end slips moved take a Newton step.
@@ -634,7 +634,7 @@ class LsmFriction final : public FrictionSolver {
                         moved_.push_back(p);
                     }
                 end_slips_around(moved_, f);
-                classify_rows(f);
+                classify</*AllPairs=*/false>(f);
             }
             if (changed_.empty()) {
                 converged = free_pairs_static();
@@ -654,12 +654,14 @@ class LsmFriction final : public FrictionSolver {
         const int held = old == kHeld;
         return held * old + (1 - held) * k;
     }
-    // The sets from y = f - w_end/G_pp for the pairs in rows_ (each on its own: on the threads
-    // for many rows), and changed_: those whose set changed, in the order of rows_.
-    void classify_rows(const std::vector<double>& f) {
+    // The sets from y = f - w_end/G_pp for the pairs in rows_, or for every pair in pair order
+    // (AllPairs: the first Newton step's, a SIMD loop over the pairs themselves), each on its
+    // own (on the threads for many), and changed_: those whose set changed, in that order.
+    template <bool AllPairs>
+    void classify(const std::vector<double>& f) {
         changed_.clear();
-        const auto nrows = static_cast<std::int64_t>(rows_.size());
-        outcome_.resize(rows_.size());
+        const std::size_t count = AllPairs ? f.size() : rows_.size();
+        outcome_.resize(count);
         const int* rows = rows_.data();
         Kind* kind = kind_.data();
         const double* fp = f.data();
@@ -667,37 +669,16 @@ class LsmFriction final : public FrictionSolver {
         const double* gpp = gpp_.data();
         const double* ad = ad_.data();
         std::uint8_t* outcome = outcome_.data();
-        parallel_for_if(nrows, parallel_min_pairs(), [=](std::int64_t i) {
-            const int p = rows[i];
-            const int old = kind[p];
-            const int now = classified(old, fp[p] - w[p] / gpp[p], ad[p]);
-            kind[p] = static_cast<Kind>(now);
-            outcome[i] = static_cast<std::uint8_t>(now != old);
-        });
-        for (std::size_t i = 0; i < rows_.size(); ++i)
-            if (outcome_[i]) changed_.push_back(rows_[i]);
-    }
-
-    // classify_rows() for every pair, in pair order (a SIMD loop over the pairs themselves:
-    // the first Newton step's).
-    void classify_all(const std::vector<double>& f) {
-        changed_.clear();
-        const auto n = static_cast<std::int64_t>(f.size());
-        outcome_.resize(f.size());
-        Kind* kind = kind_.data();
-        const double* fp = f.data();
-        const double* w = w_.data();
-        const double* gpp = gpp_.data();
-        const double* ad = ad_.data();
-        std::uint8_t* outcome = outcome_.data();
-        parallel_for_if(n, parallel_min_pairs(), [=](std::int64_t p) {
-            const int old = kind[p];
-            const int now = classified(old, fp[p] - w[p] / gpp[p], ad[p]);
-            kind[p] = static_cast<Kind>(now);
-            outcome[p] = static_cast<std::uint8_t>(now != old);
-        });
-        for (std::int64_t p = 0; p < n; ++p)
-            if (outcome[p]) changed_.push_back(static_cast<int>(p));
+        parallel_for_if(static_cast<std::int64_t>(count), parallel_min_pairs(),
+                        [=](std::int64_t i) {
+                            const std::int64_t p = AllPairs ? i : rows[i];
+                            const int old = kind[p];
+                            const int now = classified(old, fp[p] - w[p] / gpp[p], ad[p]);
+                            kind[p] = static_cast<Kind>(now);
+                            outcome[i] = static_cast<std::uint8_t>(now != old);
+                        });
+        for (std::size_t i = 0; i < count; ++i)
+            if (outcome_[i]) changed_.push_back(AllPairs ? static_cast<int>(i) : rows_[i]);
     }
 
     // The full Newton step on the current sets from f: target f + df for every free pair (in
