@@ -49,8 +49,14 @@ inline std::int64_t parallel_min_pairs() {
 template <class Body>
 inline void parallel_simd_for(std::int32_t n, Body&& body) {
     if (n >= parallel_min_items()) {
-#pragma omp parallel for simd schedule(static)
-        for (std::int32_t i = 0; i < n; ++i) body(i);
+        // Each thread its own copy of the body, for the same reason as below: through the
+        // shared body's address its captures would be reloaded every iteration.
+#pragma omp parallel
+        {
+            auto local = body;
+#pragma omp for simd schedule(static)
+            for (std::int32_t i = 0; i < n; ++i) local(i);
+        }
     } else {
         // A copy the parallel branch never sees: that branch takes the body's address, after
         // which g++ 12 must assume the loop's stores may change what the body captured, reloads
@@ -68,8 +74,12 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
 template <class Body>
 inline void parallel_for_if(std::int64_t n, std::int64_t min_items, Body&& body) {
     if (n >= min_items) {
-#pragma omp parallel for schedule(static)
-        for (std::int64_t i = 0; i < n; ++i) body(i);
+#pragma omp parallel
+        {
+            auto local = body;  // (as in parallel_simd_for)
+#pragma omp for simd schedule(static)
+            for (std::int64_t i = 0; i < n; ++i) local(i);
+        }
     } else {
         auto local = body;  // (as in parallel_simd_for: else the loop reloads the captures)
 #pragma omp simd
