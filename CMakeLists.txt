@@ -133,7 +133,8 @@ add_library(lsm_io
   runner/outputs.cpp
   runner/sweep.cpp
   runner/run.cpp
-  runner/step_limit.cpp)
+  runner/step_limit.cpp
+  runner/thread_tuner.cpp)
 target_include_directories(lsm_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/runner)
 target_compile_definitions(lsm_io PUBLIC LSM_VERSION="${PROJECT_VERSION}")
 target_link_libraries(lsm_io

@@ -41,6 +41,8 @@ struct Command {
     std::vector<std::string> overrides;
     int threads = 1;
     lsm::ParallelThresholds parallel;  // lsm/parallel.hpp: speed only, never the results
+    bool no_thread_tuning = false;     // keep `parallel` for the whole run (thread_tuner.hpp)
+    bool tune_threads = true;          // = !no_thread_tuning
     bool quiet = false;
     bool resume = false;
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -69,6 +71,12 @@ void describe_options(CLI::App& app, Command& c) {
                    "Threads: friction passes over fewer touching pairs than this run on one "
                    "thread (default 1024; the same bits for any value)")
         ->check(CLI::Range(1, 1 << 30));
+    app.add_flag("--no-thread-tuning", c.no_thread_tuning,
+                 "Threads: keep the thresholds above for the whole run. By default, with more "
+                 "than one thread, the run times steps under them and with every loop on one "
+                 "thread every 3,000 steps and keeps the faster (summary: "
+                 "process.thread_tuning; the same bits either way). Give it when measuring a "
+                 "threshold");
     app.add_flag("--quiet", c.quiet, "No progress output");
     app.add_flag("--resume", c.resume,
                  "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
@@ -149,6 +157,7 @@ int run_one(const Command& c, const lsm::io::LoadedScenario& sc, lsm::io::RunOpt
     opt.threads = c.threads;
     opt.quiet = c.quiet;
     opt.resume = c.resume;
+    opt.tune_threads = c.tune_threads;
     catch_stop_signals(/*interrupt_waits=*/false);
     const auto summary = lsm::io::run_scenario(sc, opt);
     if (!c.quiet)
@@ -263,6 +272,7 @@ int main(int argc, char** argv) {
         return kExitInvalidInput;
     }
     lsm::parallel_thresholds() = command.parallel;
+    command.tune_threads = !command.no_thread_tuning;
     try {
         return command.check ? check_only(command) : dispatch(command);
     } catch (...) {

@@ -12,6 +12,7 @@
 #include "resume.hpp"
 #include "step_limit.hpp"
 #include "summary.hpp"
+#include "thread_tuner.hpp"
 
 namespace lsm::io {
 
@@ -142,8 +143,12 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     const StepLimitMonitor step_limit_monitor(sc, opt.quiet);
     ProgressReporter progress(opt.quiet, duration, step0, t0);
     snapshots.at_start(sim);
+    ThreadTuner tuner(parallel_thresholds(), opt.tune_threads && opt.threads > 1);
     while (steps_remain(sim.state(), duration)) {
+        parallel_thresholds() = tuner.current();
+        const auto step_start = Clock::now();
         step_or_diagnose(sim, prog);
+        tuner.after_step(std::chrono::duration<double>(Clock::now() - step_start).count());
         grains.after_step(sim, prog.grains);  // before the series and events, which read it
         sampler.after_step(sim, prog);
         events.after_step(sim, prog);
@@ -162,7 +167,8 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     checkpoints.write(sim, prog, Clock::now());  // the end: a finished run can be extended
     return write_final_outputs(
         sc, opt, dir, sim, prog,
-        Invocation{wall, sim.state().step - step0, opt.threads, grains.seconds()}, grains.bodies());
+        Invocation{wall, sim.state().step - step0, opt.threads, grains.seconds(), tuner.counters()},
+        grains.bodies());
 }
 
 }  // namespace lsm::io

@@ -13,10 +13,13 @@
 namespace lsm::io {
 
 struct RunOptions {
-    std::string out_dir;        // where summary.json and timeseries.csv go
-    int threads = 1;            // OpenMP threads of the step
-    bool quiet = false;         // no progress output
-    bool resume = false;        // continue from the newest usable checkpoint in out_dir/checkpoints
+    std::string out_dir;  // where summary.json and timeseries.csv go
+    int threads = 1;      // OpenMP threads of the step
+    bool quiet = false;   // no progress output
+    bool resume = false;  // continue from the newest usable checkpoint in out_dir/checkpoints
+    // With threads > 1: choose while running between the thresholds set (lsm/parallel.hpp)
+    // and one thread, by timing steps both ways (thread_tuner.hpp). Speed only, never a bit.
+    bool tune_threads = true;
     nlohmann::json sweep_case;  // set for one case of a sweep: echoed in the summary
 };
 

@@ -19,6 +19,16 @@ nlohmann::json null_if_nonfinite(double v) {
     return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json();
 }
 
+nlohmann::json thread_tuning_section(const ThreadTuningCounters& t) {
+    return {{"enabled", t.enabled},
+            {"trials", t.trials},
+            {"kept_one_thread", t.kept_one_thread},
+            {"steps_on_threads", t.steps_on_threads},
+            {"steps_on_one_thread", t.steps_on_one_thread},
+            {"trial_seconds_threads", t.trial_seconds_threads},
+            {"trial_seconds_one_thread", t.trial_seconds_one_thread}};
+}
+
 nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
     const double solves = static_cast<double>(c.solves);
     nlohmann::json j = {
@@ -518,7 +528,9 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                     {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0},
                     // Share spent following the grains (runner/grains.hpp), outside the step.
                     {"grain_seconds", inv.grain_seconds},
-                    {"grain_share", wall > 0 ? inv.grain_seconds / wall : 0.0}};
+                    {"grain_share", wall > 0 ? inv.grain_seconds / wall : 0.0},
+                    // Steps with the loops on the threads and on one (thread_tuner.hpp).
+                    {"thread_tuning", thread_tuning_section(inv.thread_tuning)}};
     const std::vector<SlipEvent>& events = prog.events.events();
     const std::vector<SeriesPoint> samples = heat_samples(m, prog.series);
     const HeatFriction hf = heat_friction(samples, events, m.mu());

@@ -9,6 +9,7 @@
 #include "grains.hpp"
 #include "lsm/stepper.hpp"
 #include "scenario.hpp"
+#include "thread_tuner.hpp"
 
 namespace lsm::io {
 
@@ -17,7 +18,8 @@ struct Invocation {
     double wall_seconds = 0.0;
     std::int64_t steps = 0;
     int threads = 1;
-    double grain_seconds = 0.0;  // wall time of the grains' bookkeeping (GrainRecorder)
+    double grain_seconds = 0.0;          // wall time of the grains' bookkeeping (GrainRecorder)
+    ThreadTuningCounters thread_tuning;  // what the tuner chose (thread_tuner.hpp)
 };
 
 // `progress` holds the series up to the final time (its last sample at the final State);

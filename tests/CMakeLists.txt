@@ -180,3 +180,8 @@ gtest_discover_tests(test_events DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit 
 add_executable(test_grains unit/test_grains.cpp)
 target_link_libraries(test_grains PRIVATE lsm_io GTest::gtest_main lsm_warnings)
 gtest_discover_tests(test_grains DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
+
+# The thread tuner (runner/thread_tuner.hpp) on synthetic step times.
+add_executable(test_thread_tuner unit/test_thread_tuner.cpp)
+target_link_libraries(test_thread_tuner PRIVATE lsm_io GTest::gtest_main lsm_warnings)
+gtest_discover_tests(test_thread_tuner DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)

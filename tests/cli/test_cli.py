@@ -99,8 +99,9 @@ class Cli(unittest.TestCase):
 
     def test_every_loop_on_the_threads_gives_the_same_bits(self):
         # Thresholds of 1 put every loop, friction pass and contact search that has a parallel
-        # form on the threads, the gouge's friction solve included: the digest must equal
-        # the one-thread run's (docs/PERFORMANCE.md, "Threads"), and a threshold of 0 is refused.
+        # form on the threads, the gouge's friction solve included (the tuner off): the digest
+        # must equal the one-thread run's (docs/PERFORMANCE.md, "Threads"), and a threshold of
+        # 0 is refused.
         gouge = os.path.join(SRC, "scenarios", "gouge.yaml")
         small = ["--set", "geometry.nx=32", "--set", "geometry.block_rows=12", "--set",
                  "geometry.gouge.rows=8", "--set", "time.duration=200", "--set",
@@ -109,13 +110,33 @@ class Cli(unittest.TestCase):
         for threads in ("1", "2"):
             out = os.path.join(self.tmp, f"t{threads}")
             rc, _, err = run(gouge, "--out", out, "--quiet", "--threads", threads,
-                             "--parallel-min-items", "1", "--parallel-min-pairs", "1", *small)
+                             "--parallel-min-items", "1", "--parallel-min-pairs", "1",
+                             "--no-thread-tuning", *small)
             self.assertEqual(rc, 0, err)
             with open(os.path.join(out, "summary.json")) as f:
                 summary = json.load(f)
             self.assertGreater(summary["friction"]["pair_solves"], 0)  # the solve really ran
+            self.assertFalse(summary["process"]["thread_tuning"]["enabled"])
+            self.assertEqual(summary["process"]["thread_tuning"]["steps_on_threads"],
+                             summary["run"]["steps"])
             digests.append(summary["state_digest"])
         self.assertEqual(digests[0], digests[1])
+        # With the tuner (runner/thread_tuner.hpp) the run switches between every loop on the
+        # threads and every loop on one thread in its trials (32 steps of warm-up, then slices
+        # of 32 steps): the same bits again.
+        out = os.path.join(self.tmp, "tuned")
+        rc, _, err = run(gouge, "--out", out, "--quiet", "--threads", "2",
+                         "--parallel-min-items", "1", "--parallel-min-pairs", "1", *small)
+        self.assertEqual(rc, 0, err)
+        with open(os.path.join(out, "summary.json")) as f:
+            summary = json.load(f)
+        tuning = summary["process"]["thread_tuning"]
+        self.assertTrue(tuning["enabled"])
+        self.assertEqual(tuning["trials"], 1)
+        self.assertGreaterEqual(tuning["steps_on_one_thread"], 4 * 32)
+        self.assertEqual(tuning["steps_on_threads"] + tuning["steps_on_one_thread"],
+                         summary["run"]["steps"])
+        self.assertEqual(summary["state_digest"], digests[0])
         rc, _, err = run(gouge, "--out", os.path.join(self.tmp, "t0"), "--parallel-min-pairs", "0")
         self.assertEqual(rc, 2, err)
         self.assertFalse(os.path.exists(os.path.join(self.tmp, "t0")))

@@ -1,0 +1,65 @@
+#include "thread_tuner.hpp"
+
+#include <limits>
+
+namespace lsm::io {
+
+ThreadTuner::ThreadTuner(const ParallelThresholds& threads, bool enabled,
+                         ThreadTuningOptions options)
+    : threads_(threads), options_(options) {
+    one_thread_.items = std::numeric_limits<std::int32_t>::max();
+    one_thread_.pairs = std::numeric_limits<std::int64_t>::max();
+    counters_.enabled = enabled;
+    if (!enabled) return;
+    phase_ = Phase::warmup;
+    steps_left_ = options_.warmup_steps;
+    if (steps_left_ <= 0) start_trial();
+}
+
+void ThreadTuner::start_trial() {
+    phase_ = Phase::trial;
+    slice_ = 0;
+    seconds_[0] = seconds_[1] = 0.0;
+    on_threads_ = true;  // round 1: A B
+    steps_left_ = options_.trial_steps;
+}
+
+void ThreadTuner::end_trial() {
+    ++counters_.trials;
+    counters_.trial_seconds_threads += seconds_[0];
+    counters_.trial_seconds_one_thread += seconds_[1];
+    on_threads_ = !(seconds_[1] < options_.one_thread_below * seconds_[0]);
+    if (!on_threads_) ++counters_.kept_one_thread;
+    phase_ = Phase::kept;
+    steps_left_ = options_.period_steps;
+}
+
+void ThreadTuner::after_step(double seconds) {
+    if (on_threads_)
+        ++counters_.steps_on_threads;
+    else
+        ++counters_.steps_on_one_thread;
+    if (!counters_.enabled) return;
+    if (phase_ == Phase::trial) seconds_[on_threads_ ? 0 : 1] += seconds;
+    if (--steps_left_ > 0) return;
+    switch (phase_) {
+        case Phase::warmup:
+        case Phase::kept:
+            start_trial();
+            return;
+        case Phase::trial: {
+            ++slice_;
+            if (slice_ == 2 * options_.rounds) {
+                end_trial();
+                return;
+            }
+            // Slices A B | B A | A B | ...: the candidate changes within a round and stays
+            // across the boundary between rounds.
+            if (slice_ % 2 == 1) on_threads_ = !on_threads_;
+            steps_left_ = options_.trial_steps;
+            return;
+        }
+    }
+}
+
+}  // namespace lsm::io

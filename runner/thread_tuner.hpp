@@ -1,0 +1,78 @@
+// Whether the step's loops run on the threads or on one, chosen while the run goes, by timing
+// steps both ways.
+//
+// Why: on a shared or virtual machine what a fork-join costs changes from one minute to the
+// next. The 128 x 128 gouge on 2 threads ran 1.34x slower than on one in one quarter of an
+// hour and 1.19x faster in the next, on the same binary (docs/PERFORMANCE.md, "Threads chosen
+// while running"). A fixed threshold is right in one of the two. The thresholds change no
+// result (lsm/parallel.hpp: the same bits for any value), so the choice is a matter of speed
+// alone and may follow what is measured; the State never sees it, and a resumed run equals an
+// uninterrupted one whatever was chosen in either.
+//
+// How: a trial is `rounds` rounds of `trial_steps` steps under each candidate, in the order
+// A B, then B A (drift in the machine's speed or in the physics weighs on both alike); the
+// candidate with the smaller total wall time of its steps (by a margin, for one thread) is
+// kept for `period_steps` steps, then the next trial starts. Candidates: the thresholds given (the
+// loops on the threads above them) and every loop on one thread.
+#pragma once
+
+#include <cstdint>
+
+#include "lsm/parallel.hpp"
+
+namespace lsm::io {
+
+struct ThreadTuningOptions {
+    // The first steps of the invocation (caches, first analyses, a gouge's contacts forming)
+    // are not timed.
+    std::int64_t warmup_steps = 32;
+    std::int64_t trial_steps = 32;     // steps per candidate and round
+    std::int64_t rounds = 4;           // A B, B A, A B, B A
+    std::int64_t period_steps = 3000;  // steps between trials under the kept candidate
+    // One thread is kept only if its steps took less than this fraction of the threads' (the
+    // thresholds given are what was asked for; a trial's figures are ~256 steps of a noisy
+    // machine).
+    double one_thread_below = 0.97;
+};
+
+// What the tuner did in this invocation (summary.json, process.thread_tuning).
+struct ThreadTuningCounters {
+    bool enabled = false;
+    std::int64_t trials = 0;               // trials completed
+    std::int64_t steps_on_threads = 0;     // steps under the given thresholds
+    std::int64_t steps_on_one_thread = 0;  // steps with every loop on one thread
+    std::int64_t kept_one_thread = 0;      // trials after which one thread was kept
+    double trial_seconds_threads = 0.0;    // wall time of the trials' steps, each candidate
+    double trial_seconds_one_thread = 0.0;
+};
+
+class ThreadTuner {
+  public:
+    // `threads`: the given thresholds (candidate A). Disabled: always A.
+    ThreadTuner(const ParallelThresholds& threads, bool enabled, ThreadTuningOptions options = {});
+
+    // The thresholds for the next step.
+    const ParallelThresholds& current() const { return on_threads_ ? threads_ : one_thread_; }
+    bool on_threads() const { return on_threads_; }
+    // After a step taken under current() that took `seconds` of wall time.
+    void after_step(double seconds);
+
+    const ThreadTuningCounters& counters() const { return counters_; }
+
+  private:
+    enum class Phase { warmup, trial, kept };
+    void start_trial();
+    void end_trial();
+
+    ParallelThresholds threads_;
+    ParallelThresholds one_thread_;
+    ThreadTuningOptions options_;
+    ThreadTuningCounters counters_;
+    Phase phase_ = Phase::kept;
+    bool on_threads_ = true;
+    std::int64_t steps_left_ = 0;     // in the current warm-up, slice of a trial, or kept period
+    std::int64_t slice_ = 0;          // slices of the current trial done (2 per round)
+    double seconds_[2] = {0.0, 0.0};  // this trial: [0] on the threads, [1] on one thread
+};
+
+}  // namespace lsm::io

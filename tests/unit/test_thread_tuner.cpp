@@ -1,0 +1,95 @@
+// The thread tuner (runner/thread_tuner.hpp) on synthetic step times: it keeps the candidate
+// whose steps were faster, follows a change of the machine at the next trial, and counts every
+// step under the candidate it ran with.
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <limits>
+#include <string>
+
+#include "thread_tuner.hpp"
+
+namespace lsm::io {
+namespace {
+
+ThreadTuningOptions small_options() {
+    ThreadTuningOptions o;
+    o.warmup_steps = 4;
+    o.trial_steps = 3;
+    o.rounds = 2;
+    o.period_steps = 10;
+    return o;
+}
+
+// Runs `steps` steps; a step takes seconds(on_threads) of wall time.
+void run(ThreadTuner& t, int steps, const std::function<double(bool)>& seconds) {
+    for (int k = 0; k < steps; ++k) t.after_step(seconds(t.on_threads()));
+}
+
+TEST(ThreadTuner, KeepsOneThreadWhenItsStepsAreFaster) {
+    ThreadTuner t(ParallelThresholds{}, true, small_options());
+    // warm-up 4 + trial 2 rounds x 2 candidates x 3 steps = 16 steps
+    run(t, 16, [](bool threads) { return threads ? 2.0 : 1.0; });
+    EXPECT_EQ(t.counters().trials, 1);
+    EXPECT_FALSE(t.on_threads());
+    // every loop on one thread: thresholds no loop reaches
+    EXPECT_EQ(t.current().items, std::numeric_limits<std::int32_t>::max());
+    EXPECT_EQ(t.current().pairs, std::numeric_limits<std::int64_t>::max());
+    EXPECT_EQ(t.counters().kept_one_thread, 1);
+    // each candidate had rounds x trial_steps = 6 timed steps
+    EXPECT_DOUBLE_EQ(t.counters().trial_seconds_threads, 12.0);
+    EXPECT_DOUBLE_EQ(t.counters().trial_seconds_one_thread, 6.0);
+}
+
+TEST(ThreadTuner, KeepsTheThreadsWhenTheyAreFasterOrWithinTheMargin) {
+    for (const double one_thread : {3.0, 0.98 * 2.0}) {  // slower; faster by less than 3 %
+        ThreadTuner t(ParallelThresholds{}, true, small_options());
+        run(t, 16, [&](bool threads) { return threads ? 2.0 : one_thread; });
+        EXPECT_EQ(t.counters().trials, 1);
+        EXPECT_TRUE(t.on_threads()) << one_thread;
+        EXPECT_EQ(t.counters().kept_one_thread, 0);
+    }
+}
+
+TEST(ThreadTuner, TrialsAlternateABBAAndEveryStepIsCounted) {
+    ThreadTuner t(ParallelThresholds{}, true, small_options());
+    std::string order;
+    for (int k = 0; k < 16; ++k) {
+        order += t.on_threads() ? 'A' : 'B';
+        t.after_step(t.on_threads() ? 2.0 : 1.0);
+    }
+    // warm-up on the threads, then A B | B A in slices of 3 steps
+    EXPECT_EQ(order,
+              "AAAA"
+              "AAABBB"
+              "BBBAAA");
+    const auto& c = t.counters();
+    EXPECT_EQ(c.steps_on_threads + c.steps_on_one_thread, 16);
+    EXPECT_EQ(c.steps_on_threads, 10);
+}
+
+TEST(ThreadTuner, FollowsTheMachineAtTheNextTrial) {
+    ThreadTuner t(ParallelThresholds{}, true, small_options());
+    run(t, 16, [](bool threads) { return threads ? 2.0 : 1.0; });
+    ASSERT_FALSE(t.on_threads());
+    // The machine changes: the threads now pay. Kept period (10) and the next trial (12).
+    run(t, 22, [](bool threads) { return threads ? 1.0 : 2.0; });
+    EXPECT_EQ(t.counters().trials, 2);
+    EXPECT_TRUE(t.on_threads());
+    EXPECT_EQ(t.counters().steps_on_threads + t.counters().steps_on_one_thread, 38);
+}
+
+TEST(ThreadTuner, DisabledKeepsTheGivenThresholds) {
+    const ParallelThresholds given{123, 456};
+    ThreadTuner t(given, false, small_options());
+    run(t, 100, [](bool threads) { return threads ? 2.0 : 1.0; });
+    EXPECT_TRUE(t.on_threads());
+    EXPECT_EQ(t.current().items, 123);
+    EXPECT_EQ(t.current().pairs, 456);
+    EXPECT_EQ(t.counters().trials, 0);
+    EXPECT_EQ(t.counters().steps_on_threads, 100);
+    EXPECT_FALSE(t.counters().enabled);
+}
+
+}  // namespace
+}  // namespace lsm::io
