@@ -291,29 +291,41 @@ struct PairGraph {
 // -ffp-contract=off), so the bits do not depend on the CPU. Eigen's LLT and triangular solves
 // cost several times more on the 2-3 pair components that are most of a gouge's (their
 // per-call set-up; measured with BM_GougeFrictionSolve). Returns false at a pivot not > 0.
+// Column j is formed left-looking, column p < j at a time, as an update of the contiguous
+// entries i >= j (a SIMD loop): entry (i, j) is still a_ij - l_i0 l_j0 - l_i1 l_j1 - ... in
+// ascending p, each product and difference rounded as in a dot product over p, so the factor
+// is the same bits as the entry-by-entry form.
 inline bool small_cholesky(double* a, int k) {
     const auto uk = static_cast<std::size_t>(k);
     for (std::size_t j = 0; j < uk; ++j) {
-        double d = a[j * uk + j];
-        for (std::size_t p = 0; p < j; ++p) d -= a[p * uk + j] * a[p * uk + j];
+        double* cj = a + j * uk;
+        for (std::size_t p = 0; p < j; ++p) {
+            const double* cp = a + p * uk;
+            const double ljp = cp[j];
+#pragma omp simd
+            for (std::size_t i = j; i < uk; ++i) cj[i] -= cp[i] * ljp;
+        }
+        const double d = cj[j];
         if (!(d > 0.0)) return false;
         const double ljj = std::sqrt(d);
-        a[j * uk + j] = ljj;
-        for (std::size_t i = j + 1; i < uk; ++i) {
-            double v = a[j * uk + i];
-            for (std::size_t p = 0; p < j; ++p) v -= a[p * uk + i] * a[p * uk + j];
-            a[j * uk + i] = v / ljj;
-        }
+        cj[j] = ljj;
+#pragma omp simd
+        for (std::size_t i = j + 1; i < uk; ++i) cj[i] = cj[i] / ljj;
     }
     return true;
 }
 // x <- (L L')^-1 x for the factor of small_cholesky().
 inline void small_cholesky_solve(const double* l, int k, double* x) {
     const auto uk = static_cast<std::size_t>(k);
-    for (std::size_t i = 0; i < uk; ++i) {
-        double v = x[i];
-        for (std::size_t p = 0; p < i; ++p) v -= l[p * uk + i] * x[p];
-        x[i] = v / l[i * uk + i];
+    // Forward by columns (a SIMD update of the entries below): x_i is still x_i - l_i0 x_0 -
+    // l_i1 x_1 - ... in ascending p, then divided, the same bits as by rows. The backward pass
+    // stays a dot product by rows: by columns its differences would come in the other order.
+    for (std::size_t p = 0; p < uk; ++p) {
+        const double* cp = l + p * uk;
+        const double xp = x[p] / cp[p];
+        x[p] = xp;
+#pragma omp simd
+        for (std::size_t i = p + 1; i < uk; ++i) x[i] -= cp[i] * xp;
     }
     for (std::size_t i = uk; i-- > 0;) {
         double v = x[i];
