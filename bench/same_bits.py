@@ -51,9 +51,22 @@ CASES = {
 SCENARIO = {"gouge_lsm": "gouge.yaml"}  # the others: flat_fault.yaml
 
 
+_TUNES = {}
+
+
+def tunes_threads(runner):
+    """Whether the runner picks threads or one thread while running (--no-thread-tuning)."""
+    if runner not in _TUNES:
+        text = subprocess.run([runner, "--help"], capture_output=True, text=True).stdout
+        _TUNES[runner] = "--no-thread-tuning" in text
+    return _TUNES[runner]
+
+
 def digest(runner, name, sets, threads, out):
     scenario = os.path.join(ROOT, "scenarios", SCENARIO.get(name, "flat_fault.yaml"))
     cmd = [runner, scenario, "--quiet", "--threads", str(threads), "--out", out]
+    if threads > 1 and tunes_threads(runner):
+        cmd.append("--no-thread-tuning")  # the loops above the thresholds on 2 threads throughout
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)

@@ -767,7 +767,7 @@ bool in_main_thread() {
 // runner/main.cpp's dispatch for one run: the default directory runs/<name>, a sweep's case
 // (sweep_case, like --sweep-case) in DIR/case_NNN with its description in the summary.
 py::object run(py::handle what, py::handle out, bool resume, int threads, py::handle overrides,
-               bool quiet, std::optional<int> sweep_case) {
+               bool quiet, std::optional<int> sweep_case, bool tune_threads) {
     check_threads(threads);
     ScenarioPtr sc = scenario_of(what, overrides);
     const std::string base = !out.is_none()
@@ -779,6 +779,7 @@ py::object run(py::handle what, py::handle out, bool resume, int threads, py::ha
     opt.threads = threads;
     opt.quiet = quiet;
     opt.resume = resume;
+    opt.tune_threads = tune_threads;
     if (sweep_case) {
         if (*sweep_case < 0 || static_cast<std::size_t>(*sweep_case) >= cases.size())
             throw lsm::io::ScenarioError(sc->loaded.source, 0, 0, "sweep",
@@ -1005,7 +1006,8 @@ PYBIND11_MODULE(_lsm, m) {
           "first, as lsm-runner --resume does)");
     m.def("run", &run, py::arg("scenario"), py::arg("out") = py::none(), py::arg("resume") = false,
           py::arg("threads") = 1, py::arg("overrides") = py::none(), py::arg("quiet") = true,
-          py::arg("sweep_case") = py::none(),
+          py::arg("sweep_case") = py::none(), py::arg("tune_threads") = true,
           "lsm-runner's run: writes what it writes into `out` (default runs/<name>) and returns "
-          "the summary as a dict");
+          "the summary as a dict; with threads > 1 it times steps on the threads and on one "
+          "and keeps the faster unless tune_threads is False (--no-thread-tuning)");
 }

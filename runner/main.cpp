@@ -71,12 +71,13 @@ void describe_options(CLI::App& app, Command& c) {
                    "Threads: friction passes over fewer touching pairs than this run on one "
                    "thread (default 1024; the same bits for any value)")
         ->check(CLI::Range(1, 1 << 30));
-    app.add_flag("--no-thread-tuning", c.no_thread_tuning,
-                 "Threads: keep the thresholds above for the whole run. By default, with more "
-                 "than one thread, the run times steps under them and with every loop on one "
-                 "thread every 3,000 steps and keeps the faster (summary: "
-                 "process.thread_tuning; the same bits either way). Give it when measuring a "
-                 "threshold");
+    app.add_flag(
+        "--no-thread-tuning", c.no_thread_tuning,
+        "Threads: keep the thresholds above for the whole run. By default, with more "
+        "than one thread, the run times steps under them and with every loop on one "
+        "thread (a 256-step trial), keeps the faster for 3,000 steps and tries again (summary: "
+        "process.thread_tuning; the same bits either way). Give it when measuring a "
+        "threshold");
     app.add_flag("--quiet", c.quiet, "No progress output");
     app.add_flag("--resume", c.resume,
                  "Continue from the newest usable checkpoint in DIR/checkpoints (an older one if "
@@ -149,6 +150,8 @@ lsm::io::SweepOptions sweep_options(const Command& c, const std::string& base) {
     so.out_dir = base;
     so.jobs = c.jobs;
     so.threads = c.threads;
+    so.parallel = c.parallel;
+    so.tune_threads = c.tune_threads;
     so.quiet = c.quiet;
     return so;
 }

@@ -144,6 +144,12 @@ nlohmann::json run_scenario(const LoadedScenario& sc, const RunOptions& opt) {
     ProgressReporter progress(opt.quiet, duration, step0, t0);
     snapshots.at_start(sim);
     ThreadTuner tuner(parallel_thresholds(), opt.tune_threads && opt.threads > 1);
+    // The thresholds as they were before the run, whatever it ends with (a later run or
+    // Simulation on this thread starts from them, not from the tuner's last choice).
+    struct Restore {
+        ParallelThresholds saved = parallel_thresholds();
+        ~Restore() { parallel_thresholds() = saved; }
+    } restore_thresholds;
     while (steps_remain(sim.state(), duration)) {
         parallel_thresholds() = tuner.current();
         const auto step_start = Clock::now();

@@ -148,6 +148,14 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
 
 namespace {
 
+// The command line's thread options, as each case's lsm-runner takes them.
+std::vector<std::string> thread_args(const SweepOptions& o) {
+    std::vector<std::string> a = {"--parallel-min-items", std::to_string(o.parallel.items),
+                                  "--parallel-min-pairs", std::to_string(o.parallel.pairs)};
+    if (!o.tune_threads) a.emplace_back("--no-thread-tuning");
+    return a;
+}
+
 std::vector<std::string> case_args(const std::string& exe, const SweepOptions& o,
                                    std::size_t index) {
     std::vector<std::string> a = {exe,
@@ -160,6 +168,7 @@ std::vector<std::string> case_args(const std::string& exe, const SweepOptions& o
                                   "--quiet",
                                   "--threads",
                                   std::to_string(o.threads)};
+    for (const std::string& t : thread_args(o)) a.push_back(t);
     for (const auto& s : o.user_overrides) {
         a.push_back("--set");
         a.push_back(s);
@@ -323,6 +332,7 @@ void write_slurm_script(const std::string& path, const LoadedScenario& sc,
     // belongs to this very scenario does nothing).
     if (array) cmd += " --sweep-case \"${SLURM_ARRAY_TASK_ID}\"";
     cmd += " --resume --quiet --threads " + std::to_string(o.threads);
+    for (const std::string& t : thread_args(o)) cmd += " " + t;
     for (const auto& u : o.user_overrides) cmd += " --set " + shell_quoted(u);
     s += cmd + "\n";
     write_file_atomic(path, s);

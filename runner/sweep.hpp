@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "lsm/parallel.hpp"
 #include "scenario.hpp"
 
 namespace lsm::io {
@@ -28,6 +29,10 @@ struct SweepOptions {
     std::string out_dir;
     int jobs = 1;
     int threads = 1;
+    // Passed to every case: the loops' thresholds and whether the case tunes them
+    // (thread_tuner.hpp); speed only.
+    ParallelThresholds parallel;
+    bool tune_threads = true;
     bool quiet = false;
     std::vector<std::string> slurm_options;  // "name=value": #SBATCH --name=value (Slurm script)
 };

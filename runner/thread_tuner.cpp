@@ -1,5 +1,6 @@
 #include "thread_tuner.hpp"
 
+#include <algorithm>
 #include <limits>
 
 namespace lsm::io {
@@ -7,6 +8,11 @@ namespace lsm::io {
 ThreadTuner::ThreadTuner(const ParallelThresholds& threads, bool enabled,
                          ThreadTuningOptions options)
     : threads_(threads), options_(options) {
+    // At least one step per slice and one round: a trial always ends.
+    options_.warmup_steps = std::max<std::int64_t>(options_.warmup_steps, 0);
+    options_.trial_steps = std::max<std::int64_t>(options_.trial_steps, 1);
+    options_.rounds = std::max<std::int64_t>(options_.rounds, 1);
+    options_.period_steps = std::max<std::int64_t>(options_.period_steps, 1);
     one_thread_.items = std::numeric_limits<std::int32_t>::max();
     one_thread_.pairs = std::numeric_limits<std::int64_t>::max();
     counters_.enabled = enabled;
@@ -26,8 +32,6 @@ void ThreadTuner::start_trial() {
 
 void ThreadTuner::end_trial() {
     ++counters_.trials;
-    counters_.trial_seconds_threads += seconds_[0];
-    counters_.trial_seconds_one_thread += seconds_[1];
     on_threads_ = !(seconds_[1] < options_.one_thread_below * seconds_[0]);
     if (!on_threads_) ++counters_.kept_one_thread;
     phase_ = Phase::kept;
@@ -40,7 +44,11 @@ void ThreadTuner::after_step(double seconds) {
     else
         ++counters_.steps_on_one_thread;
     if (!counters_.enabled) return;
-    if (phase_ == Phase::trial) seconds_[on_threads_ ? 0 : 1] += seconds;
+    if (phase_ == Phase::trial) {
+        seconds_[on_threads_ ? 0 : 1] += seconds;
+        (on_threads_ ? counters_.trial_seconds_threads : counters_.trial_seconds_one_thread) +=
+            seconds;
+    }
     if (--steps_left_ > 0) return;
     switch (phase_) {
         case Phase::warmup:

@@ -38,11 +38,14 @@ struct ThreadTuningOptions {
 // What the tuner did in this invocation (summary.json, process.thread_tuning).
 struct ThreadTuningCounters {
     bool enabled = false;
-    std::int64_t trials = 0;               // trials completed
-    std::int64_t steps_on_threads = 0;     // steps under the given thresholds
-    std::int64_t steps_on_one_thread = 0;  // steps with every loop on one thread
-    std::int64_t kept_one_thread = 0;      // trials after which one thread was kept
-    double trial_seconds_threads = 0.0;    // wall time of the trials' steps, each candidate
+    std::int64_t trials = 0;  // trials completed
+    // Steps under the given thresholds (every step when the tuner is off, with one thread
+    // too: then no loop forks whatever the thresholds) and with every loop on one thread.
+    std::int64_t steps_on_threads = 0;
+    std::int64_t steps_on_one_thread = 0;
+    std::int64_t kept_one_thread = 0;  // trials after which one thread was kept
+    // Wall time of the trials' steps under each candidate, an unfinished last trial included.
+    double trial_seconds_threads = 0.0;
     double trial_seconds_one_thread = 0.0;
 };
 

@@ -26,8 +26,12 @@ struct ParallelThresholds {
     // Touching pairs per friction pass (the gouge's ~5,000 pairs per solve pay on 2 threads).
     std::int64_t pairs = 1024;
 };
+// The calling thread's: the thresholds are read where a loop decides whether to fork, on the
+// thread that steps the Simulation, so two runs stepped on two threads of one process (the
+// Python module's lsm.run releases the GIL) each have their own and the runner's tuner
+// (runner/thread_tuner.hpp) switches only its own run's.
 inline ParallelThresholds& parallel_thresholds() {
-    static ParallelThresholds t;
+    thread_local ParallelThresholds t;
     return t;
 }
 // With one thread no loop enters an OpenMP region: a region of one thread still calls into the
@@ -69,8 +73,9 @@ inline void parallel_simd_for(std::int32_t n, Body&& body) {
 }
 
 // body(i) for i in [0, n) in contiguous stretches across the threads when n >= min_items
-// (parallel_min_pairs() for the friction solve's passes over pairs), else on this thread. For
-// loops whose iterations are independent: each writes only its own items.
+// (parallel_min_pairs() for the friction solve's passes over pairs), else on this thread, a
+// SIMD loop either way. For loops whose iterations are independent: each writes only its own
+// items.
 template <class Body>
 inline void parallel_for_if(std::int64_t n, std::int64_t min_items, Body&& body) {
     if (n >= min_items) {

@@ -288,6 +288,16 @@ class UsersLookFor(unittest.TestCase):
                 text = f.read()
             self.assertIn("#SBATCH --time=04:00:00\n", text)
             self.assertIn("#SBATCH --partition=long\n", text)
+            # The thread options reach every case's lsm-runner (runner/sweep.cpp).
+            rc, _, err = run(tiny, "--out", os.path.join(cwd, "o"), "--emit-slurm", job,
+                             "--threads", "2", "--parallel-min-pairs", "4096",
+                             "--no-thread-tuning")
+            self.assertEqual(rc, 0, err)
+            with open(job) as f:
+                srun = [line for line in f if line.startswith("srun ")]
+            self.assertEqual(len(srun), 1, srun)
+            self.assertIn(" --threads 2 --parallel-min-items 8192 --parallel-min-pairs 4096 "
+                          "--no-thread-tuning", srun[0])
             rc, _, err = run(tiny, "--emit-slurm", job, "--slurm-option", "time=1\nsrun evil")
             self.assertEqual(rc, 2, err)
             rc, _, err = run(tiny, "--emit-slurm", job, "--slurm-option", "output=/etc/x")

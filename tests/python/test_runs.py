@@ -110,7 +110,15 @@ def test_python_run_resumes_in_the_cli_bit_for_bit(tmp_path, small):
     cli(FLAT, "--quiet", "--out", other, *set_args({**small, **CKPT, "time.duration": 100}))
     s = lsm.run(FLAT, out=other, resume=True, overrides={**small, **CKPT}, threads=2)
     assert s["state_digest"] == summary(ref)["state_digest"] and s["run"]["threads"] == 2
+    # With two threads the run tuned its loops (runner/thread_tuner.hpp), the same bits either
+    # way; tune_threads=False keeps the thresholds (every step under them).
+    assert s["process"]["thread_tuning"]["enabled"]
     same_summaries(ref, other)
+    kept = lsm.run(FLAT, out=str(tmp_path / "kept"), overrides={**small, **CKPT}, threads=2,
+                   tune_threads=False)
+    tuning = kept["process"]["thread_tuning"]
+    assert not tuning["enabled"] and tuning["steps_on_threads"] == kept["run"]["steps"]
+    assert kept["state_digest"] == summary(ref)["state_digest"]
 
 
 INTERRUPTED = r"""

@@ -79,6 +79,29 @@ TEST(ThreadTuner, FollowsTheMachineAtTheNextTrial) {
     EXPECT_EQ(t.counters().steps_on_threads + t.counters().steps_on_one_thread, 38);
 }
 
+TEST(ThreadTuner, AnUnfinishedTrialCountsItsStepsAndSeconds) {
+    ThreadTuner t(ParallelThresholds{}, true, small_options());
+    // warm-up 4 (not timed), then A for 3 steps and B for 3: the run ends inside the trial
+    run(t, 10, [](bool threads) { return threads ? 2.0 : 1.0; });
+    const auto& c = t.counters();
+    EXPECT_EQ(c.trials, 0);
+    EXPECT_EQ(c.steps_on_threads, 7);
+    EXPECT_EQ(c.steps_on_one_thread, 3);
+    EXPECT_DOUBLE_EQ(c.trial_seconds_threads, 6.0);
+    EXPECT_DOUBLE_EQ(c.trial_seconds_one_thread, 3.0);
+}
+
+TEST(ThreadTuner, OptionsThatWouldNeverEndATrialAreRaised) {
+    ThreadTuningOptions o = small_options();
+    o.rounds = 0;
+    o.trial_steps = 0;
+    ThreadTuner t(ParallelThresholds{}, true, o);
+    // one round of one step per candidate after the warm-up of 4
+    run(t, 6, [](bool threads) { return threads ? 2.0 : 1.0; });
+    EXPECT_EQ(t.counters().trials, 1);
+    EXPECT_FALSE(t.on_threads());
+}
+
 TEST(ThreadTuner, DisabledKeepsTheGivenThresholds) {
     const ParallelThresholds given{123, 456};
     ThreadTuner t(given, false, small_options());
