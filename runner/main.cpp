@@ -75,7 +75,8 @@ void describe_options(CLI::App& app, Command& c) {
         "--no-thread-tuning", c.no_thread_tuning,
         "Threads: keep the thresholds above for the whole run. By default, with more "
         "than one thread, the run times steps under them and with every loop on one "
-        "thread (a 256-step trial), keeps the faster for 3,000 steps and tries again (summary: "
+        "thread (a 256-step trial), keeps the faster for 500 steps and tries again, the kept "
+        "stretch doubling up to 3,000 steps (summary: "
         "process.thread_tuning; the same bits either way). Give it when measuring a "
         "threshold");
     app.add_flag("--quiet", c.quiet, "No progress output");

@@ -13,6 +13,8 @@ ThreadTuner::ThreadTuner(const ParallelThresholds& threads, bool enabled,
     options_.trial_steps = std::max<std::int64_t>(options_.trial_steps, 1);
     options_.rounds = std::max<std::int64_t>(options_.rounds, 1);
     options_.period_steps = std::max<std::int64_t>(options_.period_steps, 1);
+    options_.first_period_steps =
+        std::clamp<std::int64_t>(options_.first_period_steps, 1, options_.period_steps);
     one_thread_.items = std::numeric_limits<std::int32_t>::max();
     one_thread_.pairs = std::numeric_limits<std::int64_t>::max();
     counters_.enabled = enabled;
@@ -35,7 +37,11 @@ void ThreadTuner::end_trial() {
     on_threads_ = !(seconds_[1] < options_.one_thread_below * seconds_[0]);
     if (!on_threads_) ++counters_.kept_one_thread;
     phase_ = Phase::kept;
-    steps_left_ = options_.period_steps;
+    // first_period_steps doubled (trials - 1) times, at most period_steps
+    std::int64_t period = options_.first_period_steps;
+    for (std::int64_t t = 1; t < counters_.trials && period < options_.period_steps; ++t)
+        period *= 2;
+    steps_left_ = std::min(period, options_.period_steps);
 }
 
 void ThreadTuner::after_step(double seconds) {

@@ -12,8 +12,9 @@
 // How: a trial is `rounds` rounds of `trial_steps` steps under each candidate, in the order
 // A B, then B A (drift in the machine's speed or in the physics weighs on both alike); the
 // candidate with the smaller total wall time of its steps (by a margin, for one thread) is
-// kept for `period_steps` steps, then the next trial starts. Candidates: the thresholds given (the
-// loops on the threads above them) and every loop on one thread.
+// kept for 500 steps after the first trial, 1,000 after the second, 2,000, then 3,000 after
+// each; then the next trial starts. Candidates: the thresholds given (the loops on the
+// threads above them) and every loop on one thread.
 #pragma once
 
 #include <cstdint>
@@ -26,9 +27,13 @@ struct ThreadTuningOptions {
     // The first steps of the invocation (caches, first analyses, a gouge's contacts forming)
     // are not timed.
     std::int64_t warmup_steps = 32;
-    std::int64_t trial_steps = 32;     // steps per candidate and round
-    std::int64_t rounds = 4;           // A B, B A, A B, B A
-    std::int64_t period_steps = 3000;  // steps between trials under the kept candidate
+    std::int64_t trial_steps = 32;  // steps per candidate and round
+    std::int64_t rounds = 4;        // A B, B A, A B, B A
+    // Steps under the kept candidate after the first trial, doubled after each one up to
+    // period_steps: an early trial (a short run's only one) that judged wrongly, or a machine
+    // that changed, is corrected soon, and a long run tries rarely.
+    std::int64_t first_period_steps = 500;
+    std::int64_t period_steps = 3000;
     // One thread is kept only if its steps took less than this fraction of the threads' (the
     // thresholds given are what was asked for; a trial's figures are ~256 steps of a noisy
     // machine).

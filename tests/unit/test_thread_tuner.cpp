@@ -6,6 +6,7 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "thread_tuner.hpp"
 
@@ -17,6 +18,7 @@ ThreadTuningOptions small_options() {
     o.warmup_steps = 4;
     o.trial_steps = 3;
     o.rounds = 2;
+    o.first_period_steps = 10;
     o.period_steps = 10;
     return o;
 }
@@ -100,6 +102,21 @@ TEST(ThreadTuner, OptionsThatWouldNeverEndATrialAreRaised) {
     run(t, 6, [](bool threads) { return threads ? 2.0 : 1.0; });
     EXPECT_EQ(t.counters().trials, 1);
     EXPECT_FALSE(t.on_threads());
+}
+
+TEST(ThreadTuner, KeptPeriodsDoubleFromTheFirstToTheLongest) {
+    ThreadTuningOptions o = small_options();
+    o.first_period_steps = 5;
+    o.period_steps = 18;
+    ThreadTuner t(ParallelThresholds{}, true, o);
+    // Each trial is 12 steps; the kept periods after trials 1, 2, 3, 4 are 5, 10, 18, 18.
+    std::vector<int> trial_ends;
+    for (int k = 1; k <= 4 + 4 * 12 + 5 + 10 + 18; ++k) {
+        const auto before = t.counters().trials;
+        t.after_step(t.on_threads() ? 2.0 : 1.0);
+        if (t.counters().trials != before) trial_ends.push_back(k);
+    }
+    EXPECT_EQ(trial_ends, (std::vector<int>{4 + 12, 4 + 24 + 5, 4 + 36 + 15, 4 + 48 + 33}));
 }
 
 TEST(ThreadTuner, DisabledKeepsTheGivenThresholds) {
