@@ -42,7 +42,6 @@ struct Command {
     int threads = 1;
     lsm::ParallelThresholds parallel;  // lsm/parallel.hpp: speed only, never the results
     bool no_thread_tuning = false;     // keep `parallel` for the whole run (thread_tuner.hpp)
-    bool tune_threads = true;          // = !no_thread_tuning
     bool quiet = false;
     bool resume = false;
     int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -152,7 +151,7 @@ lsm::io::SweepOptions sweep_options(const Command& c, const std::string& base) {
     so.jobs = c.jobs;
     so.threads = c.threads;
     so.parallel = c.parallel;
-    so.tune_threads = c.tune_threads;
+    so.tune_threads = !c.no_thread_tuning;
     so.quiet = c.quiet;
     return so;
 }
@@ -161,7 +160,7 @@ int run_one(const Command& c, const lsm::io::LoadedScenario& sc, lsm::io::RunOpt
     opt.threads = c.threads;
     opt.quiet = c.quiet;
     opt.resume = c.resume;
-    opt.tune_threads = c.tune_threads;
+    opt.tune_threads = !c.no_thread_tuning;
     catch_stop_signals(/*interrupt_waits=*/false);
     const auto summary = lsm::io::run_scenario(sc, opt);
     if (!c.quiet)
@@ -276,7 +275,6 @@ int main(int argc, char** argv) {
         return kExitInvalidInput;
     }
     lsm::parallel_thresholds() = command.parallel;
-    command.tune_threads = !command.no_thread_tuning;
     try {
         return command.check ? check_only(command) : dispatch(command);
     } catch (...) {

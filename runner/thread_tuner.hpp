@@ -3,10 +3,10 @@
 //
 // Why: on a shared or virtual machine what a fork-join costs changes from one minute to the
 // next. The 128 x 128 gouge on 2 threads ran 1.34x slower than on one in one quarter of an
-// hour and 1.19x faster in the next, on the same binary (docs/PERFORMANCE.md, "Threads chosen
-// while running"). A fixed threshold is right in one of the two. The thresholds change no
-// result (lsm/parallel.hpp: the same bits for any value), so the choice is a matter of speed
-// alone and may follow what is measured; the State never sees it, and a resumed run equals an
+// hour and 1.19x faster in the next, on the same binary (docs/PERFORMANCE.md, "Sixth round:
+// threads chosen while running"). A fixed threshold is right in one of the two. The thresholds
+// change no result (lsm/parallel.hpp: the same bits for any value), so the choice is a matter of
+// speed alone and may follow what is measured; the State never sees it, and a resumed run equals an
 // uninterrupted one whatever was chosen in either.
 //
 // How: a trial is `rounds` rounds of `trial_steps` steps under each candidate, in the order
