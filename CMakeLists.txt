@@ -51,7 +51,7 @@ if(LSM_FUZZ)  # coverage instrumentation for every library the fuzz targets reac
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(SuiteSparse REQUIRED COMPONENTS KLU CHOLMOD)
+find_package(SuiteSparse REQUIRED COMPONENTS KLU LDL)
 find_package(HDF5 REQUIRED COMPONENTS C CXX)
 find_package(yaml-cpp 0.7 REQUIRED)
 if(NOT TARGET yaml-cpp::yaml-cpp)
@@ -100,7 +100,7 @@ target_include_directories(lsm_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(lsm_core PUBLIC EIGEN_DONT_VECTORIZE)
 target_link_libraries(lsm_core
   PUBLIC lsm_params Eigen3::Eigen OpenMP::OpenMP_CXX
-  PRIVATE lsm_warnings SuiteSparse::KLU SuiteSparse::CHOLMOD OpenSSL::Crypto)
+  PRIVATE lsm_warnings SuiteSparse::KLU SuiteSparse::LDL SuiteSparse::AMD OpenSSL::Crypto)
 
 # ---- the schema, compiled in: it is the contract the loader validates against ----
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/schemas/scenario.schema.json LSM_SCENARIO_SCHEMA)
@@ -178,7 +178,7 @@ set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6, libgcc-s1, libstdc++6, libgomp1, libklu1, libcholmod3, libyaml-cpp0.7, libhdf5-103-1, libhdf5-cpp-103-1, libssl3")
+    "libc6, libgcc-s1, libstdc++6, libgomp1, libklu1, libldl2, libamd2, libyaml-cpp0.7, libhdf5-103-1, libhdf5-cpp-103-1, libssl3")
 set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3, python3-numpy, python3-h5py, python3-matplotlib")
 include(CPack)
 

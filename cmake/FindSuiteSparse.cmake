@@ -3,11 +3,12 @@
 # config packages of SuiteSparse >= 7 (SuiteSparse::KLU, ...), so code does not change when a
 # newer distribution provides its own configs.
 #
-#   find_package(SuiteSparse REQUIRED COMPONENTS KLU [UMFPACK] [CHOLMOD])
+#   find_package(SuiteSparse REQUIRED COMPONENTS KLU [UMFPACK] [CHOLMOD] [LDL] [AMD])
 
 set(_lsm_ss_deps_KLU AMD COLAMD BTF)
 set(_lsm_ss_deps_UMFPACK AMD)
 set(_lsm_ss_deps_CHOLMOD AMD COLAMD CAMD CCOLAMD)
+set(_lsm_ss_deps_LDL "")
 
 find_path(SuiteSparse_INCLUDE_DIR SuiteSparse_config.h PATH_SUFFIXES suitesparse)
 find_library(SuiteSparse_CONFIG_LIBRARY suitesparseconfig)

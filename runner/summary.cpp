@@ -55,7 +55,7 @@ nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
             j["max_kkt_residual"] = c.max_kkt_residual;
             j["primal_active_set_rescues"] = c.primal_rescues;
             j["projected_gauss_seidel_rescues"] = c.pgs_rescues;
-            // LDL' (CHOLMOD) for every Newton system; LU with pivoting (KLU) only where D was
+            // Cholesky or LDL' for every Newton system; LU with pivoting (KLU) only where D was
             // not safely positive.
             j["factorizations"] = {{"ldl", c.factorizations},
                                    {"ldl_row_updates", c.factor_updates},

@@ -28,7 +28,7 @@ gtest_discover_tests(test_laws DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit EN
 # Friction methods.
 add_executable(test_friction unit/test_friction.cpp)
 target_link_libraries(test_friction PRIVATE lsm_core GTest::gtest_main lsm_warnings
-  SuiteSparse::KLU SuiteSparse::CHOLMOD)
+  SuiteSparse::KLU SuiteSparse::LDL SuiteSparse::AMD)
 gtest_discover_tests(test_friction DISCOVERY_MODE PRE_TEST PROPERTIES LABELS unit ENVIRONMENT OMP_NUM_THREADS=1)
 
 # End-to-end command-line tests (Debian's python3 with jsonschema).

@@ -8,7 +8,7 @@
 // state set, inside the state-update loop (Table III), is a primal-dual active-set method on
 // this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
 // the SPD system factored by the connected components of the free pairs (BlockSpd: dense
-// Cholesky for small ones, CHOLMOD's LDL' for large ones; LU with pivoting, KLU, only if D is
+// Cholesky for small ones, a sparse LDL' (AMD ordering) for large ones; LU with pivoting, KLU, only if D is
 // not safely positive); after a solve's first Newton step only what changed is redone. G is
 // never assembled: end slips go through the particles (PairGraph, sparse_spd.hpp), and G's
 // entries are computed only inside the free pairs' components, where a factor needs them.

@@ -1,11 +1,14 @@
 // The factorizations of the lsm friction solve (friction_lsm.cpp): the pairs as a graph over
 // their particles (PairGraph), its Newton system by the components of its free pairs (BlockSpd:
-// dense Cholesky or CHOLMOD's LDL' per component), and KLU's pivoted LU as the fallback.
+// dense Cholesky or a sparse LDL' per component), and KLU's pivoted LU as the fallback.
 // Header-only so that the unit tests can check them directly (tests/unit/test_friction.cpp).
 #pragma once
 
-#include <cholmod.h>
+#include <amd.h>
 #include <klu.h>
+extern "C" {  // (ldl.h declares its functions without C linkage of its own)
+#include <ldl.h>
+}
 
 #include <algorithm>
 #include <array>
@@ -78,104 +81,84 @@ class Klu {
     std::vector<int> ap_, ai_;
 };
 
-// CHOLMOD's simplicial LDL' of a component of the lsm Newton system, analysed and factored
-// once (a component's pattern rarely returns: an analysis cache by pattern did not pay even
-// for the whole system): one cholmod_analyze (AMD, postordered, one method, no METIS) and one
-// cholmod_factorize. The component's matrix is symmetric positive definite (G_FF plus the
-// shift), so it needs no pivoting and its factor depends only on its values and pattern:
-// nothing carries over from one solve to the next that the State does not determine. A factor
-// whose D is not safely positive (G is singular where contact loops make constraints
-// redundant, and the shift is only 1e-12 of the largest diagonal) is reported so that the
-// caller falls back to KLU with pivoting.
-class LdlOnce {
+// The simplicial LDL' of a large component of the lsm Newton system (above kDenseMax pairs):
+// SuiteSparse's AMD ordering (amd_order) and its LDL package (ldl_symbolic, ldl_numeric: an
+// up-looking factorization, Davis, ACM TOMS 31, 2005), called directly. CHOLMOD's analyse and
+// factorize did the same work through permuted transposes and copies of the matrix on every
+// call, which cost more than the ordering and the factorization themselves (a gouge's
+// components change pattern almost every step: thousands of analyses a run). The component's
+// matrix is symmetric positive definite (G_FF plus the shift), so it needs no pivoting and its
+// factor depends only on its values and pattern: nothing carries over from one solve to the
+// next that the State does not determine. A factor whose D is not safely positive (G is
+// singular where contact loops make constraints redundant, and the shift is only 1e-12 of the
+// largest diagonal) is reported so that the caller falls back to KLU with pivoting.
+class SparseLdl {
   public:
-    LdlOnce() {
-        cholmod_start(&common_);
-        common_.print = 0;
-        common_.supernodal = CHOLMOD_SIMPLICIAL;
-        common_.final_ll = 0;
-        common_.nmethods = 1;
-        common_.method[0].ordering = CHOLMOD_AMD;
-        common_.postorder = 1;
-    }
-    ~LdlOnce() {
-        release();
-        for (cholmod_dense** d : {&x_, &y_, &e_})
-            if (*d) cholmod_free_dense(d, &common_);
-        cholmod_finish(&common_);
-    }
-    LdlOnce(const LdlOnce&) = delete;
-    LdlOnce& operator=(const LdlOnce&) = delete;
-
-    // a: both triangles, rows sorted (the upper one is read). Returns false if the factor is
-    // not usable: D not safely positive (min D <= 1e-13 max D).
+    // a: both triangles, rows sorted, no duplicates (what amd_order reads; ldl reads the upper
+    // one). Returns false if the factor is not usable: D not safely positive (min D <= 1e-13
+    // max D).
     bool factor(int n, std::vector<int>& ap, std::vector<int>& ai, std::vector<double>& ax) {
         // The pattern of the last analysis (a component carried into the next half step with
         // the same pairs: the flat fault's chain through a stick phase): its ordering and
         // symbolic factor hold (AMD reads the pattern alone), and only the numeric
         // factorization is done again, into the same factor.
-        const bool same_pattern = l_ && n == n_ && ap == pattern_ap_ && ai == pattern_ai_;
+        const bool same_pattern = analysed_ && n == n_ && ap == pattern_ap_ && ai == pattern_ai_;
+        const auto un = static_cast<std::size_t>(n);
         if (!same_pattern) {
-            release();
             n_ = n;
             pattern_ap_ = ap;
             pattern_ai_ = ai;
-        }
-        cholmod_sparse a{};
-        a.nrow = a.ncol = static_cast<std::size_t>(n);
-        a.nzmax = ai.size();
-        a.p = ap.data();
-        a.i = ai.data();
-        a.x = ax.data();
-        a.stype = 1;
-        a.itype = CHOLMOD_INT;
-        a.xtype = CHOLMOD_REAL;
-        a.dtype = CHOLMOD_DOUBLE;
-        a.sorted = 1;
-        a.packed = 1;
-        if (!same_pattern) {
-            l_ = cholmod_analyze(&a, &common_);
-            if (!l_) throw std::runtime_error("CHOLMOD analysis failed");
+            perm_.resize(un);
+            pinv_.resize(un);
+            lp_.resize(un + 1);
+            parent_.resize(un);
+            lnz_.resize(un);
+            flag_.resize(un);
+            if (amd_order(n, ap.data(), ai.data(), perm_.data(), nullptr, nullptr) != AMD_OK)
+                throw std::runtime_error("AMD ordering failed");
+            ldl_symbolic(n, ap.data(), ai.data(), lp_.data(), parent_.data(), lnz_.data(),
+                         flag_.data(), perm_.data(), pinv_.data());
+            const auto nnz = static_cast<std::size_t>(lp_[un]);
+            li_.resize(nnz);
+            lx_.resize(nnz);
+            d_.resize(un);
+            y_.resize(un);
+            pattern_.resize(un);
+            analysed_ = true;
             ++analyses_;
         }
-        if (!cholmod_factorize(&a, l_, &common_) || common_.status != CHOLMOD_OK || l_->is_ll)
-            return false;
-        const auto* lp = static_cast<const int*>(l_->p);
-        const auto* lx = static_cast<const double*>(l_->x);
+        if (ldl_numeric(n, ap.data(), ai.data(), ax.data(), lp_.data(), parent_.data(), lnz_.data(),
+                        li_.data(), lx_.data(), d_.data(), y_.data(), pattern_.data(), flag_.data(),
+                        perm_.data(), pinv_.data()) != n)
+            return false;  // a zero pivot
         double dmin = std::numeric_limits<double>::infinity(), dmax = 0.0;
-        for (int j = 0; j < n_; ++j) {
-            dmin = std::min(dmin, lx[lp[j]]);
-            dmax = std::max(dmax, lx[lp[j]]);
+        for (std::size_t j = 0; j < un; ++j) {
+            dmin = std::min(dmin, d_[j]);
+            dmax = std::max(dmax, d_[j]);
         }
         return dmin > 1e-13 * dmax;
     }
+    // b <- A^-1 b.
     void solve(std::vector<double>& b) {
-        cholmod_dense rhs{};
-        rhs.nrow = static_cast<std::size_t>(n_);
-        rhs.ncol = 1;
-        rhs.nzmax = rhs.d = static_cast<std::size_t>(n_);
-        rhs.x = b.data();
-        rhs.xtype = CHOLMOD_REAL;
-        rhs.dtype = CHOLMOD_DOUBLE;
-        if (!cholmod_solve2(CHOLMOD_A, l_, &rhs, nullptr, &x_, nullptr, &y_, &e_, &common_))
-            throw std::runtime_error("CHOLMOD solve failed (out of memory)");
-        const auto* x = static_cast<const double*>(x_->x);
-        std::copy(x, x + n_, b.begin());
+        const auto un = static_cast<std::size_t>(n_);
+        y_.resize(un);
+        ldl_perm(n_, y_.data(), b.data(), perm_.data());
+        ldl_lsolve(n_, y_.data(), lp_.data(), li_.data(), lx_.data());
+        ldl_dsolve(n_, y_.data(), d_.data());
+        ldl_ltsolve(n_, y_.data(), lp_.data(), li_.data(), lx_.data());
+        ldl_permt(n_, b.data(), y_.data(), perm_.data());
     }
 
-    // cholmod_analyze calls so far.
+    // Analyses (orderings and symbolic factors) so far.
     std::int64_t analyses() const { return analyses_; }
 
   private:
-    void release() {
-        if (l_) cholmod_free_factor(&l_, &common_);
-    }
-    cholmod_common common_{};
-    cholmod_factor* l_ = nullptr;
-    std::vector<int> pattern_ap_, pattern_ai_;  // of the analysis in l_
-    std::int64_t analyses_ = 0;
-    cholmod_dense *x_ = nullptr, *y_ = nullptr, *e_ = nullptr;
     int n_ = 0;
+    bool analysed_ = false;
+    std::vector<int> pattern_ap_, pattern_ai_;  // of the analysis held
+    std::vector<int> perm_, pinv_, lp_, parent_, lnz_, flag_, li_, pattern_;
+    std::vector<double> lx_, d_, y_;
+    std::int64_t analyses_ = 0;
 };
 
 // The pairs of one lsm solve as a graph over their particles (friction.hpp: w_end = w_free +
@@ -279,24 +262,28 @@ struct PairGraph {
 // that friction can move): each component is factored and solved on its own, and its result
 // depends on its own entries alone. A component of one pair is a division; up to kDenseMax
 // pairs a dense Cholesky factor (small_cholesky: the same bits with or without
-// -march=native); larger ones CHOLMOD's LDL' with their own AMD ordering; KLU's pivoted LU where
-// the factor is not safely positive.
-// Within a solve (the same G) the free set changes by a few pairs per Newton step: factor()
-// dissolves only the components that lost a pair or touch a pair that joined, and forms and
-// factors the new components there. A component is defined by the free set alone and its
-// pairs are kept in ascending order, so a kept factor is the one a fresh factorization of
-// the whole matrix would compute, bit for bit.
-// Cholesky factor L (A = L L') of a small dense SPD matrix in place: column-major k x k, the
-// lower triangle read and overwritten. Plain loops in a fixed order (no FMA: the build has
-// -ffp-contract=off), so the bits do not depend on the CPU. Eigen's LLT and triangular solves
-// cost several times more on the 2-3 pair components that are most of a gouge's (their
-// per-call set-up; measured with BM_GougeFrictionSolve). Returns false at a pivot not > 0.
-// Column j is formed left-looking, column p < j at a time, as an update of the contiguous
-// entries i >= j (a SIMD loop): entry (i, j) is still a_ij - l_i0 l_j0 - l_i1 l_j1 - ... in
-// ascending p, each product and difference rounded as in a dot product over p, so the factor
-// is the same bits as the entry-by-entry form.
-inline bool small_cholesky(double* a, int k) {
-    const auto uk = static_cast<std::size_t>(k);
+// -march=native); larger ones a sparse LDL' (SparseLdl) with their own AMD ordering; KLU's pivoted
+// LU where the factor is not safely positive. Within a solve (the same G) the free set changes by a
+// few pairs per Newton step: factor() dissolves only the components that lost a pair or touch a
+// pair that joined, and forms and factors the new components there. A component is defined by the
+// free set alone and its pairs are kept in ascending order, so a kept factor is the one a fresh
+// factorization of the whole matrix would compute, bit for bit. Cholesky factor L (A = L L') of a
+// small dense SPD matrix in place: column-major k x k, the lower triangle read and overwritten.
+// Plain loops in a fixed order (no FMA: the build has -ffp-contract=off), so the bits do not depend
+// on the CPU. Eigen's LLT and triangular solves cost several times more on the 2-3 pair components
+// that are most of a gouge's (their per-call set-up; measured with BM_GougeFrictionSolve). Returns
+// false at a pivot not > 0. Column j is formed left-looking, column p < j at a time, as an update
+// of the contiguous entries i >= j (a SIMD loop): entry (i, j) is still a_ij - l_i0 l_j0 - l_i1
+// l_j1 - ... in ascending p, each product and difference rounded as in a dot product over p, so the
+// factor is the same bits as the entry-by-entry form. Both take the order as a template argument
+// where it is small (kFixedMax), a runtime one above: most of a gouge's dense components hold 2-8
+// pairs, where the loops' bounds and set-up cost more than their arithmetic. The operations and
+// their order are the same for any K (each loop's body is fixed; unrolling and SIMD keep every
+// entry's own sequence), so a factor is the same bits whichever form computes it.
+namespace detail {
+template <std::size_t K>  // K = 0: the order is `runtime`
+inline bool small_cholesky_of(double* a, std::size_t runtime) {
+    const std::size_t uk = K != 0 ? K : runtime;
     for (std::size_t j = 0; j < uk; ++j) {
         double* cj = a + j * uk;
         for (std::size_t p = 0; p < j; ++p) {
@@ -314,9 +301,9 @@ inline bool small_cholesky(double* a, int k) {
     }
     return true;
 }
-// x <- (L L')^-1 x for the factor of small_cholesky().
-inline void small_cholesky_solve(const double* l, int k, double* x) {
-    const auto uk = static_cast<std::size_t>(k);
+template <std::size_t K>
+inline void small_cholesky_solve_of(const double* l, std::size_t runtime, double* x) {
+    const std::size_t uk = K != 0 ? K : runtime;
     // Forward by columns (a SIMD update of the entries below): x_i is still x_i - l_i0 x_0 -
     // l_i1 x_1 - ... in ascending p, then divided, the same bits as by rows. The backward pass
     // stays a dot product by rows: by columns its differences would come in the other order.
@@ -332,6 +319,41 @@ inline void small_cholesky_solve(const double* l, int k, double* x) {
         for (std::size_t p = i + 1; p < uk; ++p) v -= l[i * uk + p] * x[p];
         x[i] = v / l[i * uk + i];
     }
+}
+// f.template operator()<K>() for k = K in 2..kFixedMax, else f.template operator()<0>().
+inline constexpr int kFixedMax = 8;
+template <class F>
+inline decltype(auto) with_order(int k, F&& f) {
+    switch (k) {
+        case 2:
+            return f.template operator()<2>();
+        case 3:
+            return f.template operator()<3>();
+        case 4:
+            return f.template operator()<4>();
+        case 5:
+            return f.template operator()<5>();
+        case 6:
+            return f.template operator()<6>();
+        case 7:
+            return f.template operator()<7>();
+        case 8:
+            return f.template operator()<8>();
+        default:
+            return f.template operator()<0>();
+    }
+}
+}  // namespace detail
+
+inline bool small_cholesky(double* a, int k) {
+    const auto uk = static_cast<std::size_t>(k);
+    return detail::with_order(k,
+                              [&]<std::size_t K>() { return detail::small_cholesky_of<K>(a, uk); });
+}
+// x <- (L L')^-1 x for the factor of small_cholesky().
+inline void small_cholesky_solve(const double* l, int k, double* x) {
+    const auto uk = static_cast<std::size_t>(k);
+    detail::with_order(k, [&]<std::size_t K>() { detail::small_cholesky_solve_of<K>(l, uk, x); });
 }
 
 class BlockSpd {
@@ -398,7 +420,7 @@ class BlockSpd {
                 next_in_[static_cast<std::size_t>(q)] = 1;
             }
             // Its factor's storage: the dense values' next stretch, or its own solver slot
-            // (a CHOLMOD factor whose pattern holds keeps its analysis).
+            // (a sparse factor whose pattern holds keeps its analysis).
             const bool keep = keep_factors && old.how != How::lu;
             blk.values = static_cast<int>(next_values_.size());
             if (old.size > kDenseMax) {
@@ -620,7 +642,7 @@ class BlockSpd {
         return blocks_.size();
     }
 
-    // CHOLMOD analyses of components above kDenseMax pairs: one where a factored component's
+    // AMD analyses of components above kDenseMax pairs: one where a factored component's
     // pattern differs from the last one its solver slot analysed.
     std::int64_t analyses() const {
         std::int64_t total = 0;
@@ -645,7 +667,7 @@ class BlockSpd {
         std::vector<int> ap, ai;  // the component's matrix, local indices, both triangles
         std::vector<double> ax, x;
         std::vector<std::pair<int, double>> column;  // scratch: one column, before sorting
-        LdlOnce ldl;
+        SparseLdl ldl;
         Klu klu;
     };
 
@@ -751,7 +773,7 @@ class BlockSpd {
         component_matrix(blk, b, g, shift, sb);
         blk.how = sb.ldl.factor(k, sb.ap, sb.ai, sb.ax) ? How::sparse : How::lu;
     }
-    // The component's own matrix (both triangles, rows sorted), for CHOLMOD or KLU.
+    // The component's own matrix (both triangles, rows sorted), for the sparse LDL' or KLU.
     void component_matrix(const Block& blk, int b, const PairGraph& g, double shift,
                           SparseBlock& sb) {
         const int* m = members_.data() + blk.begin;

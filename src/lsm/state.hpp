@@ -80,7 +80,7 @@ struct FrictionCounters {
     std::int64_t primal_rescues = 0;         // lsm: solves finished by the primal active-set method
     std::int64_t pgs_rescues = 0;            // lsm: solves finished by the projected Gauss-Seidel
     std::int64_t unconverged = 0;            // solves that hit the paper's fallback (Sec. "lsm")
-    std::int64_t factorizations = 0;         // lsm: LDL' factorizations (CHOLMOD, ordering kept
+    std::int64_t factorizations = 0;         // lsm: LDL' factorizations (ordering kept
                                              //   while the pair pattern holds)
     std::int64_t klu_factorizations = 0;     // lsm: LU fallbacks (KLU) where D was not safely > 0
     std::int64_t factor_updates = 0;         // lsm: LDL' factors updated row by row instead
@@ -93,7 +93,7 @@ struct FrictionCounters {
     double max_kkt_residual = 0.0;           // max natural residual |f - clip(f - w/G_pp)|
     // lsm: the Newton systems factored by the connected components of their free pairs.
     std::int64_t component_factorizations_dense = 0;   // components of <= 48 pairs factored
-    std::int64_t component_factorizations_sparse = 0;  // larger ones (CHOLMOD LDL', own AMD)
+    std::int64_t component_factorizations_sparse = 0;  // larger ones (sparse LDL', own AMD)
     std::int64_t components_reused = 0;  // unchanged components whose factor was kept (same G)
     std::int64_t largest_component = 0;  // most pairs in one factored component
     std::int64_t component_sizes[kComponentBins] = {};  // factored components by size, log2 bins

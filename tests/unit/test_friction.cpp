@@ -466,15 +466,16 @@ double relative_residual(const SparseSym& a, const std::vector<double>& x,
 
 }  // namespace
 
-// The LDL' of the lsm solve's large components (CHOLMOD, AMD ordering) against the matrix
-// itself and against KLU's pivoted LU, on one pattern with two sets of values. A
+// The LDL' of the lsm solve's large components (AMD ordering, SuiteSparse's LDL) against the
+// matrix itself and against KLU's pivoted LU, on one pattern with two sets of values (the
+// second reuses the first's analysis). A
 // backward-stable direct solve leaves a residual of order n * eps * |A||x| / |b|; with
 // |A||x| ~ 10 |b| here that is ~1e-12 at n = 900 (tolerance 1e-11). The two solutions agree to
 // cond(A) * residual: the shift 0.1 bounds cond(A) by ~16 / 0.1 = 160, so 1e-9.
 TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
     for (const std::uint32_t seed : {1u, 2u}) {
         SparseSym a = grid_laplacian(30, 0.1, seed);
-        LdlOnce ldl;
+        SparseLdl ldl;
         Klu klu;
         klu.analyze(a.n, a.ap, a.ai);
         std::mt19937 rng(seed + 10);
@@ -484,6 +485,7 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
             std::vector<double> b(static_cast<std::size_t>(a.n));
             for (double& v : b) v = u(rng);
             ASSERT_TRUE(ldl.factor(a.n, a.ap, a.ai, a.ax));
+            EXPECT_EQ(ldl.analyses(), 1);  // the pattern of round 0 is kept in round 1
             std::vector<double> x = b;
             ldl.solve(x);
             EXPECT_LT(relative_residual(a, x, b), 1e-11);
@@ -506,7 +508,7 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
 // falls back to KLU instead of dividing by rounding noise.
 TEST(SparseSpd, LdlReportsASingularMatrix) {
     SparseSym a = grid_laplacian(12, 0.0, 3);
-    LdlOnce ldl;
+    SparseLdl ldl;
     EXPECT_FALSE(ldl.factor(a.n, a.ap, a.ai, a.ax));
     SparseSym b = grid_laplacian(12, 1e-3, 3);  // the same graph, shifted: regular
     EXPECT_TRUE(ldl.factor(b.n, b.ap, b.ai, b.ax));
@@ -660,7 +662,7 @@ TEST(SparseSpd, PairGraphGivesTheEntriesOfG) {
 }
 
 // The Newton matrix factored by the components of its free pairs (BlockSpd): on a free set
-// whose components run from single pairs to more than kDenseMax (dense and CHOLMOD blocks),
+// whose components run from single pairs to more than kDenseMax (dense and sparse LDL' blocks),
 // the solve leaves the residual of a direct solve against G_FF + shift I (n * eps * |A||x| /
 // |b| with |A||x| ~ 10 |b|: ~1e-12 at n ~ 1,000; tolerance 1e-11). A factor brought to that
 // free set from another one (30 pairs flipped: components dissolved and formed again, the
@@ -689,7 +691,7 @@ TEST(SparseSpd, BlocksSolveTheFreeRowsAndKeptBlocksGiveTheSameBits) {
     }
     EXPECT_LT(free_rows_residual(dense_coupling(g), f1, x, b, shift), 1e-11);
     EXPECT_GT(c1.component_sizes[0], 0);                   // single pairs
-    EXPECT_GT(c1.largest_component, BlockSpd::kDenseMax);  // and a CHOLMOD block
+    EXPECT_GT(c1.largest_component, BlockSpd::kDenseMax);  // and a sparse LDL' block
     EXPECT_GT(c1.component_factorizations_sparse, 0);
     EXPECT_GT(c1.component_factorizations_dense, 0);
 
@@ -784,7 +786,7 @@ TEST(SparseSpd, CarriedComponentsGiveTheBitsOfAFreshFactor) {
     // All were factored again (new values) ...
     EXPECT_EQ(c2.component_factorizations_dense + c2.component_factorizations_sparse,
               c1.component_factorizations_dense + c1.component_factorizations_sparse);
-    EXPECT_GT(c1.component_factorizations_sparse, 0);  // a CHOLMOD block among them
+    EXPECT_GT(c1.component_factorizations_sparse, 0);  // a sparse LDL' block among them
 }
 
 // The factor of K (PairGraph::unit_factor: every movable particle with the one response d, so
@@ -815,7 +817,7 @@ TEST(SparseSpd, UnitFactorSolvesGAndAKeptFactorGivesAFreshFactorsBitsAndCounts) 
     fresh.solve_all(all, x);
     // G itself, from its definition, with G's shift
     EXPECT_LT(free_rows_residual(dense_coupling(g), f1, x, b, g.factor_scale * shift), 1e-11);
-    EXPECT_GT(c1.component_factorizations_sparse, 0);  // a CHOLMOD block among them
+    EXPECT_GT(c1.component_factorizations_sparse, 0);  // a sparse LDL' block among them
 
     BlockSpd kept;
     kept.begin_solve(g, nullptr);
