@@ -8,8 +8,8 @@
 // state set, inside the state-update loop (Table III), is a primal-dual active-set method on
 // this QP; we run that method (Newton on the free set, sets updated from y = f - w/G_pp) with
 // the SPD system factored by the connected components of the free pairs (BlockSpd: dense
-// Cholesky for small ones, a sparse LDL' (AMD ordering) for large ones; LU with pivoting, KLU, only if D is
-// not safely positive); after a solve's first Newton step only what changed is redone. G is
+// Cholesky for small ones, a sparse LDL' (AMD ordering) for large ones; LU with pivoting, KLU, only
+// if D is not safely positive); after a solve's first Newton step only what changed is redone. G is
 // never assembled: end slips go through the particles (PairGraph, sparse_spd.hpp), and G's
 // entries are computed only inside the free pairs' components, where a factor needs them.
 // G is singular where loops of contacts make tangential constraints redundant (the paper's
@@ -356,16 +356,29 @@ class LsmFriction final : public FrictionSolver {
         }
         // One response d for every movable particle (a half kick's: the mask, or the mask
         // times the implicit half's damping): the factor is of K and G = h d K.
-        g_.c.resize(static_cast<std::size_t>(g_.particles));
+        // d: the first nonzero response; then one SIMD pass (a gather per particle) that stores
+        // c and checks that every nonzero c is d, bit for bit, and that the movable particles
+        // are the last solve's.
+        const auto np = static_cast<std::int64_t>(g_.particles);
+        g_.c.resize(static_cast<std::size_t>(np));
         double d = 0.0;
-        bool uniform = true;
-        for (std::size_t k = 0; k < g_.c.size(); ++k) {
-            const double ck = hs.response[static_cast<std::size_t>(g_.glob[k])];
-            same_k = same_k && ((g_.c[k] != 0.0) == (ck != 0.0));
-            if (d == 0.0) d = ck;
-            uniform = uniform && (ck == 0.0 || same_bits(ck, d));
-            g_.c[k] = ck;
+        for (std::int64_t k = 0; k < np && d == 0.0; ++k)
+            d = hs.response[static_cast<std::size_t>(g_.glob[static_cast<std::size_t>(k)])];
+        const auto d_bits = std::bit_cast<std::uint64_t>(d);
+        const double* response = hs.response;
+        const std::int32_t* glob = g_.glob.data();
+        double* c = g_.c.data();
+        int other = 0, moved = 0;
+#pragma omp simd reduction(| : other, moved)
+        for (std::int64_t k = 0; k < np; ++k) {
+            const double ck = response[glob[k]];
+            moved |= static_cast<int>((c[k] != 0.0) != (ck != 0.0));
+            other |= static_cast<int>(ck != 0.0) &
+                     static_cast<int>(std::bit_cast<std::uint64_t>(ck) != d_bits);
+            c[k] = ck;
         }
+        same_k = same_k && moved == 0;
+        const bool uniform = other == 0;
         g_.unit_factor = uniform && d > 0.0;
         g_.factor_scale = g_.unit_factor ? hs.h * d : 1.0;
         factor_same_ = same_k && g_.unit_factor;
@@ -561,10 +574,18 @@ class LsmFriction final : public FrictionSolver {
                         });
     }
 
+    // Every free pair ends within the slip tolerance (a branch-free SIMD reduction: it runs
+    // over every pair at the end of each Newton solve).
     bool free_pairs_static() const {
-        for (std::size_t p = 0; p < kind_.size(); ++p)
-            if (kind_[p] == kFree && std::abs(w_[p]) > params_.slip_tolerance) return false;
-        return true;
+        const Kind* kind = kind_.data();
+        const double* w = w_.data();
+        const double tol = params_.slip_tolerance;
+        const auto n = static_cast<std::int64_t>(kind_.size());
+        int moving = 0;
+#pragma omp simd reduction(| : moving)
+        for (std::int64_t p = 0; p < n; ++p)
+            moving |= static_cast<int>(kind[p] == kFree) & static_cast<int>(std::abs(w[p]) > tol);
+        return moving == 0;
     }
 
     // Newton on the free set with the sets updated from y = f - w_end/G_pp (primal-dual
