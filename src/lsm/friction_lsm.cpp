@@ -474,7 +474,35 @@ class LsmFriction final : public FrictionSolver {
 #pragma omp parallel for schedule(static)
             for (std::int64_t p = 0; p < n; ++p) end_slip(static_cast<std::size_t>(p));
         } else {
-            for (std::int64_t k = 0; k < np; ++k) particle_change(static_cast<std::size_t>(k), f);
+            // On one thread the particles' sums are scattered from the pairs in ascending
+            // order: each particle receives its pairs' terms in the order particle_change()
+            // adds them (x + (-a) t is x - a t exactly), so the same bits without the
+            // per-particle loops of one to four pairs.
+            const int* pi = g_.pi.data();
+            const int* pj = g_.pj.data();
+            const double* tx = g_.tx.data();
+            const double* tz = g_.tz.data();
+            const double* fp = f.data();
+            double* sx = dvx_.data();
+            double* sz = dvz_.data();
+            std::fill(sx, sx + np, 0.0);
+            std::fill(sz, sz + np, 0.0);
+            for (std::int64_t p = 0; p < n; ++p) {
+                const double ax = fp[p] * tx[p];
+                const double az = fp[p] * tz[p];
+                sx[pi[p]] += ax;
+                sz[pi[p]] += az;
+                sx[pj[p]] -= ax;
+                sz[pj[p]] -= az;
+            }
+            const double h = g_.h;
+            const double* c = g_.c.data();
+#pragma omp simd
+            for (std::int64_t k = 0; k < np; ++k) {
+                const double hc = h * c[k];
+                sx[k] = c[k] != 0.0 ? hc * sx[k] : 0.0;
+                sz[k] = c[k] != 0.0 ? hc * sz[k] : 0.0;
+            }
             for (std::int64_t p = 0; p < n; ++p) end_slip(static_cast<std::size_t>(p));
         }
     }
