@@ -12,6 +12,7 @@ extern "C" {  // (ldl.h declares its functions without C linkage of its own)
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -521,15 +522,15 @@ class BlockSpd {
         // Components whose Cholesky factor is not safely positive: KLU (one thread; none in
         // any run so far). Counts are added up in component order.
         bool ok = true;
+        // (in locals, added to the counters at the end: through cnt every block was a load and
+        // a store of each)
+        std::array<std::int64_t, kSizeBins> sizes{};
+        std::int64_t largest = cnt.largest_component, sparse_count = 0, counted = 0;
         const auto count = [&](const Block& blk) {
-            const auto k = static_cast<std::int64_t>(blk.size);
-            ++cnt.component_sizes[size_bin(blk.size)];
-            cnt.largest_component = std::max(cnt.largest_component, k);
-            if (k > kDenseMax) {
-                ++cnt.component_factorizations_sparse;
-            } else {
-                ++cnt.component_factorizations_dense;
-            }
+            ++sizes[static_cast<std::size_t>(size_bin(blk.size))];
+            largest = std::max(largest, static_cast<std::int64_t>(blk.size));
+            sparse_count += blk.size > kDenseMax ? 1 : 0;
+            ++counted;
         };
         for (const int b : fresh_) {
             Block& blk = block(b);
@@ -552,6 +553,10 @@ class BlockSpd {
             }
         kept_total_ += kept_live_;
         kept_.clear();
+        for (std::size_t bin = 0; bin < sizes.size(); ++bin) cnt.component_sizes[bin] += sizes[bin];
+        cnt.largest_component = largest;
+        cnt.component_factorizations_sparse += sparse_count;
+        cnt.component_factorizations_dense += counted - sparse_count;
         cnt.components_reused += live_count_ - nfresh - kept_live_;
         return ok;
     }
@@ -704,9 +709,9 @@ class BlockSpd {
     }
 
     static int size_bin(int k) {
-        int bin = 0;
-        while (bin + 1 < kSizeBins && (k >> (bin + 1)) > 0) ++bin;
-        return bin;  // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
+        // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
+        const int bin = static_cast<int>(std::bit_width(static_cast<unsigned>(k))) - 1;
+        return std::min(bin, kSizeBins - 1);
     }
 
     void solve_with(int b, std::vector<double>& x, std::vector<double>& scratch) {
