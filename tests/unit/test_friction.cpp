@@ -503,6 +503,55 @@ TEST(SparseSpd, LdlSolvesLikeKluOnAReusedPattern) {
     }
 }
 
+// The dense factor of the small components takes its order as a template argument for 2-8
+// pairs (sparse_spd.hpp, detail::with_order). Components of every size up to kDenseMax are
+// factored somewhere in a run, and the State digest is promised to be the same whichever path
+// a size takes, so both paths must give the same bits: the fixed-order factor and solve
+// against the runtime-order ones on random SPD matrices (B B' + k I) of orders 1-12. Bits, not
+// a tolerance: the two run the same operations in the same order.
+TEST(SparseSpd, SmallCholeskyGivesTheSameBitsAtAFixedAndARuntimeOrder) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (int k = 1; k <= 12; ++k) {
+        const auto uk = static_cast<std::size_t>(k);
+        std::vector<double> b(uk * uk), a(uk * uk, 0.0), x(uk);
+        for (double& v : b) v = u(rng);
+        for (double& v : x) v = u(rng);
+        for (std::size_t i = 0; i < uk; ++i)
+            for (std::size_t j = 0; j < uk; ++j) {
+                double sum = i == j ? static_cast<double>(k) : 0.0;
+                for (std::size_t q = 0; q < uk; ++q) sum += b[i * uk + q] * b[j * uk + q];
+                a[j * uk + i] = sum;  // column major
+            }
+        std::vector<double> fixed = a, runtime = a;
+        ASSERT_TRUE(small_cholesky(fixed.data(), k));
+        ASSERT_TRUE(detail::small_cholesky_of<0>(runtime.data(), uk));
+        std::vector<double> x_fixed = x, x_runtime = x;
+        small_cholesky_solve(fixed.data(), k, x_fixed.data());
+        detail::small_cholesky_solve_of<0>(runtime.data(), uk, x_runtime.data());
+        for (std::size_t q = 0; q < uk; ++q) {
+            // the lower triangle is the factor (the upper one is left as it was)
+            for (std::size_t i = q; i < uk; ++i)
+                EXPECT_EQ(std::bit_cast<std::uint64_t>(fixed[q * uk + i]),
+                          std::bit_cast<std::uint64_t>(runtime[q * uk + i]))
+                    << "order " << k << ", entry (" << i << ", " << q << ")";
+            EXPECT_EQ(std::bit_cast<std::uint64_t>(x_fixed[q]),
+                      std::bit_cast<std::uint64_t>(x_runtime[q]))
+                << "order " << k << ", solution entry " << q;
+        }
+        // And it is a factor: a backward-stable Cholesky solve leaves a residual of order
+        // k eps |A| |x|; here A's entries are below ~2k and |x| below 1 (A >= k I), so
+        // ~k^2 eps ~ 3e-14 at k = 12, under the bound 1e-12 k by a factor of 30 or more.
+        std::vector<double> r = x;
+        for (std::size_t i = 0; i < uk; ++i) {
+            double v = 0.0;
+            for (std::size_t j = 0; j < uk; ++j) v += a[j * uk + i] * x_fixed[j];
+            r[i] -= v;
+        }
+        for (std::size_t i = 0; i < uk; ++i) EXPECT_LT(std::abs(r[i]), 1e-12 * k) << k;
+    }
+}
+
 // A singular PSD matrix (a graph Laplacian: constants are its null space) has a zero pivot in
 // exact arithmetic; the factor must report it (min D <= 1e-13 max D) so that the friction solve
 // falls back to KLU instead of dividing by rounding noise.
