@@ -1,5 +1,7 @@
 #include "lsm/forces.hpp"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -16,6 +18,35 @@ namespace {
 // its energy (Eq. 1 without V0), each at the bond's position. With kBreakTest it also counts
 // bonds past their break threshold, so that the break test (Eq. 2) is skipped in the steps
 // where none is.
+// One run of bond_pass (below): its bonds' particles are consecutive.
+template <bool kBreakTest>
+std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const double* x,
+                      const double* z, const double* __restrict on, const double* __restrict rb,
+                      double* __restrict bfx, double* __restrict bfz, double* __restrict br,
+                      double* __restrict be, double L, double half_L) {
+    const double* xi = x + run.i;
+    const double* xj = x + run.j;
+    const double* zi = z + run.i;
+    const double* zj = z + run.j;
+    const std::int32_t q0 = run.pos;
+    std::int64_t run_over = 0;
+#pragma omp simd reduction(+ : run_over)
+    for (std::int32_t t = 0; t < run.len; ++t) {
+        const std::int32_t q = q0 + t;
+        double dx = xi[t] - xj[t];
+        dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
+        const double dz = zi[t] - zj[t];
+        const double r = std::sqrt(dx * dx + dz * dz);
+        const double f = on[q] * bond.force_along_er(r) / r;
+        bfx[q] = f * dx;
+        bfz[q] = f * dz;
+        br[q] = r;
+        be[q] = on[q] * bond.energy(r);
+        if constexpr (kBreakTest) run_over += !(r <= rb[q]);  // NaN counts: the test decides
+    }
+    return run_over;
+}
+
 template <bool kBreakTest>
 std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const BondLaw bond{m.k, m.r0};
@@ -32,31 +63,33 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const auto nb = static_cast<std::int32_t>(m.bonds.size());
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
+    // (a lambda's loop stayed scalar: it reloaded the captures through the closure)
+    const auto run_pass = [=](std::int32_t k) {
+        return bond_run<kBreakTest>(runs[k], bond, x, z, on, rb, bfx, bfz, br, be, L, half_L);
+    };
     std::int64_t over = 0;
-#pragma omp parallel for schedule(static) reduction(+ : over) if (parallel : nb >= parallel_min_items())
-    for (std::int32_t k = 0; k < nruns; ++k) {
-        const Workspace::BondRun run = runs[k];
-        const double* xi = x + run.i;
-        const double* xj = x + run.j;
-        const double* zi = z + run.i;
-        const double* zj = z + run.j;
-        const std::int32_t q0 = run.pos;
-        std::int64_t run_over = 0;
-#pragma omp simd reduction(+ : run_over)
-        for (std::int32_t t = 0; t < run.len; ++t) {
-            const std::int32_t q = q0 + t;
-            double dx = xi[t] - xj[t];
-            dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
-            const double dz = zi[t] - zj[t];
-            const double r = std::sqrt(dx * dx + dz * dz);
-            const double f = on[q] * bond.force_along_er(r) / r;
-            bfx[q] = f * dx;
-            bfz[q] = f * dz;
-            br[q] = r;
-            be[q] = on[q] * bond.energy(r);
-            if constexpr (kBreakTest) run_over += !(r <= rb[q]);  // NaN counts: the test decides
-        }
-        over += run_over;
+    if (nb < parallel_min_items()) {
+        for (std::int32_t k = 0; k < nruns; ++k) over += run_pass(k);
+        return over;
+    }
+    // On the threads, each takes the runs that start in its equal share of the bond positions
+    // (the runs cover them in order), not an equal count of runs: runs differ in length from one
+    // part of the lattice to another. Each bond's values are its own, so any split gives the
+    // same bits; the count is an integer sum.
+#pragma omp parallel reduction(+ : over)
+    {
+        const auto nt = static_cast<std::int64_t>(omp_get_num_threads());
+        const auto t = static_cast<std::int64_t>(omp_get_thread_num());
+        const auto first_run_from = [&](std::int64_t position) {
+            const Workspace::BondRun* it =
+                std::partition_point(runs, runs + nruns, [&](const Workspace::BondRun& r) {
+                    return static_cast<std::int64_t>(r.pos) < position;
+                });
+            return static_cast<std::int32_t>(it - runs);
+        };
+        const std::int32_t lo = first_run_from(nb * t / nt);
+        const std::int32_t hi = first_run_from(nb * (t + 1) / nt);
+        for (std::int32_t k = lo; k < hi; ++k) over += run_pass(k);
     }
     return over;
 }
