@@ -379,18 +379,33 @@ class BlockSpd {
     // particles, the same shift), so a carried component keeps its factor too; it is the one a
     // fresh factorization computes, for the same reason. (KLU's are factored again: its
     // refactorization reuses pivots.)
+    // With the same pairs, every second call keeps the arenas as they are instead (every live
+    // component is whole; the dissolved ones' storage waits for the next compaction): the
+    // second half kick at an instant, which has the same contacts, then carries its components
+    // in place.
     void begin_solve(const PairGraph& g, const std::vector<int>* remap, bool keep_factors = false) {
         const auto n = static_cast<std::size_t>(g.pairs);
         scale_ = g.factor_scale;
         keep_factors = keep_factors && remap == nullptr;
+        seeds_.clear();
+        stale_.clear();
+        kept_.clear();
+        if (remap == nullptr && compacted_last_ && in_.size() == n) {
+            for (std::size_t b = 0; b < blocks_.size(); ++b) {
+                const Block& blk = blocks_[b];
+                if (!blk.live) continue;
+                (keep_factors && blk.how != How::lu ? kept_ : stale_)
+                    .push_back(static_cast<int>(b));
+            }
+            compacted_last_ = false;
+            return;
+        }
+        compacted_last_ = true;
         next_comp_.assign(n, -1);
         next_in_.assign(n, 0);
         next_blocks_.clear();
         next_members_.clear();
         next_values_.clear();
-        seeds_.clear();
-        stale_.clear();
-        kept_.clear();
         next_sparse_.clear();
         const auto mapped = [&](int p) {
             return remap ? (*remap)[static_cast<std::size_t>(p)] : p;
@@ -829,6 +844,7 @@ class BlockSpd {
     std::vector<int> kept_;         // ... carried blocks that keep their factor
     std::int64_t kept_live_ = 0;    // factor(): of those, still whole
     std::int64_t kept_total_ = 0;
+    bool compacted_last_ = true;      // begin_solve(): the last call rebuilt the arenas
     std::vector<Block> next_blocks_;  // begin_solve() scratch: the compacted arenas
     std::vector<int> next_members_, next_comp_;
     std::vector<double> next_values_;
