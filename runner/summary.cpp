@@ -29,6 +29,20 @@ nlohmann::json thread_tuning_section(const ThreadTuningCounters& t) {
             {"trial_seconds_one_thread", t.trial_seconds_one_thread}};
 }
 
+// FrictionPhaseSeconds (src/lsm/friction.hpp): later_factor is part of later_newton; what the
+// phases leave out of friction_seconds is the solve's own bookkeeping and its rescues.
+nlohmann::json friction_phases_section(const FrictionSolver& solver) {
+    const FrictionPhaseSeconds* p = solver.phase_seconds();
+    if (!p) return nullptr;
+    return {{"graph", p->graph},
+            {"setup", p->setup},
+            {"first_newton", p->first_newton},
+            {"later_newton", p->later_newton},
+            {"later_factor", p->later_factor},
+            {"bouncing", p->bouncing},
+            {"states", p->states}};
+}
+
 nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {
     const double solves = static_cast<double>(c.solves);
     nlohmann::json j = {
@@ -526,6 +540,8 @@ nlohmann::json make_summary(const LoadedScenario& sc, const Simulation& sim,
                     // up to 40 % in gouge runs).
                     {"friction_seconds", sim.workspace().friction_seconds},
                     {"friction_share", wall > 0 ? sim.workspace().friction_seconds / wall : 0.0},
+                    // The same seconds by phase of the solve (lsm; null for the other methods).
+                    {"friction_phase_seconds", friction_phases_section(sim.friction_solver())},
                     // Share spent following the grains (runner/grains.hpp), outside the step.
                     {"grain_seconds", inv.grain_seconds},
                     {"grain_share", wall > 0 ? inv.grain_seconds / wall : 0.0},

@@ -31,6 +31,20 @@ struct FrictionOutput {
                                       // NaN otherwise. Used to book the true heat (Eq. 76).
 };
 
+// Where this process's friction solves spent their time, by phase (seconds; lsm only). Like
+// the wall time, a Workspace matter and not State: a resumed run counts from zero.
+struct FrictionPhaseSeconds {
+    double graph = 0.0;         // the pairs as a graph over their particles (rebuilt when the
+                                // contacts changed), their tangents and responses
+    double setup = 0.0;         // free slips, the components carried over, the warm start
+    double first_newton = 0.0;  // each Newton solve's first step: every end slip, every
+                                // component factored (or kept) and solved, every set
+    double later_newton = 0.0;  // the steps after it, which redo only what changed
+    double later_factor = 0.0;  // ... of which forming and factoring the changed components
+    double bouncing = 0.0;      // the bouncing pass (Eqs. 39-48, 66)
+    double states = 0.0;        // states, friction memory and residuals (Eq. 64)
+};
+
 class FrictionSolver {
   public:
     virtual ~FrictionSolver() = default;
@@ -45,6 +59,8 @@ class FrictionSolver {
     // lsm: components whose factor a half kick kept from the one before it at the same instant
     // (this process's work, not State: a resumed run starts without them).
     virtual std::int64_t factors_kept() const { return 0; }
+    // lsm: the solves' time by phase (nullptr: not measured by this method).
+    virtual const FrictionPhaseSeconds* phase_seconds() const { return nullptr; }
 };
 
 // Throws std::invalid_argument for an unknown method.

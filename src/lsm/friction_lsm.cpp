@@ -27,6 +27,7 @@
 #include <algorithm>
 #include <array>
 #include <bit>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -53,21 +54,43 @@ bool same_bits(double a, double b) {
     return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);
 }
 
+// Adds the seconds of its scope to `into` (FrictionPhaseSeconds; two clock reads, ~50 ns).
+class PhaseTimer {
+  public:
+    explicit PhaseTimer(double& into) : into_(into), t0_(std::chrono::steady_clock::now()) {}
+    ~PhaseTimer() {
+        into_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    }
+    PhaseTimer(const PhaseTimer&) = delete;
+    PhaseTimer& operator=(const PhaseTimer&) = delete;
+
+  private:
+    double& into_;
+    std::chrono::steady_clock::time_point t0_;
+};
+
 class LsmFriction final : public FrictionSolver {
   public:
     explicit LsmFriction(const LsmParams& p) : params_(p) {}
     FrictionMethod method() const override { return FrictionMethod::lsm; }
     std::int64_t pattern_analyses() const override { return blocks_.analyses(); }
     std::int64_t factors_kept() const override { return blocks_.kept_total(); }
+    const FrictionPhaseSeconds* phase_seconds() const override { return &phases_; }
 
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
-        update_graph(contacts, hs);
-        pair_slips(contacts, hs, w0_, wfree_);
-        // G changed: refactor every component, unless the factored matrix did not
-        blocks_.begin_solve(g_, graph_same_ ? nullptr : &remap_, factor_same_);
-        warm_start(contacts, memory, out);
+        {
+            const PhaseTimer timer(phases_.graph);
+            update_graph(contacts, hs);
+        }
+        {
+            const PhaseTimer timer(phases_.setup);
+            pair_slips(contacts, hs, w0_, wfree_);
+            // G changed: refactor every component, unless the factored matrix did not
+            blocks_.begin_solve(g_, graph_same_ ? nullptr : &remap_, factor_same_);
+            warm_start(contacts, memory, out);
+        }
 
         // Table III: the Newton solve of the QP, then the bouncing pairs, until they settle.
         left_bouncing_.assign(n, 0);
@@ -87,7 +110,12 @@ class LsmFriction final : public FrictionSolver {
             if (!ok) ok = projected_gauss_seidel(out.f, cnt);
             if (!newton_converged) all_end_slips(out.f);  // else w_ is up to date
             if (!ok) break;
-            if (!bouncing_pass(hs.h, out)) break;
+            bool bounced = false;
+            {
+                const PhaseTimer timer(phases_.bouncing);
+                bounced = bouncing_pass(hs.h, out);
+            }
+            if (!bounced) break;
             if (outer == params_.max_state_iterations) ok = false;
         }
         if (!ok) {
@@ -99,6 +127,7 @@ class LsmFriction final : public FrictionSolver {
             }
             all_end_slips(out.f);
         }
+        const PhaseTimer timer(phases_.states);
         record_states(memory, cnt, out);
     }
 
@@ -636,7 +665,9 @@ class LsmFriction final : public FrictionSolver {
         while (it < params_.max_newton_iterations) {
             ++it;
             start_rows();
-            if (it == 1 && !resume) {
+            const bool first = it == 1 && !resume;
+            const PhaseTimer timer(first ? phases_.first_newton : phases_.later_newton);
+            if (first) {
                 if (!at_bounds) set_bound_values(f);
                 all_end_slips(f);
                 if (!factor_on_sets(cnt, nullptr)) break;
@@ -668,7 +699,12 @@ class LsmFriction final : public FrictionSolver {
                     moved_.push_back(p);
                 }
                 end_slips_around(moved_, f);
-                if (!factor_on_sets(cnt, &changed_)) break;
+                bool factored = false;
+                {
+                    const PhaseTimer factor_timer(phases_.later_factor);
+                    factored = factor_on_sets(cnt, &changed_);
+                }
+                if (!factored) break;
                 collect_blocks(rows_);
                 solve_blocks();
                 moved_.clear();
@@ -834,6 +870,7 @@ class LsmFriction final : public FrictionSolver {
     }
 
     LsmParams params_;
+    FrictionPhaseSeconds phases_;  // this process's solves' time by phase
     PairGraph g_;
     std::vector<std::uint64_t> graph_keys_;  // contact keys the graph was built for
     bool graph_same_ = false;                // update_graph(): the pairs of the last solve

@@ -91,6 +91,27 @@ class SummaryConsistency(unittest.TestCase):
             self.assertEqual(h["eps_h"], abs(h["E_h_neg"] / (h["E_h"] - h["E_h_neg"])), policy)
             self.assertEqual(e["W_ext"], e["W_H"] + e["W_top"] + e["W_bottom"], policy)
 
+    def test_friction_phases_add_up_to_the_solve_time(self):
+        # process.friction_phase_seconds splits process.friction_seconds by phase of the lsm
+        # solve (src/lsm/friction.hpp, FrictionPhaseSeconds). Each phase's clock reads happen
+        # inside the stepper's own around each solve, so the phases (later_factor is part of
+        # later_newton) add up to at most friction_seconds, to the rounding of the sums; and
+        # they cover the solve's whole body but its few lines of bookkeeping, so a phase that
+        # stopped counting would leave far less than half of it.
+        for policy, (s, _) in self.runs.items():
+            p = s["process"]
+            ph = p["friction_phase_seconds"]
+            self.assertEqual(sorted(ph), sorted(["graph", "setup", "first_newton", "later_newton",
+                                                 "later_factor", "bouncing", "states"]))
+            for k, v in ph.items():
+                self.assertGreaterEqual(v, 0.0, (policy, k))
+            self.assertLessEqual(ph["later_factor"], ph["later_newton"], policy)
+            total = sum(v for k, v in ph.items() if k != "later_factor")
+            self.assertGreater(p["friction_seconds"], 0.0, policy)
+            self.assertLessEqual(total, p["friction_seconds"] * (1 + 1e-9), policy)
+            self.assertGreater(total, 0.5 * p["friction_seconds"], policy)
+            self.assertGreater(ph["first_newton"], 0.0, policy)  # every solve takes a first step
+
     def test_model_echoes_eq92_and_the_plate_speed(self):
         # V = plate_speed_vp x the model Vp sqrt(9/8) (one rounding of the product, plus
         # sqrt(9/8)'s own); F_n by Eq. 92's closed form for rho = 3000, Vp = 3 sqrt 3 (16 u).
