@@ -257,30 +257,22 @@ struct PairGraph {
     }
 };
 
-// The Newton matrix of one lsm solve, A = G_FF + shift I on the free pairs, factored block by
-// block. Pairs couple only through a shared particle, so A is block diagonal over the
-// connected components of the free pairs (two free pairs joined when they share a particle
-// that friction can move): each component is factored and solved on its own, and its result
-// depends on its own entries alone. A component of one pair is a division; up to kDenseMax
-// pairs a dense Cholesky factor (small_cholesky: the same bits with or without
-// -march=native); larger ones a sparse LDL' (SparseLdl) with their own AMD ordering; KLU's pivoted
-// LU where the factor is not safely positive. Within a solve (the same G) the free set changes by a
-// few pairs per Newton step: factor() dissolves only the components that lost a pair or touch a
-// pair that joined, and forms and factors the new components there. A component is defined by the
-// free set alone and its pairs are kept in ascending order, so a kept factor is the one a fresh
-// factorization of the whole matrix would compute, bit for bit. Cholesky factor L (A = L L') of a
-// small dense SPD matrix in place: column-major k x k, the lower triangle read and overwritten.
-// Plain loops in a fixed order (no FMA: the build has -ffp-contract=off), so the bits do not depend
-// on the CPU. Eigen's LLT and triangular solves cost several times more on the 2-3 pair components
-// that are most of a gouge's (their per-call set-up; measured with BM_GougeFrictionSolve). Returns
-// false at a pivot not > 0. Column j is formed left-looking, column p < j at a time, as an update
-// of the contiguous entries i >= j (a SIMD loop): entry (i, j) is still a_ij - l_i0 l_j0 - l_i1
-// l_j1 - ... in ascending p, each product and difference rounded as in a dot product over p, so the
-// factor is the same bits as the entry-by-entry form. Both take the order as a template argument
-// where it is small (kFixedMax), a runtime one above: most of a gouge's dense components hold 2-8
-// pairs, where the loops' bounds and set-up cost more than their arithmetic. The operations and
-// their order are the same for any K (each loop's body is fixed; unrolling and SIMD keep every
-// entry's own sequence), so a factor is the same bits whichever form computes it.
+// Cholesky factor L (A = L L') of a small dense SPD matrix in place: column-major k x k, the
+// lower triangle read and overwritten. Plain loops in a fixed order (no FMA: the build has
+// -ffp-contract=off), so the bits do not depend on the CPU. Eigen's LLT and triangular solves
+// cost several times more on the 2-3 pair components that are most of a gouge's (their
+// per-call set-up; measured with BM_GougeFrictionSolve). Returns false at a pivot not > 0.
+//
+// Column j is formed left-looking, column p < j at a time, as an update of the contiguous
+// entries i >= j (a SIMD loop): entry (i, j) is still a_ij - l_i0 l_j0 - l_i1 l_j1 - ... in
+// ascending p, each product and difference rounded as in a dot product over p, so the factor
+// is the same bits as the entry-by-entry form.
+//
+// The factor and its solve take the order as a template argument where it is small
+// (kFixedMax), a runtime one above: most of a gouge's dense components hold 2-8 pairs, where
+// the loops' bounds and set-up cost more than their arithmetic. The operations and their order
+// are the same for any K (each loop's body is fixed; unrolling and SIMD keep every entry's own
+// sequence), so a factor is the same bits whichever form computes it.
 namespace detail {
 template <std::size_t K>  // K = 0: the order is `runtime`
 inline bool small_cholesky_of(double* a, std::size_t runtime) {
@@ -357,6 +349,20 @@ inline void small_cholesky_solve(const double* l, int k, double* x) {
     detail::with_order(k, [&]<std::size_t K>() { detail::small_cholesky_solve_of<K>(l, uk, x); });
 }
 
+// The Newton matrix of one lsm solve, A = G_FF + shift I on the free pairs, factored block by
+// block. Pairs couple only through a shared particle, so A is block diagonal over the
+// connected components of the free pairs (two free pairs joined when they share a particle
+// that friction can move): each component is factored and solved on its own, and its result
+// depends on its own entries alone. A component of one pair is a division; up to kDenseMax
+// pairs a dense Cholesky factor (small_cholesky: the same bits with or without
+// -march=native); larger ones a sparse LDL' (SparseLdl) with their own AMD ordering; KLU's
+// pivoted LU where the factor is not safely positive.
+//
+// Within a solve (the same G) the free set changes by a few pairs per Newton step: factor()
+// dissolves only the components that lost a pair or touch a pair that joined, and forms and
+// factors the new components there. A component is defined by the free set alone and its
+// pairs are kept in ascending order, so a kept factor is the one a fresh factorization of
+// the whole matrix would compute, bit for bit.
 class BlockSpd {
   public:
     static constexpr int kDenseMax = 48;
