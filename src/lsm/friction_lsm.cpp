@@ -68,6 +68,12 @@ class PhaseTimer {
     double& into_;
     std::chrono::steady_clock::time_point t0_;
 };
+// fn() with its seconds added to `into`.
+template <class Fn>
+decltype(auto) timed(double& into, Fn&& fn) {
+    const PhaseTimer timer(into);
+    return fn();
+}
 
 class LsmFriction final : public FrictionSolver {
   public:
@@ -80,17 +86,13 @@ class LsmFriction final : public FrictionSolver {
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
-        {
-            const PhaseTimer timer(phases_.graph);
-            update_graph(contacts, hs);
-        }
-        {
-            const PhaseTimer timer(phases_.setup);
+        timed(phases_.graph, [&] { update_graph(contacts, hs); });
+        timed(phases_.setup, [&] {
             pair_slips(contacts, hs, w0_, wfree_);
             // G changed: refactor every component, unless the factored matrix did not
             blocks_.begin_solve(g_, graph_same_ ? nullptr : &remap_, factor_same_);
             warm_start(contacts, memory, out);
-        }
+        });
 
         // Table III: the Newton solve of the QP, then the bouncing pairs, until they settle.
         left_bouncing_.assign(n, 0);
@@ -110,12 +112,7 @@ class LsmFriction final : public FrictionSolver {
             if (!ok) ok = projected_gauss_seidel(out.f, cnt);
             if (!newton_converged) all_end_slips(out.f);  // else w_ is up to date
             if (!ok) break;
-            bool bounced = false;
-            {
-                const PhaseTimer timer(phases_.bouncing);
-                bounced = bouncing_pass(hs.h, out);
-            }
-            if (!bounced) break;
+            if (!timed(phases_.bouncing, [&] { return bouncing_pass(hs.h, out); })) break;
             if (outer == params_.max_state_iterations) ok = false;
         }
         if (!ok) {
@@ -699,12 +696,8 @@ class LsmFriction final : public FrictionSolver {
                     moved_.push_back(p);
                 }
                 end_slips_around(moved_, f);
-                bool factored = false;
-                {
-                    const PhaseTimer factor_timer(phases_.later_factor);
-                    factored = factor_on_sets(cnt, &changed_);
-                }
-                if (!factored) break;
+                if (!timed(phases_.later_factor, [&] { return factor_on_sets(cnt, &changed_); }))
+                    break;
                 collect_blocks(rows_);
                 solve_blocks();
                 moved_.clear();
