@@ -39,6 +39,10 @@ if(LSM_PYTHON)
   add_test(NAME output_failures COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_output_failures.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(output_failures PROPERTIES LABELS cli TIMEOUT 900)
+  # Every mutant of tests/mutants.txt still applies to the sources (tools/mutants.sh stops at
+  # the first that does not; the mutation run itself is long and not in CI).
+  add_test(NAME mutants_apply COMMAND ${LSM_PYTHON} ${PROJECT_SOURCE_DIR}/tools/mutants.py --check)
+  set_tests_properties(mutants_apply PROPERTIES LABELS cli TIMEOUT 60)
   add_test(NAME resume COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_resume.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(resume PROPERTIES LABELS cli TIMEOUT 900)

@@ -15,6 +15,7 @@ run), restores the file and records the outcome:
     stillborn  the mutant does not compile (fix the mutant)
 
     tools/mutants.sh [--only ID,ID...] [--jobs N] [--dir DIR] [--list FILE] [--unit-only]
+    tools/mutants.sh --check     # only that every mutant still applies to the sources (seconds)
 
 Long (a rebuild and up to both tiers per mutant): not part of tools/test.sh or CI. --jobs sets
 both the build's and ctest's parallelism (default 1, to leave a core to others). The report is
@@ -48,6 +49,17 @@ def load_mutants(path):
         mutants.append({"id": name, "area": s["area"], "file": s["file"], "find": s["find"],
                         "replace": s["replace"], "equivalent": s.get("equivalent", "")})
     return mutants
+
+
+def applies(m, root):
+    """Why mutant m cannot be applied to the sources under root, or None if it can."""
+    path = os.path.join(root, m["file"])
+    if not os.path.isfile(path):
+        return f"mutant {m['id']}: no file {m['file']}"
+    n = open(path).read().count(m["find"])
+    if n != 1:
+        return f"mutant {m['id']}: the text occurs {n} times in {m['file']} (must be once)"
+    return None
 
 
 def sync_sources(src):
@@ -87,7 +99,10 @@ def tiers(build, jobs, unit_only, log_prefix):
     env = dict(os.environ, OMP_NUM_THREADS="1")
     for label in ["unit"] + ([] if unit_only else ["cli"]):
         log = f"{log_prefix}.{label}.log"
-        rc = run(["ctest", "-L", f"^{label}$", "--stop-on-failure", "-j", str(jobs)], build, log, env)
+        # (not mutants_apply: in the mutated copy it finds the mutant's text gone, and would
+        # kill every mutant that reaches it)
+        rc = run(["ctest", "-L", f"^{label}$", "-E", "^mutants_apply$", "--stop-on-failure", "-j",
+                  str(jobs)], build, log, env)
         if rc != 0:
             return label, failed_tests(log) or ["(see " + log + ")"]
     return None, []
@@ -101,9 +116,19 @@ def main():
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--unit-only", action="store_true")
     ap.add_argument("--skip-baseline", action="store_true")
+    ap.add_argument("--check", action="store_true",
+                    help="only check that every mutant applies to the repository's sources")
     a = ap.parse_args()
 
     mutants = load_mutants(a.list)
+    if a.check:
+        # A mutant whose text the code no longer has stops the whole harness: found here, when
+        # the code changes, not when someone next runs it.
+        problems = [p for p in (applies(m, ROOT) for m in mutants) if p]
+        for p in problems:
+            print(p)
+        print(f"{len(mutants) - len(problems)} of {len(mutants)} mutants apply")
+        return 1 if problems else 0
     if a.only:
         want = set(a.only.split(","))
         unknown = want - {m["id"] for m in mutants}
@@ -116,12 +141,9 @@ def main():
     sync_sources(src)
     # Every mutant must match its file exactly once before anything is built.
     for m in mutants:
-        path = os.path.join(src, m["file"])
-        if not os.path.isfile(path):
-            sys.exit(f"mutant {m['id']}: no file {m['file']}")
-        n = open(path).read().count(m["find"])
-        if n != 1:
-            sys.exit(f"mutant {m['id']}: the text occurs {n} times in {m['file']} (must be once)")
+        problem = applies(m, src)
+        if problem:
+            sys.exit(problem)
     if not os.path.exists(os.path.join(build, "build.ninja")):
         rc = run(["cmake", "-S", src, "-B", build, "-G", "Ninja", "-DCMAKE_BUILD_TYPE=Release",
                   "-DLSM_WERROR=OFF"], a.dir, os.path.join(logs, "configure.log"))
