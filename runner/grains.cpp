@@ -128,6 +128,9 @@ void GrainBodies::kinematics(const State& s, std::vector<GrainKinematics>& out) 
             continue;
         }
         double cross = 0.0, dot = 0.0, ang = 0.0, rr = 0.0;
+        // H = sum r r_ref' (its trace is `dot`, its antisymmetric part `cross`): det H < 0 where
+        // the best orthogonal map from the shape onto the particles is a reflection.
+        double hxx = 0.0, hxz = 0.0, hzx = 0.0, hzz = 0.0;
         for (std::size_t k = b; k < e; ++k) {
             const auto p = static_cast<std::size_t>(member_[k]);
             const double rx = rel_x_[k] - mx, rz = rel_z_[k] - mz;
@@ -135,9 +138,15 @@ void GrainBodies::kinematics(const State& s, std::vector<GrainKinematics>& out) 
             dot += ref_x_[k] * rx + ref_z_[k] * rz;
             ang += rx * (s.vz[p] - K.vz) - rz * (s.vx[p] - K.vx);
             rr += rx * rx + rz * rz;
+            hxx += rx * ref_x_[k];
+            hxz += rx * ref_z_[k];
+            hzx += rz * ref_x_[k];
+            hzz += rz * ref_z_[k];
         }
         K.angle = std::atan2(cross, dot);
         K.omega = rr > 0.0 ? ang / rr : 0.0;
+        // (two particles are a line: det H is 0 but for rounding)
+        K.inverted = e - b >= 3 && hxx * hzz - hxz * hzx < 0.0;
     }
 }
 
@@ -190,7 +199,7 @@ void GrainBodies::particle_fields(const State& s, const GrainProgress& progress,
     omega.assign(s.x.size(), nan);
     for (std::size_t g = 0; g < size(); ++g) {
         if (!rigid(g)) continue;
-        const double rot = GrainBodies::rotation(k[g], progress.turns[g]);
+        const double rot = k[g].inverted ? nan : GrainBodies::rotation(k[g], progress.turns[g]);
         for (auto q = begin_[g]; q < begin_[g + 1]; ++q) {
             const auto p = static_cast<std::size_t>(member_[static_cast<std::size_t>(q)]);
             rotation[p] = rot;
@@ -223,8 +232,11 @@ void GrainRecorder::observe(const Model& m, const State& s, const std::vector<Co
     constexpr double pi = std::numbers::pi;
     for (std::size_t g = 0; g < now_.size(); ++g) {
         const double d = now_[g].angle - prev_angle_[g];
-        if (d > pi) progress.turns[g] -= 1;   // crossed -pi turning clockwise
-        if (d < -pi) progress.turns[g] += 1;  // crossed +pi turning counter-clockwise
+        // An inverted grain's angle jumps from step to step: its turns are not counted.
+        if (!now_[g].inverted) {
+            if (d > pi) progress.turns[g] -= 1;   // crossed -pi turning clockwise
+            if (d < -pi) progress.turns[g] += 1;  // crossed +pi turning counter-clockwise
+        }
         prev_angle_[g] = now_[g].angle;
     }
     progress.motion = progress.motion + bodies_.contact_motion(m, s, contacts, now_, dt);

@@ -75,6 +75,11 @@ struct GrainKinematics {
     double angle = 0.0;         // rotation from the reference shape, least squares, (-pi, pi], rad,
                                 //   counter-clockwise in the (x, z) plane; 0 for a single
     double omega = 0.0;  // angular velocity sum r x v / sum |r|^2 about the centre, rad per time
+    // The particles are in mirror order against the built shape (three or more particles, one
+    // passed through the others: the bonds are linear springs). No rotation maps the shape onto
+    // them, so `angle` has no meaning (the least-squares fit is ill-conditioned); omega, fitted
+    // without the shape, still has.
+    bool inverted = false;
 };
 
 // The grains of a Model as bodies: their particles and reference shapes.

@@ -334,14 +334,20 @@ nlohmann::json grains_section(const Simulation& sim, const RunProgress& prog,
     std::vector<GrainKinematics> k;
     bodies.kinematics(sim.state(), k);
     double sum_abs = 0.0, max_abs = 0.0, omega_sq = 0.0;
+    std::int64_t inverted = 0;
     for (std::size_t g = 0; g < k.size(); ++g) {
         if (!bodies.rigid(g)) continue;
+        omega_sq += k[g].omega * k[g].omega;
+        if (k[g].inverted) {  // no rotation to report (GrainKinematics::inverted)
+            ++inverted;
+            continue;
+        }
         const double rot = std::abs(GrainBodies::rotation(k[g], prog.grains.turns[g]));
         sum_abs += rot;
         max_abs = std::max(max_abs, rot);
-        omega_sq += k[g].omega * k[g].omega;
     }
     const auto n_rigid = static_cast<double>(bodies.rigid_count());
+    const auto n_rotating = static_cast<double>(bodies.rigid_count() - inverted);
     const Ledger& L = sim.state().ledger;
     const ContactMotion& run = prog.grains.motion;
     ContactMotion in_events;
@@ -359,7 +365,8 @@ nlohmann::json grains_section(const Simulation& sim, const RunProgress& prog,
     };
     return {{"count", bodies.rigid_count()},
             {"singles", static_cast<std::int64_t>(bodies.size()) - bodies.rigid_count()},
-            {"mean_abs_rotation", n_rigid > 0 ? sum_abs / n_rigid : 0.0},
+            {"inverted", inverted},
+            {"mean_abs_rotation", n_rotating > 0 ? sum_abs / n_rotating : 0.0},
             {"max_abs_rotation", max_abs},
             {"angular_velocity_rms", n_rigid > 0 ? std::sqrt(omega_sq / n_rigid) : 0.0},
             {"rolling_share", null_if_nonfinite(rolling_share(run))},  // = contacts.rolling_share

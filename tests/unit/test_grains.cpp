@@ -100,6 +100,40 @@ TEST(Grains, RigidGrainMovedAndSpunReportsItsCentreAngleAndAngularVelocity) {
     }
 }
 
+// A triangle whose third particle passed through the edge of the other two (its linear bonds
+// allow it; seen at mu 1.7, docs/VALIDATION.md, E5): its particles are the mirror image of the
+// built shape, which no rotation reproduces. Flagged at every orientation of the mirror image,
+// never for a turned triangle; its snapshot rotation is NaN (meaningless), its omega kept.
+TEST(Grains, TriangleInsideOutIsFlaggedInvertedAndHasNoRotation) {
+    const double h = std::sqrt(3.0) / 2.0;
+    const std::vector<double> X = {0.0, 1.0, 0.5}, Z = {0.0, 0.0, h};
+    const Model m = grains_model({0, 0, 0}, 0.0);
+    const GrainBodies bodies(m, state_of(X, Z));
+    ASSERT_EQ(bodies.rigid_count(), 1);
+    for (double theta = -3.1; theta < 3.2; theta += 0.2) {
+        const double c = std::cos(theta), sn = std::sin(theta);
+        State turned = state_of(X, Z), mirrored = state_of(X, Z);
+        for (std::size_t p = 0; p < 3; ++p) {
+            turned.x[p] = c * X[p] - sn * Z[p];
+            turned.z[p] = sn * X[p] + c * Z[p];
+            mirrored.x[p] = c * X[p] + sn * Z[p];  // the turn of the shape reflected in z
+            mirrored.z[p] = sn * X[p] - c * Z[p];
+        }
+        std::vector<GrainKinematics> k;
+        bodies.kinematics(turned, k);
+        EXPECT_FALSE(k[0].inverted) << theta;
+        EXPECT_NEAR(k[0].angle, theta, 1e-13) << theta;
+        bodies.kinematics(mirrored, k);
+        EXPECT_TRUE(k[0].inverted) << theta;
+        GrainProgress progress;
+        progress.turns = {0};
+        std::vector<double> rot, om;
+        bodies.particle_fields(mirrored, progress, rot, om);
+        EXPECT_TRUE(std::isnan(rot[0])) << theta;
+        EXPECT_EQ(om[0], 0.0) << theta;  // at rest: omega is still defined
+    }
+}
+
 TEST(Grains, OneParticleGrainHasNoRotation) {
     const Model m = grains_model({0}, 0.0);
     const GrainBodies bodies(m, state_of({1.0}, {2.0}));
