@@ -12,12 +12,6 @@ namespace lsm {
 
 namespace {
 
-// Eq. 6 for every bond once, branch-free so the loop vectorises, run by run of the lattice
-// order (workspace.hpp): the particles of a run's bonds are consecutive, so x[i], x[j] are
-// contiguous loads. Force on the bond's first particle along e_r = (x_i - x_j)/r, its length,
-// its energy (Eq. 1 without V0), each at the bond's position. With kBreakTest it also counts
-// bonds past their break threshold, so that the break test (Eq. 2) is skipped in the steps
-// where none is.
 // One run of bond_pass (below): its bonds' particles are consecutive.
 template <bool kBreakTest>
 std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const double* x,
@@ -47,6 +41,12 @@ std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const do
     return run_over;
 }
 
+// Eq. 6 for every bond once, branch-free so the loop vectorises, run by run of the lattice
+// order (workspace.hpp): the particles of a run's bonds are consecutive, so x[i], x[j] are
+// contiguous loads. Force on the bond's first particle along e_r = (x_i - x_j)/r, its length,
+// its energy (Eq. 1 without V0), each at the bond's position. With kBreakTest it also counts
+// bonds past their break threshold, so that the break test (Eq. 2) is skipped in the steps
+// where none is.
 template <bool kBreakTest>
 std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const BondLaw bond{m.k, m.r0};
