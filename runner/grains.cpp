@@ -216,7 +216,11 @@ void GrainRecorder::start(const State& s, GrainProgress& progress) {
                           std::to_string(bodies_.size()));
     bodies_.kinematics(s, now_);
     prev_angle_.resize(now_.size());
-    for (std::size_t g = 0; g < now_.size(); ++g) prev_angle_[g] = now_[g].angle;
+    prev_inverted_.resize(now_.size());
+    for (std::size_t g = 0; g < now_.size(); ++g) {
+        prev_angle_[g] = now_[g].angle;
+        prev_inverted_[g] = now_[g].inverted;
+    }
 }
 
 void GrainRecorder::after_step(const Simulation& sim, GrainProgress& progress) {
@@ -232,12 +236,14 @@ void GrainRecorder::observe(const Model& m, const State& s, const std::vector<Co
     constexpr double pi = std::numbers::pi;
     for (std::size_t g = 0; g < now_.size(); ++g) {
         const double d = now_[g].angle - prev_angle_[g];
-        // An inverted grain's angle jumps from step to step: its turns are not counted.
-        if (!now_[g].inverted) {
+        // An inverted grain's angle jumps from step to step: no turn is counted into the mirror
+        // image, inside it, or on the way back out (from its meaningless last angle).
+        if (!now_[g].inverted && !prev_inverted_[g]) {
             if (d > pi) progress.turns[g] -= 1;   // crossed -pi turning clockwise
             if (d < -pi) progress.turns[g] += 1;  // crossed +pi turning counter-clockwise
         }
         prev_angle_[g] = now_[g].angle;
+        prev_inverted_[g] = now_[g].inverted;
     }
     progress.motion = progress.motion + bodies_.contact_motion(m, s, contacts, now_, dt);
 }

@@ -138,6 +138,7 @@ class GrainRecorder {
     GrainBodies bodies_;
     std::vector<GrainKinematics> now_;
     std::vector<double> prev_angle_;
+    std::vector<std::uint8_t> prev_inverted_;  // the last State's GrainKinematics::inverted
     double seconds_ = 0.0;
 };
 

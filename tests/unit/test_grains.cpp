@@ -134,6 +134,47 @@ TEST(Grains, TriangleInsideOutIsFlaggedInvertedAndHasNoRotation) {
     }
 }
 
+// The same triangle observed turned to -3.0 rad, then inside out, then turned to -3.0 rad
+// again. The inside-out fit's angle is meaningless, so neither the step into the mirror image
+// nor the step back out of it may count a whole turn: the grain ends where it started, with no
+// turn. (Without the step back out, the jump from the mirror image's angle to -3.0 rad, below
+// -pi for most orientations, was counted as a turn: 2 pi of rotation that never happened.)
+TEST(Grains, TriangleTurningBackFromInsideOutCountsNoTurn) {
+    const double h = std::sqrt(3.0) / 2.0, theta0 = -3.0;
+    const std::vector<double> X = {0.0, 1.0, 0.5}, Z = {0.0, 0.0, h};
+    const Model m = grains_model({0, 0, 0}, 0.0);
+    const State ref = state_of(X, Z);
+    const auto placed = [&](double theta, double mirror) {  // mirror -1: reflected in z first
+        State s = state_of(X, Z);
+        const double c = std::cos(theta), sn = std::sin(theta);
+        for (std::size_t p = 0; p < 3; ++p) {
+            s.x[p] = c * X[p] - sn * mirror * Z[p];
+            s.z[p] = sn * X[p] + c * mirror * Z[p];
+        }
+        return s;
+    };
+    const std::vector<Contact> none;
+    int jumps_past_pi = 0;  // orientations whose way back would cross the wrap without the fix
+    for (double phi = -3.1; phi < 3.2; phi += 0.2) {
+        GrainRecorder recorder(m, ref);
+        GrainProgress progress;
+        State s0 = placed(theta0, 1.0);
+        recorder.start(s0, progress);
+        const State inside_out = placed(phi, -1.0);
+        std::vector<GrainKinematics> k;
+        recorder.bodies().kinematics(inside_out, k);
+        ASSERT_TRUE(k[0].inverted) << phi;
+        if (theta0 - k[0].angle < -std::numbers::pi) ++jumps_past_pi;
+        recorder.observe(m, inside_out, none, 1.0, progress);
+        recorder.observe(m, placed(theta0, 1.0), none, 1.0, progress);
+        EXPECT_EQ(progress.turns[0], 0) << phi;
+        recorder.bodies().kinematics(placed(theta0, 1.0), k);
+        // the angle's rounding, as in TriangleInsideOutIsFlaggedInvertedAndHasNoRotation
+        EXPECT_NEAR(GrainBodies::rotation(k[0], progress.turns[0]), theta0, 1e-13) << phi;
+    }
+    EXPECT_GT(jumps_past_pi, 0);  // the case the test is about did occur
+}
+
 TEST(Grains, OneParticleGrainHasNoRotation) {
     const Model m = grains_model({0}, 0.0);
     const GrainBodies bodies(m, state_of({1.0}, {2.0}));
