@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""Tests of analysis/compare_summaries.py, analysis/report.py and analysis/lsmio.py.
+"""Tests of analysis/compare_summaries.py, analysis/report.py, analysis/lsmio.py and the other
+analysis scripts.
 
     /usr/bin/python3 tests/analysis/test_analysis.py      (from any working directory)
 
@@ -774,6 +775,141 @@ class StiffnessSweep(unittest.TestCase):
         rigid = stiffness_sweep.case_row(self.summary(None), (t, mu))
         self.assertEqual(rigid["K_mpa_per_r0"], "rigid")
         self.assertAlmostEqual(rigid["k_eff_mpa_per_r0"], kb, places=9)
+
+
+class FaultHeat(unittest.TestCase):
+    """analysis/fault_heat.py on a synthetic run: one upper particle resting on two lower ones
+    (a triangle of the lattice, pairs at +-60 degrees) sliding at u with vertical speed vz, and
+    optionally a stuck pair elsewhere (static, at rest); every figure is then a closed form
+    (tolerance: rounding)."""
+
+    H = math.sqrt(3.0) / 2.0
+    MU, NX, PLATE_NORMAL = 0.5, 4, 0.3
+
+    def run_dir(self, u, vz, limits=(0.02, 0.05), stuck=False, times=(10.0, 11.0, 12.0),
+                lower_first=False):
+        import h5py
+        d = tempfile.mkdtemp(prefix="lsm-fault-heat-")
+        self.addCleanup(shutil.rmtree, d, True)
+        s = summary()
+        s["model"].update({"mu": self.MU, "nx": self.NX})
+        write_json(os.path.join(d, "summary.json"), s)
+        cols = timeseries()
+        cols["plate_normal"] = np.full(len(cols["t"]), self.PLATE_NORMAL)
+        write_csv(os.path.join(d, "timeseries.csv"), cols)
+        os.mkdir(os.path.join(d, "snapshots"))
+        # particles: 0 upper, 1 and 2 below it; 3 upper and 4 lower, touching and at rest
+        P = np.array([[0.5, self.H, 0], [0, 0, 0], [1, 0, 0], [5.5, self.H, 0], [5.5, 0.0, 0]])
+        V = np.zeros((5, 3))
+        V[0, 0], V[0, 1] = u, vz
+        cells = np.array([[1, 0] if lower_first else [0, 1], [0, 2], [3, 4]][:3 if stuck else 2],
+                         dtype=np.int32)  # lower_first: a pair that names its lower particle first
+        lim = np.array([limits[0], limits[1], 0.04][:len(cells)])
+        e = (P[cells[:, 0], :2] - P[cells[:, 1], :2])
+        e /= np.hypot(e[:, 0], e[:, 1])[:, None]
+        w = (V[cells[:, 0], 0] - V[cells[:, 1], 0]) * -e[:, 1] + \
+            (V[cells[:, 0], 1] - V[cells[:, 1], 1]) * e[:, 0]
+        F = -lim * np.sign(w)  # Coulomb: the dynamic value against the slip
+        F[2:] = 0.01  # the stuck pair: any value within its limit, no slip
+        grids = ""
+        for k, t in enumerate(times):
+            name = f"snap_{k:09d}"
+            with h5py.File(os.path.join(d, "snapshots", name + ".h5"), "w") as h:
+                h["positions"], h["velocity"], h["contact_cells"] = P, V, cells
+                h["contact_friction_force"], h["contact_friction_limit"] = F, lim
+                h["contact_state"] = np.array([0, 0, 1][:len(cells)], dtype=np.uint8)
+            grids += (f'<Grid Name="{name}"><Time Value="{t}"/><Geometry><DataItem>'
+                      f'snapshots/{name}.h5:/positions</DataItem></Geometry></Grid>\n')
+        with open(os.path.join(d, "snapshots.xdmf"), "w") as f:
+            f.write(f"<Xdmf><Domain>{grids}</Domain></Xdmf>\n")
+        return d, w
+
+    def figures(self, d):
+        import fault_heat
+        out = os.path.join(d, "figures.json")
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.assertEqual(fault_heat.main([d, "--snapshots", "--json", out]), 0)
+        with open(out) as f:
+            return json.load(f)[d]
+
+    def test_rigid_sliding_is_the_geometric_factor_alone(self):
+        u = 1e-3
+        d, _ = self.run_dir(u, 0.0)
+        f = self.figures(d)["snapshots"]
+        L = 0.02 + 0.05
+        # each pair slips u |t_x| = u sqrt(3)/2; theory counts mu N u, N = nx * plate normal
+        geometric = L * self.H / (self.MU * self.NX * self.PLATE_NORMAL)
+        self.assertAlmostEqual(f["geometric"], geometric, delta=1e-12)
+        self.assertAlmostEqual(f["heat_per_slip"], geometric, delta=1e-12)
+        for key, value in (("local", 1.0), ("local_x_part", 1.0), ("local_z_part", 0.0),
+                           ("backward_heat_share", 0.0), ("heat_over_sliding_load_slip", 1.0)):
+            self.assertAlmostEqual(f[key], value, delta=1e-12, msg=key)
+        self.assertEqual(f["slipping_snapshots"], 3)
+        self.assertEqual(f["sliding_fraction"], 1.0)
+        # the synthetic time series' faces slip at 2V (its fault_slip column)
+        V = summary()["model"]["plate_speed"]
+        self.assertAlmostEqual(f["pair_slip_over_fault_slip"], u / (2 * V), delta=1e-9)
+
+    def test_a_stuck_pair_makes_the_sliding_ones_slip_faster_than_the_mean(self):
+        u = 1e-3
+        d, _ = self.run_dir(u, 0.0, stuck=True)
+        f = self.figures(d)["snapshots"]
+        # The fault's slip rate is the mean over the touching pairs: 2u/3 with the stuck one.
+        # The sliding pairs slip at u: 3/2 of their share of the rigid slip, all of it in x.
+        L = 0.02 + 0.05
+        self.assertAlmostEqual(f["geometric"], L * self.H / (self.MU * self.NX * self.PLATE_NORMAL),
+                               delta=1e-12)
+        self.assertAlmostEqual(f["local"], 1.5, delta=1e-12)
+        self.assertAlmostEqual(f["local_x_part"], 1.5, delta=1e-12)
+        self.assertAlmostEqual(f["local_z_part"], 0.0, delta=1e-12)
+        self.assertAlmostEqual(f["sliding_fraction"], 2 / 3, delta=1e-15)
+
+    def test_vertical_motion_adds_slip_at_the_more_loaded_pair(self):
+        u, vz, (l1, l2) = 1e-3, 4e-4, (0.02, 0.05)
+        d, w = self.run_dir(u, vz, (l1, l2), lower_first=True)
+        f = self.figures(d)["snapshots"]
+        # |w| = u sqrt(3)/2 -+ vz/2 at the pairs to the lower left and lower right
+        self.assertAlmostEqual(abs(w[0]), u * self.H - 0.5 * vz, delta=1e-18)
+        extra = 0.5 * vz * (l2 - l1) / ((l1 + l2) * u * self.H)
+        self.assertAlmostEqual(f["local"], 1.0 + extra, delta=1e-12)
+        self.assertAlmostEqual(f["local_x_part"], 1.0, delta=1e-12)
+        self.assertAlmostEqual(f["local_z_part"], extra, delta=1e-12)
+        self.assertAlmostEqual(f["heat_per_slip"], f["geometric"] * f["local"], delta=1e-12)
+
+    def test_a_pair_slipping_back_is_counted(self):
+        u, vz, (l1, l2) = 1e-3, 4e-3, (0.02, 0.05)  # vz/2 > u sqrt(3)/2: pair 1 slips back
+        d, w = self.run_dir(u, vz, (l1, l2), lower_first=True)
+        f = self.figures(d)["snapshots"]
+        back = l1 * abs(w[0]) / (l1 * abs(w[0]) + l2 * abs(w[1]))
+        self.assertAlmostEqual(f["backward_heat_share"], back, delta=1e-12)
+        self.assertAlmostEqual(f["local_x_part"] + f["local_z_part"],
+                               f["local"] * (1.0 - 2.0 * back), delta=1e-12)
+
+    def test_window_figures_from_the_time_series(self):
+        d, _ = self.run_dir(1e-3, 0.0)
+        f = self.figures(d)["window"]
+        cols, s = timeseries(), summary()
+        t = cols["t"]
+        i0, i1 = np.searchsorted(t, 1100.0), np.searchsorted(t, 3900.0)
+        N = self.NX * self.PLATE_NORMAL
+        slip = cols["fault_slip"][i1] - cols["fault_slip"][i0]
+        self.assertAlmostEqual(f["slip_over_2VT"], 1.0, delta=1e-12)  # fault_slip = 2 V t
+        self.assertAlmostEqual(f["heat_per_slip"],
+                               (cols["E_h"][i1] - cols["E_h"][i0]) / (self.MU * N * slip),
+                               delta=1e-12)
+        ev = [e for e in s["events"]["list"] if 1100.0 <= e["t_start"] <= 3900.0]
+        self.assertEqual(f["events"], len(ev))
+        self.assertAlmostEqual(f["event_slip_share"], sum(e["slip"] for e in ev) / slip,
+                               delta=1e-12)
+
+    def test_missing_snapshots_is_an_error(self):
+        import fault_heat
+        d, _ = self.run_dir(1e-3, 0.0)
+        os.remove(os.path.join(d, "snapshots.xdmf"))
+        err = io.StringIO()
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            self.assertEqual(fault_heat.main([d, "--snapshots"]), 2)
+        self.assertIn("snapshots.xdmf", err.getvalue())
 
 
 if __name__ == "__main__":

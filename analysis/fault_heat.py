@@ -1,0 +1,224 @@
+#!/usr/bin/python3
+"""Where a flat fault's heat above theory comes from (docs/VALIDATION.md, E2 and E7).
+
+    /usr/bin/python3 analysis/fault_heat.py RUN_DIR [RUN_DIR ...] [--snapshots] [--json FILE]
+
+mu_h / mu (Eq. 97) is E_h / E_th over whole cycles. E_th = integral of mu N 2V dt counts the
+friction of the macroscopic normal force N (the plates') over the rigid relative motion of the
+blocks; E_h is what the touching pairs make, sum over pairs of mu N_p |w_p| dt for the sliding
+ones (w_p the slip along the pair's tangent). The two differ by
+
+  * the fault slip against 2V T (elastic strain left over; 1 over whole cycles),
+  * the heat per unit of fault slip, E_h / (mu N slip), which the time series splits into the
+    events and the time between them (the event catalogue of summary.json).
+
+With --snapshots (snapshots at short intervals through an event, e.g. a resumed run with
+--set output.snapshot_interval=1), each snapshot's pairs split the heat per unit of slip
+further, over the snapshots where the fault slips (slip rate above --threshold, 5 % by
+default, of its peak):
+
+  geometric   sum mu N_p |u t_x,p| / (mu N u): the pairs' load against the plates', along the
+              rigid-block slip u t_x,p of each pair (u: the mean x slip rate of the touching
+              pairs, upper particle minus lower);
+  local       sum mu N_p |w_p| / sum mu N_p |u t_x,p|: the pairs' own slip against the rigid
+              one, and that split into the part of w_p from the particles' x velocities and
+              the part from their z velocities (particles moving up and down as they pass each
+              other), with the heat of pairs slipping against the fault's sense;
+
+both over the sliding pairs (state not static), whose friction power -F_p w_p is mu N_p |w_p|.
+The split describes the fault where the touching pairs slip as its faces do:
+pair_slip_over_fault_slip compares the pairs' mean slip over all the snapshots with the time
+series' fault slip over the same time (it needs snapshots at the time series' resolution or
+finer; far from 1, e.g. where the faces part during a rupture, the split does not apply).
+Prints one block per run; --json writes the figures. numpy and h5py from Debian.
+"""
+import argparse
+import json
+import os
+import re
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
+
+STATIC = 1  # PairState::static_ in the snapshots' contact_state
+
+
+def window_figures(summary, ts):
+    """E_h / E_th split over the mu_h window (time series and event catalogue)."""
+    model, heat = summary["model"], summary["heat"]
+    if "mu_h_window" not in heat:
+        raise lsmio.LsmIOError("summary.json: no mu_h window (fewer than two slip events)")
+    mu, V, nx = model["mu"], model["plate_speed"], model["nx"]
+    w0, w1 = heat["mu_h_window"]
+    t = ts["t"]
+    i0, i1 = int(np.searchsorted(t, w0)), int(np.searchsorted(t, w1))
+    i1 = min(i1, len(t) - 1)
+    if i1 <= i0:
+        raise lsmio.LsmIOError("time series: the mu_h window holds no samples")
+    d = lambda c: ts[c][i1] - ts[c][i0]  # noqa: E731
+    T = t[i1] - t[i0]
+    N = nx * float(np.mean(ts["plate_normal"][i0:i1 + 1]))
+    slip, E_h, E_th = d("fault_slip"), d("E_h"), d("E_th")
+    events = [e for e in summary["events"]["list"] if w0 <= e["t_start"] <= w1]
+    heat_ev = sum(e["heat"] for e in events)
+    slip_ev = sum(e["slip"] for e in events)
+    # The fault slip's path within the events against its net (back-slip of the faces' mean).
+    path = net = 0.0
+    for e in events:
+        a, b = int(np.searchsorted(t, e["t_start"])), int(np.searchsorted(t, e["t_end"]))
+        steps = np.diff(ts["fault_slip"][a:b + 1])
+        path += float(np.abs(steps).sum())
+        net += float(steps.sum())
+    between = slip - slip_ev
+    return {
+        "mu": mu,
+        "window": [w0, w1],
+        "mu_h_over_mu": heat["mu_h"] / mu,
+        "E_h_over_E_th": E_h / E_th,
+        "slip_over_2VT": slip / (2.0 * V * T),
+        "heat_per_slip": E_h / (mu * N * slip),
+        "events": len(events),
+        "event_heat_share": heat_ev / E_h,
+        "event_slip_share": slip_ev / slip,
+        "event_heat_per_slip": heat_ev / (mu * N * slip_ev) if slip_ev > 0 else None,
+        "between_heat_per_slip": (E_h - heat_ev) / (mu * N * between) if between > 0 else None,
+        "event_face_path_over_net": path / net if net > 0 else None,
+    }
+
+
+def snapshot_grids(outdir):
+    """(time, file) of each snapshot, from snapshots.xdmf."""
+    path = os.path.join(outdir, "snapshots.xdmf")
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read()
+    except OSError as e:
+        raise lsmio.LsmIOError(f"{path}: cannot read: {e}") from None
+    grids = re.findall(r'<Time Value="([^"]+)"/>.*?>([^<>]+\.h5):/positions<', text, re.S)
+    if not grids:
+        raise lsmio.LsmIOError(f"{path}: no snapshots")
+    return [(float(t), os.path.join(outdir, f)) for t, f in grids]
+
+
+def snapshot_figures(summary, ts, outdir, threshold=0.05):
+    """The heat per unit of slip split over the snapshots where the fault slips."""
+    import h5py
+
+    model = summary["model"]
+    mu, nx = model["mu"], model["nx"]
+    rows, empty = [], 0
+    for t, path in snapshot_grids(outdir):
+        with h5py.File(path, "r") as h:
+            cells = h["contact_cells"][()]
+            if len(cells) == 0:
+                empty += 1
+                rows.append((t, np.nan) + (0.0,) * 7)
+                continue
+            P, V = h["positions"][()], h["velocity"][()]
+            F, limit = h["contact_friction_force"][()], h["contact_friction_limit"][()]
+            state = h["contact_state"][()]
+        i, j = cells[:, 0], cells[:, 1]
+        dx = P[i, 0] - P[j, 0]  # (snapshots leave out the pairs across the periodic boundary)
+        dz = P[i, 1] - P[j, 1]  # positions are (x, z, 0)
+        r = np.hypot(dx, dz)
+        tx, tz = -dz / r, dx / r  # Contact's tangent: t = (-e_z, e_x)
+        dvx, dvz = V[i, 0] - V[j, 0], V[i, 1] - V[j, 1]
+        w = dvx * tx + dvz * tz
+        up = np.where(dz > 0.0, 1.0, -1.0)  # +1 where i is the upper particle
+        u = float(np.mean(up * dvx))  # the fault's slip rate over the touching pairs
+        sense = np.sign(up * u * tx)  # the sign of each pair's rigid-block slip
+        load = limit  # mu N_p: the snapshots' friction limit, m a_dyn
+        sl = state != STATIC
+        rows.append((
+            t, u,
+            float(np.sum(-F * w)),  # friction power (heat rate)
+            float(np.sum((load * np.abs(u * tx))[sl])),  # sum mu N_p |rigid slip|, sliding
+            float(np.sum((load * np.abs(w))[sl])),  # sum mu N_p |w|, sliding
+            float(np.sum((load * dvx * tx * sense)[sl])),  # ... its x-velocity part, signed
+            float(np.sum((load * dvz * tz * sense)[sl])),  # ... its z-velocity part, signed
+            float(np.sum((load * np.abs(w))[sl & (w * sense < 0.0)])),  # slipping backwards
+            float(np.mean(sl)),
+        ))
+    a = np.array(rows)
+    if len(a) < 2:
+        raise lsmio.LsmIOError(f"{outdir}: fewer than two snapshots")
+    dt = np.diff(a[:, 0])
+    weight = np.append(dt, dt[-1])  # each snapshot stands for the time to the next
+    u = a[:, 1]
+    peak = np.nanmax(u) if np.any(np.isfinite(u)) else 0.0
+    if not peak > 0.0:
+        raise lsmio.LsmIOError(f"{outdir}: the fault does not slip in these snapshots")
+    sel = np.isfinite(u) & (u > threshold * peak)
+    k = np.searchsorted(ts["t"], a[sel, 0]).clip(0, len(ts["t"]) - 1)
+    N = nx * ts["plate_normal"][k]
+    integral = lambda c: float(np.sum(a[sel, c] * weight[sel]))  # noqa: E731
+    theory = float(np.sum(mu * N * u[sel] * weight[sel]))
+    rigid, local = integral(3), integral(4)
+    # The pairs' mean slip against the faces' (the time series' fault_slip) over the
+    # snapshots: the split above holds where the touching pairs slip as the faces do.
+    t_end = a[-1, 0] + weight[-1]
+    face = float(np.interp(t_end, ts["t"], ts["fault_slip"]) -
+                 np.interp(a[0, 0], ts["t"], ts["fault_slip"]))
+    pairs = float(np.sum(np.nan_to_num(u) * weight))
+    return {
+        "snapshots": len(a),
+        "snapshots_without_contacts": empty,
+        "slipping_snapshots": int(sel.sum()),
+        "slipping_from_to": [float(a[sel, 0].min()), float(a[sel, 0].max())],
+        "heat_per_slip": integral(2) / theory,
+        "geometric": rigid / theory,
+        "local": local / rigid,
+        "local_x_part": integral(5) / rigid,
+        "local_z_part": integral(6) / rigid,
+        "backward_heat_share": integral(7) / local,
+        "heat_over_sliding_load_slip": integral(2) / local,
+        "sliding_fraction": float(np.mean(a[sel, 8])),
+        "pair_slip_over_fault_slip": pairs / face if face != 0.0 else None,
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", nargs="+", help="lsm-runner output directories of flat-fault runs")
+    ap.add_argument("--snapshots", action="store_true",
+                    help="split the heat per unit of slip further from the runs' snapshots")
+    ap.add_argument("--threshold", type=float, default=0.05,
+                    help="with --snapshots: the snapshots counted are those whose fault slip "
+                         "rate exceeds this fraction of its peak (default 0.05)")
+    ap.add_argument("--json", help="write the figures of every run to this file")
+    a = ap.parse_args(argv)
+    table = {}
+    try:
+        for run in a.runs:
+            summary = lsmio.load_summary(run)
+            ts = lsmio.load_timeseries(run, require=("t", "E_h", "E_th", "fault_slip",
+                                                     "plate_normal"))
+            fig = {"window": None, "snapshots": None}
+            try:
+                fig["window"] = window_figures(summary, ts)
+            except lsmio.LsmIOError as e:
+                print(f"{run}: {e}", file=sys.stderr)
+            if a.snapshots:
+                fig["snapshots"] = snapshot_figures(summary, ts, run, a.threshold)
+            table[run] = fig
+            print(f"{run}:")
+            for part, figures in fig.items():
+                if figures is None:
+                    continue
+                for key, value in figures.items():
+                    shown = f"{value:.4f}" if isinstance(value, float) else value
+                    print(f"  {part}.{key}: {shown}")
+    except lsmio.LsmIOError as e:
+        print(f"fault_heat.py: {e}", file=sys.stderr)
+        return 2
+    if a.json:
+        with open(a.json, "w", encoding="utf-8") as f:
+            json.dump(table, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
