@@ -13,23 +13,22 @@ ones (w_p the slip along the pair's tangent). The two differ by
     events and the time between them (the event catalogue of summary.json).
 
 With --snapshots (snapshots at short intervals through an event, e.g. a resumed run with
---set output.snapshot_interval=1), each snapshot's pairs split the heat per unit of slip
-further, over the snapshots where the fault slips (slip rate above --threshold, 5 % by
-default, of its peak):
+--set output.snapshot_interval=1; the time series at least as fine, output.sample_interval),
+each snapshot's pairs split the heat per unit of slip further, over the snapshots where the
+fault slips (its slip rate above --threshold, 5 % by default, of its peak). The fault's slip
+rate u at a snapshot is the time series' fault slip over the gap to the next one:
 
-  geometric   sum mu N_p |u t_x,p| / (mu N u): the pairs' load against the plates', along the
-              rigid-block slip u t_x,p of each pair (u: the mean x slip rate of the touching
-              pairs, upper particle minus lower);
-  local       sum mu N_p |w_p| / sum mu N_p |u t_x,p|: the pairs' own slip against the rigid
-              one, and that split into the part of w_p from the particles' x velocities and
-              the part from their z velocities (particles moving up and down as they pass each
+  geometric   sum mu N_p |u t_x,p| / (mu N u): the sliding pairs' load against the plates',
+              along the rigid-block slip u t_x,p of each pair;
+  local       sum mu N_p |w_p| / sum mu N_p |u t_x,p|: the sliding pairs' own slip against
+              the rigid one, and that split into the part of w_p from the particles' x
+              velocities (above 1 where the slip is concentrated on the sliding pairs) and the
+              part from their z velocities (particles moving up and down as they pass each
               other), with the heat of pairs slipping against the fault's sense;
 
-both over the sliding pairs (state not static), whose friction power -F_p w_p is mu N_p |w_p|.
-The split describes the fault where the touching pairs slip as its faces do:
-pair_slip_over_fault_slip compares the pairs' mean slip over all the snapshots with the time
-series' fault slip over the same time (it needs snapshots at the time series' resolution or
-finer; far from 1, e.g. where the faces part during a rupture, the split does not apply).
+both over the sliding pairs (state not static), whose friction power -F_p w_p is mu N_p |w_p|;
+a snapshot without touching pairs (the faces apart) counts its slip and no heat.
+pair_slip_over_fault_slip compares the touching pairs' mean slip with the faces'.
 Prints one block per run; --json writes the figures. numpy and h5py from Debian.
 """
 import argparse
@@ -109,13 +108,22 @@ def snapshot_figures(summary, ts, outdir, threshold=0.05):
 
     model = summary["model"]
     mu, nx = model["mu"], model["nx"]
-    rows, empty = [], 0
-    for t, path in snapshot_grids(outdir):
+    grids = snapshot_grids(outdir)
+    if len(grids) < 2:
+        raise lsmio.LsmIOError(f"{outdir}: fewer than two snapshots")
+    times = np.array([t for t, _ in grids])
+    weight = np.append(np.diff(times), times[-1] - times[-2])  # each stands for the next gap
+    # The faces' slip rate at each snapshot: the time series' fault slip over the gap to the
+    # next one (so that u_face x gap adds up to the fault's slip over the snapshots).
+    fault_slip = lambda t: np.interp(t, ts["t"], ts["fault_slip"])  # noqa: E731
+    u_face = (fault_slip(times + weight) - fault_slip(times)) / weight
+    rows, touching = [], []
+    for (t, path), u in zip(grids, u_face):
         with h5py.File(path, "r") as h:
             cells = h["contact_cells"][()]
-            if len(cells) == 0:
-                empty += 1
-                rows.append((t, np.nan) + (0.0,) * 7)
+            touching.append(len(cells) > 0)
+            if len(cells) == 0:  # the faces apart: slip, no heat
+                rows.append((0.0,) * 8)
                 continue
             P, V = h["positions"][()], h["velocity"][()]
             F, limit = h["contact_friction_force"][()], h["contact_friction_limit"][()]
@@ -128,12 +136,11 @@ def snapshot_figures(summary, ts, outdir, threshold=0.05):
         dvx, dvz = V[i, 0] - V[j, 0], V[i, 1] - V[j, 1]
         w = dvx * tx + dvz * tz
         up = np.where(dz > 0.0, 1.0, -1.0)  # +1 where i is the upper particle
-        u = float(np.mean(up * dvx))  # the fault's slip rate over the touching pairs
         sense = np.sign(up * u * tx)  # the sign of each pair's rigid-block slip
         load = limit  # mu N_p: the snapshots' friction limit, m a_dyn
         sl = state != STATIC
         rows.append((
-            t, u,
+            float(np.mean(up * dvx)),  # the touching pairs' mean slip rate
             float(np.sum(-F * w)),  # friction power (heat rate)
             float(np.sum((load * np.abs(u * tx))[sl])),  # sum mu N_p |rigid slip|, sliding
             float(np.sum((load * np.abs(w))[sl])),  # sum mu N_p |w|, sliding
@@ -143,40 +150,33 @@ def snapshot_figures(summary, ts, outdir, threshold=0.05):
             float(np.mean(sl)),
         ))
     a = np.array(rows)
-    if len(a) < 2:
-        raise lsmio.LsmIOError(f"{outdir}: fewer than two snapshots")
-    dt = np.diff(a[:, 0])
-    weight = np.append(dt, dt[-1])  # each snapshot stands for the time to the next
-    u = a[:, 1]
-    peak = np.nanmax(u) if np.any(np.isfinite(u)) else 0.0
+    peak = float(np.max(u_face))
     if not peak > 0.0:
         raise lsmio.LsmIOError(f"{outdir}: the fault does not slip in these snapshots")
-    sel = np.isfinite(u) & (u > threshold * peak)
-    k = np.searchsorted(ts["t"], a[sel, 0]).clip(0, len(ts["t"]) - 1)
+    sel = u_face > threshold * peak
+    k = np.searchsorted(ts["t"], times[sel]).clip(0, len(ts["t"]) - 1)
     N = nx * ts["plate_normal"][k]
     integral = lambda c: float(np.sum(a[sel, c] * weight[sel]))  # noqa: E731
-    theory = float(np.sum(mu * N * u[sel] * weight[sel]))
-    rigid, local = integral(3), integral(4)
-    # The pairs' mean slip against the faces' (the time series' fault_slip) over the
-    # snapshots: the split above holds where the touching pairs slip as the faces do.
-    t_end = a[-1, 0] + weight[-1]
-    face = float(np.interp(t_end, ts["t"], ts["fault_slip"]) -
-                 np.interp(a[0, 0], ts["t"], ts["fault_slip"]))
-    pairs = float(np.sum(np.nan_to_num(u) * weight))
+    theory = float(np.sum(mu * N * u_face[sel] * weight[sel]))
+    rigid, local = integral(2), integral(3)
+    touching = np.array(touching)
     return {
         "snapshots": len(a),
-        "snapshots_without_contacts": empty,
+        "snapshots_without_contacts": int(np.sum(~touching)),
         "slipping_snapshots": int(sel.sum()),
-        "slipping_from_to": [float(a[sel, 0].min()), float(a[sel, 0].max())],
-        "heat_per_slip": integral(2) / theory,
+        "slipping_from_to": [float(times[sel].min()), float(times[sel].max())],
+        "heat_per_slip": integral(1) / theory,
         "geometric": rigid / theory,
-        "local": local / rigid,
-        "local_x_part": integral(5) / rigid,
-        "local_z_part": integral(6) / rigid,
-        "backward_heat_share": integral(7) / local,
-        "heat_over_sliding_load_slip": integral(2) / local,
-        "sliding_fraction": float(np.mean(a[sel, 8])),
-        "pair_slip_over_fault_slip": pairs / face if face != 0.0 else None,
+        "local": local / rigid if rigid > 0.0 else None,
+        "local_x_part": integral(4) / rigid if rigid > 0.0 else None,
+        "local_z_part": integral(5) / rigid if rigid > 0.0 else None,
+        "backward_heat_share": integral(6) / local if local > 0.0 else None,
+        "heat_over_sliding_load_slip": integral(1) / local if local > 0.0 else None,
+        "sliding_fraction": float(np.mean(a[touching & sel, 7])) if np.any(touching & sel)
+        else 0.0,
+        # the touching pairs slip as the faces do where this is near 1
+        "pair_slip_over_fault_slip": float(np.sum(a[:, 0] * weight) /
+                                           np.sum(u_face * weight)),
     }
 
 

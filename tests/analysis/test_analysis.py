@@ -778,16 +778,18 @@ class StiffnessSweep(unittest.TestCase):
 
 
 class FaultHeat(unittest.TestCase):
-    """analysis/fault_heat.py on a synthetic run: one upper particle resting on two lower ones
-    (a triangle of the lattice, pairs at +-60 degrees) sliding at u with vertical speed vz, and
-    optionally a stuck pair elsewhere (static, at rest); every figure is then a closed form
-    (tolerance: rounding)."""
+    """analysis/fault_heat.py on a synthetic run whose faces slip at 2V (the synthetic time
+    series' fault_slip): one upper particle resting on two lower ones (a triangle of the
+    lattice, pairs at +-60 degrees) sliding at u with vertical speed vz, optionally a stuck pair
+    elsewhere (static, at rest) and snapshots with the faces apart (no pair); every figure is
+    then a closed form (tolerance: rounding)."""
 
     H = math.sqrt(3.0) / 2.0
     MU, NX, PLATE_NORMAL = 0.5, 4, 0.3
+    V = summary()["model"]["plate_speed"]
+    L = 0.02 + 0.05  # the two sliding pairs' mu N_p
 
-    def run_dir(self, u, vz, limits=(0.02, 0.05), stuck=False, times=(10.0, 11.0, 12.0),
-                lower_first=False):
+    def run_dir(self, u, vz, limits=(0.02, 0.05), stuck=False, lower_first=False, apart=()):
         import h5py
         d = tempfile.mkdtemp(prefix="lsm-fault-heat-")
         self.addCleanup(shutil.rmtree, d, True)
@@ -811,13 +813,16 @@ class FaultHeat(unittest.TestCase):
             (V[cells[:, 0], 1] - V[cells[:, 1], 1]) * e[:, 0]
         F = -lim * np.sign(w)  # Coulomb: the dynamic value against the slip
         F[2:] = 0.01  # the stuck pair: any value within its limit, no slip
+        state = np.array([0, 0, 1][:len(cells)], dtype=np.uint8)
         grids = ""
-        for k, t in enumerate(times):
+        for k, t in enumerate((10.0, 11.0, 12.0)):
             name = f"snap_{k:09d}"
+            n = 0 if k in apart else len(cells)
             with h5py.File(os.path.join(d, "snapshots", name + ".h5"), "w") as h:
-                h["positions"], h["velocity"], h["contact_cells"] = P, V, cells
-                h["contact_friction_force"], h["contact_friction_limit"] = F, lim
-                h["contact_state"] = np.array([0, 0, 1][:len(cells)], dtype=np.uint8)
+                h["positions"], h["velocity"] = P, V
+                h.create_dataset("contact_cells", data=cells[:n].reshape(n, 2))
+                h["contact_friction_force"], h["contact_friction_limit"] = F[:n], lim[:n]
+                h["contact_state"] = state[:n]
             grids += (f'<Grid Name="{name}"><Time Value="{t}"/><Geometry><DataItem>'
                       f'snapshots/{name}.h5:/positions</DataItem></Geometry></Grid>\n')
         with open(os.path.join(d, "snapshots.xdmf"), "w") as f:
@@ -832,40 +837,36 @@ class FaultHeat(unittest.TestCase):
         with open(out) as f:
             return json.load(f)[d]
 
+    def geometric(self):
+        # each sliding pair's rigid slip is 2V |t_x| = 2V sqrt(3)/2; theory counts mu N 2V,
+        # N = nx * plate normal
+        return self.L * self.H / (self.MU * self.NX * self.PLATE_NORMAL)
+
     def test_rigid_sliding_is_the_geometric_factor_alone(self):
-        u = 1e-3
-        d, _ = self.run_dir(u, 0.0)
+        d, _ = self.run_dir(2 * self.V, 0.0)
         f = self.figures(d)["snapshots"]
-        L = 0.02 + 0.05
-        # each pair slips u |t_x| = u sqrt(3)/2; theory counts mu N u, N = nx * plate normal
-        geometric = L * self.H / (self.MU * self.NX * self.PLATE_NORMAL)
-        self.assertAlmostEqual(f["geometric"], geometric, delta=1e-12)
-        self.assertAlmostEqual(f["heat_per_slip"], geometric, delta=1e-12)
+        self.assertAlmostEqual(f["geometric"], self.geometric(), delta=1e-12)
+        self.assertAlmostEqual(f["heat_per_slip"], self.geometric(), delta=1e-12)
         for key, value in (("local", 1.0), ("local_x_part", 1.0), ("local_z_part", 0.0),
-                           ("backward_heat_share", 0.0), ("heat_over_sliding_load_slip", 1.0)):
+                           ("backward_heat_share", 0.0), ("heat_over_sliding_load_slip", 1.0),
+                           ("pair_slip_over_fault_slip", 1.0), ("sliding_fraction", 1.0)):
             self.assertAlmostEqual(f[key], value, delta=1e-12, msg=key)
         self.assertEqual(f["slipping_snapshots"], 3)
-        self.assertEqual(f["sliding_fraction"], 1.0)
-        # the synthetic time series' faces slip at 2V (its fault_slip column)
-        V = summary()["model"]["plate_speed"]
-        self.assertAlmostEqual(f["pair_slip_over_fault_slip"], u / (2 * V), delta=1e-9)
+        self.assertEqual(f["snapshots_without_contacts"], 0)
 
-    def test_a_stuck_pair_makes_the_sliding_ones_slip_faster_than_the_mean(self):
-        u = 1e-3
-        d, _ = self.run_dir(u, 0.0, stuck=True)
+    def test_a_stuck_pair_makes_the_sliding_ones_slip_faster_than_the_faces(self):
+        # the faces at 2V: the sliding pairs at 3V and the stuck one at 0 have that mean
+        d, _ = self.run_dir(3 * self.V, 0.0, stuck=True)
         f = self.figures(d)["snapshots"]
-        # The fault's slip rate is the mean over the touching pairs: 2u/3 with the stuck one.
-        # The sliding pairs slip at u: 3/2 of their share of the rigid slip, all of it in x.
-        L = 0.02 + 0.05
-        self.assertAlmostEqual(f["geometric"], L * self.H / (self.MU * self.NX * self.PLATE_NORMAL),
-                               delta=1e-12)
+        self.assertAlmostEqual(f["geometric"], self.geometric(), delta=1e-12)  # sliding pairs
         self.assertAlmostEqual(f["local"], 1.5, delta=1e-12)
         self.assertAlmostEqual(f["local_x_part"], 1.5, delta=1e-12)
         self.assertAlmostEqual(f["local_z_part"], 0.0, delta=1e-12)
+        self.assertAlmostEqual(f["pair_slip_over_fault_slip"], 1.0, delta=1e-12)
         self.assertAlmostEqual(f["sliding_fraction"], 2 / 3, delta=1e-15)
 
     def test_vertical_motion_adds_slip_at_the_more_loaded_pair(self):
-        u, vz, (l1, l2) = 1e-3, 4e-4, (0.02, 0.05)
+        u, vz, (l1, l2) = 2 * self.V, 1e-4, (0.02, 0.05)
         d, w = self.run_dir(u, vz, (l1, l2), lower_first=True)
         f = self.figures(d)["snapshots"]
         # |w| = u sqrt(3)/2 -+ vz/2 at the pairs to the lower left and lower right
@@ -877,7 +878,7 @@ class FaultHeat(unittest.TestCase):
         self.assertAlmostEqual(f["heat_per_slip"], f["geometric"] * f["local"], delta=1e-12)
 
     def test_a_pair_slipping_back_is_counted(self):
-        u, vz, (l1, l2) = 1e-3, 4e-3, (0.02, 0.05)  # vz/2 > u sqrt(3)/2: pair 1 slips back
+        u, vz, (l1, l2) = 2 * self.V, 2e-3, (0.02, 0.05)  # vz/2 > u sqrt(3)/2: pair 1 slips back
         d, w = self.run_dir(u, vz, (l1, l2), lower_first=True)
         f = self.figures(d)["snapshots"]
         back = l1 * abs(w[0]) / (l1 * abs(w[0]) + l2 * abs(w[1]))
@@ -885,8 +886,16 @@ class FaultHeat(unittest.TestCase):
         self.assertAlmostEqual(f["local_x_part"] + f["local_z_part"],
                                f["local"] * (1.0 - 2.0 * back), delta=1e-12)
 
+    def test_faces_apart_slip_without_heat(self):
+        d, _ = self.run_dir(2 * self.V, 0.0, apart=(1,))  # the middle one of 3 equal gaps
+        f = self.figures(d)["snapshots"]
+        self.assertEqual(f["snapshots_without_contacts"], 1)
+        self.assertAlmostEqual(f["heat_per_slip"], 2 / 3 * self.geometric(), delta=1e-12)
+        self.assertAlmostEqual(f["local"], 1.0, delta=1e-12)
+        self.assertAlmostEqual(f["pair_slip_over_fault_slip"], 2 / 3, delta=1e-12)
+
     def test_window_figures_from_the_time_series(self):
-        d, _ = self.run_dir(1e-3, 0.0)
+        d, _ = self.run_dir(2 * self.V, 0.0)
         f = self.figures(d)["window"]
         cols, s = timeseries(), summary()
         t = cols["t"]
@@ -904,13 +913,12 @@ class FaultHeat(unittest.TestCase):
 
     def test_missing_snapshots_is_an_error(self):
         import fault_heat
-        d, _ = self.run_dir(1e-3, 0.0)
+        d, _ = self.run_dir(2 * self.V, 0.0)
         os.remove(os.path.join(d, "snapshots.xdmf"))
         err = io.StringIO()
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             self.assertEqual(fault_heat.main([d, "--snapshots"]), 2)
         self.assertIn("snapshots.xdmf", err.getvalue())
-
 
 if __name__ == "__main__":
     unittest.main(verbosity=2)
