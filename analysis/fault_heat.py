@@ -214,6 +214,10 @@ def main(argv=None):
     except lsmio.LsmIOError as e:
         print(f"fault_heat.py: {e}", file=sys.stderr)
         return 2
+    except KeyError as e:  # a summary or snapshot without a field this needs
+        print(f"fault_heat.py: {run}: missing {e} (not a flat-fault run of this version?)",
+              file=sys.stderr)
+        return 2
     if a.json:
         with open(a.json, "w", encoding="utf-8") as f:
             json.dump(table, f, indent=1)

@@ -919,6 +919,12 @@ class FaultHeat(unittest.TestCase):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             self.assertEqual(fault_heat.main([d, "--snapshots"]), 2)
         self.assertIn("snapshots.xdmf", err.getvalue())
+        s = summary()  # a summary without the model's nx
+        write_json(os.path.join(d, "summary.json"), s)
+        err = io.StringIO()
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            self.assertEqual(fault_heat.main([d]), 2)
+        self.assertIn("'nx'", err.getvalue())
 
 if __name__ == "__main__":
     unittest.main(verbosity=2)
