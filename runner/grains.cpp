@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <utility>
 
 #include "files.hpp"
 
@@ -214,13 +215,7 @@ void GrainRecorder::start(const State& s, GrainProgress& progress) {
         throw OutputError("the checkpoint's grain record holds " +
                           std::to_string(progress.turns.size()) + " grains, the model " +
                           std::to_string(bodies_.size()));
-    bodies_.kinematics(s, now_);
-    prev_angle_.resize(now_.size());
-    prev_inverted_.resize(now_.size());
-    for (std::size_t g = 0; g < now_.size(); ++g) {
-        prev_angle_[g] = now_[g].angle;
-        prev_inverted_[g] = now_[g].inverted;
-    }
+    bodies_.kinematics(s, prev_);
 }
 
 void GrainRecorder::after_step(const Simulation& sim, GrainProgress& progress) {
@@ -235,17 +230,16 @@ void GrainRecorder::observe(const Model& m, const State& s, const std::vector<Co
     bodies_.kinematics(s, now_);
     constexpr double pi = std::numbers::pi;
     for (std::size_t g = 0; g < now_.size(); ++g) {
-        const double d = now_[g].angle - prev_angle_[g];
+        const double d = now_[g].angle - prev_[g].angle;
         // An inverted grain's angle jumps from step to step: no turn is counted into the mirror
         // image, inside it, or on the way back out (from its meaningless last angle).
-        if (!now_[g].inverted && !prev_inverted_[g]) {
+        if (!now_[g].inverted && !prev_[g].inverted) {
             if (d > pi) progress.turns[g] -= 1;   // crossed -pi turning clockwise
             if (d < -pi) progress.turns[g] += 1;  // crossed +pi turning counter-clockwise
         }
-        prev_angle_[g] = now_[g].angle;
-        prev_inverted_[g] = now_[g].inverted;
     }
     progress.motion = progress.motion + bodies_.contact_motion(m, s, contacts, now_, dt);
+    std::swap(prev_, now_);
 }
 
 }  // namespace lsm::io

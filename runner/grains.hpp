@@ -136,9 +136,8 @@ class GrainRecorder {
 
   private:
     GrainBodies bodies_;
-    std::vector<GrainKinematics> now_;
-    std::vector<double> prev_angle_;
-    std::vector<std::uint8_t> prev_inverted_;  // the last State's GrainKinematics::inverted
+    std::vector<GrainKinematics> now_;   // observe(): this State's (scratch)
+    std::vector<GrainKinematics> prev_;  // the last State's: its angles and inverted flags
     double seconds_ = 0.0;
 };
 
