@@ -34,7 +34,6 @@ Prints one block per run; --json writes the figures. numpy and h5py from Debian.
 import argparse
 import json
 import os
-import re
 import sys
 
 import numpy as np
@@ -88,46 +87,32 @@ def window_figures(summary, ts):
     }
 
 
-def snapshot_grids(outdir):
-    """(time, file) of each snapshot, from snapshots.xdmf."""
-    path = os.path.join(outdir, "snapshots.xdmf")
-    try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except OSError as e:
-        raise lsmio.LsmIOError(f"{path}: cannot read: {e}") from None
-    grids = re.findall(r'<Time Value="([^"]+)"/>.*?>([^<>]+\.h5):/positions<', text, re.S)
-    if not grids:
-        raise lsmio.LsmIOError(f"{path}: no snapshots")
-    return [(float(t), os.path.join(outdir, f)) for t, f in grids]
-
-
 def snapshot_figures(summary, ts, outdir, threshold=0.05):
     """The heat per unit of slip split over the snapshots where the fault slips."""
-    import h5py
-
     model = summary["model"]
     mu, nx = model["mu"], model["nx"]
-    grids = snapshot_grids(outdir)
-    if len(grids) < 2:
-        raise lsmio.LsmIOError(f"{outdir}: fewer than two snapshots")
-    times = np.array([t for t, _ in grids])
+    files = lsmio.snapshot_files(outdir)
+    if len(files) < 2:
+        raise lsmio.LsmIOError(f"{outdir}: fewer than two snapshots in snapshots/")
+    times = np.array([lsmio.read_snapshot(path, keys=())["time"] for path in files])
+    fields = ("positions", "velocity", "contact_cells", "contact_friction_force",
+              "contact_friction_limit", "contact_state")
+    snaps = (lsmio.read_snapshot(path, fields) for path in files)  # one at a time, below
     weight = np.append(np.diff(times), times[-1] - times[-2])  # each stands for the next gap
     # The faces' slip rate at each snapshot: the time series' fault slip over the gap to the
     # next one (so that u_face x gap adds up to the fault's slip over the snapshots).
     fault_slip = lambda t: np.interp(t, ts["t"], ts["fault_slip"])  # noqa: E731
     u_face = (fault_slip(times + weight) - fault_slip(times)) / weight
     rows, touching = [], []
-    for (t, path), u in zip(grids, u_face):
-        with h5py.File(path, "r") as h:
-            cells = h["contact_cells"][()]
-            touching.append(len(cells) > 0)
-            if len(cells) == 0:  # the faces apart: slip, no heat
-                rows.append((0.0,) * 8)
-                continue
-            P, V = h["positions"][()], h["velocity"][()]
-            F, limit = h["contact_friction_force"][()], h["contact_friction_limit"][()]
-            state = h["contact_state"][()]
+    for snap, u in zip(snaps, u_face):
+        cells = snap["contact_cells"]
+        touching.append(len(cells) > 0)
+        if len(cells) == 0:  # the faces apart: slip, no heat
+            rows.append((0.0,) * 8)
+            continue
+        P, V = snap["positions"], snap["velocity"]
+        F, limit = snap["contact_friction_force"], snap["contact_friction_limit"]
+        state = snap["contact_state"]
         i, j = cells[:, 0], cells[:, 1]
         dx = P[i, 0] - P[j, 0]  # (snapshots leave out the pairs across the periodic boundary)
         dz = P[i, 1] - P[j, 1]  # positions are (x, z, 0)

@@ -28,18 +28,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import lsmio  # noqa: E402
 
 
-def snapshots(outdir):
-    return sorted(glob.glob(os.path.join(outdir, "snapshots", "snap_*.h5")))
-
-
-def read_snapshot(path):
-    import h5py
-    with h5py.File(path, "r") as f:
-        out = {k: f[k][()] for k in f.keys()}
-        out["time"] = float(f.attrs["time"])
-    return out
-
-
 def initial_bond_counts(snap, length_x):
     """Bonds each particle had when built: lattice neighbours (distance r0 at t = 0) in the
     same region (the blocks are not bonded to each other across the fault)."""
@@ -141,9 +129,9 @@ def e4(outdir, img, table):
     fig.savefig(os.path.join(img, "gouge_events.png"))
     plt.close(fig)
 
-    snaps = snapshots(outdir)
+    snaps = lsmio.snapshot_files(outdir)
     if snaps:
-        first, last = read_snapshot(snaps[0]), read_snapshot(snaps[-1])
+        first, last = lsmio.read_snapshot(snaps[0]), lsmio.read_snapshot(snaps[-1])
         fig, axes = plt.subplots(1, 2, figsize=(12, 6.2), sharey=True)
         rng = np.random.default_rng(0)
         colours = rng.random((int(first["grain"].max()) + 2, 3)) * 0.8 + 0.2
@@ -221,10 +209,10 @@ def e5(sweepdir, img, table):
 def e6(outdir, img, table):
     import matplotlib.pyplot as plt
     s = lsmio.load_summary(outdir)
-    snaps = snapshots(outdir)
+    snaps = lsmio.snapshot_files(outdir)
     free_fraction = damaged_fraction = None
     if snaps:
-        first, last = read_snapshot(snaps[0]), read_snapshot(snaps[-1])
+        first, last = lsmio.read_snapshot(snaps[0]), lsmio.read_snapshot(snaps[-1])
         length_x = float(s["model"]["nx"])
         initial = initial_bond_counts(first, length_x)
         intact = initial - last["broken_bonds"].astype(int)

@@ -9,6 +9,8 @@ sample). When both exist the HDF5 file is read.
     import lsmio
     summary = lsmio.load_summary(outdir)
     ts = lsmio.load_timeseries(outdir)   # Timeseries: ts["t"], ts.columns, ts.source
+    for path in lsmio.snapshot_files(outdir):   # snapshots/snap_*.h5, in time order
+        snap = lsmio.read_snapshot(path)         # every dataset (or keys=...), and snap["time"]
 
 Every failure to find or parse an input raises LsmIOError with a message naming the file.
 Standard library + numpy (+ h5py, imported only when an .h5 file is read).
@@ -176,3 +178,25 @@ def load_timeseries(outdir, require=("t",)):
     if len(ts) == 0:
         raise LsmIOError(f"{path}: no samples")
     return ts
+
+
+def snapshot_files(outdir):
+    """The run's snapshot files (snapshots/snap_<index>.h5), in time order."""
+    import glob
+    return sorted(glob.glob(os.path.join(outdir, "snapshots", "snap_*.h5")))
+
+
+def read_snapshot(path, keys=None):
+    """The datasets of one snapshot file (every one, or those named in keys) as numpy arrays,
+    and its model time as "time"."""
+    try:
+        import h5py
+    except ImportError:
+        raise LsmIOError(f"{path}: h5py is needed to read HDF5 (use /usr/bin/python3)") from None
+    try:
+        with h5py.File(path, "r") as f:
+            out = {k: f[k][()] for k in (f.keys() if keys is None else keys)}
+            out["time"] = float(f.attrs["time"])
+    except (OSError, KeyError, ValueError) as e:
+        raise LsmIOError(f"{path}: cannot read the snapshot: {e}") from None
+    return out

@@ -814,19 +814,14 @@ class FaultHeat(unittest.TestCase):
         F = -lim * np.sign(w)  # Coulomb: the dynamic value against the slip
         F[2:] = 0.01  # the stuck pair: any value within its limit, no slip
         state = np.array([0, 0, 1][:len(cells)], dtype=np.uint8)
-        grids = ""
         for k, t in enumerate((10.0, 11.0, 12.0)):
-            name = f"snap_{k:09d}"
             n = 0 if k in apart else len(cells)
-            with h5py.File(os.path.join(d, "snapshots", name + ".h5"), "w") as h:
+            with h5py.File(os.path.join(d, "snapshots", f"snap_{k:09d}.h5"), "w") as h:
+                h.attrs["time"] = t
                 h["positions"], h["velocity"] = P, V
                 h.create_dataset("contact_cells", data=cells[:n].reshape(n, 2))
                 h["contact_friction_force"], h["contact_friction_limit"] = F[:n], lim[:n]
                 h["contact_state"] = state[:n]
-            grids += (f'<Grid Name="{name}"><Time Value="{t}"/><Geometry><DataItem>'
-                      f'snapshots/{name}.h5:/positions</DataItem></Geometry></Grid>\n')
-        with open(os.path.join(d, "snapshots.xdmf"), "w") as f:
-            f.write(f"<Xdmf><Domain>{grids}</Domain></Xdmf>\n")
         return d, w
 
     def figures(self, d):
@@ -914,11 +909,11 @@ class FaultHeat(unittest.TestCase):
     def test_missing_snapshots_is_an_error(self):
         import fault_heat
         d, _ = self.run_dir(2 * self.V, 0.0)
-        os.remove(os.path.join(d, "snapshots.xdmf"))
+        shutil.rmtree(os.path.join(d, "snapshots"))
         err = io.StringIO()
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             self.assertEqual(fault_heat.main([d, "--snapshots"]), 2)
-        self.assertIn("snapshots.xdmf", err.getvalue())
+        self.assertIn("fewer than two snapshots", err.getvalue())
         s = summary()  # a summary without the model's nx
         write_json(os.path.join(d, "summary.json"), s)
         err = io.StringIO()
