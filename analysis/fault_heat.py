@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Where a flat fault's heat above theory comes from (docs/VALIDATION.md, E2 and E7).
+"""Where a flat fault's heat above theory comes from (docs/VALIDATION.md, E2, E3 and E7).
 
     /usr/bin/python3 analysis/fault_heat.py RUN_DIR [RUN_DIR ...] [--snapshots] [--json FILE]
 
