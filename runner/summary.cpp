@@ -23,6 +23,7 @@ nlohmann::json thread_tuning_section(const ThreadTuningCounters& t) {
     return {{"enabled", t.enabled},
             {"trials", t.trials},
             {"kept_one_thread", t.kept_one_thread},
+            {"decided_early", t.decided_early},
             {"steps_on_threads", t.steps_on_threads},
             {"steps_on_one_thread", t.steps_on_one_thread},
             {"trial_seconds_threads", t.trial_seconds_threads},

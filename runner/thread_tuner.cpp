@@ -44,6 +44,11 @@ void ThreadTuner::end_trial() {
     steps_left_ = std::min(period, options_.period_steps);
 }
 
+bool ThreadTuner::decisive() const {
+    const double r = options_.decisive_ratio;
+    return r > 0.0 && (seconds_[0] >= r * seconds_[1] || seconds_[1] >= r * seconds_[0]);
+}
+
 void ThreadTuner::after_step(double seconds) {
     if (on_threads_)
         ++counters_.steps_on_threads;
@@ -63,7 +68,8 @@ void ThreadTuner::after_step(double seconds) {
             return;
         case Phase::trial: {
             ++slice_;
-            if (slice_ == 2 * options_.rounds) {
+            if (slice_ == 2 * options_.rounds || (slice_ == 2 && decisive())) {
+                if (slice_ < 2 * options_.rounds) ++counters_.decided_early;
                 end_trial();
                 return;
             }

@@ -13,8 +13,10 @@
 // A B, then B A (drift in the machine's speed or in the physics weighs on both alike); the
 // candidate with the smaller total wall time of its steps (by a margin, for one thread) is
 // kept for 500 steps after the first trial, 1,000 after the second, 2,000, then 3,000 after
-// each; then the next trial starts. Candidates: the thresholds given (the loops on the
-// threads above them) and every loop on one thread.
+// each; then the next trial starts. A trial whose first round is decisive (one candidate's
+// slice took `decisive_ratio` times the other's or more) ends there: the loser's steps are what
+// a trial costs, and a clear winner needs no more of them. Candidates: the thresholds given
+// (the loops on the threads above them) and every loop on one thread.
 #pragma once
 
 #include <cstdint>
@@ -38,6 +40,11 @@ struct ThreadTuningOptions {
     // thresholds given are what was asked for; a trial's figures are ~256 steps of a noisy
     // machine).
     double one_thread_below = 0.97;
+    // A first round in which one candidate's steps took at least this multiple of the other's
+    // ends the trial (the 256 x 256 flat fault's one thread takes ~1.5x the threads' time, a
+    // quiet machine's gouge threads ~1.3x one thread's; 32-step slices of a busy machine spread
+    // by up to ~25 %, so a smaller ratio could be noise). 0: every trial runs all its rounds.
+    double decisive_ratio = 1.3;
 };
 
 // What the tuner did in this invocation (summary.json, process.thread_tuning).
@@ -49,6 +56,7 @@ struct ThreadTuningCounters {
     std::int64_t steps_on_threads = 0;
     std::int64_t steps_on_one_thread = 0;
     std::int64_t kept_one_thread = 0;  // trials after which one thread was kept
+    std::int64_t decided_early = 0;    // trials ended after their first round (decisive_ratio)
     // Wall time of the trials' steps under each candidate, an unfinished last trial included.
     double trial_seconds_threads = 0.0;
     double trial_seconds_one_thread = 0.0;
@@ -71,6 +79,7 @@ class ThreadTuner {
     enum class Phase { warmup, trial, kept };
     void start_trial();
     void end_trial();
+    bool decisive() const;  // after the first round: one candidate clearly faster
 
     ParallelThresholds threads_;
     ParallelThresholds one_thread_;

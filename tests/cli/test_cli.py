@@ -123,7 +123,8 @@ class Cli(unittest.TestCase):
         self.assertEqual(digests[0], digests[1])
         # With the tuner (runner/thread_tuner.hpp) the run switches between every loop on the
         # threads and every loop on one thread in its trials (32 steps of warm-up, then slices
-        # of 32 steps): the same bits again.
+        # of 32 steps; a trial whose first round is decisive ends after it, and the next one
+        # starts 500 steps later): the same bits again.
         out = os.path.join(self.tmp, "tuned")
         rc, _, err = run(gouge, "--out", out, "--quiet", "--threads", "2",
                          "--parallel-min-items", "1", "--parallel-min-pairs", "1", *small)
@@ -132,8 +133,8 @@ class Cli(unittest.TestCase):
             summary = json.load(f)
         tuning = summary["process"]["thread_tuning"]
         self.assertTrue(tuning["enabled"])
-        self.assertEqual(tuning["trials"], 1)
-        self.assertGreaterEqual(tuning["steps_on_one_thread"], 4 * 32)
+        self.assertGreaterEqual(tuning["trials"], 1)
+        self.assertGreaterEqual(tuning["steps_on_one_thread"], 32)
         self.assertEqual(tuning["steps_on_threads"] + tuning["steps_on_one_thread"],
                          summary["run"]["steps"])
         self.assertEqual(summary["state_digest"], digests[0])

@@ -20,6 +20,7 @@ ThreadTuningOptions small_options() {
     o.rounds = 2;
     o.first_period_steps = 10;
     o.period_steps = 10;
+    o.decisive_ratio = 0.0;  // every trial all its rounds (the early end: its own tests)
     return o;
 }
 
@@ -117,6 +118,37 @@ TEST(ThreadTuner, KeptPeriodsDoubleFromTheFirstToTheLongest) {
         if (t.counters().trials != before) trial_ends.push_back(k);
     }
     EXPECT_EQ(trial_ends, (std::vector<int>{4 + 12, 4 + 24 + 5, 4 + 36 + 15, 4 + 48 + 33}));
+}
+
+TEST(ThreadTuner, ADecisiveFirstRoundEndsTheTrial) {
+    for (const bool threads_win : {true, false}) {
+        ThreadTuningOptions o = small_options();
+        o.decisive_ratio = 1.3;
+        ThreadTuner t(ParallelThresholds{}, true, o);
+        // warm-up 4, then one round A B of 3 steps each; the loser takes 1.5x the winner
+        run(t, 10, [&](bool threads) { return threads == threads_win ? 2.0 : 3.0; });
+        const auto& c = t.counters();
+        EXPECT_EQ(c.trials, 1) << threads_win;
+        EXPECT_EQ(c.decided_early, 1);
+        EXPECT_EQ(t.on_threads(), threads_win);
+        EXPECT_EQ(c.steps_on_one_thread, 3);
+        EXPECT_DOUBLE_EQ(c.trial_seconds_threads, threads_win ? 6.0 : 9.0);
+        EXPECT_DOUBLE_EQ(c.trial_seconds_one_thread, threads_win ? 9.0 : 6.0);
+    }
+}
+
+TEST(ThreadTuner, AnUndecidedFirstRoundRunsEveryRound) {
+    ThreadTuningOptions o = small_options();
+    o.decisive_ratio = 1.3;
+    ThreadTuner t(ParallelThresholds{}, true, o);
+    // one thread 1.25x the threads' time: below the ratio, so both rounds are timed
+    run(t, 10, [](bool threads) { return threads ? 2.0 : 2.5; });
+    EXPECT_EQ(t.counters().trials, 0);
+    run(t, 6, [](bool threads) { return threads ? 2.0 : 2.5; });
+    EXPECT_EQ(t.counters().trials, 1);
+    EXPECT_EQ(t.counters().decided_early, 0);
+    EXPECT_TRUE(t.on_threads());
+    EXPECT_DOUBLE_EQ(t.counters().trial_seconds_one_thread, 15.0);
 }
 
 TEST(ThreadTuner, DisabledKeepsTheGivenThresholds) {
