@@ -152,25 +152,23 @@ void Simulation::observe_and_book(double dt) {
     const Model& m = model_;
     const State& s = state_;
     Ledger& L = state_.ledger;
-    double* e = ws_.scratch.data();
-    // Free particles' |v|^2 for the max (the others enter as 0, v2 >= 0), then the max over
-    // them: two branch-free loops, each vectorised (g++ 12 left the fused simd max-reduction,
-    // and a select on the byte-sized kinds, scalar: 7 % of a flat-fault step). Max is exact in any
-    // order, so the lanes change no bit.
+    // E_ke and, over the free particles (the others enter as 0, v2 >= 0), the largest |v|^2, in
+    // one pass over the velocities: each block's sum and maximum in lanes (vectorised). The
+    // plates' 0 is |v|^2 times the 1.0/0.0 mask, exact, where a select or a branch on the kinds
+    // left the loop scalar (a NaN or infinite |v|^2 times 0 is NaN, which the max passes over as
+    // it passes over a free particle's NaN: E_ke is then NaN, and check_limits() stops the run).
+    // The sum is deterministic_sum's; max is exact in any order, so the lanes change no bit.
     const double* vx = s.vx.data();
     const double* vz = s.vz.data();
     const double* is_free = ws_.is_free.data();  // 1 for free particles, 0 for plates
-    double* v2_free = ws_.v2_free.data();
     const double half_m = 0.5 * m.mass;
-    parallel_simd_for(m.n, [=](std::int32_t p) {
-        const double v2 = vx[p] * vx[p] + vz[p] * vz[p];
-        e[p] = half_m * v2;
-        v2_free[p] = is_free[p] != 0.0 ? v2 : 0.0;
-    });
-    const double vmax2 = max_of(m.n, v2_free);
+    const SumAndMax ke = deterministic_sum_and_max_of(
+        ws_, m.n, [=](std::int32_t p) { return half_m * (vx[p] * vx[p] + vz[p] * vz[p]); },
+        [=](std::int32_t p) { return (vx[p] * vx[p] + vz[p] * vz[p]) * is_free[p]; });
+    const double vmax2 = ke.max;
     obs_.time = s.time;
     obs_.dt = dt;
-    obs_.E_ke = deterministic_sum(ws_, m.n, e);
+    obs_.E_ke = ke.sum;
     obs_.E_p = E_p_;                                         // Eq. 69
     if (m.compliant_machine()) obs_.E_p += spring_energy();  // and the spring's 1/2 K e^2
     obs_.vmax = std::sqrt(vmax2);

@@ -101,30 +101,81 @@ template <class Value>
 double deterministic_sum_of(Workspace& ws, std::int32_t n, Value value);
 double deterministic_sum(Workspace& ws, std::int32_t n, const double* values);
 
-template <class Value>
-double deterministic_sum_of(Workspace& ws, std::int32_t n, Value value) {
-    const std::int32_t nblocks = (n + kSumBlock - 1) / kSumBlock;
-    ws.partial.resize(static_cast<std::size_t>(nblocks));
-    double* partial = ws.partial.data();
-    auto block_sum = [=](std::int32_t b) {
-        double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-        const std::int32_t begin = b * kSumBlock, end = std::min(n, (b + 1) * kSumBlock);
-        std::int32_t p = begin;
+// The same sum, and with it the largest of top(p) >= 0 over p (0 for n = 0; a NaN of top is
+// passed over, as std::max passes it over), in one pass: each block's sum as above and its
+// maximum in eight lanes of its own. Max is exact in any order, so the maximum is the same
+// whatever the blocks and lanes; the sum is deterministic_sum_of's, bit for bit.
+struct SumAndMax {
+    double sum = 0.0;
+    double max = 0.0;
+};
+template <class Value, class Top>
+SumAndMax deterministic_sum_and_max_of(Workspace& ws, std::int32_t n, Value value, Top top);
+
+namespace detail {
+// Block b of deterministic_sum_of (its partial sum) and, WithMax, of its maximum.
+template <bool WithMax, class Value, class Top>
+inline void sum_block(std::int32_t b, std::int32_t n, Value& value, Top& top, double* partial,
+                      double* partial_max) {
+    double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    double hi[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    const std::int32_t begin = b * kSumBlock, end = std::min(n, (b + 1) * kSumBlock);
+    std::int32_t p = begin;
+    if constexpr (WithMax) {
+        // The eight lanes as one vector (each its own accumulator: the bits of the scalar
+        // loop). Without it g++ 12 left the sum and max of |v|^2 scalar; with it the sum of a
+        // gather (E_p in bond order) built its vectors through the stack, slower than scalar.
+        for (; p + 8 <= end; p += 8) {
+#pragma omp simd
+            for (int l = 0; l < 8; ++l) {
+                acc[l] += value(p + l);
+                hi[l] = std::max(hi[l], top(p + l));
+            }
+        }
+    } else {
         for (; p + 8 <= end; p += 8)
             for (int l = 0; l < 8; ++l) acc[l] += value(p + l);
-        for (int l = 0; p < end; ++p, ++l) acc[l] += value(p);
-        partial[b] =
-            ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
-    };
+    }
+    for (int l = 0; p < end; ++p, ++l) {
+        acc[l] += value(p);
+        if constexpr (WithMax) hi[l] = std::max(hi[l], top(p));
+    }
+    partial[b] = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+    if constexpr (WithMax)
+        partial_max[b] = std::max(std::max(std::max(hi[0], hi[1]), std::max(hi[2], hi[3])),
+                                  std::max(std::max(hi[4], hi[5]), std::max(hi[6], hi[7])));
+}
+template <bool WithMax, class Value, class Top>
+inline SumAndMax sum_blocks(Workspace& ws, std::int32_t n, Value value, Top top) {
+    const std::int32_t nblocks = (n + kSumBlock - 1) / kSumBlock;
+    ws.partial.resize(static_cast<std::size_t>(nblocks));
+    if constexpr (WithMax) ws.partial_max.resize(static_cast<std::size_t>(nblocks));
+    double* partial = ws.partial.data();
+    double* partial_max = WithMax ? ws.partial_max.data() : nullptr;
     if (n >= parallel_min_items()) {
 #pragma omp parallel for schedule(static)
-        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
+        for (std::int32_t b = 0; b < nblocks; ++b)
+            sum_block<WithMax>(b, n, value, top, partial, partial_max);
     } else {
-        for (std::int32_t b = 0; b < nblocks; ++b) block_sum(b);
+        for (std::int32_t b = 0; b < nblocks; ++b)
+            sum_block<WithMax>(b, n, value, top, partial, partial_max);
     }
-    double total = 0.0;
-    for (std::int32_t b = 0; b < nblocks; ++b) total += partial[b];
-    return total;
+    SumAndMax r;
+    for (std::int32_t b = 0; b < nblocks; ++b) r.sum += partial[b];
+    if constexpr (WithMax)
+        for (std::int32_t b = 0; b < nblocks; ++b) r.max = std::max(r.max, partial_max[b]);
+    return r;
+}
+}  // namespace detail
+
+template <class Value>
+double deterministic_sum_of(Workspace& ws, std::int32_t n, Value value) {
+    const auto none = [](std::int32_t) { return 0.0; };
+    return detail::sum_blocks<false>(ws, n, value, none).sum;
+}
+template <class Value, class Top>
+SumAndMax deterministic_sum_and_max_of(Workspace& ws, std::int32_t n, Value value, Top top) {
+    return detail::sum_blocks<true>(ws, n, value, top);
 }
 
 // Largest of values[p] >= 0 over p in [0, n) (0 for n = 0), in eight lanes (vectorised; a max

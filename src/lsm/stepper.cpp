@@ -70,8 +70,7 @@ void Simulation::set_state(State s) {
         throw InvalidState("the State does not fit the model: " + why);
     state_ = std::move(s);
     const auto n = static_cast<std::size_t>(model_.n);
-    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch,
-                    &ws_.v2_free})
+    for (auto* v : {&ws_.fx, &ws_.fz, &ws_.vx_start, &ws_.vz_start, &ws_.response, &ws_.scratch})
         v->assign(n, 0.0);
     ws_.response_damp = std::numeric_limits<double>::quiet_NaN();  // response to be written
     ws_.is_free.resize(n);

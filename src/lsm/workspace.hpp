@@ -87,11 +87,11 @@ struct Workspace {
     double response_damp = 0.0;  // the damp `response` holds (NaN: not written yet)
     // Per-particle scratch values for deterministic reductions (energies).
     std::vector<double> scratch;
-    std::vector<double> v2_free;  // |v|^2 of free particles, 0 elsewhere (the |v|max of Eq. 98)
     std::vector<double> is_free;  // 1.0 where Model::kind is free, 0.0 on the plates
 
     // Block partial sums for deterministic reductions.
     std::vector<double> partial;
+    std::vector<double> partial_max;  // ... and block maxima (deterministic_sum_and_max_of)
 };
 
 }  // namespace lsm
