@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -12,6 +13,7 @@
 #include <numbers>
 #include <random>
 #include <set>
+#include <vector>
 
 #include "lsm/contacts.hpp"
 #include "lsm/digest.hpp"
@@ -421,6 +423,53 @@ TEST(Determinism, SameBitsForAnyThreadCount) {
     omp_set_num_threads(1);
     EXPECT_EQ(digest[0], digest[1]);
     EXPECT_EQ(digest[0].size(), 64u);
+}
+
+TEST(Determinism, SumAndMaxInOnePassAreTheSeparatePassesBits) {
+    // parallel.hpp: deterministic_sum_and_max_of must give deterministic_sum_of's sum bit for
+    // bit (the ledger's E_ke and so every digest rest on it) and max_of's maximum (exact in any
+    // order), a NaN passed over as max_of passes it over; on one thread and on two (the
+    // blocks split over the threads), at sizes around the block and the lane counts.
+    const ParallelThresholds saved = parallel_thresholds();
+    parallel_thresholds() = ParallelThresholds{1, 1};
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-3.0, 3.0);
+    for (const std::int32_t n : {0, 1, 7, 8, 9, kSumBlock - 1, kSumBlock, kSumBlock + 3, 20000}) {
+        std::vector<double> v(static_cast<std::size_t>(n)), mask(v.size()), top(v.size());
+        for (std::size_t p = 0; p < v.size(); ++p) {
+            v[p] = u(rng);
+            mask[p] = p % 5 == 3 ? 0.0 : 1.0;
+            top[p] = v[p] * v[p] * mask[p];
+        }
+        if (n > 9) {
+            v[5] = 100.0;  // the largest |v|^2, on a masked particle: not the maximum
+            mask[5] = 0.0;
+            top[5] = 0.0;
+            top[6] = std::numeric_limits<double>::quiet_NaN();  // passed over by both
+        }
+        if (n > 0) {
+            top.back() = 50.0;  // the maximum, in the last block's tail where n % 8 != 0
+        }
+        Workspace ws;
+        const double* pv = v.data();
+        const double* pt = top.data();
+        const auto value = [=](std::int32_t p) { return 0.5 * pv[p] * pv[p]; };
+        const auto topv = [=](std::int32_t p) { return pt[p]; };
+        for (int threads = 1; threads <= 2; ++threads) {
+            omp_set_num_threads(threads);
+            const double sum = deterministic_sum_of(ws, n, value);
+            const SumAndMax both = deterministic_sum_and_max_of(ws, n, value, topv);
+            EXPECT_EQ(std::bit_cast<std::uint64_t>(both.sum), std::bit_cast<std::uint64_t>(sum))
+                << n << " " << threads;
+            EXPECT_EQ(std::bit_cast<std::uint64_t>(both.max),
+                      std::bit_cast<std::uint64_t>(max_of(n, top.data())))
+                << n << " " << threads;
+        }
+        // not v[5]'s masked |v|^2 (1e4), but the last particle's
+        EXPECT_EQ(deterministic_sum_and_max_of(ws, n, value, topv).max, n > 0 ? 50.0 : 0.0);
+    }
+    omp_set_num_threads(1);
+    parallel_thresholds() = saved;
 }
 
 TEST(Determinism, OneThreadEntersNoOpenMpRegion) {
