@@ -280,11 +280,12 @@ double compute_elastic_forces(const Model& m, const State& s, Workspace& ws) {
     double* fx = ws.fx.data();
     double* fz = ws.fz.data();
     gather_forces(m, ws, fx, fz);
-    // E_p in bond order (the order of the sum, not of memory, fixes its rounding).
-    const double* be = ws.bond_e.data();
-    const std::int32_t* pos = ws.bond_pos.data();
-    double ep = deterministic_sum_of(ws, static_cast<std::int32_t>(m.bonds.size()),
-                                     [=](std::int32_t b) { return be[pos[b]]; });
+    // E_p summed over the bonds in the order the pass stores them (the lattice order of
+    // workspace.hpp), a contiguous read. Summed in bond order it was a gather through
+    // bond_pos, 9 % of a 256 x 256 flat-fault step. The layout is a function of the model alone,
+    // so the sum is as deterministic either way, and E_p moves nothing: only the ledger's last
+    // bits depend on this order.
+    double ep = deterministic_sum(ws, static_cast<std::int32_t>(m.bonds.size()), ws.bond_e.data());
 
     // Unbonded repulsion: few pairs, applied serially in sorted pair order (deterministic).
     for (const Contact& c : ws.contacts) {

@@ -319,7 +319,7 @@ TEST(Gouge, JitterShiftsWholeGrainsReproducibly) {
 
 // The elastic pass keeps its per-bond arrays in lattice order and sums each particle's bonds
 // run by run (workspace.hpp, forces.cpp). Whatever the layout, the result must be Eq. 6 summed
-// over the Model's slots in slot order, bit for bit, and E_p the sum in bond order: checked
+// over the Model's slots in slot order, bit for bit, and E_p the sum in lattice order: checked
 // against that plain loop on the gouge (grains make short, irregular runs and degrees 0 to 6),
 // with the positions jittered and every third bond broken, periodic wrap included. A bond
 // mapped to the wrong position, sign or particle changes some particle's force.
@@ -339,6 +339,9 @@ TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
         s.x[q] = s.x[q] >= m.length_x ? s.x[q] - m.length_x : s.x[q];
     }
     for (std::size_t b = 0; b < m.bonds.size(); b += 3) s.bond_broken[b] = 1;
+    // A few particles moved by a tenth of r0 (still inside [0, L)): their bonds' energies are
+    // ~100x the others', so that sums of the energies in different orders round differently.
+    for (std::size_t q = 50; q + 1 < s.x.size(); q += 211) s.z[q] += 0.1 * m.r0;
     Workspace ws;
     for (auto* v : {&ws.fx, &ws.fz}) v->assign(s.x.size(), 0.0);
     const double ep = compute_elastic_forces(m, s, ws);
@@ -376,10 +379,26 @@ TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
     }
     EXPECT_EQ(mismatches, 0);
     EXPECT_EQ(degree_max, 6);  // the lattice's coordination: the test saw full-degree particles
+    // E_p: the bonds' energies summed in the layout's order (forces.cpp), bit for bit; and the
+    // same energy as the sum in bond order to rounding (a few ulps of the ~1e4 terms' total).
+    std::vector<double> be_layout(be.size());
+    int moved = 0;
+    for (std::size_t b = 0; b < be.size(); ++b) {
+        const auto q = static_cast<std::size_t>(ws.bond_pos[b]);
+        be_layout[q] = be[b];
+        moved += q != b;
+    }
     Workspace sum_ws;
+    const double ep_layout =
+        deterministic_sum(sum_ws, static_cast<std::int32_t>(be.size()), be_layout.data());
     const double ep_bond_order =
         deterministic_sum(sum_ws, static_cast<std::int32_t>(be.size()), be.data());
-    EXPECT_EQ(std::bit_cast<std::uint64_t>(ep), std::bit_cast<std::uint64_t>(ep_bond_order));
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(ep), std::bit_cast<std::uint64_t>(ep_layout));
+    EXPECT_NEAR(ep, ep_bond_order, 1e-12 * std::abs(ep_bond_order));
+    // The layout is not the bond order, and with these energies the two orders round
+    // differently: else the first check could not tell them apart.
+    EXPECT_GT(moved, 0);
+    EXPECT_NE(std::bit_cast<std::uint64_t>(ep_layout), std::bit_cast<std::uint64_t>(ep_bond_order));
     // Lattice order made runs: far fewer than bonds (else the layout did nothing).
     EXPECT_LT(ws.bond_runs.size() * 4, m.bonds.size());
 }
