@@ -123,8 +123,9 @@ inline void sum_block(std::int32_t b, std::int32_t n, Value& value, Top& top, do
     std::int32_t p = begin;
     if constexpr (WithMax) {
         // The eight lanes as one vector (each its own accumulator: the bits of the scalar
-        // loop). Without it g++ 12 left the sum and max of |v|^2 scalar; with it the sum of a
-        // gather (E_p in bond order) built its vectors through the stack, slower than scalar.
+        // loop). Without it g++ 12 left the sum and max of |v|^2 scalar; with it a sum of a
+        // gather (E_p's, when it was in bond order) built its vectors through the stack, slower
+        // than scalar.
         for (; p + 8 <= end; p += 8) {
 #pragma omp simd
             for (int l = 0; l < 8; ++l) {
