@@ -216,6 +216,21 @@ struct PairGraph {
             }
         }
     }
+    // The same, but through each particle only if mark[k] != tick (then mark[k] = tick): a
+    // search that has looked at all of a particle's pairs once need not again.
+    template <class F>
+    void for_each_neighbour_once(int p, std::uint32_t* mark, std::uint32_t tick, F&& fn) const {
+        const auto up = static_cast<std::size_t>(p);
+        for (const int k : {pi[up], pj[up]}) {
+            const auto uk = static_cast<std::size_t>(k);
+            if (c[uk] == 0.0 || mark[uk] == tick) continue;
+            mark[uk] = tick;
+            for (int q = first[uk]; q < first[uk + 1]; ++q) {
+                const int r = adj[static_cast<std::size_t>(q)];
+                if (r != p) fn(r);
+            }
+        }
+    }
     // The same for the pairs r with keep(r) only: G_rp is computed for those alone (the same
     // expression, so the same bits).
     template <class Keep, class F>
@@ -499,7 +514,10 @@ class BlockSpd {
             in_[up] = now;
         }
         // New components by breadth-first search from the pairs set loose; each one's pairs
-        // take the next stretch of the arena, its dense factor the next k x k values.
+        // take the next stretch of the arena, its dense factor the next k x k values. A
+        // particle's pairs are looked at once per search, from the first member that reaches
+        // it (a later member through it would find them all taken): the same components.
+        const std::uint32_t tick = next_search_tick(g);
         for (const int s : seeds_) {
             const auto us = static_cast<std::size_t>(s);
             if (!in_[us] || comp_[us] >= 0) continue;
@@ -509,7 +527,7 @@ class BlockSpd {
             members_.push_back(s);
             comp_[us] = b;
             for (std::size_t k = static_cast<std::size_t>(blk.begin); k < members_.size(); ++k)
-                g.for_each_neighbour(members_[k], [&](int r) {
+                g.for_each_neighbour_once(members_[k], searched_.data(), tick, [&](int r) {
                     const auto ur = static_cast<std::size_t>(r);
                     if (!in_[ur] || comp_[ur] >= 0) return;
                     comp_[ur] = b;
@@ -729,6 +747,18 @@ class BlockSpd {
         --live_count_;
     }
 
+    // A tick no particle's mark holds: searched_ sized to the graph's particles (a new
+    // particle's mark is 0, which no tick is).
+    std::uint32_t next_search_tick(const PairGraph& g) {
+        const auto np = static_cast<std::size_t>(g.particles);
+        if (searched_.size() < np) searched_.resize(np, 0);
+        if (++search_tick_ == 0) {  // wrapped
+            std::fill(searched_.begin(), searched_.end(), 0);
+            search_tick_ = 1;
+        }
+        return search_tick_;
+    }
+
     static int size_bin(int k) {
         // bin b holds sizes 2^b ... 2^(b+1) - 1, the last one everything above
         const int bin = static_cast<int>(std::bit_width(static_cast<unsigned>(k))) - 1;
@@ -841,14 +871,16 @@ class BlockSpd {
     int sparse_used_ = 0;                                    // ... slots taken in this solve
     double scale_ = 1.0;  // PairGraph::factor_scale: A = scale_ x the factored matrix
     std::int64_t live_count_ = 0;
-    std::vector<int> fresh_;        // blocks factored by the last factor()
-    std::vector<int> comp_;         // per pair: its block, -1 if none
-    std::vector<std::uint8_t> in_;  // per pair: free in the current factor
-    std::vector<int> local_;        // per pair: its index within its block
-    std::vector<int> seeds_;        // factor(): pairs set loose
-    std::vector<int> stale_;        // begin_solve(): carried blocks, to be factored again
-    std::vector<int> kept_;         // ... carried blocks that keep their factor
-    std::int64_t kept_live_ = 0;    // factor(): of those, still whole
+    std::vector<int> fresh_;               // blocks factored by the last factor()
+    std::vector<int> comp_;                // per pair: its block, -1 if none
+    std::vector<std::uint8_t> in_;         // per pair: free in the current factor
+    std::vector<int> local_;               // per pair: its index within its block
+    std::vector<int> seeds_;               // factor(): pairs set loose
+    std::vector<std::uint32_t> searched_;  // ... per particle: the search that looked at it
+    std::uint32_t search_tick_ = 0;
+    std::vector<int> stale_;      // begin_solve(): carried blocks, to be factored again
+    std::vector<int> kept_;       // ... carried blocks that keep their factor
+    std::int64_t kept_live_ = 0;  // factor(): of those, still whole
     std::int64_t kept_total_ = 0;
     bool compacted_last_ = true;      // begin_solve(): the last call rebuilt the arenas
     std::vector<Block> next_blocks_;  // begin_solve() scratch: the compacted arenas
