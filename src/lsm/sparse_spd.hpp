@@ -206,30 +206,13 @@ struct PairGraph {
     // fn(r) for the same pairs r, in the same order, without G's values (graph searches).
     template <class F>
     void for_each_neighbour(int p, F&& fn) const {
-        const auto up = static_cast<std::size_t>(p);
-        for (const int k : {pi[up], pj[up]}) {
-            const auto uk = static_cast<std::size_t>(k);
-            if (c[uk] == 0.0) continue;
-            for (int q = first[uk]; q < first[uk + 1]; ++q) {
-                const int r = adj[static_cast<std::size_t>(q)];
-                if (r != p) fn(r);
-            }
-        }
+        neighbours<false>(p, nullptr, 0, fn);
     }
     // The same, but through each particle only if mark[k] != tick (then mark[k] = tick): a
     // search that has looked at all of a particle's pairs once need not again.
     template <class F>
     void for_each_neighbour_once(int p, std::uint32_t* mark, std::uint32_t tick, F&& fn) const {
-        const auto up = static_cast<std::size_t>(p);
-        for (const int k : {pi[up], pj[up]}) {
-            const auto uk = static_cast<std::size_t>(k);
-            if (c[uk] == 0.0 || mark[uk] == tick) continue;
-            mark[uk] = tick;
-            for (int q = first[uk]; q < first[uk + 1]; ++q) {
-                const int r = adj[static_cast<std::size_t>(q)];
-                if (r != p) fn(r);
-            }
-        }
+        neighbours<true>(p, mark, tick, fn);
     }
     // The same for the pairs r with keep(r) only: G_rp is computed for those alone (the same
     // expression, so the same bits).
@@ -253,6 +236,22 @@ struct PairGraph {
     }
 
   private:
+    template <bool Once, class F>
+    void neighbours(int p, std::uint32_t* mark, std::uint32_t tick, F&& fn) const {
+        const auto up = static_cast<std::size_t>(p);
+        for (const int k : {pi[up], pj[up]}) {
+            const auto uk = static_cast<std::size_t>(k);
+            if (c[uk] == 0.0) continue;
+            if constexpr (Once) {
+                if (mark[uk] == tick) continue;
+                mark[uk] = tick;
+            }
+            for (int q = first[uk]; q < first[uk + 1]; ++q) {
+                const int r = adj[static_cast<std::size_t>(q)];
+                if (r != p) fn(r);
+            }
+        }
+    }
     template <bool Unit, class Keep, class F>
     void coupled_if(int p, Keep&& keep, F&& fn) const {
         const auto up = static_cast<std::size_t>(p);
