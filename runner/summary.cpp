@@ -30,8 +30,9 @@ nlohmann::json thread_tuning_section(const ThreadTuningCounters& t) {
             {"trial_seconds_one_thread", t.trial_seconds_one_thread}};
 }
 
-// FrictionPhaseSeconds (src/lsm/friction.hpp): later_factor is part of later_newton; what the
-// phases leave out of friction_seconds is the solve's own bookkeeping and its rescues.
+// FrictionPhaseSeconds (src/lsm/friction.hpp): later_factor is part of later_newton, and
+// same_matrix of all the phases together; what the phases leave out of friction_seconds is the
+// solve's own bookkeeping and its rescues.
 nlohmann::json friction_phases_section(const FrictionSolver& solver) {
     const FrictionPhaseSeconds* p = solver.phase_seconds();
     if (!p) return nullptr;
@@ -41,7 +42,8 @@ nlohmann::json friction_phases_section(const FrictionSolver& solver) {
             {"later_newton", p->later_newton},
             {"later_factor", p->later_factor},
             {"bouncing", p->bouncing},
-            {"states", p->states}};
+            {"states", p->states},
+            {"same_matrix", p->same_matrix}};
 }
 
 nlohmann::json friction_summary(const Model& m, const FrictionCounters& c) {

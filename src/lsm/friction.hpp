@@ -43,6 +43,9 @@ struct FrictionPhaseSeconds {
     double later_factor = 0.0;  // ... of which forming and factoring the changed components
     double bouncing = 0.0;      // the bouncing pass (Eqs. 39-48, 66)
     double states = 0.0;        // states, friction memory and residuals (Eq. 64)
+    // Of all the phases above: the solves whose matrix G was the last solve's, bit for bit (the
+    // first half kick of a step, at the instant of the last step's second: factors kept).
+    double same_matrix = 0.0;
 };
 
 class FrictionSolver {

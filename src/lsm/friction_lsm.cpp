@@ -86,6 +86,7 @@ class LsmFriction final : public FrictionSolver {
     void solve(const Model&, const std::vector<Contact>& contacts, const HalfStep& hs,
                FrictionPairs& memory, FrictionCounters& cnt, FrictionOutput& out) override {
         const std::size_t n = contacts.size();
+        const auto solve_start = std::chrono::steady_clock::now();
         timed(phases_.graph, [&] { update_graph(contacts, hs); });
         timed(phases_.setup, [&] {
             pair_slips(contacts, hs, w0_, wfree_);
@@ -124,8 +125,11 @@ class LsmFriction final : public FrictionSolver {
             }
             all_end_slips(out.f);
         }
-        const PhaseTimer timer(phases_.states);
-        record_states(memory, cnt, out);
+        timed(phases_.states, [&] { record_states(memory, cnt, out); });
+        if (factor_same_)
+            phases_.same_matrix +=
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - solve_start)
+                    .count();
     }
 
   private:

@@ -102,15 +102,22 @@ class SummaryConsistency(unittest.TestCase):
             p = s["process"]
             ph = p["friction_phase_seconds"]
             self.assertEqual(sorted(ph), sorted(["graph", "setup", "first_newton", "later_newton",
-                                                 "later_factor", "bouncing", "states"]))
+                                                 "later_factor", "bouncing", "states",
+                                                 "same_matrix"]))
             for k, v in ph.items():
                 self.assertGreaterEqual(v, 0.0, (policy, k))
             self.assertLessEqual(ph["later_factor"], ph["later_newton"], policy)
-            total = sum(v for k, v in ph.items() if k != "later_factor")
+            total = sum(v for k, v in ph.items() if k not in ("later_factor", "same_matrix"))
             self.assertGreater(p["friction_seconds"], 0.0, policy)
             self.assertLessEqual(total, p["friction_seconds"] * (1 + 1e-9), policy)
             self.assertGreater(total, 0.5 * p["friction_seconds"], policy)
             self.assertGreater(ph["first_newton"], 0.0, policy)  # every solve takes a first step
+            # same_matrix: the solves whose G was the last solve's, timed whole inside the
+            # stepper's clock reads. Every step's first half kick is at the instant of the last
+            # step's second, with the same contacts and tangents (the fault's chain keeps its
+            # pairs), so about half the solves, and never more than all of them.
+            self.assertLessEqual(ph["same_matrix"], p["friction_seconds"] * (1 + 1e-9), policy)
+            self.assertGreater(ph["same_matrix"], 0.0, policy)
 
     def test_model_echoes_eq92_and_the_plate_speed(self):
         # V = plate_speed_vp x the model Vp sqrt(9/8) (one rounding of the product, plus
