@@ -25,9 +25,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 ANALYSIS = os.path.join(ROOT, "analysis")
 sys.path.insert(0, ANALYSIS)
 
+sys.path.insert(0, os.path.join(ROOT, "bench"))
+
 import compare_summaries  # noqa: E402
 import event_stats  # noqa: E402
 import lsmio  # noqa: E402
+import thread_scaling  # noqa: E402
 
 PYTHON = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
 COMPARE = os.path.join(ANALYSIS, "compare_summaries.py")
@@ -920,6 +923,37 @@ class FaultHeat(unittest.TestCase):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             self.assertEqual(fault_heat.main([d]), 2)
         self.assertIn("'nx'", err.getvalue())
+
+class ThreadScaling(unittest.TestCase):
+    """bench/thread_scaling.py's summary: each set's 2-thread / 1-thread ratio, grouped by the
+    round trip the probe measured after it (below the threshold: the fast regime)."""
+
+    @staticmethod
+    def one_set(psps1, psps2, round_trip):
+        return {"threads1": {"psps": psps1}, "threads2": {"psps": psps2},
+                "probe": {"round_trip_ns": round_trip}}
+
+    def test_sets_are_grouped_by_their_round_trip(self):
+        sets = [self.one_set(100.0, 170.0, 130.0), self.one_set(100.0, 150.0, 160.0),
+                self.one_set(100.0, 180.0, 249.0), self.one_set(100.0, 90.0, 480.0),
+                self.one_set(200.0, 160.0, 250.0)]
+        s = thread_scaling.summarise(sets, 250.0)
+        self.assertEqual(s["fast"]["sets"], 3)  # 130, 160, 249 ns: below the threshold
+        self.assertEqual(s["slow"]["sets"], 2)  # 480 ns, and 250 ns (not below)
+        self.assertEqual(s["all"]["sets"], 5)
+        self.assertEqual(s["fast"]["median_ratio"], 1.7)  # of 1.7, 1.5, 1.8
+        self.assertEqual(s["fast"]["min_ratio"], 1.5)
+        self.assertEqual(s["fast"]["max_ratio"], 1.8)
+        # an even count: the mean of the middle two
+        self.assertEqual(s["slow"]["median_ratio"], (0.9 + 0.8) / 2)
+        self.assertEqual(s["all"]["median_ratio"], 1.5)
+
+    def test_a_regime_without_sets_has_no_median(self):
+        s = thread_scaling.summarise([self.one_set(100.0, 120.0, 500.0)], 250.0)
+        self.assertEqual(s["fast"], {"sets": 0, "median_ratio": None, "min_ratio": None,
+                                     "max_ratio": None})
+        self.assertEqual(s["slow"]["median_ratio"], 1.2)
+
 
 if __name__ == "__main__":
     unittest.main(verbosity=2)
