@@ -43,8 +43,10 @@ struct FrictionPhaseSeconds {
     double later_factor = 0.0;  // ... of which forming and factoring the changed components
     double bouncing = 0.0;      // the bouncing pass (Eqs. 39-48, 66)
     double states = 0.0;        // states, friction memory and residuals (Eq. 64)
-    // Of all the phases above: the solves whose matrix G was the last solve's, bit for bit (the
-    // first half kick of a step, at the instant of the last step's second: factors kept).
+    // The whole time (phases and bookkeeping) of the solves whose matrix G was the last
+    // solve's, bit for bit, so that they kept its factors: the same pairs, tangents and one
+    // response (PairGraph::unit_factor). That is each step's first half kick, at the instant of
+    // the last step's second.
     double same_matrix = 0.0;
 };
 
