@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <utility>
 
 #include "lsm/contacts.hpp"
 #include "lsm/forces.hpp"
@@ -284,12 +285,18 @@ void Simulation::kick(double h, Viscosity viscosity) {
 // implicit viscosity (the half step ending at t + dt) F_v = -nu v(t + dt) is linear, so
 // v = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point); otherwise F_v(t) =
 // -nu v(t) is known. One branch-free (SIMD) loop; the few plate particles are set after it.
+// The start velocities are kept by trading buffers, not by a copy: the State's velocities move
+// to the start arrays and the end velocities are written into the start arrays' old buffers
+// (two streams fewer). The two half kicks of a step trade twice, so between steps the State
+// holds its own buffers again (the Python module's views of them stay valid).
 void Simulation::free_kick(double h, Viscosity viscosity) {
     const Model& m = model_;
+    std::swap(state_.vx, ws_.vx_start);
+    std::swap(state_.vz, ws_.vz_start);
     double* vx = state_.vx.data();
     double* vz = state_.vz.data();
-    double* vxs_w = ws_.vx_start.data();
-    double* vzs_w = ws_.vz_start.data();
+    const double* vxs = ws_.vx_start.data();
+    const double* vzs = ws_.vz_start.data();
     const bool implicit = viscosity == Viscosity::implicit;
     const double inv_m = 1.0 / m.mass;
     const double damp = implicit ? 1.0 / (1.0 + h * m.viscosity() * inv_m) : 1.0;
@@ -313,17 +320,13 @@ void Simulation::free_kick(double h, Viscosity viscosity) {
     }
     if (implicit) {
         parallel_simd_for(m.n, [&](std::int32_t p) {
-            vxs_w[p] = vx[p];
-            vzs_w[p] = vz[p];
-            vx[p] = (vx[p] + h * fx[p] * inv_m) * damp;
-            vz[p] = (vz[p] + h * fz[p] * inv_m) * damp;
+            vx[p] = (vxs[p] + h * fx[p] * inv_m) * damp;
+            vz[p] = (vzs[p] + h * fz[p] * inv_m) * damp;
         });
     } else {
         parallel_simd_for(m.n, [&](std::int32_t p) {
-            vxs_w[p] = vx[p];
-            vzs_w[p] = vz[p];
-            vx[p] = vx[p] + h * (fx[p] - nu * vx[p]) * inv_m;
-            vz[p] = vz[p] + h * (fz[p] - nu * vz[p]) * inv_m;
+            vx[p] = vxs[p] + h * (fx[p] - nu * vxs[p]) * inv_m;
+            vz[p] = vzs[p] + h * (fz[p] - nu * vzs[p]) * inv_m;
         });
     }
 }

@@ -110,6 +110,11 @@ def test_shapes_kinds_and_views(small):
     assert np.shares_memory(x, sim.x) and x.ctypes.data == sim.x.ctypes.data
     assert np.array_equal(x, sim.x) and not np.array_equal(x, before)
     assert sim.velocities[1].ctypes.data == sim.vz.ctypes.data
+    # Each half kick trades the velocity buffers with its start arrays (stepper.cpp, free_kick),
+    # twice a step: after one step, an odd count, the view is still the State's own buffer.
+    vx = sim.vx
+    sim.step(1)
+    assert vx.ctypes.data == sim.vx.ctypes.data and np.array_equal(vx, sim.vx)
     # Contacts: touching unbonded pairs, r < r0 = 1 by definition (workspace.hpp).
     c = sim.contacts
     assert len(c) == sim.observables["contacts"] > 0
