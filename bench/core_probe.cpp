@@ -50,7 +50,10 @@ int main() {
     constexpr std::int64_t kRegions = 100000;
     const double round_trip = cache_line_round_trip_ns(kExchanges);
 
-    std::atomic<std::int64_t> work{0};  // something for each region to do, not optimised away
+    // Each region's work: one increment of a shared counter by each thread, so that the region
+    // is not optimised away. It moves the counter's line between the cores once, so
+    // omp_region_ns includes about one round trip on top of the fork-join itself.
+    std::atomic<std::int64_t> work{0};
     const auto r0 = Clock::now();
     for (std::int64_t k = 0; k < kRegions; ++k) {
 #pragma omp parallel num_threads(2)

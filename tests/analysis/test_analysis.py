@@ -24,8 +24,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ANALYSIS = os.path.join(ROOT, "analysis")
 sys.path.insert(0, ANALYSIS)
-
-sys.path.insert(0, os.path.join(ROOT, "bench"))
+sys.path.insert(0, os.path.join(ROOT, "bench"))  # thread_scaling.py
 
 import compare_summaries  # noqa: E402
 import event_stats  # noqa: E402
@@ -923,6 +922,7 @@ class FaultHeat(unittest.TestCase):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             self.assertEqual(fault_heat.main([d]), 2)
         self.assertIn("'nx'", err.getvalue())
+
 
 class ThreadScaling(unittest.TestCase):
     """bench/thread_scaling.py's summary: each set's 2-thread / 1-thread ratio, grouped by the
