@@ -72,26 +72,28 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
         for (std::int32_t k = 0; k < nruns; ++k) over += run_pass(k);
         return over;
     }
-    // On the threads, each takes the runs that start in its equal share of the bond positions
-    // (the runs cover them in order), not an equal count of runs: runs differ in length from one
-    // part of the lattice to another. Each bond's values are its own, so any split gives the
-    // same bits; the count is an integer sum.
-#pragma omp parallel reduction(+ : over)
-    {
-        const auto nt = static_cast<std::int64_t>(omp_get_num_threads());
-        const auto t = static_cast<std::int64_t>(omp_get_thread_num());
-        const auto first_run_from = [&](std::int64_t position) {
-            const Workspace::BondRun* it =
-                std::partition_point(runs, runs + nruns, [&](const Workspace::BondRun& r) {
-                    return static_cast<std::int64_t>(r.pos) < position;
-                });
-            return static_cast<std::int32_t>(it - runs);
-        };
-        const std::int32_t lo = first_run_from(nb * t / nt);
-        const std::int32_t hi = first_run_from(nb * (t + 1) / nt);
-        for (std::int32_t k = lo; k < hi; ++k) over += run_pass(k);
-    }
-    return over;
+    // On the threads, each takes the runs that start in its share of the bond positions (the
+    // runs cover them in order), the shares following each thread's measured speed: the rows'
+    // bonds (both particles in one stream) cost less than the diagonal ones, which come after
+    // them (balanced_split.hpp). Each bond's values are its own, so any split gives the same
+    // bits; the count is an integer sum.
+    const auto first_run_from = [=](std::int64_t position) {
+        const Workspace::BondRun* it =
+            std::partition_point(runs, runs + nruns, [&](const Workspace::BondRun& r) {
+                return static_cast<std::int64_t>(r.pos) < position;
+            });
+        return static_cast<std::int32_t>(it - runs);
+    };
+    const auto run_start = [=](std::int64_t position) -> std::int64_t {
+        const std::int32_t k = first_run_from(position);
+        return k < nruns ? runs[k].pos : nb;
+    };
+    return balanced_parallel(ws.bond_split, nb, run_start, [&](std::int64_t lo, std::int64_t hi) {
+        std::int64_t own = 0;
+        for (std::int32_t k = first_run_from(lo), end = first_run_from(hi); k < end; ++k)
+            own += run_pass(k);
+        return own;
+    });
 }
 
 // The per-particle sums of one slot run (workspace.hpp), D slots known at compile time so the
@@ -147,15 +149,14 @@ constexpr auto unrolled_gathers(std::index_sequence<I...>) {
 constexpr auto kGatherRuns =
     unrolled_gathers(std::make_index_sequence<static_cast<std::size_t>(kMaxUnrolledDegree) + 1>{});
 
-void gather_forces(const Model& m, const Workspace& ws, double* fx, double* fz) {
+void gather_forces(const Model& m, Workspace& ws, double* fx, double* fz) {
     const Workspace::SlotRun* runs = ws.slot_runs.data();
     const auto nruns = static_cast<std::int32_t>(ws.slot_runs.size());
     const std::int32_t* pos = ws.slot_run_pos.data();
     const double* sign = ws.slot_run_sign.data();
     const double* bfx = ws.bond_fx.data();
     const double* bfz = ws.bond_fz.data();
-#pragma omp parallel for schedule(static) if (parallel : m.n >= parallel_min_items())
-    for (std::int32_t k = 0; k < nruns; ++k) {
+    const auto gather = [=](std::int32_t k) {
         const Workspace::SlotRun run = runs[k];
         const std::int32_t* rp = pos + run.first;
         const double* rs = sign + run.first;
@@ -164,7 +165,29 @@ void gather_forces(const Model& m, const Workspace& ws, double* fx, double* fz) 
                                                               fz + run.p);
         else
             gather_run_any(run.len, run.degree, rp, rs, bfx, bfz, fx + run.p, fz + run.p);
+    };
+    if (m.n < parallel_min_items()) {
+        for (std::int32_t k = 0; k < nruns; ++k) gather(k);
+        return;
     }
+    // On the threads, each takes the runs that start in its share of the particles, the
+    // shares following each thread's measured speed (balanced_split.hpp): runs differ in
+    // degree and length. Each particle's sums are its own, so any split gives the same bits.
+    const auto first_run_from = [=](std::int64_t particle) {
+        const Workspace::SlotRun* it = std::partition_point(
+            runs, runs + nruns,
+            [&](const Workspace::SlotRun& r) { return static_cast<std::int64_t>(r.p) < particle; });
+        return static_cast<std::int32_t>(it - runs);
+    };
+    const std::int64_t n = m.n;
+    const auto run_start = [=](std::int64_t particle) -> std::int64_t {
+        const std::int32_t k = first_run_from(particle);
+        return k < nruns ? runs[k].p : n;
+    };
+    balanced_parallel(ws.gather_split, n, run_start, [&](std::int64_t lo, std::int64_t hi) {
+        for (std::int32_t k = first_run_from(lo), end = first_run_from(hi); k < end; ++k) gather(k);
+        return std::int64_t{0};
+    });
 }
 
 // The lattice order (workspace.hpp) and its runs, from the Model's bonds and slots.

@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "lsm/balanced_split.hpp"
+
 namespace lsm {
 
 // A touching unbonded pair at x(t) (r < r0), i < j. The frame is fixed for the whole step:
@@ -61,6 +63,10 @@ struct Workspace {
     std::vector<SlotRun> slot_runs;          // cover particles 0 ... n - 1 in order
     std::vector<std::int32_t> slot_run_pos;  // per run and slot: position of its first bond
     std::vector<double> slot_run_sign;       // +1: p is the bond's first particle, -1 otherwise
+    // How the bond pass (over bond positions) and the force gather (over particles) split
+    // between the threads: by each thread's measured speed (balanced_split.hpp; no result
+    // depends on it).
+    BalancedSplit bond_split, gather_split;
 
     // Particles that can touch unbonded: open fault faces and particles that lost a bond.
     std::vector<std::int32_t> surface;

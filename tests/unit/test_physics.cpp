@@ -15,6 +15,7 @@
 #include <set>
 #include <vector>
 
+#include "lsm/balanced_split.hpp"
 #include "lsm/contacts.hpp"
 #include "lsm/digest.hpp"
 #include "lsm/forces.hpp"
@@ -467,6 +468,113 @@ TEST(Determinism, SumAndMaxInOnePassAreTheSeparatePassesBits) {
         }
         // not v[5]'s masked |v|^2 (1e4), but the last particle's
         EXPECT_EQ(deterministic_sum_and_max_of(ws, n, value, topv).max, n > 0 ? 50.0 : 0.0);
+    }
+    omp_set_num_threads(1);
+    parallel_thresholds() = saved;
+}
+
+TEST(BalancedSplit, SharesFollowSpeedUntilTheThreadsEndTogether) {
+    // balanced_split.hpp: a range whose second half costs 1.5x its first (the 256 x 256 bond
+    // pass's rows, then its diagonals), on two threads of which the second runs at 0.8x the
+    // first's speed. An equal split leaves thread 0 waiting for ~45 % of the pass; the shares'
+    // fixed point is the two ending together. From the smoothing (a quarter of the error per
+    // pass) 40 passes leave well under 1 % of that gap: 2 % is the bound asserted.
+    const std::int64_t n = 100000;
+    const auto cost = [&](std::int64_t lo, std::int64_t hi) {  // of items [lo, hi)
+        const std::int64_t h = n / 2;
+        const double cheap = static_cast<double>(std::max<std::int64_t>(0, std::min(hi, h) - lo));
+        const double dear = static_cast<double>(std::max<std::int64_t>(0, hi - std::max(lo, h)));
+        return cheap + 1.5 * dear;
+    };
+    const double speed[2] = {1.0, 0.8};
+    BalancedSplit split;
+    split.prepare(2);
+    EXPECT_DOUBLE_EQ(split.share(0), 0.5);
+    double t[2] = {0.0, 0.0};
+    for (int pass = 0; pass < 40; ++pass) {
+        for (int k = 0; k < 2; ++k) {
+            const std::int64_t lo = split.bound(k, 2, n), hi = split.bound(k + 1, 2, n);
+            t[k] = cost(lo, hi) / speed[k];
+            split.record(k, hi - lo, t[k]);
+        }
+        if (pass == 0) {
+            EXPECT_GT(t[1], 1.4 * t[0]);  // the equal split's imbalance
+        }
+        split.update();
+    }
+    EXPECT_NEAR(t[1] / t[0], 1.0, 0.02);
+    EXPECT_GT(split.share(0), 0.5);  // the faster thread on the cheaper items takes more
+    EXPECT_NEAR(split.share(0) + split.share(1), 1.0, 1e-12);
+    EXPECT_EQ(split.bound(0, 2, n), 0);
+    EXPECT_EQ(split.bound(2, 2, n), n);
+
+    // A thread that stalls is not starved: no share below kMinFraction of an equal one.
+    for (int pass = 0; pass < 100; ++pass) {
+        split.record(0, 1000, 1e-3);
+        split.record(1, 1000, 10.0);
+        split.update();
+    }
+    EXPECT_GE(split.share(1), BalancedSplit::kMinFraction / 2.0 - 1e-12);
+    EXPECT_LT(split.share(1), 0.2);
+    // A pass with a thread that took no items changes nothing; another thread count starts
+    // from equal shares, and a region of a count prepare() was not told splits equally.
+    const double before = split.share(0);
+    split.record(0, 1000, 1.0);
+    split.record(1, 0, 1.0);
+    split.update();
+    EXPECT_EQ(split.share(0), before);
+    EXPECT_EQ(split.bound(1, 3, 300), 100);
+    split.prepare(3);
+    EXPECT_DOUBLE_EQ(split.share(2), 1.0 / 3.0);
+}
+
+TEST(Determinism, ForcesAreTheSameBitsForAnySplitOfThePasses) {
+    // The bond pass and the force gather split their ranges by measured speed (Workspace's
+    // bond_split, gather_split): where a stretch begins must change no bit of F_I or E_p.
+    // Shares driven to the floor on either side, against one thread.
+    Params p = small_fault();
+    p.geometry.nx = 64;
+    p.geometry.block_rows = 32;
+    Scene scene = build_two_blocks(p);
+    const Model& m = scene.model;
+    State s = scene.state;
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(-0.01, 0.01);
+    for (std::size_t i = 0; i < s.x.size(); ++i) {  // strained: every bond carries a force
+        s.x[i] += u(rng);
+        s.z[i] += u(rng);
+    }
+    const auto forces = [&](Workspace& ws) {  // F_I and E_p as bit patterns
+        ws.fx.resize(s.x.size());             // (sized by the Simulation's set_state)
+        ws.fz.resize(s.x.size());
+        const double ep = compute_elastic_forces(m, s, ws);
+        std::vector<std::uint64_t> bits{std::bit_cast<std::uint64_t>(ep)};
+        for (const auto* v : {&ws.fx, &ws.fz})
+            for (const double x : *v) bits.push_back(std::bit_cast<std::uint64_t>(x));
+        return bits;
+    };
+    omp_set_num_threads(1);
+    Workspace one;
+    const std::vector<std::uint64_t> reference = forces(one);
+    ASSERT_EQ(reference.size(), 2 * s.x.size() + 1);
+    const ParallelThresholds saved = parallel_thresholds();
+    parallel_thresholds() = ParallelThresholds{1, 1};
+    omp_set_num_threads(2);
+    for (const int slow : {0, 1}) {
+        Workspace ws;
+        for (int pass = 0; pass < 30; ++pass) {
+            EXPECT_EQ(forces(ws), reference) << "slow thread " << slow << " pass " << pass;
+            // (each pass's own timing moves the shares back toward its speeds: five made-up
+            // passes with a stalled thread after each keep them near the floor)
+            for (BalancedSplit* split : {&ws.bond_split, &ws.gather_split})
+                for (int k = 0; k < 5; ++k) {
+                    split->record(slow, 1000, 10.0);
+                    split->record(1 - slow, 1000, 1e-3);
+                    split->update();
+                }
+        }
+        EXPECT_LT(ws.bond_split.share(slow), 0.2);
+        EXPECT_LT(ws.gather_split.share(slow), 0.2);
     }
     omp_set_num_threads(1);
     parallel_thresholds() = saved;
