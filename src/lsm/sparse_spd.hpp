@@ -549,11 +549,27 @@ class BlockSpd {
         // arenas, its pairs' slots of local_), so they may be factored on separate threads.
         const auto nfresh = static_cast<std::int64_t>(fresh_.size());
         std::size_t work = 0;
-        for (const int b : fresh_) work += static_cast<std::size_t>(block(b).size);
+        large_.clear();
+        for (const int b : fresh_) {
+            work += static_cast<std::size_t>(block(b).size);
+            if (block(b).size > kDenseMax) large_.push_back(b);
+        }
         if (static_cast<std::int64_t>(work) >= parallel_min_pairs() && nfresh > 1) {
-#pragma omp parallel for schedule(dynamic, 16)
-            for (std::int64_t f = 0; f < nfresh; ++f)
-                factor_block(fresh_[static_cast<std::size_t>(f)], g, shift);
+            const auto nlarge = static_cast<std::int64_t>(large_.size());
+#pragma omp parallel
+            {
+                // The large components first, one at a time (a sparse LDL' of a few hundred
+                // pairs costs what a few hundred small ones do: taken last, one would leave
+                // the other thread waiting at the end), then the others in chunks.
+#pragma omp for schedule(dynamic, 1) nowait
+                for (std::int64_t f = 0; f < nlarge; ++f)
+                    factor_block(large_[static_cast<std::size_t>(f)], g, shift);
+#pragma omp for schedule(dynamic, 16)
+                for (std::int64_t f = 0; f < nfresh; ++f) {
+                    const int b = fresh_[static_cast<std::size_t>(f)];
+                    if (block(b).size <= kDenseMax) factor_block(b, g, shift);
+                }
+            }
         } else {
             for (const int b : fresh_) factor_block(b, g, shift);
         }
@@ -871,6 +887,7 @@ class BlockSpd {
     double scale_ = 1.0;  // PairGraph::factor_scale: A = scale_ x the factored matrix
     std::int64_t live_count_ = 0;
     std::vector<int> fresh_;               // blocks factored by the last factor()
+    std::vector<int> large_;               // ... of them, those above kDenseMax pairs
     std::vector<int> comp_;                // per pair: its block, -1 if none
     std::vector<std::uint8_t> in_;         // per pair: free in the current factor
     std::vector<int> local_;               // per pair: its index within its block
