@@ -64,6 +64,11 @@ if(LSM_PYTHON)
   add_test(NAME step_limit COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_step_limit.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(step_limit PROPERTIES LABELS cli TIMEOUT 300)
+  if(LSM_BUILD_BENCH)  # bench/region_balance.py and its preloaded library
+    add_test(NAME region_balance COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_region_balance.py
+             ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+    set_tests_properties(region_balance PROPERTIES LABELS cli TIMEOUT 300)
+  endif()
   add_test(NAME events COMMAND ${LSM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_events.py
            $<TARGET_FILE:lsm-runner> ${PROJECT_SOURCE_DIR})
   set_tests_properties(events PROPERTIES LABELS cli TIMEOUT 300)
