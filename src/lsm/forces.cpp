@@ -41,6 +41,29 @@ std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const do
     return run_over;
 }
 
+// fn(k) for every run k of `runs`, whose starts (run.*start, ascending) cover [0, n) in order,
+// on the threads: each takes the runs that start in its share of [0, n), the shares following
+// each thread's measured speed (balanced_split.hpp). Returns the sum of what fn returns.
+template <class Run, class Fn>
+std::int64_t runs_on_threads(BalancedSplit& split, const Run* runs, std::int32_t nruns,
+                             std::int32_t Run::*start, std::int64_t n, Fn&& fn) {
+    const auto first_at = [=](std::int64_t at) {
+        const Run* it = std::partition_point(runs, runs + nruns, [&](const Run& r) {
+            return static_cast<std::int64_t>(r.*start) < at;
+        });
+        return static_cast<std::int32_t>(it - runs);
+    };
+    const auto run_start = [=](std::int64_t at) -> std::int64_t {
+        const std::int32_t k = first_at(at);
+        return k < nruns ? runs[k].*start : n;
+    };
+    return balanced_parallel(split, n, run_start, [&](std::int64_t lo, std::int64_t hi) {
+        std::int64_t own = 0;
+        for (std::int32_t k = first_at(lo), end = first_at(hi); k < end; ++k) own += fn(k);
+        return own;
+    });
+}
+
 // Eq. 6 for every bond once, branch-free so the loop vectorises, run by run of the lattice
 // order (workspace.hpp): the particles of a run's bonds are consecutive, so x[i], x[j] are
 // contiguous loads. Force on the bond's first particle along e_r = (x_i - x_j)/r, its length,
@@ -72,28 +95,10 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
         for (std::int32_t k = 0; k < nruns; ++k) over += run_pass(k);
         return over;
     }
-    // On the threads, each takes the runs that start in its share of the bond positions (the
-    // runs cover them in order), the shares following each thread's measured speed: the rows'
-    // bonds (both particles in one stream) cost less than the diagonal ones, which come after
-    // them (balanced_split.hpp). Each bond's values are its own, so any split gives the same
-    // bits; the count is an integer sum.
-    const auto first_run_from = [=](std::int64_t position) {
-        const Workspace::BondRun* it =
-            std::partition_point(runs, runs + nruns, [&](const Workspace::BondRun& r) {
-                return static_cast<std::int64_t>(r.pos) < position;
-            });
-        return static_cast<std::int32_t>(it - runs);
-    };
-    const auto run_start = [=](std::int64_t position) -> std::int64_t {
-        const std::int32_t k = first_run_from(position);
-        return k < nruns ? runs[k].pos : nb;
-    };
-    return balanced_parallel(ws.bond_split, nb, run_start, [&](std::int64_t lo, std::int64_t hi) {
-        std::int64_t own = 0;
-        for (std::int32_t k = first_run_from(lo), end = first_run_from(hi); k < end; ++k)
-            own += run_pass(k);
-        return own;
-    });
+    // On the threads by measured speed: the rows' bonds (both particles in one stream) cost
+    // less than the diagonal ones, which come after them. Each bond's values are its own, so
+    // any split gives the same bits; the count is an integer sum.
+    return runs_on_threads(ws.bond_split, runs, nruns, &Workspace::BondRun::pos, nb, run_pass);
 }
 
 // The per-particle sums of one slot run (workspace.hpp), D slots known at compile time so the
@@ -170,22 +175,10 @@ void gather_forces(const Model& m, Workspace& ws, double* fx, double* fz) {
         for (std::int32_t k = 0; k < nruns; ++k) gather(k);
         return;
     }
-    // On the threads, each takes the runs that start in its share of the particles, the
-    // shares following each thread's measured speed (balanced_split.hpp): runs differ in
-    // degree and length. Each particle's sums are its own, so any split gives the same bits.
-    const auto first_run_from = [=](std::int64_t particle) {
-        const Workspace::SlotRun* it = std::partition_point(
-            runs, runs + nruns,
-            [&](const Workspace::SlotRun& r) { return static_cast<std::int64_t>(r.p) < particle; });
-        return static_cast<std::int32_t>(it - runs);
-    };
-    const std::int64_t n = m.n;
-    const auto run_start = [=](std::int64_t particle) -> std::int64_t {
-        const std::int32_t k = first_run_from(particle);
-        return k < nruns ? runs[k].p : n;
-    };
-    balanced_parallel(ws.gather_split, n, run_start, [&](std::int64_t lo, std::int64_t hi) {
-        for (std::int32_t k = first_run_from(lo), end = first_run_from(hi); k < end; ++k) gather(k);
+    // On the threads by measured speed (runs differ in degree and length). Each particle's
+    // sums are its own, so any split gives the same bits.
+    runs_on_threads(ws.gather_split, runs, nruns, &Workspace::SlotRun::p, m.n, [&](std::int32_t k) {
+        gather(k);
         return std::int64_t{0};
     });
 }
