@@ -15,9 +15,8 @@ namespace {
 // One run of bond_pass (below): its bonds' particles are consecutive.
 template <bool kBreakTest>
 std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const double* x,
-                      const double* z, const double* __restrict on, const double* __restrict rb,
-                      double* __restrict bfx, double* __restrict bfz, double* __restrict br,
-                      double* __restrict be, double L, double half_L) {
+                      const double* z, const double* __restrict limit, double* __restrict bfx,
+                      double* __restrict bfz, double* __restrict be, double L, double half_L) {
     const double* xi = x + run.i;
     const double* xj = x + run.j;
     const double* zi = z + run.i;
@@ -27,16 +26,15 @@ std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const do
 #pragma omp simd reduction(+ : run_over)
     for (std::int32_t t = 0; t < run.len; ++t) {
         const std::int32_t q = q0 + t;
-        double dx = xi[t] - xj[t];
-        dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image
-        const double dz = zi[t] - zj[t];
-        const double r = std::sqrt(dx * dx + dz * dz);
-        const double f = on[q] * bond.force_along_er(r) / r;
-        bfx[q] = f * dx;
-        bfz[q] = f * dz;
-        br[q] = r;
-        be[q] = on[q] * bond.energy(r);
-        if constexpr (kBreakTest) run_over += !(r <= rb[q]);  // NaN counts: the test decides
+        const Separation d = separation(xi[t], zi[t], xj[t], zj[t], L, half_L);
+        const double lim = limit[q];
+        const double on = lim > 0.0 ? 1.0 : 0.0;  // 0 for a broken bond (limit -inf)
+        const double f = on * bond.force_along_er(d.r) / d.r;
+        bfx[q] = f * d.dx;
+        bfz[q] = f * d.dz;
+        be[q] = on * bond.energy(d.r);
+        // intact and past its r_break (+inf if unbreakable); a NaN length counts: the test decides
+        if constexpr (kBreakTest) run_over += (lim > 0.0) & !(d.r <= lim);
     }
     return run_over;
 }
@@ -75,11 +73,9 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const BondLaw bond{m.k, m.r0};
     const double* x = s.x.data();
     const double* z = s.z.data();
-    const double* on = ws.bond_on.data();
-    const double* rb = ws.bond_rbreak.data();
+    const double* limit = ws.bond_limit.data();
     double* bfx = ws.bond_fx.data();
     double* bfz = ws.bond_fz.data();
-    double* br = ws.bond_r.data();
     double* be = ws.bond_e.data();
     const Workspace::BondRun* runs = ws.bond_runs.data();
     const auto nruns = static_cast<std::int32_t>(ws.bond_runs.size());
@@ -88,7 +84,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     // (a lambda's loop stayed scalar: it reloaded the captures through the closure)
     const auto run_pass = [=](std::int32_t k) {
-        return bond_run<kBreakTest>(runs[k], bond, x, z, on, rb, bfx, bfz, br, be, L, half_L);
+        return bond_run<kBreakTest>(runs[k], bond, x, z, limit, bfx, bfz, be, L, half_L);
     };
     std::int64_t over = 0;
     if (nb < parallel_min_items()) {
@@ -272,22 +268,20 @@ void refresh_bond_mask(const Model& m, const State& s, Workspace& ws) {
     if (!bond_layout_current(m, ws)) build_bond_layout(m, ws);
     const std::size_t nb = m.bonds.size();
     const std::int32_t* pos = ws.bond_pos.data();
-    ws.bond_on.resize(nb);
-    for (std::size_t b = 0; b < nb; ++b)
-        ws.bond_on[static_cast<std::size_t>(pos[b])] = s.bond_broken[b] ? 0.0 : 1.0;
-    ws.bond_rbreak.assign(nb, std::numeric_limits<double>::infinity());
+    ws.bond_limit.assign(nb, std::numeric_limits<double>::infinity());
     for (std::int32_t b : m.breakable_bonds) {
         const auto q = static_cast<std::size_t>(b);
-        if (!s.bond_broken[q])
-            ws.bond_rbreak[static_cast<std::size_t>(pos[q])] =
-                m.r_break_of_class[m.bonds[q].break_class];
+        ws.bond_limit[static_cast<std::size_t>(pos[q])] =
+            m.r_break_of_class[m.bonds[q].break_class];
     }
-    for (auto* v : {&ws.bond_fx, &ws.bond_fz, &ws.bond_r, &ws.bond_e}) v->resize(nb);
+    for (std::size_t b = 0; b < nb; ++b)
+        if (s.bond_broken[b]) ws.bond_limit[static_cast<std::size_t>(pos[b])] = kBrokenBondLimit;
+    for (auto* v : {&ws.bond_fx, &ws.bond_fz, &ws.bond_e}) v->resize(nb);
 }
 
 double compute_elastic_forces(const Model& m, const State& s, Workspace& ws) {
     const RepulsionLaw repulsion{m.k, m.r0};
-    if (ws.bond_on.size() != m.bonds.size() || !bond_layout_current(m, ws))
+    if (ws.bond_limit.size() != m.bonds.size() || !bond_layout_current(m, ws))
         refresh_bond_mask(m, s, ws);
     // Unbreakable scenes never run the break test: no threshold compare in the pass either.
     ws.bonds_over_rbreak =

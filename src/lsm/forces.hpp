@@ -1,6 +1,9 @@
 // Force laws (small evaluators) and the elastic force pass F_I(x) (Eqs. 5-7).
 #pragma once
 
+#include <cmath>
+#include <limits>
+
 #include "lsm/lattice.hpp"
 #include "lsm/parallel.hpp"
 #include "lsm/workspace.hpp"
@@ -23,6 +26,21 @@ struct RepulsionLaw {
     double force_along_er(double r) const { return r < r0 ? -k * (r - r0) : 0.0; }
     double energy(double r) const { return r < r0 ? 0.5 * k * (r - r0) * (r - r0) : 0.0; }
 };
+
+// A bond's separation x_i - x_j and length, with the minimum image across a periodic x of
+// length L (half_L = L/2; without one L = 0 and half_L = +inf). The force pass and the break
+// test compute it alike, so the break test's lengths are the pass's, bit for bit.
+struct Separation {
+    double dx = 0.0, dz = 0.0, r = 0.0;
+};
+inline Separation separation(double xi, double zi, double xj, double zj, double L, double half_L) {
+    double dx = xi - xj;
+    dx = dx - (dx > half_L ? L : 0.0) + (dx < -half_L ? L : 0.0);  // minimum image, as selects
+    const double dz = zi - zj;
+    return {dx, dz, std::sqrt(dx * dx + dz * dz)};
+}
+// The bond limit of a broken bond (Workspace::bond_limit).
+inline constexpr double kBrokenBondLimit = -std::numeric_limits<double>::infinity();
 
 // Fills ws.fx/fz with F_I at the current positions (bonds intact per state.bond_broken, plus
 // repulsion of ws.contacts) and returns the potential energy E_p (Eq. 69).

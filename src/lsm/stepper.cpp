@@ -394,16 +394,20 @@ void Simulation::break_bonds() {
     // Bond lengths at x(t) come from the force pass; only breakable bonds are tested.
     // The force pass counted bonds past their threshold: none, no test (the common step).
     if (ws_.bonds_over_rbreak == 0) return;
-    const double* r = ws_.bond_r.data();  // per-bond arrays at ws_.bond_pos[b] (workspace.hpp)
+    // The lengths at x(t) as the force pass computed them (forces.hpp, separation()).
+    const double L = m.periodic_x ? m.length_x : 0.0;
+    const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     bool any = false;
     for (std::int32_t b : m.breakable_bonds) {  // in bond order: deterministic E_f
         const auto q = static_cast<std::size_t>(b);
-        const auto at = static_cast<std::size_t>(ws_.bond_pos[q]);
-        if (s.bond_broken[q] || r[at] <= m.r_break_of_class[m.bonds[q].break_class]) continue;
+        if (s.bond_broken[q]) continue;
+        const auto i = static_cast<std::size_t>(m.bond_i[q]),
+                   j = static_cast<std::size_t>(m.bond_j[q]);
+        const double r = separation(s.x[i], s.z[i], s.x[j], s.z[j], L, half_L).r;
+        if (r <= m.r_break_of_class[m.bonds[q].break_class]) continue;
         s.bond_broken[q] = 1;
-        ws_.bond_on[at] = 0.0;
-        ws_.bond_rbreak[at] = std::numeric_limits<double>::infinity();
-        s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r[at]);
+        ws_.bond_limit[static_cast<std::size_t>(ws_.bond_pos[q])] = kBrokenBondLimit;
+        s.ledger.E_f += BondLaw{m.k, m.r0}.energy(r);
         s.ledger.bonds_broken += 1;
         any = true;
     }

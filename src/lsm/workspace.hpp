@@ -28,12 +28,15 @@ struct Workspace {
     // Velocities at the start of the current half step (for the ledger's mid-point rule).
     std::vector<double> vx_start, vz_start;
     // Per-bond results of the force pass at x(t), in the lattice order of bond_pos (forces.cpp):
-    // force on the bond's first particle, length (reused by the break test, Eq. 2), energy;
-    // bond_on is 1 for intact bonds, 0 for broken. Bond b's entries are at bond_pos[b].
-    std::vector<double> bond_fx, bond_fz, bond_r, bond_e, bond_on;
-    // The break test's threshold per bond: r_break while the bond is intact and breakable,
-    // +inf otherwise, so the force pass can tell in passing whether any bond may break.
-    std::vector<double> bond_rbreak;
+    // force on the bond's first particle, energy. Bond b's entries are at bond_pos[b].
+    std::vector<double> bond_fx, bond_fz, bond_e;
+    // What the pass needs of each bond's state, in one array: its r_break while intact and
+    // breakable (so that the pass can tell in passing whether any bond may break, Eq. 2), +inf
+    // while intact and unbreakable, -inf once broken (no force, no energy). The pass streams
+    // about 50 bytes a bond, so each per-bond array it need not read or write is worth ~15 %
+    // of it: one array instead of a mask and a threshold, and the lengths are not stored (the
+    // break test, when the pass's count calls it, computes them again, bit for bit).
+    std::vector<double> bond_limit;
     std::int64_t bonds_over_rbreak = 0;  // bonds with !(r <= bond_rbreak) in the last pass
 
     // The lattice order of the per-bond arrays (built once per Model): bonds sorted by their
