@@ -12,30 +12,58 @@ namespace lsm {
 
 namespace {
 
-// One run of bond_pass (below): its bonds' particles are consecutive.
+// One bond of a run (bond_run below): its force on the first particle stored at position q,
+// its energy and whether the break test must look at it returned.
+struct BondOut {
+    double energy;
+    int over;  // intact and past its r_break (+inf if unbreakable); a NaN length counts
+};
+template <bool kBreakTest>
+inline BondOut bond_one(const BondLaw bond, double xi, double zi, double xj, double zj, double lim,
+                        double L, double half_L, double& fx, double& fz) {
+    const Separation d = separation(xi, zi, xj, zj, L, half_L);
+    const double on = lim > 0.0 ? 1.0 : 0.0;  // 0 for a broken bond (limit -inf)
+    const double f = on * bond.force_along_er(d.r) / d.r;
+    fx = f * d.dx;
+    fz = f * d.dz;
+    return {on * bond.energy(d.r), kBreakTest ? (lim > 0.0) & !(d.r <= lim) : 0};
+}
+
+// One run of bond_pass (below): its bonds' particles are consecutive. Its energy is summed
+// in eight lanes, bond t in lane t mod 8 in ascending t, the lanes then added pairwise: a
+// fixed order whatever the thread or the vector width (explicit lanes, not a SIMD reduction,
+// whose order is the compiler's), so that E_p needs no per-bond array stored and read back.
 template <bool kBreakTest>
 std::int64_t bond_run(const Workspace::BondRun run, const BondLaw bond, const double* x,
                       const double* z, const double* __restrict limit, double* __restrict bfx,
-                      double* __restrict bfz, double* __restrict be, double L, double half_L) {
+                      double* __restrict bfz, double& energy, double L, double half_L) {
     const double* xi = x + run.i;
     const double* xj = x + run.j;
     const double* zi = z + run.i;
     const double* zj = z + run.j;
-    const std::int32_t q0 = run.pos;
+    const double* lim = limit + run.pos;
+    double* fx = bfx + run.pos;
+    double* fz = bfz + run.pos;
+    double acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     std::int64_t run_over = 0;
+    std::int32_t t = 0;
+    for (; t + 8 <= run.len; t += 8) {
 #pragma omp simd reduction(+ : run_over)
-    for (std::int32_t t = 0; t < run.len; ++t) {
-        const std::int32_t q = q0 + t;
-        const Separation d = separation(xi[t], zi[t], xj[t], zj[t], L, half_L);
-        const double lim = limit[q];
-        const double on = lim > 0.0 ? 1.0 : 0.0;  // 0 for a broken bond (limit -inf)
-        const double f = on * bond.force_along_er(d.r) / d.r;
-        bfx[q] = f * d.dx;
-        bfz[q] = f * d.dz;
-        be[q] = on * bond.energy(d.r);
-        // intact and past its r_break (+inf if unbreakable); a NaN length counts: the test decides
-        if constexpr (kBreakTest) run_over += (lim > 0.0) & !(d.r <= lim);
+        for (std::int32_t l = 0; l < 8; ++l) {
+            const std::int32_t u = t + l;
+            const BondOut o = bond_one<kBreakTest>(bond, xi[u], zi[u], xj[u], zj[u], lim[u], L,
+                                                   half_L, fx[u], fz[u]);
+            acc[l] += o.energy;
+            run_over += o.over;
+        }
     }
+    for (std::int32_t l = 0; t < run.len; ++t, ++l) {
+        const BondOut o =
+            bond_one<kBreakTest>(bond, xi[t], zi[t], xj[t], zj[t], lim[t], L, half_L, fx[t], fz[t]);
+        acc[l] += o.energy;
+        run_over += o.over;
+    }
+    energy = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
     return run_over;
 }
 
@@ -76,7 +104,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double* limit = ws.bond_limit.data();
     double* bfx = ws.bond_fx.data();
     double* bfz = ws.bond_fz.data();
-    double* be = ws.bond_e.data();
+    double* run_energy = ws.bond_run_energy.data();
     const Workspace::BondRun* runs = ws.bond_runs.data();
     const auto nruns = static_cast<std::int32_t>(ws.bond_runs.size());
     const auto nb = static_cast<std::int32_t>(m.bonds.size());
@@ -84,7 +112,7 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     // (a lambda's loop stayed scalar: it reloaded the captures through the closure)
     const auto run_pass = [=](std::int32_t k) {
-        return bond_run<kBreakTest>(runs[k], bond, x, z, limit, bfx, bfz, be, L, half_L);
+        return bond_run<kBreakTest>(runs[k], bond, x, z, limit, bfx, bfz, run_energy[k], L, half_L);
     };
     std::int64_t over = 0;
     if (nb < parallel_min_items()) {
@@ -276,7 +304,9 @@ void refresh_bond_mask(const Model& m, const State& s, Workspace& ws) {
     }
     for (std::size_t b = 0; b < nb; ++b)
         if (s.bond_broken[b]) ws.bond_limit[static_cast<std::size_t>(pos[b])] = kBrokenBondLimit;
-    for (auto* v : {&ws.bond_fx, &ws.bond_fz, &ws.bond_e}) v->resize(nb);
+    ws.bond_fx.resize(nb);
+    ws.bond_fz.resize(nb);
+    ws.bond_run_energy.resize(ws.bond_runs.size());
 }
 
 double compute_elastic_forces(const Model& m, const State& s, Workspace& ws) {
@@ -290,12 +320,11 @@ double compute_elastic_forces(const Model& m, const State& s, Workspace& ws) {
     double* fx = ws.fx.data();
     double* fz = ws.fz.data();
     gather_forces(m, ws, fx, fz);
-    // E_p summed over the bonds in the order the pass stores them (the lattice order of
-    // workspace.hpp), a contiguous read. Summed in bond order it was a gather through
-    // bond_pos, 9 % of a 256 x 256 flat-fault step. The layout is a function of the model alone,
-    // so the sum is as deterministic either way, and E_p moves nothing: only the ledger's last
-    // bits depend on this order.
-    double ep = deterministic_sum(ws, static_cast<std::int32_t>(m.bonds.size()), ws.bond_e.data());
+    // E_p: the runs' energies (each summed in its fixed lanes by the pass) summed in run order.
+    // The runs are a function of the model alone, so the sum is deterministic; E_p moves
+    // nothing, only the ledger's last bits depend on this order.
+    double ep = deterministic_sum(ws, static_cast<std::int32_t>(ws.bond_runs.size()),
+                                  ws.bond_run_energy.data());
 
     // Unbonded repulsion: few pairs, applied serially in sorted pair order (deterministic).
     for (const Contact& c : ws.contacts) {

@@ -28,14 +28,17 @@ struct Workspace {
     // Velocities at the start of the current half step (for the ledger's mid-point rule).
     std::vector<double> vx_start, vz_start;
     // Per-bond results of the force pass at x(t), in the lattice order of bond_pos (forces.cpp):
-    // force on the bond's first particle, energy. Bond b's entries are at bond_pos[b].
-    std::vector<double> bond_fx, bond_fz, bond_e;
+    // the force on the bond's first particle. Bond b's entries are at bond_pos[b].
+    std::vector<double> bond_fx, bond_fz;
+    // Per run of bond_runs (below): its bonds' energy, summed in fixed lanes by the pass.
+    std::vector<double> bond_run_energy;
     // What the pass needs of each bond's state, in one array: its r_break while intact and
     // breakable (so that the pass can tell in passing whether any bond may break, Eq. 2), +inf
     // while intact and unbreakable, -inf once broken (no force, no energy). The pass streams
     // about 50 bytes a bond, so each per-bond array it need not read or write is worth ~15 %
-    // of it: one array instead of a mask and a threshold, and the lengths are not stored (the
-    // break test, when the pass's count calls it, computes them again, bit for bit).
+    // of it: one array instead of a mask and a threshold, and neither the lengths (the break
+    // test, when the pass's count calls it, computes them again, bit for bit) nor the energies
+    // (summed by run as the pass goes) are stored.
     std::vector<double> bond_limit;
     std::int64_t bonds_over_rbreak = 0;  // bonds with !(r <= bond_rbreak) in the last pass
 

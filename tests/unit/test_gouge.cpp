@@ -379,8 +379,10 @@ TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
     }
     EXPECT_EQ(mismatches, 0);
     EXPECT_EQ(degree_max, 6);  // the lattice's coordination: the test saw full-degree particles
-    // E_p: the bonds' energies summed in the layout's order (forces.cpp), bit for bit; and the
-    // same energy as the sum in bond order to rounding (a few ulps of the ~1e4 terms' total).
+    // E_p (forces.cpp): each run's energies in eight lanes (bond t of the run in lane t mod 8,
+    // ascending t), the lanes added pairwise, then the runs' sums by deterministic_sum in run
+    // order, bit for bit; and the same energy as the sum in bond order to rounding (a few ulps
+    // of the ~1e4 terms' total).
     std::vector<double> be_layout(be.size());
     int moved = 0;
     for (std::size_t b = 0; b < be.size(); ++b) {
@@ -388,17 +390,28 @@ TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
         be_layout[q] = be[b];
         moved += q != b;
     }
+    std::vector<double> by_run;
+    for (const Workspace::BondRun& run : ws.bond_runs) {
+        double acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+        for (std::int32_t t = 0; t < run.len; ++t)
+            acc[t % 8] += be_layout[static_cast<std::size_t>(run.pos + t)];
+        by_run.push_back(((acc[0] + acc[1]) + (acc[2] + acc[3])) +
+                         ((acc[4] + acc[5]) + (acc[6] + acc[7])));
+    }
     Workspace sum_ws;
+    const double ep_runs =
+        deterministic_sum(sum_ws, static_cast<std::int32_t>(by_run.size()), by_run.data());
     const double ep_layout =
         deterministic_sum(sum_ws, static_cast<std::int32_t>(be.size()), be_layout.data());
     const double ep_bond_order =
         deterministic_sum(sum_ws, static_cast<std::int32_t>(be.size()), be.data());
-    EXPECT_EQ(std::bit_cast<std::uint64_t>(ep), std::bit_cast<std::uint64_t>(ep_layout));
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(ep), std::bit_cast<std::uint64_t>(ep_runs));
     EXPECT_NEAR(ep, ep_bond_order, 1e-12 * std::abs(ep_bond_order));
-    // The layout is not the bond order, and with these energies the two orders round
-    // differently: else the first check could not tell them apart.
+    // The layout is not the bond order, and with these energies the orders round differently:
+    // else the first check could not tell them apart.
     EXPECT_GT(moved, 0);
-    EXPECT_NE(std::bit_cast<std::uint64_t>(ep_layout), std::bit_cast<std::uint64_t>(ep_bond_order));
+    EXPECT_NE(std::bit_cast<std::uint64_t>(ep_runs), std::bit_cast<std::uint64_t>(ep_layout));
+    EXPECT_NE(std::bit_cast<std::uint64_t>(ep_runs), std::bit_cast<std::uint64_t>(ep_bond_order));
     // Lattice order made runs: far fewer than bonds (else the layout did nothing).
     EXPECT_LT(ws.bond_runs.size() * 4, m.bonds.size());
 }
