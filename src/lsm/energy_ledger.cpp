@@ -68,29 +68,44 @@ void Simulation::book_friction_heat(double h) {
     }
 }
 
+// nu h of the viscous work's terms (nu * h * (...) is (nu * h) * (...): nuh gives the same bits).
+double Simulation::viscous_nuh(double h) const {
+    const double nu = model_.viscosity();
+    const double nuh = nu * h;
+    return nuh;
+}
+
 // Viscous work (Eqs. 72-73): F_v = -nu v at the instant the half kick takes it, v_end
-// (implicit) or v_start. An inviscid scene skips it: every term would be +-0, their sum +0,
-// and E_v + 0 == E_v.
+// (implicit) or v_start; plates are driven, not damped, and enter as 0 (viscous_term(),
+// stepper.hpp). The sum is deterministic_sum_of's over the particles, in its fixed blocks: the
+// half kick's loop summed each block at its frictionless end velocities (free_kick), so only
+// the blocks with a particle friction moved are summed again here. An inviscid scene skips it:
+// every term would be +-0, their sum +0, and E_v + 0 == E_v.
 void Simulation::book_viscous_work(double h, Viscosity viscosity) {
     const Model& m = model_;
-    const double nu = m.viscosity();
-    if (nu == 0.0) return;
+    if (m.viscosity() == 0.0) return;
     const double* vx = state_.vx.data();
     const double* vz = state_.vz.data();
     const double* vxs = ws_.vx_start.data();
     const double* vzs = ws_.vz_start.data();
-    const bool implicit = viscosity == Viscosity::implicit;
-    const double* vtx = implicit ? vx : vxs;
-    const double* vtz = implicit ? vz : vzs;
-    // Plates are driven, not damped (their velocity is prescribed or load-controlled): they
-    // enter the sum as 0.
     const double* is_free = ws_.is_free.data();
-    // nu * h * (...) is (nu * h) * (...): nuh gives the same bits.
-    const double nuh = nu * h;
-    state_.ledger.E_v += deterministic_sum_of(ws_, m.n, [=](std::int32_t p) {
-        const double e = nuh * (vtx[p] * 0.5 * (vxs[p] + vx[p]) + vtz[p] * 0.5 * (vzs[p] + vz[p]));
-        return is_free[p] != 0.0 ? e : 0.0;
-    });
+    const bool implicit = viscosity == Viscosity::implicit;
+    const double nuh = viscous_nuh(h);
+    const auto term = [=](std::int32_t p) {
+        return viscous_term(nuh, implicit, vxs[p], vzs[p], vx[p], vz[p], is_free[p]);
+    };
+    const auto none = [](std::int32_t) { return 0.0; };
+    double* partial = ws_.viscous_partial.data();
+    const auto nblocks = static_cast<std::int32_t>(ws_.viscous_partial.size());
+    double sum = 0.0;
+    for (std::int32_t b = 0; b < nblocks; ++b) {
+        if (ws_.viscous_stale[static_cast<std::size_t>(b)]) {
+            detail::sum_block<false>(b, m.n, term, none, partial, nullptr);
+            ws_.viscous_stale[static_cast<std::size_t>(b)] = 0;
+        }
+        sum += partial[b];
+    }
+    state_.ledger.E_v += sum;
 }
 
 // Plate work (Eqs. 79-80): the drive supplies M a_plate - F_i on each plate particle (it

@@ -281,6 +281,40 @@ void Simulation::kick(double h, Viscosity viscosity) {
     book_plate_work(h, a);            // Eqs. 79-80 (and the load point's work)
 }
 
+namespace {
+// Block b of a half kick with viscosity (free_kick): the end velocities of its particles and its
+// viscous work's sum, in deterministic_sum_of's lanes (particle p in lane p mod 8, ascending).
+template <bool Implicit>
+void kick_viscous_block(std::int32_t b, std::int32_t n, double h, double inv_m, double damp,
+                        double nu, double nuh, const double* __restrict vxs,
+                        const double* __restrict vzs, const double* __restrict fx,
+                        const double* __restrict fz, const double* __restrict is_free,
+                        double* __restrict vx, double* __restrict vz, double* partial) {
+    const auto one = [&](std::int32_t p) {
+        double ex, ez;
+        if constexpr (Implicit) {
+            ex = (vxs[p] + h * fx[p] * inv_m) * damp;
+            ez = (vzs[p] + h * fz[p] * inv_m) * damp;
+        } else {
+            ex = vxs[p] + h * (fx[p] - nu * vxs[p]) * inv_m;
+            ez = vzs[p] + h * (fz[p] - nu * vzs[p]) * inv_m;
+        }
+        vx[p] = ex;
+        vz[p] = ez;
+        return viscous_term(nuh, Implicit, vxs[p], vzs[p], ex, ez, is_free[p]);
+    };
+    double acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    const std::int32_t begin = b * kSumBlock, end = std::min(n, (b + 1) * kSumBlock);
+    std::int32_t p = begin;
+    for (; p + 8 <= end; p += 8) {
+#pragma omp simd
+        for (std::int32_t l = 0; l < 8; ++l) acc[l] += one(p + l);
+    }
+    for (int l = 0; p < end; ++p, ++l) acc[l] += one(p);
+    partial[b] = ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]));
+}
+}  // namespace
+
 // Frictionless end-of-half-step velocities of every particle, start velocities kept. With
 // implicit viscosity (the half step ending at t + dt) F_v = -nu v(t + dt) is linear, so
 // v = (v_old + h F_I/M) / (1 + h nu/M) exactly (Table I's fixed point); otherwise F_v(t) =
@@ -318,16 +352,44 @@ void Simulation::free_kick(double h, Viscosity viscosity) {
         }
         response_ = ws_.response.data();
     }
-    if (implicit) {
-        parallel_simd_for(m.n, [&](std::int32_t p) {
-            vx[p] = (vxs[p] + h * fx[p] * inv_m) * damp;
-            vz[p] = (vzs[p] + h * fz[p] * inv_m) * damp;
-        });
+    if (nu == 0.0) {  // no viscous work to book: the end velocities alone
+        if (implicit) {
+            parallel_simd_for(m.n, [&](std::int32_t p) {
+                vx[p] = (vxs[p] + h * fx[p] * inv_m) * damp;
+                vz[p] = (vzs[p] + h * fz[p] * inv_m) * damp;
+            });
+        } else {
+            parallel_simd_for(m.n, [&](std::int32_t p) {
+                vx[p] = vxs[p] + h * (fx[p] - nu * vxs[p]) * inv_m;
+                vz[p] = vzs[p] + h * (fz[p] - nu * vzs[p]) * inv_m;
+            });
+        }
+        return;
+    }
+    // With viscosity the loop also sums the viscous work (Eqs. 72-73) at these velocities, in
+    // deterministic_sum_of's blocks and lanes (parallel.hpp: particle p in lane p mod 8 of
+    // block p / kSumBlock, ascending), so that book_viscous_work() need not read the velocities
+    // again: it sums again only the blocks in which friction then moved a particle.
+    const double nuh = viscous_nuh(h);
+    const double* is_free = ws_.is_free.data();
+    const std::int32_t n = m.n;
+    const std::int32_t nblocks = (n + kSumBlock - 1) / kSumBlock;
+    ws_.viscous_partial.resize(static_cast<std::size_t>(nblocks));
+    ws_.viscous_stale.assign(static_cast<std::size_t>(nblocks), 0);
+    double* partial = ws_.viscous_partial.data();
+    const auto block = [=](std::int32_t b) {
+        if (implicit)
+            kick_viscous_block<true>(b, n, h, inv_m, damp, nu, nuh, vxs, vzs, fx, fz, is_free, vx,
+                                     vz, partial);
+        else
+            kick_viscous_block<false>(b, n, h, inv_m, damp, nu, nuh, vxs, vzs, fx, fz, is_free, vx,
+                                      vz, partial);
+    };
+    if (n >= parallel_min_items()) {
+#pragma omp parallel for schedule(static)
+        for (std::int32_t b = 0; b < nblocks; ++b) block(b);
     } else {
-        parallel_simd_for(m.n, [&](std::int32_t p) {
-            vx[p] = vxs[p] + h * (fx[p] - nu * vxs[p]) * inv_m;
-            vz[p] = vzs[p] + h * (fz[p] - nu * vzs[p]) * inv_m;
-        });
+        for (std::int32_t b = 0; b < nblocks; ++b) block(b);
     }
 }
 
@@ -376,8 +438,14 @@ void Simulation::apply_friction(double h) {
     double* vx = state_.vx.data();
     double* vz = state_.vz.data();
     const double* response = response_;
+    std::uint8_t* stale = ws_.viscous_stale.data();  // (sized by free_kick when nu > 0)
+    const bool viscous = !ws_.viscous_stale.empty();
     for (std::size_t k = 0; k < ws_.contacts.size(); ++k) {
         const Contact& c = ws_.contacts[k];
+        if (viscous) {  // their viscous work's blocks: summed again at the velocities below
+            stale[c.i / kSumBlock] = 1;
+            stale[c.j / kSumBlock] = 1;
+        }
         const double f = friction_out_.f[k];
         vx[c.i] += h * response[c.i] * f * c.tx;
         vz[c.i] += h * response[c.i] * f * c.tz;

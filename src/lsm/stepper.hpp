@@ -55,6 +55,17 @@ struct InvalidState : std::invalid_argument {
 // ranges and order, finiteness, rigid plates, speeds under limits.max_speed, dt in range.
 std::string state_mismatch(const Model& m, const State& s);
 
+// Particle p's viscous work over a half kick of length h (Eqs. 72-73, nuh = nu h): F_v = -nu v
+// at the kick's instant (v_end if implicit, else v_start) against the mid-point velocity; 0 on
+// the plates (is_free 0: driven, not damped).
+inline double viscous_term(double nuh, bool implicit, double vxs, double vzs, double vx, double vz,
+                           double is_free) {
+    const double vtx = implicit ? vx : vxs;
+    const double vtz = implicit ? vz : vzs;
+    const double e = nuh * (vtx * 0.5 * (vxs + vx) + vtz * 0.5 * (vzs + vz));
+    return is_free != 0.0 ? e : 0.0;
+}
+
 class Simulation {
   public:
     explicit Simulation(Scene scene);
@@ -124,6 +135,7 @@ class Simulation {
     void book_initial_energy();
     void book_friction_heat(double h);
     void book_viscous_work(double h, Viscosity viscosity);
+    double viscous_nuh(double h) const;  // nu h of Eqs. 72-73's terms
     void book_plate_work(double h, const PlateAccel& a);
     void book_theoretical_heat(double h);
     void book_fault_slip(double dt);

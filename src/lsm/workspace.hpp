@@ -103,7 +103,11 @@ struct Workspace {
 
     // Block partial sums for deterministic reductions.
     std::vector<double> partial;
-    std::vector<double> partial_max;  // ... and block maxima (deterministic_sum_and_max_of)
+    // The viscous work's block sums of the half kick under way (deterministic_sum_of's blocks),
+    // summed by the kick's own loop; the blocks friction changes afterwards are summed again.
+    std::vector<double> viscous_partial;
+    std::vector<std::uint8_t> viscous_stale;  // per block: friction moved one of its particles
+    std::vector<double> partial_max;          // ... and block maxima (deterministic_sum_and_max_of)
 };
 
 }  // namespace lsm
