@@ -70,9 +70,7 @@ void Simulation::book_friction_heat(double h) {
 
 // nu h of the viscous work's terms (nu * h * (...) is (nu * h) * (...): nuh gives the same bits).
 double Simulation::viscous_nuh(double h) const {
-    const double nu = model_.viscosity();
-    const double nuh = nu * h;
-    return nuh;
+    return model_.viscosity() * h;
 }
 
 // Viscous work (Eqs. 72-73): F_v = -nu v at the instant the half kick takes it, v_end

@@ -459,10 +459,10 @@ void Simulation::apply_friction(double h) {
 void Simulation::break_bonds() {
     const Model& m = model_;
     State& s = state_;
-    // Bond lengths at x(t) come from the force pass; only breakable bonds are tested.
-    // The force pass counted bonds past their threshold: none, no test (the common step).
+    // Only breakable bonds are tested, at their lengths at x(t) as the force pass computed them
+    // (forces.hpp, separation()). The force pass counted bonds past their threshold: none, no
+    // test (the common step).
     if (ws_.bonds_over_rbreak == 0) return;
-    // The lengths at x(t) as the force pass computed them (forces.hpp, separation()).
     const double L = m.periodic_x ? m.length_x : 0.0;
     const double half_L = m.periodic_x ? 0.5 * m.length_x : std::numeric_limits<double>::infinity();
     bool any = false;
