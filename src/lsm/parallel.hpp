@@ -113,7 +113,10 @@ template <class Value, class Top>
 SumAndMax deterministic_sum_and_max_of(Workspace& ws, std::int32_t n, Value value, Top top);
 
 namespace detail {
-// Block b of deterministic_sum_of (its partial sum) and, WithMax, of its maximum.
+// Block b of deterministic_sum_of (its partial sum) and, WithMax, of its maximum. The half kick
+// sums the viscous work in these same lanes and pairwise order in its own loop
+// (kick_viscous_block, stepper.cpp), and book_viscous_work() mixes its blocks with these: a
+// change of the order here must be made there too.
 template <bool WithMax, class Value, class Top>
 inline void sum_block(std::int32_t b, std::int32_t n, Value& value, Top& top, double* partial,
                       double* partial_max) {
