@@ -40,7 +40,7 @@ struct Workspace {
     // test, when the pass's count calls it, computes them again, bit for bit) nor the energies
     // (summed by run as the pass goes) are stored.
     std::vector<double> bond_limit;
-    std::int64_t bonds_over_rbreak = 0;  // bonds with !(r <= bond_rbreak) in the last pass
+    std::int64_t bonds_over_rbreak = 0;  // intact bonds with !(r <= bond_limit) in the last pass
 
     // The lattice order of the per-bond arrays (built once per Model): bonds sorted by their
     // rank among their first particle's bonds, then by that particle, so that a row of the
