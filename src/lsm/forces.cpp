@@ -216,8 +216,12 @@ void build_bond_layout(const Model& m, Workspace& ws) {
     for (std::size_t b = 0; b < nb; ++b) rank[b] = seen[static_cast<std::size_t>(m.bond_i[b])]++;
     std::vector<std::int32_t> order(nb);
     for (std::size_t b = 0; b < nb; ++b) order[b] = static_cast<std::int32_t>(b);
+    const auto stripe = [&](std::size_t b) {  // of the bond's first particle
+        return static_cast<std::int64_t>(m.bond_i[b]) * Workspace::kBondStripes / m.n;
+    };
     std::sort(order.begin(), order.end(), [&](std::int32_t a, std::int32_t b) {
         const auto ua = static_cast<std::size_t>(a), ub = static_cast<std::size_t>(b);
+        if (stripe(ua) != stripe(ub)) return stripe(ua) < stripe(ub);
         if (rank[ua] != rank[ub]) return rank[ua] < rank[ub];
         return m.bond_i[ua] < m.bond_i[ub];  // (rank, first particle) is unique
     });

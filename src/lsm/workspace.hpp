@@ -42,11 +42,19 @@ struct Workspace {
     std::vector<double> bond_limit;
     std::int64_t bonds_over_rbreak = 0;  // intact bonds with !(r <= bond_limit) in the last pass
 
-    // The lattice order of the per-bond arrays (built once per Model): bonds sorted by their
-    // rank among their first particle's bonds, then by that particle, so that a row of the
+    // The lattice order of the per-bond arrays (built once per Model): bonds sorted by the
+    // stripe of their first particle (kBondStripes equal ranges of particle numbers), then by
+    // their rank among that particle's bonds, then by that particle, so that a row of the
     // lattice is a run of bonds whose two particles are both consecutive. The force pass reads
     // x[i], x[j] of a run as contiguous loads, not gathers; only the order in memory changes,
     // not any bond's value.
+    // The stripes keep the threads' data apart: a thread's stretch of bond positions covers
+    // about the particles its stretch of the force gather, the kicks and the drift covers, so
+    // that it reads and writes its own cache lines. Sorted by rank over the whole lattice, each
+    // thread's bonds spanned every particle, and every line the drift stored was one the other
+    // core had read (1.6x slower on 2 threads; docs/PERFORMANCE.md, "Thirteenth round"). A
+    // constant, so that the layout, and E_p's order, do not depend on the thread count.
+    static constexpr int kBondStripes = 64;
     struct BondRun {
         std::int32_t pos = 0;  // first position in the per-bond arrays
         std::int32_t i = 0;    // first particle of the first bond (then i + 1, i + 2, ...)

@@ -341,7 +341,7 @@ TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
     for (std::size_t b = 0; b < m.bonds.size(); b += 3) s.bond_broken[b] = 1;
     // A few particles moved by a tenth of r0 (still inside [0, L)): their bonds' energies are
     // ~100x the others', so that sums of the energies in different orders round differently.
-    for (std::size_t q = 50; q + 1 < s.x.size(); q += 211) s.z[q] += 0.1 * m.r0;
+    for (std::size_t q = 50; q + 1 < s.x.size(); q += 97) s.z[q] += 0.1 * m.r0;
     Workspace ws;
     for (auto* v : {&ws.fx, &ws.fz}) v->assign(s.x.size(), 0.0);
     const double ep = compute_elastic_forces(m, s, ws);
@@ -414,4 +414,33 @@ TEST(ElasticForces, LatticeOrderGivesTheSlotOrderSumsBitForBit) {
     EXPECT_NE(std::bit_cast<std::uint64_t>(ep_runs), std::bit_cast<std::uint64_t>(ep_bond_order));
     // Lattice order made runs: far fewer than bonds (else the layout did nothing).
     EXPECT_LT(ws.bond_runs.size() * 4, m.bonds.size());
+}
+
+// The bond layout's stripes (workspace.hpp): along the per-bond arrays the first particles'
+// stripes never fall, so a thread's stretch of bond positions reads the particles of its own
+// stretch of particles (and a row beyond), not the whole lattice as a sort by rank alone did.
+// Checked on the gouge: its first half of bond positions has its first particles in the first
+// half of the particles but for the stripe the split falls in (1 / kBondStripes of them).
+TEST(ElasticForces, BondLayoutKeepsEachStripeOfParticlesTogether) {
+    Scene sc = build_two_blocks(gouge_params());
+    const Model& m = sc.model;
+    Workspace ws;
+    for (auto* v : {&ws.fx, &ws.fz}) v->assign(sc.state.x.size(), 0.0);
+    compute_elastic_forces(m, sc.state, ws);
+    const std::size_t nb = m.bonds.size();
+    std::vector<std::int32_t> first_at(nb);
+    for (std::size_t b = 0; b < nb; ++b)
+        first_at[static_cast<std::size_t>(ws.bond_pos[b])] = m.bond_i[b];
+    static_assert(Workspace::kBondStripes >= 16, "else a stripe is a large part of a thread's");
+    const auto stripe = [&](std::int32_t i) {
+        return static_cast<std::int64_t>(i) * Workspace::kBondStripes / m.n;
+    };
+    int falls = 0;
+    for (std::size_t q = 1; q < nb; ++q) falls += stripe(first_at[q]) < stripe(first_at[q - 1]);
+    EXPECT_EQ(falls, 0);
+    std::int32_t last_of_first_half = 0;
+    for (std::size_t q = 0; q < nb / 2; ++q)
+        last_of_first_half = std::max(last_of_first_half, first_at[q]);
+    EXPECT_LT(last_of_first_half, m.n / 2 + m.n / Workspace::kBondStripes + 1);
+    EXPECT_GT(last_of_first_half, m.n / 2 - m.n / Workspace::kBondStripes - 1);
 }
