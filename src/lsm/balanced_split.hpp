@@ -3,11 +3,13 @@
 //
 // Why: a static split into equal stretches leaves one thread waiting at the region's end when
 // the items differ in cost from one part of the range to another, or the cores in speed. The
-// 256 x 256 flat fault's bond pass is both: its first half holds the lattice rows' bonds (both
-// particles in one stream of x and z), its second the diagonal ones (two streams), and on
-// 2 threads the second thread took 1.2-1.5x the first's time, the first waiting at the barrier
-// (docs/PERFORMANCE.md, "Twelfth round"). A virtual machine's two vCPUs may also run at
-// different speeds for minutes at a time.
+// 256 x 256 flat fault's bond pass was both: in the layout sorted by rank alone its first half
+// held the lattice rows' bonds (both particles in one stream of x and z), its second the
+// diagonal ones (two streams), and on 2 threads the second thread took 1.2-1.5x the first's
+// time, the first waiting at the barrier (docs/PERFORMANCE.md, "Twelfth round"). The layout is
+// now in stripes of particles (workspace.hpp), each stripe holding both kinds, so that cause is
+// mostly gone; a virtual machine's two vCPUs may still run at different speeds for minutes at a
+// time (equal stretches were not measurably faster: "Thirteenth round").
 //
 // Only where a stretch begins depends on the timing. Each item's value is computed by itself
 // (the pass's contract), so the results are the same bits for any split; the split lives in

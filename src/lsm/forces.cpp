@@ -119,9 +119,9 @@ std::int64_t bond_pass(const Model& m, const State& s, Workspace& ws) {
         for (std::int32_t k = 0; k < nruns; ++k) over += run_pass(k);
         return over;
     }
-    // On the threads by measured speed: the rows' bonds (both particles in one stream) cost
-    // less than the diagonal ones, which come after them. Each bond's values are its own, so
-    // any split gives the same bits; the count is an integer sum.
+    // On the threads by measured speed: within a stripe the rows' bonds (both particles in one
+    // stream) cost less than the diagonal ones, and the vCPUs may differ. Each bond's values are
+    // its own, so any split gives the same bits; the count is an integer sum.
     return runs_on_threads(ws.bond_split, runs, nruns, &Workspace::BondRun::pos, nb, run_pass);
 }
 

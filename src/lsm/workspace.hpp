@@ -52,7 +52,7 @@ struct Workspace {
     // about the particles its stretch of the force gather, the kicks and the drift covers, so
     // that it reads and writes its own cache lines. Sorted by rank over the whole lattice, each
     // thread's bonds spanned every particle, and every line the drift stored was one the other
-    // core had read (1.6x slower on 2 threads; docs/PERFORMANCE.md, "Thirteenth round"). A
+    // core had read (1.7x slower on 2 threads; docs/PERFORMANCE.md, "Thirteenth round"). A
     // constant, so that the layout, and E_p's order, do not depend on the thread count.
     static constexpr int kBondStripes = 64;
     struct BondRun {
