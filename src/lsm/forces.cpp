@@ -92,8 +92,9 @@ std::int64_t runs_on_threads(BalancedSplit& split, const Run* runs, std::int32_t
 
 // Eq. 6 for every bond once, branch-free so the loop vectorises, run by run of the lattice
 // order (workspace.hpp): the particles of a run's bonds are consecutive, so x[i], x[j] are
-// contiguous loads. Force on the bond's first particle along e_r = (x_i - x_j)/r, its length,
-// its energy (Eq. 1 without V0), each at the bond's position. With kBreakTest it also counts
+// contiguous loads. The force on the bond's first particle along e_r = (x_i - x_j)/r at the
+// bond's position; the energies (Eq. 1 without V0) summed per run into bond_run_energy; no
+// length stored (the break test computes it again). With kBreakTest it also counts
 // bonds past their break threshold, so that the break test (Eq. 2) is skipped in the steps
 // where none is.
 template <bool kBreakTest>
