@@ -28,14 +28,56 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     // Eq. 92 (sigma_n / (rho Vp^2)). Compression along z stiffens the lattice (the inclined
     // bonds turn towards x; docs/VALIDATION.md).
     // With a loading schedule, the largest load it applies (the stiffest lattice).
+    // Eq. 92 divides by rho Vp^2: each key in range can still give a modulus or a force that is
+    // not a finite positive number (e.g. Vp 1e300 km/s: F_n underflows to 0).
+    const double modulus =
+        p.loading.rho_kg_m3 * (p.loading.vp_km_s * 1.0e3) * (p.loading.vp_km_s * 1.0e3);
+    if (!(std::isfinite(modulus) && modulus > 0.0))
+        throw scenario_error_at(sc, "loading.vp_km_s",
+                                "rho Vp^2 = " + number(modulus) +
+                                    " Pa (loading.rho_kg_m3 times loading.vp_km_s squared) is not "
+                                    "a finite positive modulus: Eq. 92 cannot convert the normal "
+                                    "stress into a force");
     double fn = m.normal_force;
-    for (std::size_t k = 0; k < p.loading.schedule.size(); ++k)
-        fn = std::max(fn, normal_force_from_mpa(segment_load(p.loading, k).sigma_n_mpa,
-                                                p.loading.rho_kg_m3, p.loading.vp_km_s));
+    std::string fn_key = "loading.sigma_n_mpa";
+    for (std::size_t k = 0; k <= p.loading.schedule.size(); ++k) {
+        const bool segment = k < p.loading.schedule.size();
+        const double sigma =
+            segment ? segment_load(p.loading, k).sigma_n_mpa : p.loading.sigma_n_mpa;
+        const double f = normal_force_from_mpa(sigma, p.loading.rho_kg_m3, p.loading.vp_km_s);
+        const std::string key = segment ? "loading.schedule[" + std::to_string(k) + "].sigma_n_mpa"
+                                        : "loading.sigma_n_mpa";
+        if (!(std::isfinite(f) && f > 0.0))
+            throw scenario_error_at(sc, key,
+                                    number(sigma) + " MPa gives F_n = " + number(f) +
+                                        " per plate particle (Eq. 92, rho Vp^2 = " +
+                                        number(modulus) + " Pa): not a finite positive force");
+        if (f > fn) {
+            fn = f;
+            fn_key = key;
+        }
+    }
     const double strain = 4.0 * fn / (3.0 * std::sqrt(3.0) * m.k);
     const bool loaded = !m.top_plate.empty() && !m.bottom_plate.empty() && strain > 0.0;
-    // The two estimates are independent (each its own fixed-seed Lanczos run): on two threads
-    // at once when there are (the same values either way).
+    // The lattice is a linear-elastic model of small strains. Under a uniaxial strain of 1 its
+    // bonds along z would have no length left; well before that (~0.3 on the flat fault) a plate
+    // row is pushed through its block, which the step then stops (Simulation::plates_failure).
+    constexpr double kLargeStrain = 0.1, kImpossibleStrain = 1.0;
+    if (loaded && strain >= kImpossibleStrain)
+        throw scenario_error_at(sc, fn_key,
+                                "the normal load F_n = " + number(fn) +
+                                    " per plate particle (Eq. 92) would compress the lattice by " +
+                                    number(100.0 * strain, 3) +
+                                    " % along z (F_n / (C11 r0), C11 = 3 sqrt(3) k / 4): more than "
+                                    "its whole height");
+    if (loaded && strain > kLargeStrain)
+        c.warnings.push_back(fn_key + ": the normal load F_n = " + number(fn) +
+                             " per plate particle (Eq. 92) compresses the lattice by " +
+                             number(100.0 * strain, 3) +
+                             " % along z, far beyond the small strains of the linear lattice "
+                             "model; above ~30 % a plate can be pushed through its block");
+        // The two estimates are independent (each its own fixed-seed Lanczos run): on two threads
+        // at once when there are (the same values either way).
 #pragma omp parallel sections if (loaded)
     {
 #pragma omp section

@@ -23,7 +23,9 @@ struct StepLimitCheck {
 // lsm/stability.hpp) and checks the step the run will use (fixed: time.dt; adaptive:
 // time.dt and time.adaptive.dt_max). A step at or above the limit throws the ScenarioError of
 // its key (exit 2) unless time.allow_unstable_dt is set (then it is a warning); a step within
-// time.step_limit_margin of it is a warning.
+// time.step_limit_margin of it is a warning. Also checks the normal load: a force Eq. 92 cannot
+// give (not finite, not positive) or one that would compress the lattice by its whole height
+// throws the ScenarioError of its key; a uniaxial strain above 10 % is a warning.
 StepLimitCheck check_step_limit(const LoadedScenario& scenario, const Model& m, const State& s);
 
 // Steps between two measurements during a run: one costs a few hundred force evaluations

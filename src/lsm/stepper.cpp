@@ -581,9 +581,50 @@ void Simulation::check_limits() const {
     else if (obs_.vmax > lim.max_speed)
         msg << "particle speed " << obs_.vmax << " exceeds limits.max_speed = " << lim.max_speed
             << " (dt " << obs_.dt << ")";
+    else if (const std::string plates = plates_failure(); !plates.empty())
+        msg << plates;
     else
         return;
     throw NumericalFailure(msg.str());
+}
+
+// The plates hold the lattice between them (Fig. 6): a plate that outruns limits.max_speed, the
+// plates passing each other, or a particle beyond a plate row means the lattice gave way under
+// the normal load (each alone is cheap; the last is a pass over z, taken every
+// kLatticeCheckEvery steps). The energy ledger does not see this: the load's work on a plate in
+// free flight is booked as W_ext, so the energy error stays small. "" if none.
+std::string Simulation::plates_failure() const {
+    const Model& m = model_;
+    const State& s = state_;
+    if (m.top_plate.empty() || m.bottom_plate.empty()) return "";
+    constexpr std::int64_t kLatticeCheckEvery = 32;
+    const auto top = static_cast<std::size_t>(m.top_plate.front());
+    const auto bottom = static_cast<std::size_t>(m.bottom_plate.front());
+    const double max_speed = m.params.limits.max_speed;
+    std::ostringstream msg;
+    double lo = s.z[top], hi = s.z[bottom];
+    if (const double v = std::hypot(s.vx[top], s.vz[top]); v > max_speed) {
+        msg << "the top plate's speed " << v << " exceeds limits.max_speed = " << max_speed;
+    } else if (const double w = std::hypot(s.vx[bottom], s.vz[bottom]); w > max_speed) {
+        msg << "the bottom plate's speed " << w << " exceeds limits.max_speed = " << max_speed;
+    } else if (!(s.z[top] > s.z[bottom])) {
+        msg << "the top plate (z = " << s.z[top]
+            << ") has passed the bottom plate (z = " << s.z[bottom] << ")";
+    } else {
+        if (s.step % kLatticeCheckEvery != 0) return "";
+        const double* z = s.z.data();
+#pragma omp simd reduction(min : lo) reduction(max : hi)
+        for (std::int32_t p = 0; p < m.n; ++p) {
+            lo = std::min(lo, z[p]);
+            hi = std::max(hi, z[p]);
+        }
+        if (!(hi > s.z[top] || lo < s.z[bottom])) return "";
+        msg << "a particle lies beyond a plate row (particles from z = " << lo << " to " << hi
+            << ", the plates at " << s.z[bottom] << " and " << s.z[top] << ")";
+    }
+    msg << ": the lattice gave way under the normal load (F_n = " << fn_end_
+        << " per plate particle, Eq. 92; a smaller loading.sigma_n_mpa or stiffer bonds hold it)";
+    return msg.str();
 }
 
 }  // namespace lsm

@@ -130,7 +130,8 @@ class Simulation {
     void roll_back_step();     // back to the start of the step under way, to redo it
     void record_dt(double dt);
     void drift(double dt);
-    void check_limits() const;  // NaN/Inf, runaway energy, speed: NumericalFailure
+    void check_limits() const;           // NaN/Inf, runaway energy, speed, plates: NumericalFailure
+    std::string plates_failure() const;  // the plates no longer hold the lattice: why ("" if not)
     // The energy ledger's bookings (energy_ledger.cpp).
     void book_initial_energy();
     void book_friction_heat(double h);

@@ -50,10 +50,49 @@ class Extremes(unittest.TestCase):
         return s
 
     def test_mu_extremes(self):
-        for mu in ("0", "0.01", "3.2"):
-            s = self.stable(f"mu{mu}", f"material.mu={mu}")
+        # At mu 3.2 the fault never slips: the unbreakable blocks take all of the plates' travel
+        # as shear, 2 V t / height ~ 0.33 at t = 500. Sheared for the whole 1,500 units (~1.0)
+        # the lattice folds until a particle passes its plate row (test_lattice_collapse_...).
+        for mu, duration in (("0", "1500"), ("0.01", "1500"), ("3.2", "500")):
+            s = self.stable(f"mu{mu}", f"material.mu={mu}", f"time.duration={duration}")
             self.assertEqual(s["friction"]["unconverged_solves"], 0)
         self.assertEqual(s["friction"]["solves"] > 0, True)
+
+    def collapsed(self, name, *sets):
+        """A run whose lattice gives way between the plates: exit 3 naming it, no summary. The
+        energy ledger cannot see this (the load's work on a plate in free flight is booked as
+        W_ext), so before the plate checks such runs reported "completed"."""
+        rc, err, out = self.run_case(name, *sets)
+        self.assertEqual(rc, 3, f"{name}: {err}")
+        self.assertRegex(err, r"numerical failure at step \d+, t = [0-9.]+: ")
+        self.assertRegex(err, r"(beyond a plate row|has passed the bottom plate|plate's speed)")
+        self.assertIn("the lattice gave way under the normal load", err)
+        self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
+        return err
+
+    def test_lattice_collapse_is_stopped(self):
+        # Sheared to ~1.0 (mu 3.2 for 1,500 units, above): the old runner said "completed" with
+        # the top plate below the bottom one at the end.
+        self.collapsed("mu3.2_long", "material.mu=3.2")
+        # 30,000 MPa: F_n = 0.48 per plate particle, a uniaxial strain of 37 % (F_n / C11):
+        # the plates are pushed through their blocks within ~10 time units. Warned up front.
+        self.collapsed("sn30000", "loading.sigma_n_mpa=30000", "time.duration=200")
+        p = subprocess.run([RUNNER, os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--check",
+                            "--set", "loading.sigma_n_mpa=30000"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertIn("warning: loading.sigma_n_mpa: the normal load F_n = 0.481125", p.stderr)
+        self.assertIn("compresses the lattice by 37 % along z", p.stderr)
+
+    def test_normal_load_eq92_cannot_give_is_refused(self):
+        # Eq. 92's F_n = 9/(4 sqrt 3) sigma_n / (rho Vp^2): keys each in range, a force that is
+        # not finite and positive (Vp^2 overflows), or a strain above the lattice's height.
+        for name, key, sets in (("vp_huge", "loading.vp_km_s", ["loading.vp_km_s=1e300"]),
+                                ("rho_tiny", "loading.sigma_n_mpa", ["loading.rho_kg_m3=1e-300"]),
+                                ("sn_1e5", "loading.sigma_n_mpa", ["loading.sigma_n_mpa=100000"])):
+            rc, err, out = self.run_case(name, *sets)
+            self.assertEqual(rc, 2, f"{name}: {err}")
+            self.assertRegex(err, r":\d+:\d+: " + key.replace(".", r"\.") + ": ", name)
+            self.assertFalse(os.path.exists(os.path.join(out, "summary.json")), name)
 
     def test_sigma_n_extremes(self):
         for sn in ("1", "25", "1470", "5000"):
