@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -73,15 +74,29 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
         if (has_values == has_range)
             throw scenario_error_at(sc, "sweep.over",
                                     where + " needs exactly one of 'values' and 'range'");
+        const std::string key = e["key"].get<std::string>();
+        // A key swept twice: each case would take the last axis's value, and the first axis's
+        // values would never run.
+        for (std::size_t j = 0; j < axes.size(); ++j)
+            if (axes[j].first == key)
+                throw scenario_error_at(sc, where + ".key",
+                                        "'" + key + "' is already swept by sweep.over[" +
+                                            std::to_string(j) +
+                                            "]: give each key once (its values in one list)");
         std::vector<nlohmann::json> vals;
         if (has_values) {
             for (const auto& v : e["values"]) vals.push_back(v);
         } else {
             const double a = e["range"]["from"].get<double>(), b = e["range"]["to"].get<double>();
             const int n = e["range"]["count"].get<int>();
+            if (!std::isfinite(b - a))
+                throw scenario_error_at(sc, where + ".range",
+                                        "the range from " + value_text(a) + " to " + value_text(b) +
+                                            " spans more than a double holds: its values "
+                                            "cannot be computed");
             for (int q = 0; q < n; ++q) vals.push_back(n == 1 ? a : a + (b - a) * q / (n - 1));
         }
-        axes.emplace_back(e["key"].get<std::string>(), std::move(vals));
+        axes.emplace_back(key, std::move(vals));
     }
     std::vector<std::vector<std::size_t>> picks;
     if (sw.at("mode") == "zip") {
@@ -139,6 +154,28 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
         try {
             cases[q].sha256 = load_scenario_text(sc.text, sc.source, all).sha256;
         } catch (const ScenarioError& e) {
+            // Located at the swept value the error is about (the axis whose key is the error's
+            // key or contains it), not at the case's made-up --set text; an error of no axis
+            // (of the case as a whole, or of the command line's --set) keeps its own place.
+            for (std::size_t a = 0; a < axes.size(); ++a) {
+                const std::string& key = axes[a].first;
+                const bool about = e.key_path == key || e.key_path.rfind(key + ".", 0) == 0 ||
+                                   key.rfind(e.key_path + ".", 0) == 0;
+                if (!about) continue;
+                const std::string where = "sweep.over[" + std::to_string(a) + "]";
+                const nlohmann::json& entry = over[a];
+                const bool listed = entry.contains("values") && !entry["values"].empty();
+                // (an unknown key is the entry's key's fault, not its value's)
+                const bool key_unknown = e.message.rfind("unknown key", 0) == 0;
+                const std::string at = key_unknown ? where + ".key"
+                                       : listed
+                                           ? where + ".values[" + std::to_string(picks[q][a]) + "]"
+                                           : where + ".range";
+                throw scenario_error_at(sc, at,
+                                        "sweep " + cases[q].name + ", " + key + " = " +
+                                            axes[a].second[picks[q][a]].dump() + ": " + e.key_path +
+                                            ": " + e.message);
+            }
             throw ScenarioError(e.file, e.line, e.column, e.key_path,
                                 "sweep " + cases[q].name + ": " + e.message);
         }

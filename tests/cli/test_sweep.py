@@ -115,7 +115,38 @@ class Sweep(unittest.TestCase):
         self.assertEqual(r.returncode, 2, r.stderr)
         self.assertIn("sweep case_001", r.stderr)
         self.assertIn("material.mu", r.stderr)
+        # Located at the value in the file (line 11 of SCENARIO: "values: [0.3, -1]"), not at
+        # the case's --set text.
+        self.assertIn("bad.yaml:11:", r.stderr)
+        self.assertIn("sweep.over[0].values[1]: ", r.stderr)
         self.assertFalse(os.path.exists(os.path.join(out, "case_000")))
+
+    def refused(self, name, text):
+        p = os.path.join(self.tmp, name + ".yaml")
+        with open(p, "w") as f:
+            f.write(text)
+        out = os.path.join(self.tmp, name)
+        r = subprocess.run([RUNNER, p, "--out", out], capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(out, "case_000")), name)
+        return r.stderr
+
+    def test_a_key_swept_twice_is_refused(self):
+        # Each case took the last axis's value: the first axis's values never ran, in cases
+        # the index listed as completed.
+        err = self.refused("twice", (SCENARIO % 600) + "    - key: material.mu\n      values: [0.9]\n")
+        self.assertIn("twice.yaml:12:", err)
+        self.assertIn("sweep.over[1].key: 'material.mu' is already swept by sweep.over[0]", err)
+
+    def test_a_range_beyond_doubles_and_an_unknown_swept_key_are_located(self):
+        err = self.refused("span", (SCENARIO % 600).replace(
+            "values: [0.3, 0.6]", "range: {from: -1e308, to: 1e308, count: 3}"))
+        self.assertIn("span.yaml:11:", err)
+        self.assertIn("sweep.over[0].range: ", err)
+        err = self.refused("unknown", (SCENARIO % 600).replace("key: material.mu", "key: material.mux"))
+        self.assertIn("unknown.yaml:10:", err)
+        self.assertIn("sweep.over[0].key: ", err)
+        self.assertIn("unknown key 'mux'", err)
 
 
 if __name__ == "__main__":
