@@ -39,7 +39,7 @@ namespace {
 
 // The dictionaries below name every field of these structs; a new field must be added here.
 static_assert(lsm::kStateLayoutVersion == 9, "State changed: update the Python bindings' fields");
-static_assert(lsm::io::kCheckpointFormatVersion == 4, "checkpoint changed: update the bindings");
+static_assert(lsm::io::kCheckpointFormatVersion == 5, "checkpoint changed: update the bindings");
 
 // lsm-runner's --threads range.
 constexpr int kMaxThreads = 256;

@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iterator>
 #include <memory>
+#include <new>
 
 #include "files.hpp"
 #include "h5.hpp"
@@ -81,6 +82,17 @@ std::string progress_digest(const RunProgress& p, const Observables& obs) {
     return sha256_hex(buf);
 }
 
+// Long text (the scenario, the warnings) as a byte dataset: no heap of the file is followed
+// to read it, and its length is the dataset's extent.
+void write_text(H5::Group& g, const std::string& name, const std::string& text) {
+    write_array(g, name, std::vector<std::uint8_t>(text.begin(), text.end()));
+}
+std::string read_text(const H5::Group& g, const std::string& name) {
+    std::vector<std::uint8_t> bytes;
+    read_array(g, name, bytes);
+    return std::string(bytes.begin(), bytes.end());
+}
+
 }  // namespace
 
 void write_checkpoint(const std::string& path, const State& state, const Observables& obs,
@@ -90,17 +102,17 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
         path,
         [&](H5::H5File& file) {
             H5::Group root = file.openGroup("/");
-            string_attr(root, "format", "lsm-checkpoint");
+            fixed_string_attr(root, "format", "lsm-checkpoint");
             scalar_attr<std::int64_t>(root, "format_version", kCheckpointFormatVersion);
             scalar_attr<std::int64_t>(root, "state_layout_version", kStateLayoutVersion);
-            string_attr(root, "code_version", LSM_VERSION);
-            string_attr(root, "scenario_text", scenario_text);
-            string_attr(root, "scenario_resolved", resolved.dump());
-            string_attr(root, "scenario_sha256", scenario_sha256);
+            fixed_string_attr(root, "code_version", LSM_VERSION);
+            write_text(root, "scenario_text", scenario_text);
+            write_text(root, "scenario_resolved", resolved.dump());
+            fixed_string_attr(root, "scenario_sha256", scenario_sha256);
             scalar_attr<std::int64_t>(root, "step", state.step);
             scalar_attr<double>(root, "time", state.time);
-            string_attr(root, "state_digest", state_digest(state));
-            string_attr(root, "progress_digest", progress_digest(progress, obs));
+            fixed_string_attr(root, "state_digest", state_digest(state));
+            fixed_string_attr(root, "progress_digest", progress_digest(progress, obs));
 
             H5::Group g = create_group(file, "/state");
             for_each_state_field(const_cast<State&>(state), StateWriter{g});
@@ -123,7 +135,7 @@ void write_checkpoint(const std::string& path, const State& state, const Observa
             ContactMotion motion = progress.grains.motion;
             StateWriter{gg}.scalar("contact_motion", motion);
             nlohmann::json w = progress.warnings;
-            string_attr(r, "warnings", w.dump());
+            write_text(r, "warnings", w.dump());
             H5::Group sg = create_group(r, "series");
             const auto& cols = Series::columns();
             for (std::size_t k = 0; k < cols.size(); ++k)
@@ -159,15 +171,16 @@ CheckpointData read_checkpoint(const std::string& path) {
             throw CheckpointError("not an HDF5 file (truncated or damaged)");
         H5::H5File file = open_image(bytes);
         H5::Group root = file.openGroup("/");
-        if (read_string_attr(root, "format") != "lsm-checkpoint")
-            throw CheckpointError("not an lsm checkpoint");
+        // The version first: an older format's strings are variable-length, not read at all.
         if (read_scalar_attr<std::int64_t>(root, "format_version") != kCheckpointFormatVersion)
             throw CheckpointError("checkpoint format version differs from this program's");
+        if (read_fixed_string_attr(root, "format") != "lsm-checkpoint")
+            throw CheckpointError("not an lsm checkpoint");
         if (read_scalar_attr<std::int64_t>(root, "state_layout_version") != kStateLayoutVersion)
             throw CheckpointError("State layout version differs from this program's");
-        c.code_version = read_string_attr(root, "code_version");
-        c.scenario_sha256 = read_string_attr(root, "scenario_sha256");
-        c.resolved = nlohmann::json::parse(read_string_attr(root, "scenario_resolved"));
+        c.code_version = read_fixed_string_attr(root, "code_version");
+        c.scenario_sha256 = read_fixed_string_attr(root, "scenario_sha256");
+        c.resolved = nlohmann::json::parse(read_text(root, "scenario_resolved"));
         H5::Group g = file.openGroup("/state");
         for_each_state_field(c.state, StateReader{g});
         H5::Group r = file.openGroup("/progress");
@@ -188,7 +201,7 @@ CheckpointData read_checkpoint(const std::string& path) {
         read_array(gg, "turns", c.progress.grains.turns);
         StateReader{gg}.scalar("contact_motion", c.progress.grains.motion);
         c.progress.warnings =
-            nlohmann::json::parse(read_string_attr(r, "warnings")).get<std::vector<std::string>>();
+            nlohmann::json::parse(read_text(r, "warnings")).get<std::vector<std::string>>();
         H5::Group sg = r.openGroup("series");
         const auto& cols = Series::columns();
         for (std::size_t k = 0; k < cols.size(); ++k)
@@ -196,9 +209,10 @@ CheckpointData read_checkpoint(const std::string& path) {
         for (const auto& col : c.progress.series.data)
             if (col.size() != c.progress.series.size())
                 throw CheckpointError("series columns differ in length");
-        if (state_digest(c.state) != read_string_attr(root, "state_digest"))
+        if (state_digest(c.state) != read_fixed_string_attr(root, "state_digest"))
             throw CheckpointError("State digest mismatch (damaged file)");
-        if (progress_digest(c.progress, c.observables) != read_string_attr(root, "progress_digest"))
+        if (progress_digest(c.progress, c.observables) !=
+            read_fixed_string_attr(root, "progress_digest"))
             throw CheckpointError("progress digest mismatch (damaged file)");
         if (c.state.step != read_scalar_attr<std::int64_t>(root, "step"))
             throw CheckpointError("step attribute disagrees with the State");
@@ -208,6 +222,15 @@ CheckpointData read_checkpoint(const std::string& path) {
         throw CheckpointError("HDF5: " + e.getDetailMsg());
     } catch (const nlohmann::json::exception& e) {
         throw CheckpointError(std::string("bad metadata: ") + e.what());
+    } catch (const std::bad_alloc&) {
+        // A size HDF5 read from the file asked for more memory than there is: a damaged file
+        // whose checksum was rewritten (or one too large for this machine); either way not
+        // usable, and an older checkpoint may be.
+        throw CheckpointError(
+            "out of memory while reading it (a damaged size, or a file too "
+            "large for this machine)");
+    } catch (const std::length_error&) {
+        throw CheckpointError("a length in the file is beyond any array (damaged file)");
     }
     return c;
 }

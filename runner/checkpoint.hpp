@@ -22,7 +22,10 @@ namespace lsm::io {
 // 2: the progress holds the event detector (/progress/events).
 // 3: and the grains (/progress/grains: whole turns, contact split); events carry the split.
 // 4: the event detector's tracker holds the slip excess's running maximum.
-inline constexpr int kCheckpointFormatVersion = 4;
+// 5: no variable-length strings: short ones are fixed-length attributes, the scenario's text,
+//    its resolved document and the warnings byte datasets (/scenario_text, /scenario_resolved,
+//    /progress/warnings), so that no heap of the file is ever followed.
+inline constexpr int kCheckpointFormatVersion = 5;
 
 // A checkpoint that cannot be used: missing, truncated, damaged, or from another format.
 struct CheckpointError : std::runtime_error {

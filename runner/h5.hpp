@@ -52,6 +52,39 @@ inline std::string read_string_attr(const H5::H5Object& obj, const char* name) {
     return v;
 }
 
+// A short string as a fixed-length attribute (NUL-terminated): its bytes sit in the object's
+// header, so reading it never follows a pointer into a heap of the file (a variable-length
+// string's global-heap entry carries its own size, which HDF5 trusts: a damaged one made it
+// read past the heap and crash). Checkpoints use these, and byte datasets for long text.
+inline void fixed_string_attr(H5::H5Object& obj, const char* name, const std::string& v) {
+    H5::StrType st(H5::PredType::C_S1, v.size() + 1);
+    st.setStrpad(H5T_STR_NULLTERM);
+    st.setCset(H5T_CSET_UTF8);
+    H5::Attribute a = obj.createAttribute(name, st, H5::DataSpace(H5S_SCALAR));
+    a.write(st, v.c_str());
+}
+
+// Reads a fixed_string_attr(); refuses any other kind of attribute (a variable-length string
+// among them: it is not read at all) and sizes above 64 KiB.
+inline std::string read_fixed_string_attr(const H5::H5Object& obj, const char* name) {
+    if (!obj.attrExists(name)) throw H5DataError(std::string("missing attribute ") + name);
+    H5::Attribute a = obj.openAttribute(name);
+    if (a.getTypeClass() != H5T_STRING)
+        throw H5DataError(std::string("attribute ") + name + " is not a string");
+    const H5::StrType st = a.getStrType();
+    if (st.isVariableStr())
+        throw H5DataError(std::string("attribute ") + name +
+                          " is a variable-length string (not written by this format)");
+    const std::size_t size = st.getSize();
+    if (size == 0 || size > (std::size_t{1} << 16))
+        throw H5DataError(std::string("attribute ") + name + " has an impossible size");
+    std::vector<char> buf(size, '\0');
+    a.read(st, buf.data());
+    std::size_t len = 0;
+    while (len < size && buf[len] != '\0') ++len;
+    return std::string(buf.data(), len);
+}
+
 template <class T>
 void scalar_attr(H5::H5Object& obj, const char* name, const T& v) {
     H5::Attribute a = obj.createAttribute(name, h5type<T>(), H5::DataSpace(H5S_SCALAR));

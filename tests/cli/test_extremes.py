@@ -130,7 +130,7 @@ class Extremes(unittest.TestCase):
         self.assertTrue(ck, "a checkpoint from before the blow-up must remain")
         import h5py
         with h5py.File(ck[-1]) as f:
-            self.assertEqual(f.attrs["format"], "lsm-checkpoint")
+            self.assertEqual(f.attrs["format"], b"lsm-checkpoint")  # fixed-length: bytes
             failed_step = int(err.split("at step ")[1].split(",")[0])
             self.assertLess(int(f.attrs["step"]), failed_step)
         # Without the explicit switch the same dt is refused up front (exit 2).

@@ -44,7 +44,7 @@ def summary(out):
 def resolved_of_newest_checkpoint(out):
     newest = sorted(glob.glob(os.path.join(out, "checkpoints", "ckpt_*.h5")))[-1]
     with h5py.File(newest, "r") as f:
-        return json.loads(f.attrs["scenario_resolved"])
+        return json.loads(bytes(f["scenario_resolved"][()]))  # a byte dataset (format 5)
 
 
 class Hostile(unittest.TestCase):

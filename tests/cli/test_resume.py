@@ -143,10 +143,12 @@ class Resume(unittest.TestCase):
         out = os.path.join(self.tmp, "newkey")
         shutil.copytree(self.ref, out)
         newest = checkpoints(out)[-1]
+        import numpy as np
         with h5py.File(newest, "r+") as f:
-            resolved = json.loads(f.attrs["scenario_resolved"])
+            resolved = json.loads(bytes(f["scenario_resolved"][()]))  # a byte dataset (format 5)
             del resolved["geometry"]["seed"]
-            f.attrs["scenario_resolved"] = json.dumps(resolved)
+            del f["scenario_resolved"]
+            f["scenario_resolved"] = np.frombuffer(json.dumps(resolved).encode(), dtype=np.uint8)
         with open(newest, "rb") as f:
             digest = hashlib.sha256(f.read()).hexdigest()
         with open(newest + ".sha256", "w") as f:

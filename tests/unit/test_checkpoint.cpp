@@ -144,6 +144,57 @@ TEST(Checkpoint, DamagedOrTruncatedFilesAreRefused) {
     EXPECT_THROW(read_checkpoint(f.string()), CheckpointError);  // missing
 }
 
+// Damage behind a rewritten checksum (as if the bytes changed before the checksum was taken)
+// reaches HDF5's parser. A variable-length string's global-heap entry carries a size HDF5
+// trusts: one damaged size there made the reader run off the heap and crash. Format 5 writes
+// no variable-length string, so the file holds no global heap at all, and any damage is
+// refused or harmless. 256 seeded damages of 1 to 16 bytes each, over the whole file.
+TEST(Checkpoint, DamageBehindARewrittenChecksumIsRefusedNotACrash) {
+    Simulation a(build_two_blocks(busy_fault()));
+    for (int k = 0; k < 200; ++k) a.step();
+    RunProgress prog;
+    prog.warnings = {"a warning"};
+    const fs::path f = temp_file("heap.h5");
+    write_checkpoint(f.string(), a.state(), a.observables(), prog, "name: busy\n",
+                     nlohmann::json{{"name", "busy"}}, "abc");
+    std::string bytes(fs::file_size(f), '\0');
+    {
+        std::ifstream in(f, std::ios::binary);
+        in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    }
+    EXPECT_EQ(bytes.find("GCOL"), std::string::npos) << "a global heap (variable-length data)";
+    std::uint64_t rng = 12345;
+    const auto next = [&rng] {  // splitmix64
+        std::uint64_t z = (rng += 0x9E3779B97F4A7C15ull);
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        return z ^ (z >> 31);
+    };
+    int refused = 0;
+    for (int trial = 0; trial < 256; ++trial) {
+        std::string mod = bytes;
+        const std::size_t at = next() % mod.size(), len = 1 + next() % 16;
+        for (std::size_t k = at; k < std::min(mod.size(), at + len); ++k)
+            mod[k] = static_cast<char>(next() & 0xff);
+        {
+            std::ofstream out(f, std::ios::binary | std::ios::trunc);
+            out.write(mod.data(), static_cast<std::streamsize>(mod.size()));
+        }
+        {
+            std::ofstream out(checksum_path(f.string()), std::ios::trunc);
+            out << sha256_hex(mod) << "\n";
+        }
+        try {
+            (void)read_checkpoint(f.string());
+        } catch (const CheckpointError&) {
+            ++refused;
+        }
+    }
+    EXPECT_GT(refused, 128) << "most damages must be found";
+    fs::remove(f);
+    fs::remove(checksum_path(f.string()));
+}
+
 TEST(Checkpoint, AtomicWriteLeavesNoTemporaryAndReplacesStale) {
     Simulation a(build_two_blocks(busy_fault()));
     a.step();
