@@ -10,6 +10,7 @@
 #include "output_dir.hpp"
 #include "outputs.hpp"
 #include "resume.hpp"
+#include "snapshots.hpp"
 #include "step_limit.hpp"
 #include "summary.hpp"
 #include "thread_tuner.hpp"
@@ -72,9 +73,13 @@ void start_or_resume(const LoadedScenario& sc, const RunOptions& opt, const Outp
     else
         prepare_fresh_start(sc, dir.checkpoints(), fs::exists(dir.summary_path()));
     // A stale summary must not survive a run that fails; removed only now that the run is
-    // going to step (a refused resume leaves it).
+    // going to step (a refused resume leaves it). So must the time series written beside it
+    // (a resumed run writes them again at its end, from its checkpointed series) and, for a
+    // fresh run, an earlier run's snapshots and their indexes, which this run's would join.
     std::error_code ec;
     fs::remove(dir.summary_path(), ec);
+    for (const char* name : {"timeseries.csv", "timeseries.h5"}) fs::remove(dir.path() / name, ec);
+    if (!opt.resume) remove_snapshots(dir.path().string());
 }
 
 // After a stop signal's checkpoint: the run ends (exit 5).

@@ -311,7 +311,9 @@ void write_snapshot(const std::string& path, const Model& m, const State& s,
     });
 }
 
-void write_xdmf_index(const std::string& out_dir) {
+namespace {
+// The snapshot files in out_dir/snapshots (snap_*.h5), unsorted.
+std::vector<fs::path> snapshot_files(const std::string& out_dir) {
     const fs::path dir = fs::path(out_dir) / "snapshots";
     std::vector<fs::path> files;
     std::error_code ec;
@@ -322,6 +324,20 @@ void write_xdmf_index(const std::string& out_dir) {
                 name.substr(name.size() - 3) == ".h5")
                 files.push_back(e.path());
         }
+    return files;
+}
+constexpr const char* kXdmfIndexes[] = {"snapshots.xdmf", "snapshot_bonds.xdmf",
+                                        "snapshot_contacts.xdmf"};
+}  // namespace
+
+void remove_snapshots(const std::string& out_dir) {
+    std::error_code ec;
+    for (const fs::path& f : snapshot_files(out_dir)) fs::remove(f, ec);
+    for (const char* name : kXdmfIndexes) fs::remove(fs::path(out_dir) / name, ec);
+}
+
+void write_xdmf_index(const std::string& out_dir) {
+    std::vector<fs::path> files = snapshot_files(out_dir);
     std::sort(files.begin(), files.end());  // then by time, below (snap_final.h5 among them)
     H5::Exception::dontPrint();
     const std::string head =
@@ -397,11 +413,11 @@ void write_xdmf_index(const std::string& out_dir) {
         if (e.has_contacts) xc += contacts_grid(rel, f.stem().string(), tbuf, n, e.contacts);
     }
     const std::string tail = "  </Grid>\n </Domain>\n</Xdmf>\n";
-    write_file_atomic((fs::path(out_dir) / "snapshots.xdmf").string(), x + tail);
+    write_file_atomic((fs::path(out_dir) / kXdmfIndexes[0]).string(), x + tail);
     // The bonds of the same snapshots, as line cells over the same points.
-    write_file_atomic((fs::path(out_dir) / "snapshot_bonds.xdmf").string(), xb + tail);
+    write_file_atomic((fs::path(out_dir) / kXdmfIndexes[1]).string(), xb + tail);
     // The touching unbonded pairs of the same snapshots, as line cells over the same points.
-    write_file_atomic((fs::path(out_dir) / "snapshot_contacts.xdmf").string(), xc + tail);
+    write_file_atomic((fs::path(out_dir) / kXdmfIndexes[2]).string(), xc + tail);
 }
 
 }  // namespace lsm::io

@@ -32,5 +32,8 @@ void write_snapshot(const std::string& path, const Model& model, const State& st
 // force, friction limit and pair state per cell; the cells change from snapshot to snapshot).
 // Rebuilt from the files themselves, so it survives resumes; unreadable files are left out.
 void write_xdmf_index(const std::string& out_dir);
+// Removes out_dir's snapshot files and their XDMF indexes (an earlier run's, before a fresh
+// run in the same directory writes its own).
+void remove_snapshots(const std::string& out_dir);
 
 }  // namespace lsm::io

@@ -160,6 +160,47 @@ class Resume(unittest.TestCase):
         self.assertEqual(rc, 0, err)
         self.assertGreater(summary(out)["run"]["resumed_from_step"], 0)
 
+    def test_resume_with_a_duration_the_run_has_passed_is_refused(self):
+        # The finished reference ends at t >= 12,000 with its last checkpoint there. Resumed
+        # with 5,000 it said "completed" at t = 12,000 under a scenario hashed for 5,000.
+        out = os.path.join(self.tmp, "shorter")
+        shutil.copytree(self.ref, out)
+        before = open(os.path.join(out, "summary.json")).read()
+        rc, err = finish(runner(out, "--resume", "--set", "time.duration=5000"))
+        self.assertEqual(rc, 2, err)
+        self.assertRegex(err, r":1:\d+: time\.duration: 5000 is shorter than the run has already gone")
+        self.assertEqual(open(os.path.join(out, "summary.json")).read(), before)  # untouched
+        # The same duration (a checkpoint one step past it) and a longer one still resume.
+        rc, err = finish(runner(out, "--resume", "--set", "time.duration=12500"))
+        self.assertEqual(rc, 0, err)
+
+    def test_a_fresh_run_leaves_nothing_of_an_earlier_run_beside_it(self):
+        # A finished run's directory without its checkpoints, then a fresh run there that fails:
+        # the old summary went, but its time series and snapshots stayed beside the failure.
+        out = os.path.join(self.tmp, "stale")
+        rc, err = finish(runner(out, "--set", "time.duration=600", "--set",
+                                "output.snapshot_interval=100"))
+        self.assertEqual(rc, 0, err)
+        self.assertTrue(glob.glob(os.path.join(out, "snapshots", "snap_*.h5")))
+        shutil.rmtree(os.path.join(out, "checkpoints"))
+        rc, err = finish(runner(out, "--set", "time.duration=600", "--set", "time.policy=fixed",
+                                "--set", "time.dt=0.83", "--set", "time.allow_unstable_dt=true"))
+        self.assertEqual(rc, 3, err)  # blows up
+        failed_at = float(err.split(", t = ")[1].split(":")[0])
+        left = sorted(os.listdir(out))
+        for name in ("summary.json", "timeseries.csv", "timeseries.h5"):
+            self.assertNotIn(name, left)
+        # Only the failed run's own snapshots (written up to its failure) remain, and its index
+        # names only them.
+        import h5py
+        snaps = sorted(glob.glob(os.path.join(out, "snapshots", "snap_*.h5")))
+        self.assertTrue(snaps)
+        for f in snaps:
+            with h5py.File(f) as h:
+                self.assertLessEqual(float(h.attrs["time"]), failed_at, f)
+        with open(os.path.join(out, "snapshots.xdmf")) as f:
+            self.assertEqual(f.read().count("<Time "), len(snaps))
+
     def test_second_runner_on_the_same_directory_is_refused(self):
         out = os.path.join(self.tmp, "locked")
         p = runner(out)
