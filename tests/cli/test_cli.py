@@ -66,6 +66,21 @@ class Cli(unittest.TestCase):
         self.assertLess(abs(s["model"]["normal_force"] / (300 * math.sqrt(3) / 108000) - 1), 1.8e-15)
         self.assertTrue(os.path.getsize(os.path.join(out, "timeseries.csv")) > 0)
 
+    def test_summary_of_a_schedule_starting_in_reverse_is_valid(self):
+        # A first segment with plate_speed_vp < 0 (allowed) gave model.plate_speed < 0, which
+        # the summary schema refused (minimum 0).
+        import jsonschema
+        out = os.path.join(self.tmp, "reverse")
+        rc, _, err = run(self.scenario, "--out", out, "--quiet", "--set", "geometry.nx=16",
+                         "--set", "geometry.block_rows=6", "--set", "time.duration=20",
+                         "--set", "loading.schedule=[{duration: 10, plate_speed_vp: -0.003}]")
+        self.assertEqual(rc, 0, err)
+        with open(os.path.join(out, "summary.json")) as f:
+            s = json.load(f)
+        self.assertLess(s["model"]["plate_speed"], 0)
+        with open(os.path.join(SRC, "schemas", "summary.schema.json")) as f:
+            jsonschema.validate(s, json.load(f))
+
     def test_snapshots_open_as_xdmf_with_h5_data(self):
         import h5py
         import xml.etree.ElementTree as ET
