@@ -54,7 +54,11 @@ struct Command {
 void describe_options(CLI::App& app, Command& c) {
     app.add_option("scenario", c.scenario_path, "Scenario file (YAML), see docs/SCENARIO.md")
         ->required();
-    app.add_option("--out", c.out_dir, "Output directory (default: runs/<scenario name>)");
+    app.add_option("--out", c.out_dir, "Output directory (default: runs/<scenario name>)")
+        ->check([](const std::string& v) {
+            // An empty value (an unset shell variable, say) is not the default silently.
+            return v.empty() ? std::string("an empty directory name") : std::string();
+        });
     app.add_option("--set", c.overrides,
                    "Override a scenario field, e.g. --set time.duration=500 (repeatable; the "
                    "same validation as the file)");

@@ -342,8 +342,9 @@ void write_slurm_script(const std::string& path, const LoadedScenario& sc,
         // One sbatch option per line, read by sbatch without a shell: a plain name and value.
         const std::size_t eq = opt.find('=');
         const std::string name = opt.substr(0, eq);
+        // (an inner '-' only: "--time=1" would be written as "----time=1")
         const bool name_ok =
-            !name.empty() &&
+            !name.empty() && name.front() != '-' && name.back() != '-' &&
             name.find_first_not_of("abcdefghijklmnopqrstuvwxyz-") == std::string::npos;
         const bool value_ok =
             eq != std::string::npos && eq + 1 < opt.size() &&
@@ -353,8 +354,9 @@ void write_slurm_script(const std::string& path, const LoadedScenario& sc,
             });
         if (!name_ok || !value_ok)
             throw ScenarioError("--slurm-option " + opt, 0, 0, "",
-                                "expected name=value with a lower-case option name and a value "
-                                "of letters, digits and -_.:,+@/ (e.g. time=04:00:00)");
+                                "expected name=value with a lower-case option name (without the "
+                                "leading dashes) and a value of letters, digits and -_.:,+@/ "
+                                "(e.g. time=04:00:00)");
         if (name == "array" || name == "output" || name == "cpus-per-task" || name == "job-name")
             throw ScenarioError("--slurm-option " + opt, 0, 0, "",
                                 "--" + name + " is set by lsm-runner itself");

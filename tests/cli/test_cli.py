@@ -318,6 +318,14 @@ class UsersLookFor(unittest.TestCase):
             self.assertEqual(rc, 2, err)
             rc, _, err = run(tiny, "--emit-slurm", job, "--slurm-option", "output=/etc/x")
             self.assertEqual(rc, 2, err)
+            # Given with its dashes it was written "#SBATCH ----time=1".
+            rc, _, err = run(tiny, "--emit-slurm", job, "--slurm-option", "--time=1")
+            self.assertEqual(rc, 2, err)
+            self.assertIn("without the leading dashes", err)
+            # An empty --out (an unset shell variable) is refused, not taken as the default.
+            rc, _, err = run(tiny, "--out", "", "--check")
+            self.assertEqual(rc, 2, err)
+            self.assertIn("--out: an empty directory name", err)
         finally:
             shutil.rmtree(cwd, ignore_errors=True)
 
