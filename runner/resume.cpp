@@ -111,19 +111,16 @@ bool resume_from_newest(const LoadedScenario& sc, const fs::path& ckdir, Simulat
         if (c.resolved.contains(duration_at) && c.resolved.at(duration_at).is_number() &&
             sc.run.duration < c.resolved.at(duration_at).get<double>() &&
             c.state.time > sc.run.duration) {
-            const auto num = [](double v) {
-                char b[32];
-                std::snprintf(b, sizeof b, "%.9g", v);
-                return std::string(b);
-            };
             throw scenario_error_at(
                 sc, "time.duration",
-                num(sc.run.duration) + " is shorter than the run has already gone: checkpoint " +
-                    it->filename().string() + " is at t = " + num(c.state.time) +
+                format_number(sc.run.duration) +
+                    " is shorter than the run has already gone: checkpoint " +
+                    it->filename().string() + " is at t = " + format_number(c.state.time) +
                     " (written with time.duration = " +
-                    num(c.resolved.at(duration_at).get<double>()) +
+                    format_number(c.resolved.at(duration_at).get<double>()) +
                     "). A resumed run only goes on: give a duration of at least " +
-                    num(c.state.time) + ", or start afresh in another --out; nothing was changed");
+                    format_number(c.state.time) +
+                    ", or start afresh in another --out; nothing was changed");
         }
         // Matching bytes, digests and scenario do not make the State this model's (a
         // program defect, or a file put together by hand): refused like a damaged file.

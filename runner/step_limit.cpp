@@ -27,9 +27,9 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
     // strain F_n / (C11 r0), C11 = 3 sqrt(3) k / 4 the lattice's P-wave modulus, the inverse of
     // Eq. 92 (sigma_n / (rho Vp^2)). Compression along z stiffens the lattice (the inclined
     // bonds turn towards x; docs/VALIDATION.md).
-    // With a loading schedule, the largest load it applies (the stiffest lattice).
-    // Eq. 92 divides by rho Vp^2: each key in range can still give a modulus or a force that is
-    // not a finite positive number (e.g. Vp 1e300 km/s: F_n underflows to 0).
+    // With a loading schedule, the largest load it applies (the stiffest lattice). Eq. 92
+    // divides by rho Vp^2: each key in range can still give a modulus or a force that is not a
+    // finite positive number (e.g. Vp 1e300 km/s: F_n underflows to 0).
     const double modulus =
         p.loading.rho_kg_m3 * (p.loading.vp_km_s * 1.0e3) * (p.loading.vp_km_s * 1.0e3);
     if (!(std::isfinite(modulus) && modulus > 0.0))
@@ -70,14 +70,16 @@ StepLimitCheck check_step_limit(const LoadedScenario& sc, const Model& m, const 
                                     number(100.0 * strain, 3) +
                                     " % along z (F_n / (C11 r0), C11 = 3 sqrt(3) k / 4): more than "
                                     "its whole height");
-    if (loaded && strain > kLargeStrain)
+    if (loaded && strain > kLargeStrain) {
         c.warnings.push_back(fn_key + ": the normal load F_n = " + number(fn) +
                              " per plate particle (Eq. 92) compresses the lattice by " +
                              number(100.0 * strain, 3) +
                              " % along z, far beyond the small strains of the linear lattice "
                              "model; above ~30 % a plate can be pushed through its block");
-        // The two estimates are independent (each its own fixed-seed Lanczos run): on two threads
-        // at once when there are (the same values either way).
+    }
+
+    // The two estimates are independent (each its own fixed-seed Lanczos run): on two threads
+    // at once when there are (the same values either way).
 #pragma omp parallel sections if (loaded)
     {
 #pragma omp section

@@ -91,7 +91,8 @@ std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
             const int n = e["range"]["count"].get<int>();
             if (!std::isfinite(b - a))
                 throw scenario_error_at(sc, where + ".range",
-                                        "the range from " + value_text(a) + " to " + value_text(b) +
+                                        "the range from " + format_number(a) + " to " +
+                                            format_number(b) +
                                             " spans more than a double holds: its values "
                                             "cannot be computed");
             for (int q = 0; q < n; ++q) vals.push_back(n == 1 ? a : a + (b - a) * q / (n - 1));

@@ -590,7 +590,7 @@ void Simulation::check_limits() const {
 
 // The plates hold the lattice between them (Fig. 6): a plate that outruns limits.max_speed, the
 // plates passing each other, or a particle beyond a plate row means the lattice gave way under
-// the normal load (each alone is cheap; the last is a pass over z, taken every
+// the normal load or the shear (each alone is cheap; the last is a pass over z, taken every
 // kLatticeCheckEvery steps). The energy ledger does not see this: the load's work on a plate in
 // free flight is booked as W_ext, so the energy error stays small. "" if none.
 std::string Simulation::plates_failure() const {
@@ -602,7 +602,6 @@ std::string Simulation::plates_failure() const {
     const auto bottom = static_cast<std::size_t>(m.bottom_plate.front());
     const double max_speed = m.params.limits.max_speed;
     std::ostringstream msg;
-    double lo = s.z[top], hi = s.z[bottom];
     if (const double v = std::hypot(s.vx[top], s.vz[top]); v > max_speed) {
         msg << "the top plate's speed " << v << " exceeds limits.max_speed = " << max_speed;
     } else if (const double w = std::hypot(s.vx[bottom], s.vz[bottom]); w > max_speed) {
@@ -613,6 +612,7 @@ std::string Simulation::plates_failure() const {
     } else {
         if (s.step % kLatticeCheckEvery != 0) return "";
         const double* z = s.z.data();
+        double lo = z[top], hi = z[bottom];
 #pragma omp simd reduction(min : lo) reduction(max : hi)
         for (std::int32_t p = 0; p < m.n; ++p) {
             lo = std::min(lo, z[p]);
@@ -622,8 +622,8 @@ std::string Simulation::plates_failure() const {
         msg << "a particle lies beyond a plate row (particles from z = " << lo << " to " << hi
             << ", the plates at " << s.z[bottom] << " and " << s.z[top] << ")";
     }
-    msg << ": the lattice gave way under the normal load (F_n = " << fn_end_
-        << " per plate particle, Eq. 92; a smaller loading.sigma_n_mpa or stiffer bonds hold it)";
+    msg << ": the lattice between the plates gave way under their load (F_n = " << fn_end_
+        << " per plate particle, Eq. 92) and the shear they drive";
     return msg.str();
 }
 

@@ -66,7 +66,7 @@ class Extremes(unittest.TestCase):
         self.assertEqual(rc, 3, f"{name}: {err}")
         self.assertRegex(err, r"numerical failure at step \d+, t = [0-9.]+: ")
         self.assertRegex(err, r"(beyond a plate row|has passed the bottom plate|plate's speed)")
-        self.assertIn("the lattice gave way under the normal load", err)
+        self.assertIn("the lattice between the plates gave way", err)
         self.assertFalse(os.path.exists(os.path.join(out, "summary.json")))
         return err
 
