@@ -495,6 +495,8 @@ class PySimulation {
   public:
     PySimulation(ScenarioPtr scenario, int threads)
         : scenario_(std::move(scenario)), threads_(threads) {
+        // (pybind11 passes None as an empty pointer)
+        if (!scenario_) throw py::type_error("Simulation(scenario): an lsm.Scenario, not None");
         check_threads(threads);
         const lsm::io::LoadedScenario& sc = scenario_->loaded;
         py::gil_scoped_release nogil;
@@ -597,6 +599,13 @@ class PySimulation {
     template <class Stop>
     void advance(Stop&& stop) {
         const Busy busy(busy_);
+        // A failed step leaves the State as it stopped, halfway (its time advanced, its step
+        // count not): there to inspect, not to step on.
+        if (!failed_.empty())
+            throw lsm::NumericalFailure(
+                "this Simulation stopped at a numerical failure and takes no more steps (its "
+                "State is the failed step's, for inspection; build a new one to run again): " +
+                failed_);
         for (bool done = false; !done;) {
             {
                 py::gil_scoped_release nogil;
@@ -616,7 +625,8 @@ class PySimulation {
         try {
             sim_->step();
         } catch (const lsm::NumericalFailure& e) {
-            throw lsm::NumericalFailure(lsm::io::with_step_limit_warnings(e.what(), warnings_));
+            failed_ = lsm::io::with_step_limit_warnings(e.what(), warnings_);
+            throw lsm::NumericalFailure(failed_);
         }
     }
 
@@ -625,6 +635,7 @@ class PySimulation {
     std::unique_ptr<lsm::Simulation> sim_;
     std::vector<std::string> warnings_;
     std::atomic<bool> busy_{false};
+    std::string failed_;  // the numerical failure that stopped it ("" while it steps)
     std::int64_t contacts_step_ = -1;
     py::object contacts_ = py::none();
 };

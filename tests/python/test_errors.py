@@ -96,12 +96,25 @@ def test_numerical_failure_is_exit_3s(tmp_path, small):
     assert e.value.exit_code == 3
     assert re.search(r"numerical failure at step \d+, t = [0-9.]+: ", str(e.value))
     assert str(e.value) in err  # the same failure at the same step
+    # The failed step left the State halfway (time advanced, step count not): later steps
+    # moved time on while the step count stayed, and the State kept changing. Now refused.
+    time, digest = sim.time, sim.state_digest()
+    for _ in range(2):
+        with pytest.raises(lsm.NumericalError, match="takes no more steps"):
+            sim.step(5)
+    assert (sim.time, sim.state_digest()) == (time, digest)
     with pytest.raises(lsm.NumericalError):
         lsm.run(FLAT, out=str(tmp_path / "py"), overrides=bad)
     assert not os.path.exists(tmp_path / "py" / "summary.json")
     # Without the switch the step is refused up front, like the CLI's exit 2.
     with pytest.raises(lsm.ScenarioError, match="2/sqrt"):
         lsm.Simulation(lsm.load_scenario(FLAT, overrides={**bad, "time.allow_unstable_dt": False}))
+
+
+def test_a_simulation_of_none_is_a_type_error():
+    # None reached the C++ side as an empty scenario pointer: a segmentation fault.
+    with pytest.raises(TypeError, match="not None"):
+        lsm.Simulation(None)
 
 
 def test_output_failure_is_exit_4s(tmp_path, small):
