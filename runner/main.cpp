@@ -97,7 +97,11 @@ void describe_options(CLI::App& app, Command& c) {
     auto* slurm = app.add_option("--emit-slurm", c.emit_slurm,
                                  "Write a Slurm script to FILE and exit: a job array for a sweep "
                                  "(one case per task), one job otherwise")
-                      ->excludes(one_case);
+                      ->excludes(one_case)
+                      ->check([](const std::string& v) {
+                          // (empty, the sweep itself would run instead)
+                          return v.empty() ? std::string("an empty file name") : std::string();
+                      });
     app.add_option("--slurm-option", c.slurm_options,
                    "With --emit-slurm: an sbatch option for the script, e.g. time=04:00:00, "
                    "partition=long, account=geo (repeatable; becomes #SBATCH --time=04:00:00)")
@@ -198,6 +202,8 @@ int dispatch(const Command& c) {
         opt.out_dir = (std::filesystem::path(base) / cases[q].name).string();
         opt.sweep_case = {
             {"index", c.sweep_case}, {"name", cases[q].name}, {"values", cases[q].values}};
+        catch_stop_signals(/*interrupt_waits=*/false);  // (before the parent's death can signal)
+        lsm::io::watch_sweep_parent();
         return run_one(c, sc, opt);
     }
     if (!c.emit_slurm.empty()) {

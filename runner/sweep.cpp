@@ -1,6 +1,7 @@
 #include "sweep.hpp"
 
 #include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -9,13 +10,16 @@
 #include <cctype>
 #include <cerrno>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string_view>
 
 #include "files.hpp"
+#include "output_dir.hpp"
 #include "run.hpp"
 
 extern char** environ;
@@ -233,10 +237,34 @@ void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
 
 }  // namespace
 
+void watch_sweep_parent() {
+    const char* v = std::getenv(kSweepParentVariable);
+    if (v == nullptr) return;
+    char* end = nullptr;
+    const long parent = std::strtol(v, &end, 10);
+    if (end == v || *end != '\0' || parent <= 1) return;
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    // Gone already (between the spawn and the prctl): the same signal, now.
+    if (::getppid() != static_cast<pid_t>(parent)) ::raise(SIGTERM);
+}
+
 int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
               const SweepOptions& o) {
-    fs::create_directories(o.out_dir);
+    // The sweep's directory is locked for the sweep's life, as a run's is: a second sweep there
+    // would take whichever cases the first had not started yet, and the index would be one
+    // sweep's while some cases held the other's results.
+    const OutputDir dir(o.out_dir, o.quiet);
     const std::string exe = fs::read_symlink("/proc/self/exe").string();
+    // The cases learn whose they are (kSweepParentVariable): they stop, with a checkpoint, if
+    // this process dies without forwarding a signal (SIGKILL), instead of running on unowned.
+    std::vector<std::string> env_strings;
+    for (char** e = environ; *e; ++e)
+        if (std::string_view(*e).rfind(std::string(kSweepParentVariable) + "=", 0) != 0)
+            env_strings.emplace_back(*e);
+    env_strings.push_back(std::string(kSweepParentVariable) + "=" + std::to_string(::getpid()));
+    std::vector<char*> envp;
+    for (auto& e : env_strings) envp.push_back(e.data());
+    envp.push_back(nullptr);
     std::vector<std::string> status(cases.size(), "pending");
     std::vector<std::size_t> todo;
     for (std::size_t q = 0; q < cases.size(); ++q) {
@@ -259,7 +287,7 @@ int run_sweep(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
             for (auto& s : args) argv.push_back(s.data());
             argv.push_back(nullptr);
             pid_t pid = 0;
-            if (posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), environ) != 0)
+            if (posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), envp.data()) != 0)
                 throw OutputError("cannot start a sweep case process");
             running[pid] = q;
             status[q] = "running";
@@ -312,6 +340,13 @@ std::string shell_quoted(const std::string& text) {
 
 void write_slurm_script(const std::string& path, const LoadedScenario& sc,
                         const std::vector<SweepCase>& cases, const SweepOptions& o) {
+    // Written by rename over its name: anything there but a regular file (a device node, a
+    // symbolic link, a FIFO) would be replaced, not written to.
+    std::error_code ec;
+    const fs::file_status st = fs::symlink_status(path, ec);
+    if (st.type() != fs::file_type::not_found && st.type() != fs::file_type::regular)
+        throw OutputError("--emit-slurm " + printable(path) +
+                          " exists and is not a regular file: refusing to replace it");
     const std::string exe = fs::read_symlink("/proc/self/exe").string();
     const std::string out = fs::absolute(o.out_dir).string();
     // sbatch reads its #SBATCH lines itself, without the shell's quoting: a path there must be
@@ -324,7 +359,6 @@ void write_slurm_script(const std::string& path, const LoadedScenario& sc,
                             "quotes, '\\', '$', '`', '%' or control characters (Slurm's "
                             "#SBATCH --output line cannot carry them); choose another --out");
     // The job's output file goes there, and Slurm opens it before the script runs.
-    std::error_code ec;
     fs::create_directories(out, ec);
     if (ec) throw OutputError("cannot create " + out + ": " + ec.message());
     const bool array = !cases.empty();

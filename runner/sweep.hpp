@@ -23,6 +23,12 @@ struct SweepCase {
 std::vector<SweepCase> expand_sweep(const LoadedScenario& sc,
                                     const std::vector<std::string>& user_overrides);
 
+// The environment variable run_sweep() gives its case processes: its own process id. A case
+// process that finds it asks the kernel for SIGTERM when that parent dies (and stops at once if
+// it is already gone), so a killed sweep leaves no case running (watch_sweep_parent()).
+inline constexpr const char* kSweepParentVariable = "LSM_SWEEP_PARENT";
+void watch_sweep_parent();
+
 struct SweepOptions {
     std::string scenario_path;
     std::vector<std::string> user_overrides;  // the command line's --set, passed to every case

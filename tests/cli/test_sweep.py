@@ -87,6 +87,55 @@ class Sweep(unittest.TestCase):
             self.assertEqual(a["state_digest"], b["state_digest"], name)
             self.assertEqual(b["run"]["resumes"], 1, name)
 
+    def test_a_second_sweep_is_refused_and_a_killed_sweep_leaves_no_case_running(self):
+        # Without a lock on the sweep's directory a second sweep took the cases the first had
+        # not started (its index said one sweep, a case's summary the other's). Without the
+        # parent-death signal the cases of a SIGKILLed sweep ran on, unowned.
+        sc, out = self.scenario(600000), os.path.join(self.tmp, "k")
+        proc = subprocess.Popen([RUNNER, sc, "--out", out, "-j", "1", "--quiet"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        t0 = time.time()
+        while not glob.glob(os.path.join(out, "case_000", "checkpoints", "ckpt_*.h5")):
+            self.assertIsNone(proc.poll(), "sweep ended before it could be killed")
+            self.assertLess(time.time() - t0, 300)
+            time.sleep(0.05)
+        r = subprocess.run([RUNNER, sc, "--out", out, "-j", "1", "--quiet", "--set",
+                            "time.duration=700000"], capture_output=True, text=True, timeout=60)
+        self.assertEqual(r.returncode, 4, r.stderr)
+        self.assertIn("another lsm-runner is using", r.stderr)
+        lock = os.path.join(out, "case_000", ".lsm-runner.lock")
+        proc.kill()
+        proc.communicate(timeout=60)
+        # The case, told by SIGTERM, writes its checkpoint and lets go of its directory's lock.
+        import fcntl
+        t0 = time.time()
+        while True:
+            with open(lock) as f:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    self.assertLess(time.time() - t0, 60, "the case outlived its sweep")
+                    time.sleep(0.05)
+
+    def test_emit_slurm_refuses_an_empty_name_and_what_is_not_a_regular_file(self):
+        sc = self.scenario(600)
+        r = subprocess.run([RUNNER, sc, "--out", os.path.join(self.tmp, "e"), "--emit-slurm", ""],
+                           capture_output=True, text=True, timeout=60)
+        self.assertEqual(r.returncode, 2, r.stderr)  # (it ran the whole sweep instead)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "e", "case_000")))
+        fifo, target = os.path.join(self.tmp, "fifo"), os.path.join(self.tmp, "target")
+        os.mkfifo(fifo)
+        open(target, "w").close()
+        link = os.path.join(self.tmp, "link")
+        os.symlink(target, link)
+        for path in (fifo, link):  # replaced by the rename, not written through
+            r = subprocess.run([RUNNER, sc, "--out", os.path.join(self.tmp, "e"), "--emit-slurm",
+                                path], capture_output=True, text=True, timeout=60)
+            self.assertEqual(r.returncode, 4, r.stderr)
+            self.assertIn("is not a regular file", r.stderr)
+        self.assertTrue(os.path.islink(link))
+
     def test_emit_slurm(self):
         sc, out = self.scenario(600), os.path.join(self.tmp, "slurm")
         job = os.path.join(self.tmp, "job.sh")
