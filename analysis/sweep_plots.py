@@ -6,7 +6,11 @@
 Reads SWEEP_DIR/sweep_index.json and each case's summary.json; for every numeric swept key
 plots the chosen summary fields against it (one PNG per key, default SWEEP_DIR/plots/) and
 writes sweep_table.csv. Defaults: mean mu_f and mu_h (Fig. 11/12 style); for K_s sweeps
-pass --fields heat.eps_h,run.wall_seconds (Figs. 22-23 style)."""
+pass --fields heat.eps_h,run.wall_seconds (Figs. 22-23 style).
+
+Every case of the index must have finished with a summary of its own scenario (the index's
+sha256, the summary's scenario.sha256): a case missing, unfinished or run for another scenario
+is an error (exit 2), unless --partial, which plots the others and says how many are left out."""
 import argparse
 import csv
 import json
@@ -41,33 +45,61 @@ def main():
     ap.add_argument("sweep_dir")
     ap.add_argument("--fields", default="mu_f.mean,heat.mu_h")
     ap.add_argument("--out")
+    ap.add_argument("--partial", action="store_true",
+                    help="plot the finished cases of this scenario when others are missing")
     a = ap.parse_args()
+
+    def fail(msg):
+        print(f"sweep_plots.py: error: {msg}", file=sys.stderr)
+        return 2
+
     try:
         idx = json.load(open(os.path.join(a.sweep_dir, "sweep_index.json")))
     except (OSError, ValueError) as e:
-        print(f"sweep_plots.py: error: {e}", file=sys.stderr)
-        return 2
+        return fail(e)
+    cases = idx.get("cases") if isinstance(idx, dict) else None
+    if not isinstance(cases, list) or not cases or not all(
+            isinstance(c, dict) and isinstance(c.get("dir"), str) and isinstance(c.get("values"), dict)
+            and isinstance(c.get("name"), str) for c in cases):
+        return fail(f"{a.sweep_dir}/sweep_index.json: not an lsm-runner sweep index "
+                    "(expected a list of cases with name, dir and values)")
     fields = a.fields.split(",")
-    out = a.out or os.path.join(a.sweep_dir, "plots")
-    os.makedirs(out, exist_ok=True)
-    rows = []
-    for c in idx["cases"]:
+    rows, left_out = [], []
+    for c in cases:
         p = os.path.join(a.sweep_dir, c["dir"], "summary.json")
         if not os.path.exists(p):
+            left_out.append(f"{c['name']}: no summary (status {c.get('status', '?')})")
             continue
-        s = json.load(open(p))
-        # The values a result was computed with are the ones its own summary echoes: the index
-        # holds the values of the current sweep, which a case left unfinished may not have run.
-        values = s.get("sweep_case", {}).get("values", c["values"])
+        try:
+            s = json.load(open(p))
+        except (OSError, ValueError) as e:
+            return fail(f"{p}: {e}")
+        if not isinstance(s, dict) or not isinstance(s.get("scenario"), dict):
+            return fail(f"{p}: not an lsm-runner summary")
+        # The values a result was computed with are the ones its own summary echoes, and its
+        # scenario is the one its hash names: a case left unfinished by an earlier sweep of other
+        # values, durations or --set may hold that sweep's result.
+        values = (s.get("sweep_case") or {}).get("values", c["values"])
         if values != c["values"]:
-            print(f"sweep_plots.py: {c['name']}: its summary is of other values "
-                  f"({values}, index {c['values']}); left out", file=sys.stderr)
+            left_out.append(f"{c['name']}: its summary is of other values ({values}, index "
+                            f"{c['values']})")
+            continue
+        if "sha256" in c and s["scenario"].get("sha256") != c["sha256"]:
+            left_out.append(f"{c['name']}: its summary is of another scenario (sha256 "
+                            f"{str(s['scenario'].get('sha256'))[:12]}…, index {c['sha256'][:12]}…)")
             continue
         rows.append({**{k: v for k, v in values.items()}, **{f: get(s, f) for f in fields}, "case": c["name"]})
+    if left_out and not a.partial:
+        return fail(f"{len(left_out)} of {len(cases)} cases are not this sweep's finished results "
+                    "(run the sweep again to finish them, or give --partial):\n  " +
+                    "\n  ".join(left_out))
+    for why in left_out:
+        print(f"sweep_plots.py: warning: left out {why}", file=sys.stderr)
     if not rows:
-        print("sweep_plots.py: error: no finished case", file=sys.stderr)
-        return 2
-    keys = list(idx["cases"][0]["values"].keys())
+        return fail("no finished case")
+    out = a.out or os.path.join(a.sweep_dir, "plots")
+    os.makedirs(out, exist_ok=True)
+    keys = list(cases[0]["values"].keys())
     with open(os.path.join(out, "sweep_table.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=["case"] + keys + fields)
         w.writeheader()
@@ -89,7 +121,8 @@ def main():
         ax.set_xlabel(LABELS.get(k, k))
         ax.set_ylabel(LABELS.get(fields[0], fields[0]) if len(fields) == 1 else "value")
         ax.legend()
-        ax.set_title(f"{idx['scenario']}: {len(rows)} cases")
+        ax.set_title(f"{idx.get('scenario', '?')}: {len(rows)} cases"
+                     + (f" ({len(left_out)} of {len(cases)} left out)" if left_out else ""))
         fig.tight_layout()
         path = os.path.join(out, f"{k}.png")
         fig.savefig(path, dpi=300)

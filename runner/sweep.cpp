@@ -231,6 +231,7 @@ void write_index(const LoadedScenario& sc, const std::vector<SweepCase>& cases,
                                 {"name", cases[q].name},
                                 {"dir", cases[q].name},
                                 {"values", cases[q].values},
+                                {"sha256", cases[q].sha256},  // its summary's scenario.sha256
                                 {"status", status[q]}});
     write_file_atomic((fs::path(o.out_dir) / "sweep_index.json").string(), dump_json(idx));
 }

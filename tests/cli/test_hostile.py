@@ -210,13 +210,20 @@ class Hostile(unittest.TestCase):
         self.assertEqual(st["case_000"], "completed")
         self.assertNotEqual(st["case_001"], "completed")
         self.assertEqual(summary(os.path.join(out, "case_001"))["model"]["mu"], 0.2)
-        r = subprocess.run([sys.executable, os.path.join(SRC, "analysis", "sweep_plots.py"), out,
-                            "--fields", "mu_f.mean", "--out", os.path.join(self.tmp, "plots")],
-                           capture_output=True, text=True)
+        plots = [sys.executable, os.path.join(SRC, "analysis", "sweep_plots.py"), out,
+                 "--fields", "mu_f.mean", "--out", os.path.join(self.tmp, "plots")]
+        # Not silently a sweep of one case fewer: an error naming it, and nothing written...
+        r = subprocess.run(plots, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("1 of 2 cases are not this sweep's finished results", r.stderr)
+        self.assertIn("case_001: its summary is of other values", r.stderr)
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "plots")))
+        # ... unless asked for the finished cases alone.
+        r = subprocess.run(plots + ["--partial"], capture_output=True, text=True)
         self.assertEqual(r.returncode, 0, r.stderr)
         table = text(os.path.join(self.tmp, "plots", "sweep_table.csv"))
         self.assertNotIn("case_001", table)
-        self.assertIn("case_001: its summary is of other values", r.stderr)
+        self.assertIn("warning: left out case_001: its summary is of other values", r.stderr)
 
     # --- checkpoints lost or shadowed -----------------------------------------------------
     def test_fresh_run_beside_foreign_or_unfinished_checkpoints_is_refused(self):

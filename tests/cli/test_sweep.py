@@ -136,6 +136,25 @@ class Sweep(unittest.TestCase):
             self.assertIn("is not a regular file", r.stderr)
         self.assertTrue(os.path.islink(link))
 
+    def test_plots_refuse_a_case_missing_or_of_another_scenario(self):
+        # sweep_plots.py dropped a missing case without a word, and plotted a case finished for
+        # another scenario (same swept values, another duration) beside the others.
+        sc, out = self.scenario(600), os.path.join(self.tmp, "p")
+        subprocess.run([RUNNER, sc, "--out", out, "-j", "2", "--quiet"], check=True, timeout=600)
+        plots = ["/usr/bin/python3", os.path.join(SRC, "analysis", "sweep_plots.py"), out,
+                 "--fields", "mu_f.mean"]
+        r = subprocess.run(plots, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        shutil.rmtree(os.path.join(out, "case_001"))
+        subprocess.run([RUNNER, sc, "--out", out, "--sweep-case", "1", "--quiet", "--set",
+                        "time.duration=700"], check=True, timeout=600)
+        os.remove(os.path.join(out, "case_000", "summary.json"))
+        r = subprocess.run(plots, capture_output=True, text=True)
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("2 of 2 cases are not this sweep's finished results", r.stderr)
+        self.assertIn("case_000: no summary", r.stderr)
+        self.assertIn("case_001: its summary is of another scenario", r.stderr)
+
     def test_emit_slurm(self):
         sc, out = self.scenario(600), os.path.join(self.tmp, "slurm")
         job = os.path.join(self.tmp, "job.sh")
