@@ -9,7 +9,17 @@ import sys
 
 
 def main(path):
-    rows = {r["case"]: r for r in json.load(open(path))}
+    try:
+        with open(path) as f:
+            table = json.load(f)
+    except (OSError, ValueError) as e:
+        print(f"check_validation.py: error: {path}: {e}", file=sys.stderr)
+        return 2
+    if not isinstance(table, list) or not all(isinstance(r, dict) and "case" in r for r in table):
+        print(f"check_validation.py: error: {path}: not a validation table (a list of cases, "
+              "from flat_fault_validation.py)", file=sys.stderr)
+        return 2
+    rows = {r["case"]: r for r in table}
     checks = []
 
     def check(name, ok, detail):

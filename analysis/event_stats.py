@@ -19,7 +19,11 @@ the fit is then reported as unsupported, with the reason, instead of a slope.
 import argparse
 import json
 import math
+import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
 
 MIN_TAIL = 50        # events in the tail below which a power law is not claimed (Clauset 2009)
 MIN_DECADES = 1.0    # range of the tail, in decades, below which neither
@@ -99,10 +103,9 @@ def main(argv=None):
     ap.add_argument("--size", default="stress_drop", choices=["stress_drop", "slip", "heat"])
     a = ap.parse_args(argv)
     try:
-        with open(a.summary) as f:
-            summary = json.load(f)
-    except (OSError, ValueError) as e:
-        print("event_stats.py: cannot read %s: %s" % (a.summary, e), file=sys.stderr)
+        summary = lsmio.load_summary_file(a.summary)
+    except lsmio.LsmIOError as e:
+        print("event_stats.py: error: %s" % e, file=sys.stderr)
         return 2
     r = catalogue_report(summary, a.size)
     print("events: %d (size: %s)" % (r["count"], r["size"]))

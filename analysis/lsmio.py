@@ -32,6 +32,12 @@ COLUMNS = ("t", "dt", "mu_f", "plate_normal", "plate_shear", "E_ke", "E_p", "E_f
            "contacts", "bonds_broken", "fault_slip", "grain_slip_heat", "grain_centre_heat")
 
 
+SUMMARY_FORMAT = "lsm-summary/1"
+SUMMARY_SECTIONS = {"scenario": dict, "model": dict, "dt": dict, "run": dict, "energy": dict,
+                    "heat": dict, "mu_f": dict, "bonds": dict, "friction": dict, "events": dict,
+                    "state_digest": str}
+
+
 class LsmIOError(Exception):
     """An input file is missing or cannot be read."""
 
@@ -58,9 +64,27 @@ def load_summary(outdir):
     path = os.path.join(outdir, SUMMARY_NAME)
     if not os.path.exists(path):
         raise LsmIOError(f"{outdir}: no {SUMMARY_NAME} (is this an lsm-runner output directory?)")
+    return load_summary_file(path)
+
+
+def load_summary_file(path):
+    """A summary.json given by its path, or by its run's directory; LsmIOError unless it is an
+    lsm-runner summary (its format and required sections)."""
+    if os.path.isdir(path):
+        return load_summary(path)
     s = load_json(path)
     if not isinstance(s, dict):
         raise LsmIOError(f"{path}: expected a JSON object at the top level")
+    # The schema's required sections and their kinds (schemas/summary.schema.json; a unit test
+    # keeps the two equal): a file without them is not a summary to draw figures from.
+    if s.get("format") != SUMMARY_FORMAT:
+        raise LsmIOError(f"{path}: not an lsm-runner summary (format {s.get('format')!r}, "
+                         f"expected {SUMMARY_FORMAT!r})")
+    for key, kind in SUMMARY_SECTIONS.items():
+        if not isinstance(s.get(key), kind):
+            raise LsmIOError(f"{path}: not an lsm-runner summary ('{key}' is "
+                             f"{type(s.get(key)).__name__ if key in s else 'missing'}, expected "
+                             f"{'an object' if kind is dict else 'a string'})")
     return s
 
 

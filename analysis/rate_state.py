@@ -48,11 +48,12 @@ import sys
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
+
 
 def load_summary(path):
-    p = os.path.join(path, "summary.json") if os.path.isdir(path) else path
-    with open(p) as f:
-        return json.load(f)
+    return lsmio.load_summary_file(path)
 
 
 def sliding(g):
@@ -342,7 +343,11 @@ def main(argv=None):
     if a.cycle is not None and not (a.cycle > 0 and math.isfinite(a.cycle)):
         print(f"rate_state.py: --cycle {a.cycle}: r0 of travel > 0", file=sys.stderr)
         return 2
-    s = load_summary(a.run)
+    try:
+        s = load_summary(a.run)
+    except lsmio.LsmIOError as e:
+        print(f"rate_state.py: error: {e}", file=sys.stderr)
+        return 2
     if "schedule" not in s:
         print("rate_state.py: the run has no loading.schedule (summary.schedule)", file=sys.stderr)
         return 2

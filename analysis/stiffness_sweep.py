@@ -27,10 +27,11 @@ import math
 import os
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
 
-def load(path):
-    with open(path) as f:
-        return json.load(f)
+
+STIFFNESS_KEY = "loading.machine_stiffness_mpa_per_r0"
 
 
 def block_stiffness(model):
@@ -102,13 +103,36 @@ def case_row(s, series=None):
     }
 
 
-def cases(sweep_dir):
-    index = load(os.path.join(sweep_dir, "sweep_index.json"))
-    out = []
-    for c in index["cases"]:
+def cases(sweep_dir, partial=False):
+    """The rows of a machine-stiffness sweep's finished cases. LsmIOError if the directory is not
+    one, or (unless `partial`) if a case has no summary of its own scenario."""
+    path = os.path.join(sweep_dir, "sweep_index.json")
+    index = lsmio.load_json(path)
+    listed = index.get("cases") if isinstance(index, dict) else None
+    if not isinstance(listed, list) or not listed or not all(
+            isinstance(c, dict) and isinstance(c.get("dir"), str) and
+            isinstance(c.get("values"), dict) for c in listed):
+        raise lsmio.LsmIOError(f"{path}: not an lsm-runner sweep index")
+    if not all(STIFFNESS_KEY in c["values"] for c in listed):
+        raise lsmio.LsmIOError(f"{path}: not a machine-stiffness sweep ({STIFFNESS_KEY} is not "
+                               "swept in every case)")
+    out, missing = [], []
+    for c in listed:
         run = os.path.join(sweep_dir, c["dir"])
-        if os.path.exists(os.path.join(run, "summary.json")):
-            out.append(case_row(load(os.path.join(run, "summary.json")), series_mu(run)))
+        if not os.path.exists(os.path.join(run, "summary.json")):
+            missing.append(f"{c['dir']}: no summary (status {c.get('status', '?')})")
+            continue
+        s = lsmio.load_summary(run)
+        if "sha256" in c and s["scenario"].get("sha256") != c["sha256"]:
+            missing.append(f"{c['dir']}: its summary is of another scenario")
+            continue
+        out.append(case_row(s, series_mu(run)))
+    if missing and not partial:
+        raise lsmio.LsmIOError(f"{len(missing)} of {len(listed)} cases are not this sweep's "
+                               "finished results (finish the sweep, or give --partial): " +
+                               "; ".join(missing))
+    for m in missing:
+        print(f"stiffness_sweep.py: warning: left out {m}", file=sys.stderr)
     return out
 
 
@@ -120,8 +144,18 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sweep", help="the sweep's output directory (sweep_index.json)")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
+    ap.add_argument("--partial", action="store_true",
+                    help="the finished cases alone when others are missing")
     args = ap.parse_args(argv)
-    rows = cases(args.sweep)
+    try:
+        rows = cases(args.sweep, args.partial)
+    except (lsmio.LsmIOError, KeyError, TypeError) as e:
+        # (KeyError, TypeError: a summary without the figures a stiffness sweep's summary has)
+        print(f"stiffness_sweep.py: error: {e}", file=sys.stderr)
+        return 2
+    if not rows:
+        print("stiffness_sweep.py: error: no finished case", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0

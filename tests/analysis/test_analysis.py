@@ -361,6 +361,25 @@ class LsmIO(unittest.TestCase):
             lsmio.load_timeseries(self.tmp)
         with self.assertRaises(lsmio.LsmIOError):
             lsmio.load_summary(self.tmp)
+        # Not a summary: report.py drew a full report, "no warnings" included, from {"foo": 1}.
+        for bad, why in (({"foo": 1}, "format None"),
+                         ({**summary(), "heat": None}, "'heat' is NoneType"),
+                         ({k: v for k, v in summary().items() if k != "events"}, "'events' is missing")):
+            write_json(os.path.join(self.tmp, "summary.json"), bad)
+            with self.assertRaisesRegex(lsmio.LsmIOError, "not an lsm-runner summary.*" + why):
+                lsmio.load_summary(self.tmp)
+        write_json(os.path.join(self.tmp, "summary.json"), summary())
+        self.assertEqual(lsmio.load_summary(self.tmp)["format"], "lsm-summary/1")
+        os.remove(os.path.join(self.tmp, "summary.json"))
+
+    def test_summary_sections_are_the_schemas_required(self):
+        with open(os.path.join(os.path.dirname(ANALYSIS), "schemas", "summary.schema.json")) as f:
+            schema = json.load(f)
+        self.assertEqual(sorted(schema["required"]), sorted(["format", *lsmio.SUMMARY_SECTIONS]))
+        self.assertEqual(schema["properties"]["format"]["const"], lsmio.SUMMARY_FORMAT)
+        for key, kind in lsmio.SUMMARY_SECTIONS.items():
+            self.assertEqual(schema["properties"][key]["type"],
+                             "object" if kind is dict else "string", key)
         with open(os.path.join(self.tmp, "timeseries.csv"), "w") as f:
             f.write("t,dt\n0,0.1\n1,x\n")
         with self.assertRaisesRegex(lsmio.LsmIOError, "line 3"):
@@ -622,7 +641,8 @@ class RateState(unittest.TestCase):
                                                           seg(1, 4000.0, 8000.0, 0.0024)]}}
         d = tempfile.mkdtemp(prefix="lsm-rsf-")
         self.addCleanup(shutil.rmtree, d)
-        write_json(os.path.join(d, "summary.json"), summary)
+        # (the sections above over a whole summary's: the script reads only a summary)
+        write_json(os.path.join(d, "summary.json"), {**globals()["summary"](), **summary})
         write_csv(os.path.join(d, "timeseries.csv"), {"t": t, "mu_f": mu})
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
@@ -922,6 +942,53 @@ class FaultHeat(unittest.TestCase):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             self.assertEqual(fault_heat.main([d]), 2)
         self.assertIn("'nx'", err.getvalue())
+
+
+class BadInput(unittest.TestCase):
+    """Each script given what is not its input: exit 2 and a one-line error, no traceback, no
+    figure or table that looks like a result (an adversarial pass found tracebacks, "events: 0"
+    from {"foo": 1}, and a full report of it)."""
+
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="lsm-bad-")
+        self.notsummary = os.path.join(self.tmp, "notsummary")
+        os.makedirs(self.notsummary)
+        write_json(os.path.join(self.notsummary, "summary.json"), {"foo": 1})
+        self.empty = os.path.join(self.tmp, "empty")
+        os.makedirs(self.empty)
+        # A mu sweep, finished: not a machine-stiffness sweep.
+        self.musweep = os.path.join(self.tmp, "musweep")
+        os.makedirs(os.path.join(self.musweep, "case_000"))
+        write_json(os.path.join(self.musweep, "sweep_index.json"), {"format": "lsm-sweep-index/1",
+                   "cases": [{"name": "case_000", "dir": "case_000", "index": 0,
+                              "values": {"material.mu": 0.3}, "status": "completed"}]})
+        write_json(os.path.join(self.musweep, "case_000", "summary.json"), summary())
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def refused(self, script, *args):
+        r = subprocess.run([PYTHON, os.path.join(ANALYSIS, script), *args], capture_output=True,
+                           text=True, cwd=self.tmp)
+        self.assertEqual(r.returncode, 2, f"{script} {args}: {r.stdout}{r.stderr}")
+        self.assertNotIn("Traceback", r.stderr, script)
+        self.assertTrue(r.stderr.strip(), script)  # says why
+        return r.stderr
+
+    def test_scripts_refuse_what_is_not_their_input(self):
+        self.assertIn("not an lsm-runner summary",
+                      self.refused("event_stats.py", os.path.join(self.notsummary, "summary.json")))
+        self.assertIn("not an lsm-runner summary", self.refused("report.py", self.notsummary))
+        self.assertFalse(os.path.exists(os.path.join(self.notsummary, "report")))
+        self.refused("rate_state.py", self.empty)
+        self.refused("rate_state.py", os.path.join(self.tmp, "missing"))
+        self.assertIn("not a validation table", self.refused(
+            "check_validation.py", os.path.join(self.notsummary, "summary.json")))
+        self.refused("check_validation.py", os.path.join(self.tmp, "missing.json"))
+        self.refused("stiffness_sweep.py", self.empty)
+        self.assertIn("not a machine-stiffness sweep",
+                      self.refused("stiffness_sweep.py", self.musweep))
+        self.refused("gouge_validation.py", "--e4", self.notsummary)
 
 
 class ThreadScaling(unittest.TestCase):
