@@ -135,6 +135,14 @@ void read_array(const H5::Group& g, const std::string& name, std::vector<T>& v) 
     sp.getSimpleExtentDims(dims);
     if (d.getDataType().getSize() != sizeof(T))
         throw H5DataError("dataset " + name + " has the wrong type");
+    // The writers store no filter, so a dataset's values fit in its file: a larger extent is a
+    // damaged one, refused before it sizes an allocation (of terabytes, say).
+    const hid_t file = H5Iget_file_id(d.getId());
+    hsize_t file_bytes = 0;
+    const bool sized = file >= 0 && H5Fget_filesize(file, &file_bytes) >= 0;
+    if (file >= 0) H5Fclose(file);
+    if (!sized || dims[0] > file_bytes / sizeof(T))
+        throw H5DataError("dataset " + name + " claims more values than its file holds");
     v.resize(dims[0]);
     if (!v.empty()) d.read(v.data(), h5type<T>());
 }

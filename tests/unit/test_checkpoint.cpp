@@ -17,6 +17,19 @@ using namespace lsm;
 using namespace lsm::io;
 namespace fs = std::filesystem;
 
+// Under AddressSanitizer an allocation beyond its limit aborts the process; without it malloc
+// returns null and new throws, which is what a damaged size does in HDF5's metadata cache and
+// in the reader (DamageBehindARewrittenChecksumIsRefusedNotACrash): keep the allocator's own
+// behaviour. (Read only by the sanitizer's runtime; unused in other builds.)
+extern "C" const char* __asan_default_options() {
+    return "allocator_may_return_null=1";
+}
+// HDF5 keeps a few of its own blocks (~1.7 kB for the 256 damaged files) when it gives up on a
+// damaged file; ours, and any leak with no HDF5 frame, are still reported.
+extern "C" const char* __lsan_default_suppressions() {
+    return "leak:libhdf5_serial.so\n";
+}
+
 namespace {
 
 Params busy_fault() {
