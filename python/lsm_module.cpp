@@ -115,11 +115,18 @@ std::string scalar_text(py::handle v, const std::string& path) {
     if (PyLong_Check(v.ptr())) return py::str(v).cast<std::string>();
     if (PyFloat_Check(v.ptr())) return float_text(v.cast<double>());
     if (PyUnicode_Check(v.ptr())) return quoted(v.cast<std::string>());
-    if (py::hasattr(v, "__index__"))  // numpy integers
-        return py::str(py::reinterpret_steal<py::object>(PyNumber_Index(v.ptr())))
-            .cast<std::string>();
-    if (py::hasattr(v, "__float__"))
-        return float_text(py::float_(py::reinterpret_borrow<py::object>(v)));
+    if (py::hasattr(v, "__index__")) {  // numpy integers
+        // (an __index__ that raises, a numpy array's say, leaves an exception set: cleared, and
+        // the value refused below unless it is a float)
+        if (PyObject* i = PyNumber_Index(v.ptr()))
+            return py::str(py::reinterpret_steal<py::object>(i)).cast<std::string>();
+        PyErr_Clear();
+    }
+    if (py::hasattr(v, "__float__")) {
+        const double d = PyFloat_AsDouble(v.ptr());
+        if (!(d == -1.0 && PyErr_Occurred())) return float_text(d);
+        PyErr_Clear();
+    }
     throw py::type_error("scenario value " + (path.empty() ? std::string("(top level)") : path) +
                          ": a " +
                          py::str(py::type::handle_of(v).attr("__name__")).cast<std::string>() +
@@ -206,8 +213,9 @@ void block_text(py::handle map, int indent, const std::string& path, std::string
     check_depth(path);
     const std::string pad(static_cast<std::size_t>(indent), ' ');
     for (auto kv : py::reinterpret_borrow<py::dict>(map)) {
+        const std::string key = key_text(kv.first, path);  // (a TypeError unless a str)
         const std::string at = child_path(path, kv.first.cast<std::string>());
-        out += pad + key_text(kv.first, path) + ":";
+        out += pad + key + ":";
         py::handle v = kv.second;
         bool scalars_only = is_sequence(v);
         if (scalars_only)
@@ -292,8 +300,14 @@ struct Scenario {
 };
 using ScenarioPtr = std::shared_ptr<Scenario>;
 
+// A path argument as the file system takes it: str, bytes (decoded as os.fsdecode does) or
+// os.PathLike; a NUL inside is a ValueError, as Python's open() gives (the C side would cut
+// the path there and use another file).
 std::string path_text(py::handle p) {
-    return py::str(py::module_::import("os").attr("fspath")(p)).cast<std::string>();
+    const py::module_ os = py::module_::import("os");
+    const std::string s = py::str(os.attr("fsdecode")(os.attr("fspath")(p))).cast<std::string>();
+    if (s.find('\0') != std::string::npos) throw py::value_error("embedded null byte in a path");
+    return s;
 }
 
 ScenarioPtr load_scenario(py::handle path, py::handle overrides) {
@@ -499,6 +513,13 @@ class PySimulation {
         if (!scenario_) throw py::type_error("Simulation(scenario): an lsm.Scenario, not None");
         check_threads(threads);
         const lsm::io::LoadedScenario& sc = scenario_->loaded;
+        // A sweep's scenario is a family of runs: its base alone would run none of them.
+        if (const auto& over = sc.resolved["sweep"]["over"]; over.is_array() && !over.empty())
+            throw lsm::io::ScenarioError(
+                sc.source, 0, 0, "sweep",
+                "the scenario is a sweep: a Simulation steps one run; give the case's values "
+                "as overrides (lsm.load_scenario(path, overrides={...})) after removing "
+                "'sweep', or run a case with lsm.run(..., sweep_case=N)");
         py::gil_scoped_release nogil;
         // What lsm-runner checks before a fresh run steps (run.cpp): memory, the step limit.
         lsm::io::check_memory(sc);

@@ -111,6 +111,28 @@ def test_numerical_failure_is_exit_3s(tmp_path, small):
         lsm.Simulation(lsm.load_scenario(FLAT, overrides={**bad, "time.allow_unstable_dt": False}))
 
 
+def test_arguments_python_would_refuse_are_refused(tmp_path):
+    import numpy as np
+    # An __index__ that raises (a numpy array's) left its exception set behind a ScenarioError
+    # about "<NULL>", or a SystemError.
+    with pytest.raises(TypeError, match="material.mu: a ndarray is not a number"):
+        lsm.load_scenario(FLAT, overrides={"material.mu": np.array([0.5, 0.6])})
+    with pytest.raises(TypeError, match="material.mu: a ndarray is not a number"):
+        lsm.scenario_from_dict({"name": "a", "material": {"mu": np.array([0.5, 0.6])}})
+    # A key that is not a str, nested: RuntimeError ("Unable to cast"), the internal-error class.
+    with pytest.raises(TypeError, match="keys are strings, not int"):
+        lsm.scenario_from_dict({"name": "a", "material": {1: 2}})
+    # bytes paths were read as "b'...'"; a NUL cut the path short and used another file.
+    assert lsm.load_scenario(os.fsencode(FLAT)).sha256 == lsm.load_scenario(FLAT).sha256
+    with pytest.raises(ValueError, match="embedded null byte"):
+        lsm.load_scenario(FLAT + "\0junk")
+    with pytest.raises(ValueError, match="embedded null byte"):
+        lsm.run(FLAT, out=str(tmp_path / "nul") + "\0/evil")
+    # A sweep's scenario built its base run, which is none of the sweep's cases.
+    with pytest.raises(lsm.ScenarioError, match="the scenario is a sweep"):
+        lsm.Simulation(lsm.load_scenario(os.path.join(SRC, "scenarios", "mu_sweep.yaml")))
+
+
 def test_a_simulation_of_none_is_a_type_error():
     # None reached the C++ side as an empty scenario pointer: a segmentation fault.
     with pytest.raises(TypeError, match="not None"):
