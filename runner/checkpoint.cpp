@@ -148,6 +148,13 @@ CheckpointData read_checkpoint(const std::string& path) {
     H5::Exception::dontPrint();
     CheckpointData c;
     try {
+        // (named first: "no valid checksum file" misled for a path that is not a file at all)
+        std::error_code ec;
+        const auto type = std::filesystem::status(path, ec).type();
+        if (type == std::filesystem::file_type::not_found)
+            throw CheckpointError(path + ": no such file");
+        if (type == std::filesystem::file_type::directory)
+            throw CheckpointError(path + ": is a directory, not a checkpoint file");
         // The whole file must match its checksum before HDF5 parses a byte of it.
         std::string expected, bytes;
         try {

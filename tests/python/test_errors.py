@@ -128,6 +128,11 @@ def test_arguments_python_would_refuse_are_refused(tmp_path):
         lsm.load_scenario(FLAT + "\0junk")
     with pytest.raises(ValueError, match="embedded null byte"):
         lsm.run(FLAT, out=str(tmp_path / "nul") + "\0/evil")
+    # A missing checkpoint was "no valid checksum file (incomplete write)".
+    with pytest.raises(lsm.CheckpointError, match="no such file"):
+        lsm.open_checkpoint(str(tmp_path / "missing.h5"))
+    with pytest.raises(lsm.CheckpointError, match="is a directory"):
+        lsm.open_checkpoint(str(tmp_path))
     # A sweep's scenario built its base run, which is none of the sweep's cases.
     with pytest.raises(lsm.ScenarioError, match="the scenario is a sweep"):
         lsm.Simulation(lsm.load_scenario(os.path.join(SRC, "scenarios", "mu_sweep.yaml")))
