@@ -601,27 +601,34 @@ std::string Simulation::plates_failure() const {
     const auto top = static_cast<std::size_t>(m.top_plate.front());
     const auto bottom = static_cast<std::size_t>(m.bottom_plate.front());
     const double max_speed = m.params.limits.max_speed;
-    std::ostringstream msg;
-    if (const double v = std::hypot(s.vx[top], s.vz[top]); v > max_speed) {
-        msg << "the top plate's speed " << v << " exceeds limits.max_speed = " << max_speed;
-    } else if (const double w = std::hypot(s.vx[bottom], s.vz[bottom]); w > max_speed) {
-        msg << "the bottom plate's speed " << w << " exceeds limits.max_speed = " << max_speed;
-    } else if (!(s.z[top] > s.z[bottom])) {
-        msg << "the top plate (z = " << s.z[top]
-            << ") has passed the bottom plate (z = " << s.z[bottom] << ")";
-    } else {
-        if (s.step % kLatticeCheckEvery != 0) return "";
+    const double v_top = std::hypot(s.vx[top], s.vz[top]);
+    const double v_bottom = std::hypot(s.vx[bottom], s.vz[bottom]);
+    const bool crossed = !(s.z[top] > s.z[bottom]);
+    double lo = s.z[top], hi = s.z[bottom];
+    bool beyond = false;
+    if (!(v_top > max_speed || v_bottom > max_speed || crossed) &&
+        s.step % kLatticeCheckEvery == 0) {
         const double* z = s.z.data();
-        double lo = z[top], hi = z[bottom];
 #pragma omp simd reduction(min : lo) reduction(max : hi)
         for (std::int32_t p = 0; p < m.n; ++p) {
             lo = std::min(lo, z[p]);
             hi = std::max(hi, z[p]);
         }
-        if (!(hi > s.z[top] || lo < s.z[bottom])) return "";
+        beyond = hi > s.z[top] || lo < s.z[bottom];
+    }
+    if (!(v_top > max_speed || v_bottom > max_speed || crossed || beyond)) return "";
+    std::ostringstream msg;  // (only now: a stream costs more to make than the checks)
+    if (v_top > max_speed)
+        msg << "the top plate's speed " << v_top << " exceeds limits.max_speed = " << max_speed;
+    else if (v_bottom > max_speed)
+        msg << "the bottom plate's speed " << v_bottom
+            << " exceeds limits.max_speed = " << max_speed;
+    else if (crossed)
+        msg << "the top plate (z = " << s.z[top]
+            << ") has passed the bottom plate (z = " << s.z[bottom] << ")";
+    else
         msg << "a particle lies beyond a plate row (particles from z = " << lo << " to " << hi
             << ", the plates at " << s.z[bottom] << " and " << s.z[top] << ")";
-    }
     msg << ": the lattice between the plates gave way under their load (F_n = " << fn_end_
         << " per plate particle, Eq. 92) and the shear they drive";
     return msg.str();
