@@ -138,6 +138,24 @@ def test_arguments_python_would_refuse_are_refused(tmp_path):
         lsm.Simulation(lsm.load_scenario(os.path.join(SRC, "scenarios", "mu_sweep.yaml")))
 
 
+def test_objects_made_by_new_alone_are_refused_until_initialised(small):
+    # Cls.__new__(Cls) without __init__ handed the methods raw storage: attribute reads crashed
+    # the interpreter (or returned garbage).
+    sc = lsm.load_scenario(FLAT, overrides=small)
+    for cls, attrs in ((lsm.Simulation, ("step", "time", "x", "threads", "scenario")),
+                       (lsm.Scenario, ("name", "sha256", "resolved"))):
+        o = cls.__new__(cls)
+        for name in attrs:
+            with pytest.raises(TypeError, match="never initialised"):
+                getattr(o, name)
+        with pytest.raises(TypeError, match="never initialised"):
+            repr(o)
+    o = lsm.Simulation.__new__(lsm.Simulation)
+    o.__init__(sc)  # built late, then usable
+    o.step(2)
+    assert o.steps == 2
+
+
 def test_a_simulation_of_none_is_a_type_error():
     # None reached the C++ side as an empty scenario pointer: a segmentation fault.
     with pytest.raises(TypeError, match="not None"):
