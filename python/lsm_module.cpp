@@ -876,31 +876,31 @@ PYBIND11_MODULE(_lsm, m) {
     m.attr("REGION_UPPER_BLOCK") = static_cast<int>(lsm::Region::upper_block);
     m.attr("SERIES_COLUMNS") = lsm::io::Series::columns();
 
-    auto scenario_class =
-        py::class_<Scenario, ScenarioPtr>(
-            m, "Scenario", "A validated scenario (lsm.load_scenario, lsm.scenario_from_dict)")
-            .def_property_readonly("name", [](const Scenario& s) { return s.loaded.run.name; })
-            .def_property_readonly(
-                "source", [](const Scenario& s) { return s.loaded.source; },
-                "The file's path, or the display name of a dict's scenario")
-            .def_property_readonly(
-                "text", [](const Scenario& s) { return s.loaded.text; },
-                "The YAML text the loader read (a dict's, as written for it)")
-            .def_property_readonly(
-                "overrides", [](const Scenario& s) { return s.overrides; },
-                "The --set texts it was loaded with")
-            .def_property_readonly(
-                "sha256", [](const Scenario& s) { return s.loaded.sha256; },
-                "SHA-256 of the resolved document (summary.json's scenario.sha256)")
-            .def_property_readonly(
-                "resolved", [](const Scenario& s) { return to_python(s.loaded.resolved); },
-                "The resolved document: every field, defaults filled in (a new dict)")
-            .def_property_readonly("warnings", [](const Scenario& s) { return s.loaded.warnings; })
-            .def("__repr__", [](py::handle self) {
-                require_initialised<Scenario>(self, "Scenario");  // (repr() does not look it up)
-                const Scenario& s = self.cast<const Scenario&>();
-                return "<lsm.Scenario '" + s.loaded.run.name + "' from " + s.loaded.source + ">";
-            });
+    py::class_<Scenario, ScenarioPtr> scenario_class(
+        m, "Scenario", "A validated scenario (lsm.load_scenario, lsm.scenario_from_dict)");
+    scenario_class
+        .def_property_readonly("name", [](const Scenario& s) { return s.loaded.run.name; })
+        .def_property_readonly(
+            "source", [](const Scenario& s) { return s.loaded.source; },
+            "The file's path, or the display name of a dict's scenario")
+        .def_property_readonly(
+            "text", [](const Scenario& s) { return s.loaded.text; },
+            "The YAML text the loader read (a dict's, as written for it)")
+        .def_property_readonly(
+            "overrides", [](const Scenario& s) { return s.overrides; },
+            "The --set texts it was loaded with")
+        .def_property_readonly(
+            "sha256", [](const Scenario& s) { return s.loaded.sha256; },
+            "SHA-256 of the resolved document (summary.json's scenario.sha256)")
+        .def_property_readonly(
+            "resolved", [](const Scenario& s) { return to_python(s.loaded.resolved); },
+            "The resolved document: every field, defaults filled in (a new dict)")
+        .def_property_readonly("warnings", [](const Scenario& s) { return s.loaded.warnings; })
+        .def("__repr__", [](py::handle self) {
+            require_initialised<Scenario>(self, "Scenario");  // (repr() does not look it up)
+            const Scenario& s = self.cast<const Scenario&>();
+            return "<lsm.Scenario '" + s.loaded.run.name + "' from " + s.loaded.source + ">";
+        });
     guard_uninitialised<Scenario>(scenario_class, "Scenario");
 
     m.def("load_scenario", &load_scenario, py::arg("path"), py::arg("overrides") = py::none(),
@@ -911,165 +911,159 @@ PYBIND11_MODULE(_lsm, m) {
           "A scenario from a dict laid out like the YAML file, written as YAML and validated "
           "like a file (positions are in Scenario.text; `name` is its display name)");
 
-    auto simulation_class =
-        py::class_<PySimulation>(m, "Simulation",
-                                 "The lattice of a scenario and its stepper (lsm-runner's own)")
-            .def(py::init<ScenarioPtr, int>(), py::arg("scenario"), py::arg("threads") = 1)
-            .def_static("from_checkpoint", &PySimulation::from_checkpoint, py::arg("path"),
-                        py::arg("threads") = 1,
-                        "Continue from a checkpoint's State (checksum and digests verified first)")
-            .def("step", &PySimulation::step, py::arg("n") = 1, "Take n steps (the GIL released)")
-            .def(
-                "run",
-                [](py::object self, std::optional<double> until, std::optional<double> every,
-                   py::object callback) {
-                    return self.cast<PySimulation&>().run(self, until, every, std::move(callback));
-                },
-                py::arg("until") = py::none(), py::arg("every") = py::none(),
-                py::arg("callback") = py::none(),
-                "Step to model time `until` (default: time.duration) by lsm-runner's stop rule; "
-                "callback(sim) after the first step at or past each multiple of `every` (every "
-                "step "
-                "if None); a callback returning False (any false value but None) stops. Returns "
-                "whether `until` was reached")
-            .def(
-                "state_digest",
-                [](const PySimulation& s) { return lsm::state_digest(s.sim().state()); },
-                "SHA-256 of the State (summary.json's state_digest after the same steps)")
-            .def_property_readonly("scenario", &PySimulation::scenario)
-            .def_property("threads", &PySimulation::threads, &PySimulation::set_threads)
-            .def_property_readonly(
-                "warnings", &PySimulation::warnings,
-                "The step limit's and the loader's warnings (as a run's summary)")
-            .def_property_readonly("time",
-                                   [](const PySimulation& s) { return s.sim().state().time; })
-            .def_property_readonly("steps",
-                                   [](const PySimulation& s) { return s.sim().state().step; })
-            .def_property_readonly(
-                "dt", [](const PySimulation& s) { return s.sim().state().dt.next; },
-                "The step the next step takes")
-            .def_property_readonly("n", [](const PySimulation& s) { return s.sim().model().n; })
-            .def_property_readonly("nx", [](const PySimulation& s) { return s.sim().model().nx; })
-            .def_property_readonly("nrows",
-                                   [](const PySimulation& s) { return s.sim().model().nrows; })
-            .def_property_readonly("length_x",
-                                   [](const PySimulation& s) { return s.sim().model().length_x; })
-            .def_property_readonly("periodic_x",
-                                   [](const PySimulation& s) { return s.sim().model().periodic_x; })
-            .def_property_readonly(
-                "normal_force", [](const PySimulation& s) { return s.sim().model().normal_force; })
-            .def_property_readonly(
-                "plate_speed", [](const PySimulation& s) { return s.sim().model().plate_speed; })
-            .def_property_readonly(
-                "observables",
-                [](const PySimulation& s) { return observables_dict(s.sim().observables()); })
-            .def_property_readonly(
-                "ledger", [](const PySimulation& s) { return ledger_dict(s.sim().state().ledger); })
-            .def_property_readonly(
-                "friction_counters",
-                [](const PySimulation& s) { return friction_dict(s.sim().state().friction); })
-            // State arrays: views of the State's own buffers (their sizes never change in a run).
-            .def_property_readonly("x",
-                                   [](py::object self) {
-                                       return vector_view(
-                                           self.cast<PySimulation&>().sim().state().x, self);
-                                   })
-            .def_property_readonly("z",
-                                   [](py::object self) {
-                                       return vector_view(
-                                           self.cast<PySimulation&>().sim().state().z, self);
-                                   })
-            .def_property_readonly("vx",
-                                   [](py::object self) {
-                                       return vector_view(
-                                           self.cast<PySimulation&>().sim().state().vx, self);
-                                   })
-            .def_property_readonly("vz",
-                                   [](py::object self) {
-                                       return vector_view(
-                                           self.cast<PySimulation&>().sim().state().vz, self);
-                                   })
-            .def_property_readonly("heat",
-                                   [](py::object self) {
-                                       return vector_view(
-                                           self.cast<PySimulation&>().sim().state().heat, self);
-                                   })
-            .def_property_readonly(
-                "broken",
-                [](py::object self) {
-                    const auto& b = self.cast<PySimulation&>().sim().state().bond_broken;
-                    return view(py::dtype("bool"), {static_cast<py::ssize_t>(b.size())}, {1},
-                                b.data(), self);
-                })
-            // Model arrays: fixed for the life of the Simulation.
-            .def_property_readonly(
-                "kind",
-                [](py::object self) {
-                    const auto& k = self.cast<PySimulation&>().sim().model().kind;
-                    return view(py::dtype::of<std::uint8_t>(), {static_cast<py::ssize_t>(k.size())},
-                                {1}, k.data(), self);
-                })
-            .def_property_readonly(
-                "region",
-                [](py::object self) {
-                    const auto& r = self.cast<PySimulation&>().sim().model().region;
-                    return view(py::dtype::of<std::uint8_t>(), {static_cast<py::ssize_t>(r.size())},
-                                {1}, r.data(), self);
-                })
-            .def_property_readonly("grain",
-                                   [](py::object self) {
-                                       return vector_view(
-                                           self.cast<PySimulation&>().sim().model().grain, self);
-                                   })
-            .def_property_readonly("bonds",
-                                   [](py::object self) {
-                                       const auto& b =
-                                           self.cast<PySimulation&>().sim().model().bonds;
-                                       return view(py::dtype::of<std::int32_t>(),
-                                                   {static_cast<py::ssize_t>(b.size()), 2},
-                                                   {static_cast<py::ssize_t>(sizeof(lsm::Bond)), 4},
-                                                   b.empty() ? nullptr : &b[0].i, self);
-                                   })
-            .def_property_readonly(
-                "bond_class",
-                [](py::object self) {
-                    const auto& b = self.cast<PySimulation&>().sim().model().bonds;
-                    return view(py::dtype::of<std::uint8_t>(), {static_cast<py::ssize_t>(b.size())},
-                                {static_cast<py::ssize_t>(sizeof(lsm::Bond))},
-                                b.empty() ? nullptr : &b[0].break_class, self);
-                })
-            .def_property_readonly(
-                "top_plate",
-                [](py::object self) {
-                    return vector_view(self.cast<PySimulation&>().sim().model().top_plate, self);
-                })
-            .def_property_readonly(
-                "bottom_plate",
-                [](py::object self) {
-                    return vector_view(self.cast<PySimulation&>().sim().model().bottom_plate, self);
-                })
-            .def_property_readonly(
-                "upper_face",
-                [](py::object self) {
-                    return vector_view(self.cast<PySimulation&>().sim().model().upper_face, self);
-                })
-            .def_property_readonly(
-                "lower_face",
-                [](py::object self) {
-                    return vector_view(self.cast<PySimulation&>().sim().model().lower_face, self);
-                })
-            .def_property_readonly("contacts", &PySimulation::contacts,
-                                   "Touching unbonded pairs at the current positions (found by the "
-                                   "last step; empty before the first), a structured array")
-            .def("__repr__", [](py::handle self) {
-                require_initialised<PySimulation>(self,
-                                                  "Simulation");  // (repr() does not look it up)
-                const PySimulation& s = self.cast<const PySimulation&>();
-                const auto& st = s.sim().state();
-                return "<lsm.Simulation '" + s.scenario()->loaded.run.name +
-                       "': " + std::to_string(s.sim().model().n) + " particles, step " +
-                       std::to_string(st.step) + ", t = " + std::to_string(st.time) + ">";
-            });
+    py::class_<PySimulation> simulation_class(
+        m, "Simulation", "The lattice of a scenario and its stepper (lsm-runner's own)");
+    simulation_class.def(py::init<ScenarioPtr, int>(), py::arg("scenario"), py::arg("threads") = 1)
+        .def_static("from_checkpoint", &PySimulation::from_checkpoint, py::arg("path"),
+                    py::arg("threads") = 1,
+                    "Continue from a checkpoint's State (checksum and digests verified first)")
+        .def("step", &PySimulation::step, py::arg("n") = 1, "Take n steps (the GIL released)")
+        .def(
+            "run",
+            [](py::object self, std::optional<double> until, std::optional<double> every,
+               py::object callback) {
+                return self.cast<PySimulation&>().run(self, until, every, std::move(callback));
+            },
+            py::arg("until") = py::none(), py::arg("every") = py::none(),
+            py::arg("callback") = py::none(),
+            "Step to model time `until` (default: time.duration) by lsm-runner's stop rule; "
+            "callback(sim) after the first step at or past each multiple of `every` (every "
+            "step "
+            "if None); a callback returning False (any false value but None) stops. Returns "
+            "whether `until` was reached")
+        .def(
+            "state_digest",
+            [](const PySimulation& s) { return lsm::state_digest(s.sim().state()); },
+            "SHA-256 of the State (summary.json's state_digest after the same steps)")
+        .def_property_readonly("scenario", &PySimulation::scenario)
+        .def_property("threads", &PySimulation::threads, &PySimulation::set_threads)
+        .def_property_readonly("warnings", &PySimulation::warnings,
+                               "The step limit's and the loader's warnings (as a run's summary)")
+        .def_property_readonly("time", [](const PySimulation& s) { return s.sim().state().time; })
+        .def_property_readonly("steps", [](const PySimulation& s) { return s.sim().state().step; })
+        .def_property_readonly(
+            "dt", [](const PySimulation& s) { return s.sim().state().dt.next; },
+            "The step the next step takes")
+        .def_property_readonly("n", [](const PySimulation& s) { return s.sim().model().n; })
+        .def_property_readonly("nx", [](const PySimulation& s) { return s.sim().model().nx; })
+        .def_property_readonly("nrows", [](const PySimulation& s) { return s.sim().model().nrows; })
+        .def_property_readonly("length_x",
+                               [](const PySimulation& s) { return s.sim().model().length_x; })
+        .def_property_readonly("periodic_x",
+                               [](const PySimulation& s) { return s.sim().model().periodic_x; })
+        .def_property_readonly("normal_force",
+                               [](const PySimulation& s) { return s.sim().model().normal_force; })
+        .def_property_readonly("plate_speed",
+                               [](const PySimulation& s) { return s.sim().model().plate_speed; })
+        .def_property_readonly(
+            "observables",
+            [](const PySimulation& s) { return observables_dict(s.sim().observables()); })
+        .def_property_readonly(
+            "ledger", [](const PySimulation& s) { return ledger_dict(s.sim().state().ledger); })
+        .def_property_readonly(
+            "friction_counters",
+            [](const PySimulation& s) { return friction_dict(s.sim().state().friction); })
+        // State arrays: views of the State's own buffers (their sizes never change in a run).
+        .def_property_readonly("x",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().x,
+                                                      self);
+                               })
+        .def_property_readonly("z",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().z,
+                                                      self);
+                               })
+        .def_property_readonly("vx",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().vx,
+                                                      self);
+                               })
+        .def_property_readonly("vz",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().vz,
+                                                      self);
+                               })
+        .def_property_readonly("heat",
+                               [](py::object self) {
+                                   return vector_view(self.cast<PySimulation&>().sim().state().heat,
+                                                      self);
+                               })
+        .def_property_readonly(
+            "broken",
+            [](py::object self) {
+                const auto& b = self.cast<PySimulation&>().sim().state().bond_broken;
+                return view(py::dtype("bool"), {static_cast<py::ssize_t>(b.size())}, {1}, b.data(),
+                            self);
+            })
+        // Model arrays: fixed for the life of the Simulation.
+        .def_property_readonly("kind",
+                               [](py::object self) {
+                                   const auto& k = self.cast<PySimulation&>().sim().model().kind;
+                                   return view(py::dtype::of<std::uint8_t>(),
+                                               {static_cast<py::ssize_t>(k.size())}, {1}, k.data(),
+                                               self);
+                               })
+        .def_property_readonly("region",
+                               [](py::object self) {
+                                   const auto& r = self.cast<PySimulation&>().sim().model().region;
+                                   return view(py::dtype::of<std::uint8_t>(),
+                                               {static_cast<py::ssize_t>(r.size())}, {1}, r.data(),
+                                               self);
+                               })
+        .def_property_readonly("grain",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().grain, self);
+                               })
+        .def_property_readonly("bonds",
+                               [](py::object self) {
+                                   const auto& b = self.cast<PySimulation&>().sim().model().bonds;
+                                   return view(py::dtype::of<std::int32_t>(),
+                                               {static_cast<py::ssize_t>(b.size()), 2},
+                                               {static_cast<py::ssize_t>(sizeof(lsm::Bond)), 4},
+                                               b.empty() ? nullptr : &b[0].i, self);
+                               })
+        .def_property_readonly("bond_class",
+                               [](py::object self) {
+                                   const auto& b = self.cast<PySimulation&>().sim().model().bonds;
+                                   return view(py::dtype::of<std::uint8_t>(),
+                                               {static_cast<py::ssize_t>(b.size())},
+                                               {static_cast<py::ssize_t>(sizeof(lsm::Bond))},
+                                               b.empty() ? nullptr : &b[0].break_class, self);
+                               })
+        .def_property_readonly("top_plate",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().top_plate, self);
+                               })
+        .def_property_readonly("bottom_plate",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().bottom_plate, self);
+                               })
+        .def_property_readonly("upper_face",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().upper_face, self);
+                               })
+        .def_property_readonly("lower_face",
+                               [](py::object self) {
+                                   return vector_view(
+                                       self.cast<PySimulation&>().sim().model().lower_face, self);
+                               })
+        .def_property_readonly("contacts", &PySimulation::contacts,
+                               "Touching unbonded pairs at the current positions (found by the "
+                               "last step; empty before the first), a structured array")
+        .def("__repr__", [](py::handle self) {
+            require_initialised<PySimulation>(self,
+                                              "Simulation");  // (repr() does not look it up)
+            const PySimulation& s = self.cast<const PySimulation&>();
+            const auto& st = s.sim().state();
+            return "<lsm.Simulation '" + s.scenario()->loaded.run.name +
+                   "': " + std::to_string(s.sim().model().n) + " particles, step " +
+                   std::to_string(st.step) + ", t = " + std::to_string(st.time) + ">";
+        });
     guard_uninitialised<PySimulation>(simulation_class, "Simulation");
 
     m.def("open_checkpoint", &open_checkpoint, py::arg("path"),
