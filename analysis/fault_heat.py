@@ -95,9 +95,23 @@ def snapshot_figures(summary, ts, outdir, threshold=0.05):
     if len(files) < 2:
         raise lsmio.LsmIOError(f"{outdir}: fewer than two snapshots in snapshots/")
     times = np.array([lsmio.read_snapshot(path, keys=())["time"] for path in files])
-    fields = ("positions", "velocity", "contact_cells", "contact_friction_force",
-              "contact_friction_limit", "contact_state")
-    snaps = (lsmio.read_snapshot(path, fields) for path in files)  # one at a time, below
+    # Every touching pair: /contacts (the drawing's contact_cells leave out the pairs across the
+    # periodic seam, which biased the sums low by about one pair in 2 nx). Older snapshots have
+    # only the drawing's.
+    complete = ("positions", "velocity", "contacts/pairs", "contacts/friction_force",
+                "contacts/friction_limit", "contacts/state")
+    drawn = ("positions", "velocity", "contact_cells", "contact_friction_force",
+             "contact_friction_limit", "contact_state")
+    try:
+        lsmio.read_snapshot(files[0], complete[2:3])
+        fields = complete
+    except lsmio.LsmIOError:
+        fields = drawn
+        print(f"fault_heat.py: warning: {outdir}: snapshots without /contacts: the pairs across "
+              "the periodic seam are left out", file=sys.stderr)
+    length_x = float(model.get("length_x", nx))  # r0 = 1: nx sites per row
+    snaps = ({k2: s[k1] for k1, k2 in zip(fields, drawn)} | {"time": s["time"]}
+             for s in (lsmio.read_snapshot(path, fields) for path in files))  # one at a time
     weight = np.append(np.diff(times), times[-1] - times[-2])  # each stands for the next gap
     # The faces' slip rate at each snapshot: the time series' fault slip over the gap to the
     # next one (so that u_face x gap adds up to the fault's slip over the snapshots).
@@ -114,7 +128,8 @@ def snapshot_figures(summary, ts, outdir, threshold=0.05):
         F, limit = snap["contact_friction_force"], snap["contact_friction_limit"]
         state = snap["contact_state"]
         i, j = cells[:, 0], cells[:, 1]
-        dx = P[i, 0] - P[j, 0]  # (snapshots leave out the pairs across the periodic boundary)
+        dx = P[i, 0] - P[j, 0]
+        dx -= length_x * np.round(dx / length_x)  # a pair across the periodic seam
         dz = P[i, 1] - P[j, 1]  # positions are (x, z, 0)
         r = np.hypot(dx, dz)
         tx, tz = -dz / r, dx / r  # Contact's tangent: t = (-e_z, e_x)

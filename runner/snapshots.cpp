@@ -218,16 +218,18 @@ const ContactField kContactFields[] = {
      [](const ContactCells& c) { return static_cast<const void*>(c.state.data()); }},
 };
 
-// Contacts across the periodic x boundary are left out of the drawing, as bonds are. The
+// Contacts across the periodic x boundary are left out of the drawing, as bonds are
+// (`drawn_only`), but not out of /contacts, the complete list an analysis sums over. The
 // friction memory is aligned with the contacts (same pairs, same order) whenever a friction
 // method runs; otherwise there is no friction.
-ContactCells contact_cells(const Model& m, const State& s, const std::vector<Contact>& contacts) {
+ContactCells contact_cells(const Model& m, const State& s, const std::vector<Contact>& contacts,
+                           bool drawn_only) {
     ContactCells c;
     const bool aligned = s.pairs.key.size() == contacts.size();
     for (std::size_t k = 0; k < contacts.size(); ++k) {
         const Contact& p = contacts[k];
         const double dx = s.x[static_cast<std::size_t>(p.i)] - s.x[static_cast<std::size_t>(p.j)];
-        if (m.periodic_x && std::abs(dx) > 0.5 * m.length_x) continue;
+        if (drawn_only && m.periodic_x && std::abs(dx) > 0.5 * m.length_x) continue;
         c.ends.push_back(p.i);
         c.ends.push_back(p.j);
         c.normal.push_back(m.k * (m.r0 - p.r));
@@ -297,16 +299,22 @@ void write_snapshot(const std::string& path, const Model& m, const State& s,
             broken.write(b.broken.data(), H5::PredType::NATIVE_UINT8);
             cls.write(b.cls.data(), H5::PredType::NATIVE_UINT8);
         }
-        const ContactCells c = contact_cells(m, s, contacts);
-        const hsize_t contact_dims[2] = {c.state.size(), 2};
-        H5::DataSet pairs = file.createDataSet("contact_cells", H5::PredType::NATIVE_INT32,
-                                               H5::DataSpace(2, contact_dims), untimed_dataset());
-        if (!c.state.empty()) pairs.write(c.ends.data(), H5::PredType::NATIVE_INT32);
-        for (const ContactField& f : kContactFields) {
-            const H5::PredType& type = h5_type_of(f.type);
-            H5::DataSet d =
-                file.createDataSet(f.name, type, H5::DataSpace(1, contact_dims), untimed_dataset());
-            if (!c.state.empty()) d.write(f.data(c), type);
+        // The drawing's cells (contact_cells and its attributes), then every contact under
+        // /contacts (pairs, normal_force, friction_force, friction_limit, state).
+        for (const bool drawn : {true, false}) {
+            const ContactCells c = contact_cells(m, s, contacts, drawn);
+            H5::Group g = drawn ? root : create_group(file, "/contacts");
+            const hsize_t contact_dims[2] = {c.state.size(), 2};
+            H5::DataSet pairs =
+                g.createDataSet(drawn ? "contact_cells" : "pairs", H5::PredType::NATIVE_INT32,
+                                H5::DataSpace(2, contact_dims), untimed_dataset());
+            if (!c.state.empty()) pairs.write(c.ends.data(), H5::PredType::NATIVE_INT32);
+            for (const ContactField& f : kContactFields) {
+                const H5::PredType& type = h5_type_of(f.type);
+                H5::DataSet d = g.createDataSet(drawn ? f.name : f.attribute, type,
+                                                H5::DataSpace(1, contact_dims), untimed_dataset());
+                if (!c.state.empty()) d.write(f.data(c), type);
+            }
         }
     });
 }

@@ -811,7 +811,8 @@ class FaultHeat(unittest.TestCase):
     V = summary()["model"]["plate_speed"]
     L = 0.02 + 0.05  # the two sliding pairs' mu N_p
 
-    def run_dir(self, u, vz, limits=(0.02, 0.05), stuck=False, lower_first=False, apart=()):
+    def run_dir(self, u, vz, limits=(0.02, 0.05), stuck=False, lower_first=False, apart=(),
+                seam=False):
         import h5py
         d = tempfile.mkdtemp(prefix="lsm-fault-heat-")
         self.addCleanup(shutil.rmtree, d, True)
@@ -824,12 +825,15 @@ class FaultHeat(unittest.TestCase):
         os.mkdir(os.path.join(d, "snapshots"))
         # particles: 0 upper, 1 and 2 below it; 3 upper and 4 lower, touching and at rest
         P = np.array([[0.5, self.H, 0], [0, 0, 0], [1, 0, 0], [5.5, self.H, 0], [5.5, 0.0, 0]])
+        if seam:  # the same triangle across the periodic seam (length nx = 4): x shifted by 3.5
+            P[:3, 0] = (P[:3, 0] + 3.5) % self.NX
         V = np.zeros((5, 3))
         V[0, 0], V[0, 1] = u, vz
         cells = np.array([[1, 0] if lower_first else [0, 1], [0, 2], [3, 4]][:3 if stuck else 2],
                          dtype=np.int32)  # lower_first: a pair that names its lower particle first
         lim = np.array([limits[0], limits[1], 0.04][:len(cells)])
         e = (P[cells[:, 0], :2] - P[cells[:, 1], :2])
+        e[:, 0] -= self.NX * np.round(e[:, 0] / self.NX)
         e /= np.hypot(e[:, 0], e[:, 1])[:, None]
         w = (V[cells[:, 0], 0] - V[cells[:, 1], 0]) * -e[:, 1] + \
             (V[cells[:, 0], 1] - V[cells[:, 1], 1]) * e[:, 0]
@@ -841,9 +845,15 @@ class FaultHeat(unittest.TestCase):
             with h5py.File(os.path.join(d, "snapshots", f"snap_{k:09d}.h5"), "w") as h:
                 h.attrs["time"] = t
                 h["positions"], h["velocity"] = P, V
-                h.create_dataset("contact_cells", data=cells[:n].reshape(n, 2))
-                h["contact_friction_force"], h["contact_friction_limit"] = F[:n], lim[:n]
-                h["contact_state"] = state[:n]
+                # the drawing leaves out a pair across the seam; /contacts holds every pair
+                drawn = np.abs(P[cells[:n, 0], 0] - P[cells[:n, 1], 0]) < 0.5 * self.NX
+                h.create_dataset("contact_cells", data=cells[:n][drawn].reshape(-1, 2))
+                h["contact_friction_force"] = F[:n][drawn]
+                h["contact_friction_limit"], h["contact_state"] = lim[:n][drawn], state[:n][drawn]
+                if seam:  # (the other cases keep the older layout: no /contacts)
+                    h.create_dataset("contacts/pairs", data=cells[:n].reshape(n, 2))
+                    h["contacts/friction_force"], h["contacts/friction_limit"] = F[:n], lim[:n]
+                    h["contacts/state"] = state[:n]
         return d, w
 
     def figures(self, d):
@@ -870,6 +880,15 @@ class FaultHeat(unittest.TestCase):
             self.assertAlmostEqual(f[key], value, delta=1e-12, msg=key)
         self.assertEqual(f["slipping_snapshots"], 3)
         self.assertEqual(f["snapshots_without_contacts"], 0)
+
+    def test_a_pair_across_the_periodic_seam_counts(self):
+        # The rigid sliding case moved across the seam: one of its two pairs is not drawn, so
+        # the figures from the drawn pairs alone came out at about half.
+        d, _ = self.run_dir(2 * self.V, 0.0, seam=True)
+        f = self.figures(d)["snapshots"]
+        self.assertAlmostEqual(f["geometric"], self.geometric(), delta=1e-12)
+        self.assertAlmostEqual(f["heat_per_slip"], self.geometric(), delta=1e-12)
+        self.assertAlmostEqual(f["local"], 1.0, delta=1e-12)
 
     def test_a_stuck_pair_makes_the_sliding_ones_slip_faster_than_the_faces(self):
         # the faces at 2V: the sliding pairs at 3V and the stuck one at 0 have that mean

@@ -331,6 +331,42 @@ class UsersLookFor(unittest.TestCase):
 
 
 class Snapshots(unittest.TestCase):
+    def test_every_contact_is_in_the_snapshot_beside_the_drawn_ones(self):
+        # The drawing leaves out the pairs across the periodic seam; /contacts holds them all
+        # (fault_heat.py --snapshots summed the drawn ones and came out ~1 pair in 2 nx low).
+        import h5py
+        import numpy as np
+        out = tempfile.mkdtemp(prefix="lsm-contacts-")
+        try:
+            rc, _, err = run(os.path.join(SRC, "scenarios", "flat_fault.yaml"), "--out", out,
+                             "--quiet", "--set", "geometry.nx=16", "--set", "geometry.block_rows=6",
+                             "--set", "time.duration=30", "--set", "output.snapshot_interval=10",
+                             "--set", "output.sample_interval=10")
+            self.assertEqual(rc, 0, err)
+            series = {}
+            with open(os.path.join(out, "timeseries.csv")) as f:
+                head = f.readline().strip().split(",")
+                for line in f:
+                    row = dict(zip(head, line.strip().split(",")))
+                    series[round(float(row["t"]))] = int(float(row["contacts"]))
+            seam = 0
+            for path in sorted(glob.glob(os.path.join(out, "snapshots", "snap_0*.h5"))):
+                with h5py.File(path) as h:
+                    t = round(float(h.attrs["time"]))
+                    pairs = h["contacts/pairs"][()]
+                    self.assertEqual(len(pairs), series[t], path)
+                    for name in ("normal_force", "friction_force", "friction_limit", "state"):
+                        self.assertEqual(len(h["contacts/" + name]), len(pairs), name)
+                    drawn = {tuple(p) for p in h["contact_cells"][()]}
+                    self.assertLessEqual(drawn, {tuple(p) for p in pairs})
+                    x = h["positions"][:, 0]
+                    seam += int(np.sum(np.abs(x[pairs[:, 0]] - x[pairs[:, 1]]) > 8))
+                    self.assertEqual(len(pairs) - len(drawn),
+                                     int(np.sum(np.abs(x[pairs[:, 0]] - x[pairs[:, 1]]) > 8)))
+            self.assertGreater(seam, 0, "the test wants pairs across the seam")
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
     def test_meshio_reads_every_snapshot_with_its_cells_and_fields(self):
         # ParaView's Xdmf3 reader and meshio build cells from the topology: without explicit
         # connectivity they showed 0 cells. meshio (Debian python3-meshio) reads the index back.
