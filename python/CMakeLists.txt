@@ -28,9 +28,25 @@ add_custom_target(lsm_python_sources ALL DEPENDS ${lsm_py_outputs})
 add_dependencies(lsm_python lsm_python_sources)
 
 # cmake --install: PREFIX/lib/python3.X/dist-packages/lsm, where Debian's python3 looks for
-# packages under /usr/local (and /usr: lib/python3/dist-packages is the distribution's own).
-set(LSM_PYTHON_INSTALL_DIR
-    "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages" CACHE STRING
-    "Where cmake --install puts the Python package lsm (relative to the prefix)")
-install(TARGETS lsm_python LIBRARY DESTINATION ${LSM_PYTHON_INSTALL_DIR}/lsm)
-install(FILES ${lsm_py_outputs} DESTINATION ${LSM_PYTHON_INSTALL_DIR}/lsm)
+# packages under /usr/local and /usr; for the user prefix ~/.local (the README's example) it
+# looks in lib/python3.X/site-packages instead. The prefix is known only when installing, so
+# the choice is made then; a value given here is used as it is.
+set(LSM_PYTHON_INSTALL_DIR "" CACHE STRING
+    "Where cmake --install puts the Python package lsm, relative to the prefix (empty: lib/python3.X/site-packages for ~/.local, else lib/python3.X/dist-packages)")
+set(lsm_py_version "${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}")
+# (for tests/: the directory an install into a prefix other than ~/.local takes)
+set(LSM_PYTHON_PREFIX_DIR "lib/python${lsm_py_version}/dist-packages" PARENT_SCOPE)
+install(CODE "
+  set(lsm_pydir \"${LSM_PYTHON_INSTALL_DIR}\")
+  if(lsm_pydir STREQUAL \"\")
+    get_filename_component(lsm_prefix \"\${CMAKE_INSTALL_PREFIX}\" REALPATH)
+    get_filename_component(lsm_user \"\$ENV{HOME}/.local\" REALPATH)
+    if(lsm_prefix STREQUAL lsm_user)
+      set(lsm_pydir lib/python${lsm_py_version}/site-packages)
+    else()
+      set(lsm_pydir lib/python${lsm_py_version}/dist-packages)
+    endif()
+  endif()
+  file(INSTALL \"$<TARGET_FILE:lsm_python>\" ${lsm_py_outputs}
+       DESTINATION \"\${CMAKE_INSTALL_PREFIX}/\${lsm_pydir}/lsm\")
+")

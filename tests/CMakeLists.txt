@@ -109,7 +109,12 @@ endif()
 # cmake --install into a scratch prefix: the installed runner checks an installed scenario
 # (and the installed Python module loads it).
 if(LSM_BUILD_PYTHON)
-  set(lsm_install_python -DPYTHON=${Python_EXECUTABLE} -DPYTHON_DIR=${LSM_PYTHON_INSTALL_DIR})
+  # (the scratch prefix is not ~/.local: dist-packages, unless a directory was given)
+  set(lsm_test_python_dir "${LSM_PYTHON_INSTALL_DIR}")
+  if(lsm_test_python_dir STREQUAL "")
+    set(lsm_test_python_dir "${LSM_PYTHON_PREFIX_DIR}")
+  endif()
+  set(lsm_install_python -DPYTHON=${Python_EXECUTABLE} -DPYTHON_DIR=${lsm_test_python_dir})
 endif()
 add_test(NAME install_tree
          COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/install-test
