@@ -72,4 +72,7 @@ def main(path):
 
 
 if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] in ("-h", "--help"):
+        print(__doc__.strip())
+        sys.exit(0)
     sys.exit(main(sys.argv[1] if len(sys.argv) > 1 else "runs/validation/table.json"))

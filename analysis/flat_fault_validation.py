@@ -16,6 +16,9 @@ import os
 import subprocess
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
+
 CASES = {
     # E1: the flat fault itself (Figs. 8-10).
     "E1": [("E1", {})],
@@ -163,13 +166,17 @@ def plots(out, rows):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runner", default="build/lsm-runner")
-    ap.add_argument("--scenario", default="scenarios/flat_fault.yaml")
+    ap.add_argument("--runner", default=lsmio.default_runner())
+    ap.add_argument("--scenario", default=lsmio.shipped_scenario("flat_fault.yaml"))
     ap.add_argument("--out", default="runs/validation")
     ap.add_argument("--duration", type=float, default=20000)
     ap.add_argument("-j", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--only", default="E1,E2,E3,E7")
     a = ap.parse_args()
+    if not os.access(a.runner, os.X_OK):
+        ap.error(f"--runner {a.runner}: not an executable lsm-runner")
+    if not os.path.isfile(a.scenario):
+        ap.error(f"--scenario {a.scenario}: no such file")
     todo = [c for key in a.only.split(",") for c in CASES[key]]
     os.makedirs(a.out, exist_ok=True)
     failed = []

@@ -38,6 +38,27 @@ SUMMARY_SECTIONS = {"scenario": dict, "model": dict, "dt": dict, "run": dict, "e
                     "state_digest": str}
 
 
+# The directory above analysis/: the repository, or PREFIX/share/lsm for an installed copy
+# (whose runner is PREFIX/bin/lsm-runner).
+HOME = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def default_runner():
+    """This checkout's build/lsm-runner, else the installed one beside these scripts, else
+    lsm-runner on PATH (the name alone if none is found: the caller says so)."""
+    import shutil
+    for path in (os.path.join(HOME, "build", "lsm-runner"),
+                 os.path.join(os.path.dirname(os.path.dirname(HOME)), "bin", "lsm-runner")):
+        if os.access(path, os.X_OK):
+            return path
+    return shutil.which("lsm-runner") or "lsm-runner"
+
+
+def shipped_scenario(name):
+    """A scenario shipped with lsm (scenarios/NAME), in the checkout or the installed copy."""
+    return os.path.join(HOME, "scenarios", name)
+
+
 class LsmIOError(Exception):
     """An input file is missing or cannot be read."""
 

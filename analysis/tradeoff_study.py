@@ -20,6 +20,9 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import flat_fault_validation as ffv  # noqa: E402
 
 DTS = (0.02, 0.04, 0.1, 0.2, 0.4)
@@ -76,8 +79,8 @@ def event_shift(s, ref):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--runner", default="build/lsm-runner")
-    ap.add_argument("--scenario", default="scenarios/flat_fault.yaml")
+    ap.add_argument("--runner", default=lsmio.default_runner())
+    ap.add_argument("--scenario", default=lsmio.shipped_scenario("flat_fault.yaml"))
     ap.add_argument("--out", default="runs/tradeoff")
     ap.add_argument("--duration", type=float, default=10000, help="E9 runs")
     ap.add_argument("--e8-duration", type=float, default=20000,
@@ -86,6 +89,10 @@ def main():
     ap.add_argument("--study", choices=("methods", "dt"), default="methods",
                     help="methods: E8/E9 (default); dt: the step controllers (fixed, paper, predictive)")
     a = ap.parse_args()
+    if not os.access(a.runner, os.X_OK):
+        ap.error(f"--runner {a.runner}: not an executable lsm-runner")
+    if not os.path.isfile(a.scenario):
+        ap.error(f"--scenario {a.scenario}: no such file")
     os.makedirs(a.out, exist_ok=True)
     todo = cases() if a.study == "methods" else dt_cases()
     import concurrent.futures as cf

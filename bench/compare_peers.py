@@ -148,6 +148,9 @@ def main():
     ap.add_argument("--json", default=os.path.join(ROOT, "runs", "peers", "compare_peers.json"),
                     help="where to write the results")
     args = ap.parse_args()
+    # (without it every lsm case is skipped, and the peers' runs take minutes for no ratio)
+    if not os.access(os.path.join(args.build, "lsm-runner"), os.X_OK):
+        ap.error(f"--build {args.build}: no lsm-runner there")
 
     cases = [c for c in CASES if args.only.lower() in c[0].lower()]
     samples = {name: [] for name, _ in cases}

@@ -29,15 +29,22 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "img", "step_scaling.png"))
     args = ap.parse_args()
     if args.json:
-        with open(args.json) as f:
-            data = json.load(f)
+        try:
+            with open(args.json) as f:
+                data = json.load(f)
+        except (OSError, ValueError) as e:
+            ap.error(f"--json {args.json}: {e}")
     else:
+        if not os.access(args.bench, os.X_OK):
+            ap.error(f"--bench {args.bench}: not an executable (build the bench targets)")
         text = subprocess.run(
             [args.bench, "--benchmark_filter=^BM_StepBySize/", "--benchmark_format=json",
              "--benchmark_min_time=0.5", "--benchmark_repetitions=%d" % args.repetitions,
              "--benchmark_report_aggregates_only=true"],
             check=True, stdout=subprocess.PIPE, text=True, env=dict(os.environ, OMP_NUM_THREADS="1")).stdout
         data = json.loads(text[text.index("{"):])
+    if not isinstance(data, dict) or not isinstance(data.get("benchmarks"), list):
+        ap.error("not Google Benchmark JSON output (no 'benchmarks' list)")
     rows = []
     for b in data["benchmarks"]:
         if b.get("aggregate_name", "median") != "median":

@@ -81,6 +81,11 @@ def main(argv):
     ap.add_argument("--top", type=int, default=12, help="regions listed (by wall time)")
     ap.add_argument("--json", help="write the regions here")
     a = ap.parse_args(argv)
+    runner = os.path.join(a.build, "lsm-runner")
+    if not os.access(runner, os.X_OK):
+        ap.error(f"--build {a.build}: no lsm-runner there")
+    if not os.path.isfile(a.library):
+        ap.error(f"--library {a.library}: no such file (build the bench targets)")
     d = measure(a.build, os.path.abspath(a.library), CASES[a.case], a.threads, extra)
     regions = sorted(d["regions"], key=lambda r: -r["wall_s"])
     print("%8s %9s %9s %9s %9s  %s" % ("calls", "wall s", "thread 0", "thread 1", "main wait",

@@ -93,11 +93,19 @@ def common_fields(ref_out, new_out):
 
 
 def main():
-    args = sys.argv[1:]
-    fields = "--common-fields" in args
-    args = [a for a in args if a != "--common-fields"]
-    ref = args[0]
-    new = args[1] if len(args) > 1 else os.path.join(ROOT, "build", "lsm-runner")
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("reference", help="the reference lsm-runner")
+    ap.add_argument("new", nargs="?", default=os.path.join(ROOT, "build", "lsm-runner"),
+                    help="the changed lsm-runner (default: this checkout's build)")
+    ap.add_argument("--common-fields", action="store_true",
+                    help="compare the checkpoints' common State fields instead of the digests")
+    a = ap.parse_args()
+    fields, ref, new = a.common_fields, a.reference, a.new
+    for path in (ref, new):
+        if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+            ap.error(f"{path}: not an executable lsm-runner")
     bad = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name, sets in CASES.items():

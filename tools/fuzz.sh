@@ -13,12 +13,25 @@
 # and leaves the input in build-fuzz/findings-<target>/ (fixed scenario findings go to
 # tests/data/fuzz_regressions/: the unit and CLI tests replay every file there).
 set -euo pipefail
+# -h/--help: this header, and nothing built, installed or run.
+case "${1:-}" in -h | --help) sed -n '2,/^set -euo/{/^set -euo/d;s/^# \{0,1\}//;p}' "$0"; exit 0 ;; esac
 root="$(cd "$(dirname "$0")/.." && pwd)"
 seconds="${1:-60}"
 shift || true
 targets=("$@")
 ((${#targets[@]})) || targets=(scenario)
 [ "${targets[*]}" = all ] && targets=(scenario checkpoint state)
+# (libFuzzer reads a -max_total_time it cannot parse as 0: no limit at all)
+if ! [[ "$seconds" =~ ^[0-9]+$ ]] || ((seconds == 0)); then
+  echo "tools/fuzz.sh: SECONDS must be a whole number above 0, not '$seconds' (tools/fuzz.sh --help)" >&2
+  exit 2
+fi
+for t in "${targets[@]}"; do
+  case "$t" in scenario | checkpoint | state) ;; *)
+    echo "tools/fuzz.sh: unknown target '$t' (scenario, checkpoint, state or all)" >&2
+    exit 2 ;;
+  esac
+done
 build_targets=()
 for t in "${targets[@]}"; do
   case "$t" in scenario|checkpoint|state) build_targets+=("fuzz_$t");;

@@ -2,6 +2,8 @@
 # Installs the Debian 12 packages lsm needs (plus any given as arguments), only those missing
 # (no network use otherwise).
 set -euo pipefail
+# -h/--help: this header, and nothing built, installed or run.
+case "${1:-}" in -h | --help) sed -n '2,/^set -euo/{/^set -euo/d;s/^# \{0,1\}//;p}' "$0"; exit 0 ;; esac
 pkgs=(build-essential cmake ninja-build pkg-config
       libeigen3-dev libsuitesparse-dev libhdf5-dev libyaml-cpp-dev nlohmann-json3-dev
       libgtest-dev libbenchmark-dev libcli11-dev libssl-dev

@@ -7,6 +7,8 @@
 # LSM_SKIP_ASAN=1 skips the sanitizer pass, LSM_SKIP_FUZZ=1 the fuzzing, LSM_FUZZ_SECONDS sets
 # its length per target. Long validations: ctest -L validation (build/).
 set -euo pipefail
+# -h/--help: this header, and nothing built, installed or run.
+case "${1:-}" in -h | --help) sed -n '2,/^set -euo/{/^set -euo/d;s/^# \{0,1\}//;p}' "$0"; exit 0 ;; esac
 root="$(cd "$(dirname "$0")/.." && pwd)"
 start=$SECONDS
 stage() { printf '\n=== lsm tests: %s (%d s so far) ===\n' "$*" "$((SECONDS - start))"; }
