@@ -109,6 +109,44 @@ def load_summary_file(path):
     return s
 
 
+def load_sweep(sweep_dir):
+    """A sweep's index and its cases: (index, finished, left_out). finished: (case, summary) of
+    every case whose summary is of its own values and scenario (the index's sha256, the
+    summary's scenario.sha256); left_out: why each other case is not (missing, unfinished, or a
+    result of another sweep's values, durations or --set). LsmIOError if it is not a sweep."""
+    path = os.path.join(sweep_dir, "sweep_index.json")
+    index = load_json(path)
+    cases = index.get("cases") if isinstance(index, dict) else None
+    if not isinstance(cases, list) or not cases or not all(
+            isinstance(c, dict) and isinstance(c.get("name"), str) and
+            isinstance(c.get("dir"), str) and isinstance(c.get("values"), dict) for c in cases):
+        raise LsmIOError(f"{path}: not an lsm-runner sweep index (expected a list of cases "
+                         "with name, dir and values)")
+    finished, left_out = [], []
+    for c in cases:
+        run = os.path.join(sweep_dir, c["dir"])
+        if not os.path.exists(os.path.join(run, SUMMARY_NAME)):
+            left_out.append(f"{c['name']}: no summary (status {c.get('status', '?')})")
+            continue
+        s = load_summary(run)
+        values = (s.get("sweep_case") or {}).get("values", c["values"])
+        if values != c["values"]:
+            left_out.append(f"{c['name']}: its summary is of other values ({values}, index "
+                            f"{c['values']})")
+        elif "sha256" in c and s["scenario"].get("sha256") != c["sha256"]:
+            left_out.append(f"{c['name']}: its summary is of another scenario (sha256 "
+                            f"{str(s['scenario'].get('sha256'))[:12]}…, index {c['sha256'][:12]}…)")
+        else:
+            finished.append((c, s))
+    return index, finished, left_out
+
+
+def unfinished_sweep(left_out, total):
+    """The error for a sweep whose cases are not all its finished results."""
+    return (f"{len(left_out)} of {total} cases are not this sweep's finished results (run the "
+            "sweep again to finish them, or give --partial):\n  " + "\n  ".join(left_out))
+
+
 class Timeseries:
     """Columns of a time series as float64 numpy arrays of equal length.
 

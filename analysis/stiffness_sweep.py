@@ -106,34 +106,15 @@ def case_row(s, series=None):
 def cases(sweep_dir, partial=False):
     """The rows of a machine-stiffness sweep's finished cases. LsmIOError if the directory is not
     one, or (unless `partial`) if a case has no summary of its own scenario."""
-    path = os.path.join(sweep_dir, "sweep_index.json")
-    index = lsmio.load_json(path)
-    listed = index.get("cases") if isinstance(index, dict) else None
-    if not isinstance(listed, list) or not listed or not all(
-            isinstance(c, dict) and isinstance(c.get("dir"), str) and
-            isinstance(c.get("values"), dict) for c in listed):
-        raise lsmio.LsmIOError(f"{path}: not an lsm-runner sweep index")
-    if not all(STIFFNESS_KEY in c["values"] for c in listed):
-        raise lsmio.LsmIOError(f"{path}: not a machine-stiffness sweep ({STIFFNESS_KEY} is not "
-                               "swept in every case)")
-    out, missing = [], []
-    for c in listed:
-        run = os.path.join(sweep_dir, c["dir"])
-        if not os.path.exists(os.path.join(run, "summary.json")):
-            missing.append(f"{c['dir']}: no summary (status {c.get('status', '?')})")
-            continue
-        s = lsmio.load_summary(run)
-        if "sha256" in c and s["scenario"].get("sha256") != c["sha256"]:
-            missing.append(f"{c['dir']}: its summary is of another scenario")
-            continue
-        out.append(case_row(s, series_mu(run)))
-    if missing and not partial:
-        raise lsmio.LsmIOError(f"{len(missing)} of {len(listed)} cases are not this sweep's "
-                               "finished results (finish the sweep, or give --partial): " +
-                               "; ".join(missing))
-    for m in missing:
+    index, finished, left_out = lsmio.load_sweep(sweep_dir)
+    if not all(STIFFNESS_KEY in c["values"] for c in index["cases"]):
+        raise lsmio.LsmIOError(f"{sweep_dir}/sweep_index.json: not a machine-stiffness sweep "
+                               f"({STIFFNESS_KEY} is not swept in every case)")
+    if left_out and not partial:
+        raise lsmio.LsmIOError(lsmio.unfinished_sweep(left_out, len(index["cases"])))
+    for m in left_out:
         print(f"stiffness_sweep.py: warning: left out {m}", file=sys.stderr)
-    return out
+    return [case_row(s, series_mu(os.path.join(sweep_dir, c["dir"]))) for c, s in finished]
 
 
 def fmt(v, spec):

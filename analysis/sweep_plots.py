@@ -13,9 +13,11 @@ sha256, the summary's scenario.sha256): a case missing, unfinished or run for an
 is an error (exit 2), unless --partial, which plots the others and says how many are left out."""
 import argparse
 import csv
-import json
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lsmio  # noqa: E402
 
 
 # Readable names of the usual swept keys and plotted fields (others are shown as they are).
@@ -54,47 +56,17 @@ def main():
         return 2
 
     try:
-        idx = json.load(open(os.path.join(a.sweep_dir, "sweep_index.json")))
-    except (OSError, ValueError) as e:
+        idx, finished, left_out = lsmio.load_sweep(a.sweep_dir)
+    except lsmio.LsmIOError as e:
         return fail(e)
-    cases = idx.get("cases") if isinstance(idx, dict) else None
-    if not isinstance(cases, list) or not cases or not all(
-            isinstance(c, dict) and isinstance(c.get("dir"), str) and isinstance(c.get("values"), dict)
-            and isinstance(c.get("name"), str) for c in cases):
-        return fail(f"{a.sweep_dir}/sweep_index.json: not an lsm-runner sweep index "
-                    "(expected a list of cases with name, dir and values)")
-    fields = a.fields.split(",")
-    rows, left_out = [], []
-    for c in cases:
-        p = os.path.join(a.sweep_dir, c["dir"], "summary.json")
-        if not os.path.exists(p):
-            left_out.append(f"{c['name']}: no summary (status {c.get('status', '?')})")
-            continue
-        try:
-            s = json.load(open(p))
-        except (OSError, ValueError) as e:
-            return fail(f"{p}: {e}")
-        if not isinstance(s, dict) or not isinstance(s.get("scenario"), dict):
-            return fail(f"{p}: not an lsm-runner summary")
-        # The values a result was computed with are the ones its own summary echoes, and its
-        # scenario is the one its hash names: a case left unfinished by an earlier sweep of other
-        # values, durations or --set may hold that sweep's result.
-        values = (s.get("sweep_case") or {}).get("values", c["values"])
-        if values != c["values"]:
-            left_out.append(f"{c['name']}: its summary is of other values ({values}, index "
-                            f"{c['values']})")
-            continue
-        if "sha256" in c and s["scenario"].get("sha256") != c["sha256"]:
-            left_out.append(f"{c['name']}: its summary is of another scenario (sha256 "
-                            f"{str(s['scenario'].get('sha256'))[:12]}…, index {c['sha256'][:12]}…)")
-            continue
-        rows.append({**{k: v for k, v in values.items()}, **{f: get(s, f) for f in fields}, "case": c["name"]})
+    cases = idx["cases"]
     if left_out and not a.partial:
-        return fail(f"{len(left_out)} of {len(cases)} cases are not this sweep's finished results "
-                    "(run the sweep again to finish them, or give --partial):\n  " +
-                    "\n  ".join(left_out))
+        return fail(lsmio.unfinished_sweep(left_out, len(cases)))
     for why in left_out:
         print(f"sweep_plots.py: warning: left out {why}", file=sys.stderr)
+    fields = a.fields.split(",")
+    rows = [{**c["values"], **{f: get(s, f) for f in fields}, "case": c["name"]}
+            for c, s in finished]
     if not rows:
         return fail("no finished case")
     out = a.out or os.path.join(a.sweep_dir, "plots")

@@ -44,14 +44,6 @@ inline void string_attr(H5::H5Object& obj, const char* name, const std::string& 
     a.write(st, &p);
 }
 
-inline std::string read_string_attr(const H5::H5Object& obj, const char* name) {
-    if (!obj.attrExists(name)) throw H5DataError(std::string("missing attribute ") + name);
-    H5::Attribute a = obj.openAttribute(name);
-    std::string v;
-    a.read(a.getStrType(), v);
-    return v;
-}
-
 // A short string as a fixed-length attribute (NUL-terminated): its bytes sit in the object's
 // header, so reading it never follows a pointer into a heap of the file (a variable-length
 // string's global-heap entry carries its own size, which HDF5 trusts: a damaged one made it
